@@ -1,0 +1,92 @@
+"""The traffic-backend interface shared by every simulator behind the driving task.
+
+The task core (``edsac_envs.core``) knows nothing about where the surrounding traffic comes from: it consumes a
+:class:`TrafficState` (plain arrays, one entry per vehicle) and hands the ego pose back to the backend so traffic can
+react to it. Two backends implement :class:`TrafficBackend`: the vectorised numpy IDM + MOBIL model
+(``edsac_envs.traffic.idm_mobil``) and SUMO through libsumo (``edsac_envs.traffic.sumo``).
+
+Units: metres, seconds, radians, m/s. World frame: x east, y north, heading counter-clockwise from +x.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class TrafficState:
+    """Surrounding vehicles as arrays of equal length ``n`` (the ego is not included).
+
+    :param x: world x of each vehicle's geometric centre (m)
+    :param y: world y of each vehicle's geometric centre (m)
+    :param heading: world heading (rad, counter-clockwise from +x)
+    :param speed: longitudinal speed (m/s)
+    :param length: body length (m)
+    :param width: body width (m)
+    :param ids: stable integer id per vehicle (for tracking across steps; recycled vehicles get new ids)
+    :param kind: vehicle type index per vehicle (backend-defined, see the backend's ``VEHICLE_TYPES``)
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    kind: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    @classmethod
+    def empty(cls) -> TrafficState:
+        z = np.zeros(0, dtype=np.float64)
+        return cls(z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(0, np.int64), np.zeros(0, np.int64))
+
+
+@dataclass
+class EgoPose:
+    """What a backend needs to know about the ego to let traffic react to it.
+
+    :param x: world x of the ego's geometric centre (m)
+    :param y: world y of the ego's geometric centre (m)
+    :param heading: world heading (rad)
+    :param speed: longitudinal speed (m/s)
+    :param length: body length (m)
+    :param width: body width (m)
+    :param s: arc length of the ego along the road reference line (m)
+    :param d: signed lateral offset from the reference line (m, positive to the left)
+    """
+
+    x: float
+    y: float
+    heading: float
+    speed: float
+    length: float
+    width: float
+    s: float
+    d: float
+
+
+class TrafficBackend(abc.ABC):
+    """A simulator of the vehicles around the ego.
+
+    Life cycle: ``reset`` once per episode, then ``step`` once per env step, ``close`` at the end.
+    All randomness must come from the generator passed to ``reset`` so that a seed fixes an episode.
+    """
+
+    @abc.abstractmethod
+    def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
+        """Start a new episode around the ego and return the initial traffic."""
+
+    @abc.abstractmethod
+    def step(self, ego: EgoPose, dt: float) -> TrafficState:
+        """Advance the traffic by ``dt`` seconds given the ego's new pose and return the new traffic."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release simulator resources (processes, files)."""
