@@ -1,0 +1,164 @@
+"""Encoding Sum and Concatenation (ESC), the permutation-invariant state of E-DSAC (paper Sec. III-A).
+
+U_ESC(O; phi) = [sum_{x in X} h(x; phi)^T, x_else^T]^T  (paper eq. of U_ESC, with x_set = sum_x h(x; phi)).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from sb3_edsac.encoders.sets import canonical_order, check_distance_columns, check_set_space, gather_rows, real_mask
+
+__all__ = ["ESCExtractor", "InjectivityWarning", "feature_net"]
+
+POOLINGS = ("sum", "mean", "max")
+
+# Configurations (encoding_dim, set size, d1) already warned about: warn once per configuration and process,
+# not once per extractor (an SB3 policy builds up to four of them).
+_WARNED: set[tuple[int, int, int]] = set()
+
+
+class InjectivityWarning(UserWarning):
+    """``encoding_dim`` is below the paper's bound N * d1 + 1, so injectivity of ESC is not guaranteed."""
+
+
+def feature_net(in_dim: int, out_dim: int, net_arch: Sequence[int], activation_fn: type[nn.Module]) -> nn.Sequential:
+    """MLP with a linear output layer (the paper's feature NN h: 5 hidden x 128 GELU, linear output d3).
+
+    :param in_dim: input size (d1)
+    :param out_dim: output size (d3)
+    :param net_arch: hidden layer sizes
+    :param activation_fn: activation class for the hidden layers
+    :return: the network; it applies to any leading batch dimensions
+    """
+    layers: list[nn.Module] = []
+    last = in_dim
+    for width in net_arch:
+        layers += [nn.Linear(last, int(width)), activation_fn()]
+        last = int(width)
+    layers.append(nn.Linear(last, out_dim))  # linear output, as Lemma 1 (injectivity of ESC) requires
+    return nn.Sequential(*layers)
+
+
+class ESCExtractor(BaseFeaturesExtractor):
+    """ESC features extractor: a shared feature net h on every row, masked pooling, concatenation with ``ego``.
+
+    Input (see :mod:`sb3_edsac.encoders.sets`): ``vehicles`` ``(B, N_max, d1)``, ``mask`` ``(B, N_max)``,
+    ``ego`` ``(B, d2)``. Output: ``(B, encoding_dim + d2)`` = ``[x_set, x_else]`` (paper eq. of U_ESC).
+
+    - h runs on all rows of the batch in one call (``(B * N, d1)`` through the MLP).
+    - Padded rows are masked explicitly, before h (inputs set to zero, so inf/NaN padding cannot leak into
+      gradients) and after it (their encodings are excluded from the pooling): the output does not depend on
+      the contents of padded rows.
+    - ``pooling="sum"`` is the paper's x_set = sum_x h(x). It is permutation invariant up to the order of the
+      float additions (differences ~1e-6 relative in float32). ``"mean"`` divides by the number of real rows,
+      ``"max"`` takes the elementwise max over real rows; an empty set pools to zeros for all three.
+    - ``nearest_k=k`` encodes only the k nearest real rows (Euclidean distance over ``distance_columns``),
+      which is E-DSAC (M = 6) in the paper. The k rows are taken in the canonical order of
+      :func:`sb3_edsac.encoders.sets.canonical_order`, so in this mode the output is bit-for-bit invariant to
+      row order and padding position.
+
+    Lemma 1 of the paper (injectivity of ESC): if h is over-parameterised with a linear output layer and its output
+    size d3 >= N * d1 + 1 (N the largest set size), some parameters make U_ESC injective. An
+    :class:`InjectivityWarning` is raised once per configuration when ``encoding_dim`` is smaller
+    (N = ``min(nearest_k, N_max)`` with ``nearest_k``, else N_max).
+
+    :param observation_space: flat ``Dict`` set observation space
+    :param encoding_dim: output size d3 of h; default ``N_max * d1 + 1`` (121 for the paper's N = 20, d1 = 6)
+    :param net_arch: hidden layer sizes of h (paper: 5 x 128)
+    :param activation_fn: hidden activation of h (paper: GELU)
+    :param pooling: ``"sum"`` (paper), ``"mean"`` or ``"max"``
+    :param nearest_k: encode only the k nearest real rows (None: all rows)
+    :param distance_columns: the two row columns (m) the distance for ``nearest_k`` is computed over
+    :param vehicles_key: observation key of the rows
+    :param mask_key: observation key of the mask
+    :param ego_key: observation key of the ego/road vector
+    """
+
+    n_max: int
+    d1: int
+    d2: int
+    encoding_dim: int
+    pooling: str
+    nearest_k: int | None
+    distance_columns: tuple[int, int]
+    vehicles_key: str
+    mask_key: str
+    ego_key: str
+    h: nn.Sequential
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        encoding_dim: int | None = None,
+        net_arch: Sequence[int] = (128, 128, 128, 128, 128),
+        activation_fn: type[nn.Module] = nn.GELU,
+        pooling: str = "sum",
+        nearest_k: int | None = None,
+        distance_columns: Sequence[int] = (0, 1),
+        vehicles_key: str = "vehicles",
+        mask_key: str = "mask",
+        ego_key: str = "ego",
+    ) -> None:
+        info = check_set_space(observation_space, vehicles_key, mask_key, ego_key)
+        if pooling not in POOLINGS:
+            raise ValueError(f"pooling must be one of {POOLINGS}, got {pooling!r}")
+        if nearest_k is not None and (isinstance(nearest_k, bool) or int(nearest_k) != nearest_k or nearest_k < 1):
+            raise ValueError(f"nearest_k must be None or a positive int, got {nearest_k!r}")
+        set_size = info.n_max if nearest_k is None else min(int(nearest_k), info.n_max)
+        if encoding_dim is None:
+            encoding_dim = info.n_max * info.d1 + 1
+        if int(encoding_dim) != encoding_dim or encoding_dim < 1:
+            raise ValueError(f"encoding_dim must be a positive int, got {encoding_dim!r}")
+        encoding_dim = int(encoding_dim)
+        super().__init__(observation_space, features_dim=encoding_dim + info.d2)
+        self.n_max, self.d1, self.d2 = info.n_max, info.d1, info.d2
+        self.encoding_dim = encoding_dim
+        self.pooling = pooling
+        self.nearest_k = None if nearest_k is None else int(nearest_k)
+        self.distance_columns = check_distance_columns(distance_columns, info.d1)
+        self.vehicles_key, self.mask_key, self.ego_key = vehicles_key, mask_key, ego_key
+        self.h = feature_net(info.d1, encoding_dim, net_arch, activation_fn)
+
+        bound = set_size * info.d1 + 1
+        config = (encoding_dim, set_size, info.d1)
+        if encoding_dim < bound and config not in _WARNED:
+            _WARNED.add(config)
+            warnings.warn(
+                f"ESCExtractor: encoding_dim={encoding_dim} < N*d1+1 = {set_size}*{info.d1}+1 = {bound}. "
+                "Lemma 1 of the E-DSAC paper (injectivity of ESC) needs an over-parameterised feature net with a "
+                "linear output of size d3 >= N*d1+1; below it the sum encoding may map different vehicle sets "
+                "to the same state.",
+                InjectivityWarning,
+                stacklevel=2,
+            )
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        """Compute U_ESC.
+
+        :param observations: ``vehicles`` ``(B, N_max, d1)``, ``mask`` ``(B, N_max)``, ``ego`` ``(B, d2)``
+        :return: ``(B, encoding_dim + d2)`` features ``[x_set, x_else]``
+        """
+        real = real_mask(observations[self.mask_key])
+        # Explicit masking: padded contents never reach h (and no NaN gradients from inf padding).
+        rows = th.where(real.unsqueeze(-1), observations[self.vehicles_key], 0.0)
+        if self.nearest_k is not None:
+            k = min(self.nearest_k, self.n_max)
+            idx = canonical_order(rows, real, self.distance_columns)[:, :k]  # E-DSAC (M = k): the k nearest
+            rows, real = gather_rows(rows, idx), real.gather(1, idx)
+        enc = self.h(rows)  # (B, N, d3): h(x; phi) for every row in one batched call
+        keep = real.unsqueeze(-1)
+        if self.pooling == "max":
+            pooled = th.where(keep, enc, -th.inf).amax(dim=1)
+            x_set = th.where(keep.any(dim=1), pooled, 0.0)  # empty set -> zeros, not -inf
+        else:
+            x_set = th.where(keep, enc, 0.0).sum(dim=1)  # x_set = sum_{x in X} h(x; phi)  (paper eq. of x_set)
+            if self.pooling == "mean":
+                x_set = x_set / real.sum(dim=1, keepdim=True).clamp(min=1).to(x_set.dtype)
+        return th.cat([x_set, observations[self.ego_key]], dim=1)  # s = [x_set^T, x_else^T]^T
