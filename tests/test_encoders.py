@@ -54,6 +54,12 @@ def shuffle_rows(obs: dict[str, th.Tensor], gen: th.Generator, garbage: bool = T
     return {"vehicles": vehicles, "mask": mask, "ego": obs["ego"].clone()}
 
 
+def dict_space(vehicles_shape: tuple[int, ...], mask_shape: tuple[int, ...]) -> spaces.Dict:
+    return spaces.Dict(
+        {"vehicles": spaces.Box(-1, 1, vehicles_shape), "mask": spaces.Box(0, 1, mask_shape), "ego": spaces.Box(-1, 1, (3,))}
+    )
+
+
 EXTRACTORS = [
     (ESCExtractor, {"net_arch": (16, 16)}),
     (ESCExtractor, {"net_arch": (16,), "pooling": "mean"}),
@@ -141,7 +147,8 @@ def test_nearest_k_selects_the_nearest_rows():
     th.manual_seed(0)
     extractor = ESCExtractor(set_space(n_max=6, d1=3, d2=1), net_arch=(8,), nearest_k=2, encoding_dim=7)
     # distance over columns (0, 1): 5, 1, 3, padding (0 distance but not real), 2, 10
-    vehicles = th.tensor([[[3.0, 4.0, 1.0], [1.0, 0.0, 2.0], [0.0, -3.0, 3.0], [0.0, 0.0, 9.0], [0.0, 2.0, 4.0], [6.0, 8.0, 5.0]]])
+    rows = [[3.0, 4.0, 1.0], [1.0, 0.0, 2.0], [0.0, -3.0, 3.0], [0.0, 0.0, 9.0], [0.0, 2.0, 4.0], [6.0, 8.0, 5.0]]
+    vehicles = th.tensor([rows])
     mask = th.tensor([[1.0, 1.0, 1.0, 0.0, 1.0, 1.0]])
     obs = {"vehicles": vehicles, "mask": mask, "ego": th.zeros(1, 1)}
     with th.no_grad():
@@ -235,11 +242,11 @@ def test_custom_keys():
         (spaces.Box(-1, 1, (6, 4)), "Dict"),
         (spaces.Dict({"vehicles": spaces.Box(-1, 1, (6, 4)), "ego": spaces.Box(-1, 1, (3,))}), "'mask'"),
         (
-            spaces.Dict({"vehicles": spaces.Box(-1, 1, (24,)), "mask": spaces.Box(0, 1, (6,)), "ego": spaces.Box(-1, 1, (3,))}),
+            dict_space((24,), (6,)),
             r"'vehicles'.*rank 2.*\(24,\)",
         ),
         (
-            spaces.Dict({"vehicles": spaces.Box(-1, 1, (6, 4)), "mask": spaces.Box(0, 1, (5,)), "ego": spaces.Box(-1, 1, (3,))}),
+            dict_space((6, 4), (5,)),
             r"'mask'.*\(5,\).*\(6,\)",
         ),
         (
