@@ -1,0 +1,513 @@
+"""Distributional Soft Actor-Critic (DSAC-v1 and DSAC-T) as a Stable-Baselines3 off-policy algorithm.
+
+DSAC-v1: Duan et al., "Distributional Soft Actor-Critic: Off-Policy Reinforcement Learning for Addressing Value
+Estimation Errors", IEEE TNNLS 2021 (arXiv 2001.02811) -- the DSAC of the E-DSAC paper (arXiv 2109.05540).
+DSAC-T: Duan et al., "DSAC-T: Distributional Soft Actor-Critic with Three Refinements", arXiv 2310.05858.
+
+The formulas implemented are those of ``REFERENCE.md`` section 2; comments cite them.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import (
+    DictReplayBufferSamples,
+    GymEnv,
+    MaybeCallback,
+    ReplayBufferSamples,
+    Schedule,
+)
+from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+
+from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
+from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
+from sb3_edsac.schedules import as_schedule
+
+SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
+
+__all__ = ["DSAC", "VARIANTS"]
+
+#: Presets of the two published variants. Algorithm keys are constructor keywords (``None`` there means "take the
+#: preset"); ``policy`` keys go into ``policy_kwargs`` unless the user set them.
+VARIANTS: dict[str, dict[str, Any]] = {
+    # DSAC-v1 as used by the E-DSAC paper: one critic, sampled target for mean and std, fixed TD bound b = 10,
+    # standard-normal draw clipped to [-2, 2], smooth log-std bounds (-0.1, 4) critic / (-5, 1) actor (authors' code).
+    "v1": {
+        "mean_target": "sample",
+        "td_bound": 10.0,
+        "td_bound_coef": 3.0,
+        "sample_clip": 2.0,
+        "grad_scaling": False,
+        "grad_eps": 0.1,
+        "policy": {
+            "n_critics": 1,
+            "critic_std": "smooth_log_std",
+            "critic_log_std_bounds": (-0.1, 4.0),
+            "log_std_min": -5.0,
+            "log_std_max": 1.0,
+            "log_std_bound": "smooth",
+        },
+    },
+    # DSAC-T: twin critics, expected-value substitution for the mean, std target sampled from the critic with the
+    # smaller mean (draw clipped to [-3, 3]), adaptive TD bound 3 * sigma_bar, variance-based gradient scaling (eps 0.1).
+    "t": {
+        "mean_target": "expected",
+        "td_bound": "adaptive",
+        "td_bound_coef": 3.0,
+        "sample_clip": 3.0,
+        "grad_scaling": True,
+        "grad_eps": 0.1,
+        "policy": {
+            "n_critics": 2,
+            "critic_std": "softplus",
+            "log_std_min": -20.0,
+            "log_std_max": 0.5,
+            "log_std_bound": "clamp",
+        },
+    },
+}
+
+
+def _parse_auto_ent_coef(value: str) -> float:
+    """Initial alpha of ``"auto"`` (1.0) or ``"auto_<init>"``; anything else is an error naming the value."""
+    if value == "auto":
+        return 1.0
+    head, _, tail = value.partition("_")
+    try:
+        init = float(tail) if head == "auto" else float("nan")
+    except ValueError:
+        init = float("nan")
+    if not init > 0.0:
+        raise ValueError(f"ent_coef={value!r}: expected 'auto', 'auto_<init>' with init > 0, or a float")
+    return init
+
+
+class DSAC(OffPolicyAlgorithm):
+    """Distributional Soft Actor-Critic, variants DSAC-v1 (``variant="v1"``) and DSAC-T (``variant="t"``).
+
+    The critic learns a Gaussian soft-return distribution ``N(mu, sigma^2)`` (DSAC eq. 8). Each gradient step:
+
+    1. Target: ``a', log pi' ~ pi_target(s')``, ``(mu'_j, sigma'_j) = Z_target_j(s', a')``, ``z ~ clip(N(0, 1), +-c)``,
+       ``j* = argmin_j mu'_j`` (per sample), sampled target ``y_z = r + g (1 - d)(mu'_j* + z sigma'_j* - alpha log pi')``
+       and mean target ``y_q = y_z`` (v1) or ``r + g (1 - d)(min_j mu'_j - alpha log pi')`` (DSAC-T, expected value
+       substitution). ``g`` is ``gamma**n`` with n-step returns.
+    2. TD bound: ``y_b = sg(mu) + clip(y_z - sg(mu), -b, b)`` with fixed ``b`` (v1, default 10) or
+       ``b_i = td_bound_coef * sigma_bar_i`` (DSAC-T), ``sigma_bar_i`` the EMA (rate ``tau_b``) of critic i's
+       batch-mean sigma.
+    3. Critic loss (v1, DSAC eq. 12 with the bound): ``mean[(mu - y_q)^2 / (2 sg(sigma)^2) + (sg(mu) - y_b)^2 /
+       (2 sigma^2) + log sigma]``; with ``grad_scaling`` (DSAC-T eq. 22-23) a surrogate whose gradients are
+       ``dL/dmu = -(sigma_bar^2 + eps)(y_q - mu) / (sigma^2 + eps)`` and
+       ``dL/dsigma = -(sigma_bar^2 + eps)((mu - y_b)^2 - sigma^2) / (sigma^3 + eps)``.
+    4. Every ``policy_delay`` critic updates: actor loss ``mean[alpha log pi(a|s) - min_i mu_i(s, a)]``, entropy
+       coefficient loss ``-log alpha (sg(log pi) + target_entropy)``, Polyak update of the target critic and actor.
+
+    ``train/critic_loss`` is always the true Gaussian NLL of the sampled target under the current critic (the DSAC-T
+    surrogate's value is not an NLL); the optimised objective is ``train/critic_objective``.
+
+    :param policy: the policy model to use (``"MlpPolicy"``, ``"CnnPolicy"``, ``"MultiInputPolicy"`` or a class)
+    :param env: the environment to learn from (if registered in Gym, can be str)
+    :param variant: ``"v1"`` (DSAC of the E-DSAC paper) or ``"t"`` (DSAC-T); presets in :data:`VARIANTS`, every knob
+        below overrides its preset
+    :param learning_rate: default learning rate of every optimizer: a float, a callable of the remaining progress
+        (1 -> 0), ``"lin_<v>"`` or ``"cos_<start>_<end>"``
+    :param actor_learning_rate: learning rate of the actor (default: ``learning_rate``), same forms
+    :param critic_learning_rate: learning rate of the critic heads (default: ``learning_rate``), same forms
+    :param encoder_learning_rate: learning rate of the critic's features extractor, i.e. the shared encoder with
+        ``share_features_extractor=True`` (default: ``critic_learning_rate``), same forms
+    :param ent_coef_learning_rate: learning rate of the entropy coefficient (default: ``learning_rate``), same forms
+    :param buffer_size: size of the replay buffer (transitions)
+    :param learning_starts: how many steps to collect before learning starts
+    :param batch_size: minibatch size of each gradient update
+    :param tau: Polyak coefficient of the target networks (critic, actor and, when shared, the encoder)
+    :param gamma: discount factor
+    :param train_freq: update the model every ``train_freq`` steps, or ``(n, "step" | "episode")``
+    :param gradient_steps: gradient steps per rollout (``-1``: as many as environment steps); the policy delay counts
+        individual gradient steps, so it stays correct for any value
+    :param action_noise: optional action noise for exploration
+    :param replay_buffer_class: replay buffer class (auto-selected if ``None``)
+    :param replay_buffer_kwargs: keyword arguments of the replay buffer
+    :param optimize_memory_usage: memory-efficient replay buffer variant
+    :param n_steps: n-step returns (the buffer's per-sample discounts ``gamma**n`` replace ``gamma`` in the targets)
+    :param ent_coef: entropy coefficient alpha: ``"auto"`` (learned from 1.0), ``"auto_<init>"`` (learned from
+        ``init``; DSAC-T's authors start at e: ``"auto_2.718"``) or a float (fixed)
+    :param target_entropy: target entropy of the learned alpha (``"auto"``: ``-dim(action)``)
+    :param policy_delay: critic updates per actor / alpha / target update (m = 2 in both papers)
+    :param tau_b: EMA rate of ``sigma_bar`` (default: ``tau``)
+    :param mean_target: ``"sample"`` (v1) or ``"expected"`` (DSAC-T) target for the mean
+    :param td_bound: fixed TD bound ``b`` (float, v1: 10) or ``"adaptive"`` (``td_bound_coef * sigma_bar``, DSAC-T)
+    :param td_bound_coef: factor of the adaptive bound (3 in DSAC-T)
+    :param sample_clip: clip of the standard-normal draw of the sampled target (v1: 2, DSAC-T: 3)
+    :param grad_scaling: DSAC-T's variance-based critic gradient adjustment (else the v1 NLL loss)
+    :param grad_eps: epsilon of the gradient adjustment (0.1)
+    :param use_sde: not supported (raises): gSDE noise would have to be shared with the target policy
+    :param stats_window_size: window size of the rollout logging (episodes)
+    :param tensorboard_log: tensorboard log folder (None: no tensorboard)
+    :param policy_kwargs: keyword arguments of the policy (see :class:`~sb3_edsac.dsac.policies.DSACPolicy`);
+        they override the variant's policy preset
+    :param verbose: 0 no output, 1 info, 2 debug
+    :param seed: seed of the pseudo random generators
+    :param device: torch device (``"auto"``: GPU if available)
+    :param _init_setup_model: build the networks at creation
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: DSACPolicy
+    actor: DSACActor
+    actor_target: DSACActor
+    critic: GaussianCritic
+    critic_target: GaussianCritic
+    variant: str
+    mean_target: str
+    td_bound: float | str
+    td_bound_coef: float
+    sample_clip: float
+    grad_scaling: bool
+    grad_eps: float
+    policy_delay: int
+    tau_b: float
+
+    def __init__(
+        self,
+        policy: str | type[DSACPolicy],
+        env: GymEnv | str,
+        variant: str = "t",
+        learning_rate: float | str | Schedule = 3e-4,
+        actor_learning_rate: float | str | Schedule | None = None,
+        critic_learning_rate: float | str | Schedule | None = None,
+        encoder_learning_rate: float | str | Schedule | None = None,
+        ent_coef_learning_rate: float | str | Schedule | None = None,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_entropy: str | float = "auto",
+        policy_delay: int = 2,
+        tau_b: float | None = None,
+        mean_target: str | None = None,
+        td_bound: float | str | None = None,
+        td_bound_coef: float | None = None,
+        sample_clip: float | None = None,
+        grad_scaling: bool | None = None,
+        grad_eps: float | None = None,
+        use_sde: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"variant={variant!r}: expected one of {sorted(VARIANTS)}")
+        if use_sde:
+            raise ValueError(
+                "use_sde=True: DSAC does not support gSDE (the target policy would need the online policy's noise "
+                "matrix); use action_noise or the default Gaussian exploration"
+            )
+        preset = VARIANTS[variant]
+        policy_kwargs = dict(policy_kwargs or {})
+        for key, value in preset["policy"].items():
+            policy_kwargs.setdefault(key, value)
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate,  # type: ignore[arg-type]
+            buffer_size,
+            learning_starts,
+            batch_size,
+            tau,
+            gamma,
+            train_freq,
+            gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            use_sde=False,
+            sde_support=False,
+            supported_action_spaces=(spaces.Box,),
+            support_multi_env=True,
+        )
+        self.variant = variant
+
+        def pick(name: str, value: Any) -> Any:
+            return preset[name] if value is None else value
+
+        self.mean_target = pick("mean_target", mean_target)
+        self.td_bound = pick("td_bound", td_bound)
+        self.td_bound_coef = float(pick("td_bound_coef", td_bound_coef))
+        self.sample_clip = float(pick("sample_clip", sample_clip))
+        self.grad_scaling = bool(pick("grad_scaling", grad_scaling))
+        self.grad_eps = float(pick("grad_eps", grad_eps))
+        self.policy_delay = policy_delay
+        self.tau_b = float(tau if tau_b is None else tau_b)
+        self.actor_learning_rate = actor_learning_rate
+        self.critic_learning_rate = critic_learning_rate
+        self.encoder_learning_rate = encoder_learning_rate
+        self.ent_coef_learning_rate = ent_coef_learning_rate
+        self._check_arguments()
+
+        self.target_entropy = target_entropy
+        self.log_ent_coef: th.Tensor | None = None
+        self.ent_coef = ent_coef
+        self.ent_coef_optimizer: th.optim.Adam | None = None
+
+        if _init_setup_model:
+            self._setup_model()
+
+    def _check_arguments(self) -> None:
+        if self.mean_target not in ("sample", "expected"):
+            raise ValueError(f"mean_target={self.mean_target!r}: expected 'sample' or 'expected'")
+        if isinstance(self.td_bound, str):
+            if self.td_bound != "adaptive":
+                raise ValueError(f"td_bound={self.td_bound!r}: expected a positive float or 'adaptive'")
+        elif not float(self.td_bound) > 0:
+            raise ValueError(f"td_bound={self.td_bound!r}: a fixed TD bound must be > 0")
+        if not self.td_bound_coef > 0:
+            raise ValueError(f"td_bound_coef={self.td_bound_coef}: must be > 0")
+        if not self.sample_clip > 0:
+            raise ValueError(f"sample_clip={self.sample_clip}: must be > 0")
+        if not self.grad_eps >= 0:
+            raise ValueError(f"grad_eps={self.grad_eps}: must be >= 0")
+        if not (isinstance(self.policy_delay, int | np.integer) and self.policy_delay >= 1):
+            raise ValueError(f"policy_delay={self.policy_delay!r}: must be an integer >= 1")
+        if not 0.0 < self.tau_b <= 1.0:
+            raise ValueError(f"tau_b={self.tau_b}: must be in (0, 1]")
+
+    def _setup_lr_schedule(self) -> None:
+        # One schedule per optimizer group; strings such as "cos_8e-5_4e-5" are accepted everywhere.
+        self.lr_schedule = as_schedule(self.learning_rate, "learning_rate")  # type: ignore[arg-type]
+        critic = (
+            self.lr_schedule
+            if self.critic_learning_rate is None
+            else as_schedule(self.critic_learning_rate, "critic_learning_rate")
+        )
+        self.lr_schedules: dict[str, Schedule] = {
+            "actor": self.lr_schedule
+            if self.actor_learning_rate is None
+            else as_schedule(self.actor_learning_rate, "actor_learning_rate"),
+            "critic": critic,
+            "encoder": critic
+            if self.encoder_learning_rate is None
+            else as_schedule(self.encoder_learning_rate, "encoder_learning_rate"),
+            "ent_coef": self.lr_schedule
+            if self.ent_coef_learning_rate is None
+            else as_schedule(self.ent_coef_learning_rate, "ent_coef_learning_rate"),
+        }
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._create_aliases()
+        self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
+        self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
+        self.actor_batch_norm_stats = get_parameters_by_name(self.actor, ["running_"])
+        self.actor_batch_norm_stats_target = get_parameters_by_name(self.actor_target, ["running_"])
+        self._actor_polyak = self.policy.actor_polyak_pairs()
+
+        if self.target_entropy == "auto":
+            self.target_entropy = float(-np.prod(self.env.action_space.shape).astype(np.float32))  # type: ignore[union-attr]
+        else:
+            self.target_entropy = float(self.target_entropy)
+
+        if isinstance(self.ent_coef, str) and self.ent_coef.startswith("auto"):
+            init_value = _parse_auto_ent_coef(self.ent_coef)
+            # Optimise log(alpha), as SB3 (https://github.com/rail-berkeley/softlearning/issues/37).
+            self.log_ent_coef = th.log(th.ones(1, device=self.device) * init_value).requires_grad_(True)
+            self.ent_coef_optimizer = th.optim.Adam(
+                [{"params": [self.log_ent_coef], "name": "ent_coef"}], lr=self.lr_schedules["ent_coef"](1)
+            )
+        else:
+            try:
+                value = float(self.ent_coef)
+            except ValueError as e:
+                raise ValueError(f"ent_coef={self.ent_coef!r}: expected 'auto', 'auto_<init>' or a float") from e
+            self.ent_coef_tensor = th.tensor(value, device=self.device)
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.actor_target = self.policy.actor_target
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def _optimizers(self) -> list[th.optim.Optimizer]:
+        optimizers: list[th.optim.Optimizer] = [self.actor.optimizer, self.critic.optimizer]
+        if self.ent_coef_optimizer is not None:
+            optimizers.append(self.ent_coef_optimizer)
+        return optimizers
+
+    def _update_learning_rate(self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer) -> None:
+        """Set every parameter group's rate from its own schedule (actor, critic, encoder, ent_coef)."""
+        progress = self._current_progress_remaining
+        self.logger.record("train/learning_rate", self.lr_schedule(progress))
+        if not isinstance(optimizers, list):
+            optimizers = [optimizers]
+        for optimizer in optimizers:
+            for group in optimizer.param_groups:
+                name = group.get("name")
+                schedule = self.lr_schedules.get(name, self.lr_schedule) if name else self.lr_schedule
+                group["lr"] = schedule(progress)
+        for name, schedule in self.lr_schedules.items():
+            self.logger.record(f"train/lr_{name}", schedule(progress))
+
+    def _td_bound(self) -> th.Tensor | float:
+        if self.td_bound == "adaptive":
+            return self.td_bound_coef * self.critic.sigma_bar  # (n_critics,), DSAC-T: b_i = 3 sigma_bar_i
+        return float(self.td_bound)
+
+    @th.no_grad()
+    def _targets(
+        self, data: ReplayBufferSamples | DictReplayBufferSamples, ent_coef: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Sampled target ``y_z`` and mean target ``y_q``, each ``(batch, 1)`` (see the class docstring, step 1)."""
+        discounts = data.discounts if data.discounts is not None else self.gamma
+        # Target policy and target critic (theta', omega' and, with a shared encoder, phi').
+        next_features = self.critic_target.features(data.next_observations)
+        shared = self.policy.share_features_extractor
+        actor_next_features = next_features if shared else self.actor_target.features(data.next_observations)
+        next_actions, next_log_prob = self.actor_target.action_log_prob_from_features(actor_next_features)
+        mu_next, sigma_next = self.critic_target.from_features(next_features, next_actions)
+        idx = th.argmin(mu_next, dim=1, keepdim=True)  # the critic with the smaller mean, per sample (DSAC-T)
+        mu_sel = mu_next.gather(1, idx)
+        sigma_sel = sigma_next.gather(1, idx)
+        z = th.randn_like(mu_sel).clamp_(-self.sample_clip, self.sample_clip)
+        soft = -ent_coef * next_log_prob.reshape(-1, 1)
+        not_done = (1.0 - data.dones) * discounts
+        y_z = data.rewards + not_done * (mu_sel + z * sigma_sel + soft)
+        if self.mean_target == "expected":
+            return y_z, data.rewards + not_done * (mu_sel + soft)
+        return y_z, y_z
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self._optimizers())
+        shared = self.policy.share_features_extractor
+        logs: dict[str, list[float]] = {
+            k: []
+            for k in ("critic_loss", "critic_objective", "actor_loss", "ent_coef", "ent_coef_loss", "q_mean", "sigma_mean")
+        }
+        clip_fractions: list[th.Tensor] = []
+        critic_params = list(self.critic.parameters())
+
+        for _ in range(gradient_steps):
+            # Count inside the loop so the delay is right for any gradient_steps (TD3 does the same).
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            ent_coef = th.exp(self.log_ent_coef.detach()) if self.log_ent_coef is not None else self.ent_coef_tensor
+
+            y_z, y_q = self._targets(data, ent_coef)
+
+            features = self.critic.features(data.observations)
+            mu, sigma = self.critic.from_features(features, data.actions)  # (batch, n_critics)
+            self.critic.update_sigma_bar(sigma, self.tau_b)
+            mu_d, sigma_d = mu.detach(), sigma.detach()
+            y_b, clipped = bounded_target(y_z, mu, self._td_bound())
+            clip_fractions.append(clipped.float().mean())
+            objective = critic_objective(mu, sigma, y_q, y_b, self.grad_scaling, self.critic.sigma_bar, self.grad_eps)
+
+            self.critic.optimizer.zero_grad()
+            objective.backward()
+            self.critic.optimizer.step()
+
+            logs["critic_loss"].append(gaussian_nll(y_z, mu_d, sigma_d).item())
+            logs["critic_objective"].append(objective.item())
+            logs["q_mean"].append(mu_d.mean().item())
+            logs["sigma_mean"].append(sigma_d.mean().item())
+            logs["ent_coef"].append(float(ent_coef))
+
+            if self._n_updates % self.policy_delay == 0:
+                # Policy update: s = U(O; phi) is fixed (detached) when the critic owns the encoder (E-DSAC).
+                actor_features = features.detach() if shared else self.actor.features(data.observations)
+                actions_pi, log_prob = self.actor.action_log_prob_from_features(actor_features)
+                log_prob = log_prob.reshape(-1, 1)
+                for p in critic_params:  # no gradient into the critic from the actor loss
+                    p.requires_grad_(False)
+                mu_pi, _ = self.critic.from_features(features.detach(), actions_pi)
+                for p in critic_params:
+                    p.requires_grad_(True)
+                actor_loss = (ent_coef * log_prob - mu_pi.min(dim=1, keepdim=True).values).mean()
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                logs["actor_loss"].append(actor_loss.item())
+
+                if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
+                    ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
+                    self.ent_coef_optimizer.zero_grad()
+                    ent_coef_loss.backward()
+                    self.ent_coef_optimizer.step()
+                    logs["ent_coef_loss"].append(ent_coef_loss.item())
+
+                # Targets: critic (with the encoder phi' once) and policy, then batch-norm statistics.
+                polyak_update(critic_params, self.critic_target.parameters(), self.tau)
+                polyak_update(self._actor_polyak[0], self._actor_polyak[1], self.tau)
+                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in logs.items():
+            if values:
+                self.logger.record(f"train/{key}", float(np.mean(values)))
+        if clip_fractions:
+            self.logger.record("train/td_clip_fraction", th.stack(clip_fractions).mean().item())
+        for i, value in enumerate(self.critic.sigma_bar.tolist()):
+            self.logger.record(f"train/running_sigma_{i}", value)
+
+    def learn(
+        self: SelfDSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "DSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfDSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "actor", "actor_target", "critic", "critic_target", "_actor_polyak"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
+        if self.ent_coef_optimizer is not None:
+            saved_pytorch_variables = ["log_ent_coef"]
+            state_dicts.append("ent_coef_optimizer")
+        else:
+            saved_pytorch_variables = ["ent_coef_tensor"]
+        return state_dicts, saved_pytorch_variables

@@ -1,0 +1,40 @@
+"""Tiny real environments shared by the tests (no mocks)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class TargetDictEnv(gym.Env):
+    """A 2-key Dict-observation task: reward is ``-|a - tanh(W x)|^2``; episodes of 20 steps.
+
+    Small and fast, with a learnable optimum, to exercise MultiInputPolicy / DictReplayBuffer paths.
+    """
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Dict(
+            {"pos": spaces.Box(-1.0, 1.0, (3,), np.float32), "vel": spaces.Box(-1.0, 1.0, (2,), np.float32)}
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._w = np.array([[0.5, -0.3, 0.2, 0.1, 0.0], [0.0, 0.4, -0.5, 0.3, 0.2]], dtype=np.float32)
+        self._t = 0
+        self._obs: dict[str, np.ndarray] = {}
+
+    def _draw(self) -> dict[str, np.ndarray]:
+        x = self.np_random.uniform(-1, 1, 5).astype(np.float32)
+        return {"pos": x[:3], "vel": x[3:]}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._t = 0
+        self._obs = self._draw()
+        return self._obs, {}
+
+    def step(self, action):
+        x = np.concatenate([self._obs["pos"], self._obs["vel"]])
+        reward = -float(np.sum((np.asarray(action) - np.tanh(self._w @ x)) ** 2))
+        self._t += 1
+        self._obs = self._draw()
+        return self._obs, reward, False, self._t >= 20, {}
