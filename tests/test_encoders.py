@@ -285,3 +285,23 @@ def test_bad_arguments_raise():
         FixedPermutationExtractor(space, virtual_vehicle=[1.0, 2.0])
     with pytest.raises(ValueError, match="must differ"):
         check_set_space(space, "vehicles", "vehicles", "ego")
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs"), [(ESCExtractor, {"net_arch": (8,), "nearest_k": 3}), (FixedPermutationExtractor, {"k": 3})]
+)
+def test_ties_in_distance_are_broken_permutation_invariantly(cls, kwargs):
+    # Six real rows at distance 5 (the k = 3 cut falls inside the tie), two duplicates, plus padding.
+    th.manual_seed(0)
+    rows = [[3.0, 4.0, 1.0], [4.0, 3.0, 1.0], [-3.0, 4.0, 2.0], [5.0, 0.0, 0.0], [0.0, -5.0, 1.0], [3.0, 4.0, 1.0]]
+    vehicles = th.zeros(1, 8, 3)
+    vehicles[0, :6] = th.tensor(rows)
+    obs = {"vehicles": vehicles, "mask": th.tensor([[1.0] * 6 + [0.0] * 2]), "ego": th.zeros(1, 2)}
+    extractor = cls(set_space(n_max=8, d1=3, d2=2), **kwargs)
+    gen = th.Generator().manual_seed(7)
+    with th.no_grad():
+        ref = extractor(obs)
+        for _ in range(10):
+            assert th.equal(extractor(shuffle_rows(obs, gen)), ref)
+    if cls is FixedPermutationExtractor:  # lexicographic by column 0 among equal distances
+        assert th.equal(ref[0, :9], th.tensor([-3.0, 4.0, 2.0, 0.0, -5.0, 1.0, 3.0, 4.0, 1.0]))
