@@ -215,6 +215,8 @@ class SumoTraffic(TrafficBackend):
             self._populate(ego)
             self._add_ego(ego)
             lib.simulationStep()
+            if self.ego_mode == "external":
+                lib.vehicle.setPreviousSpeed(EGO_ID, max(float(ego.speed), 0.0))
             return self._after_step(ego)
         except (lib.TraCIException, lib.FatalTraCIError) as exc:
             self._needs_restart = True
@@ -236,6 +238,8 @@ class SumoTraffic(TrafficBackend):
             if self.ego_mode == "external":
                 self._push_ego(ego)
             lib.simulationStep()
+            if self.ego_mode == "external":  # else followers read the lane-position-implied speed (sumo.md 2.1)
+                lib.vehicle.setPreviousSpeed(EGO_ID, max(float(ego.speed), 0.0))
             self._steps += 1
             if self._steps % self.recycle_every == 0:
                 self._recycle(self.ego_s(ego))

@@ -1,0 +1,202 @@
+"""The SUMO traffic backend on real libsumo: session guard, binary discovery, network cache, ego coupling, faults.
+
+Tiny scenes (a 4 km road, <= 40 vehicles, <= 300 steps). Every test closes its simulation (libsumo: one per process).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+from edsac_envs.core.road import Road
+from edsac_envs.traffic.base import EgoPose
+from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic, TrafficMix
+from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, NetworkSpec, build_network
+from edsac_envs.traffic.sumo_session import SumoInstanceError, SumoNotFoundError, SumoSession, find_sumo
+
+MIX = TrafficMix((0.3, 0.3, 0.15, 0.15, 0.1), max_lane=(3, 3, 3, 1, 3))
+
+
+@pytest.fixture(scope="module")
+def road() -> Road:
+    return Road([(800.0, 0.0), (1200.0, 1 / 1500.0), (800.0, 0.0), (1200.0, -1 / 2000.0)], sample_spacing=1.0)
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> str:
+    return str(tmp_path_factory.mktemp("sumo_cache"))
+
+
+@pytest.fixture(scope="module")
+def network(road: Road, cache_dir: str):
+    spec = NetworkSpec(road.reference_points(10.0), road.lane_width, tuple(road.speed_upper), tuple(road.speed_lower))
+    return build_network(spec, find_sumo(), DEFAULT_VEHICLE_TYPES, cache_dir=cache_dir)
+
+
+def make_backend(network, n_vehicles: int = 30, **kw) -> SumoTraffic:
+    return SumoTraffic(SumoSession(find_sumo()), network, MIX, n_vehicles=n_vehicles, window_behind=400.0,
+                       window_ahead=400.0, **kw)
+
+
+def pose(road: Road, s: float, d: float, v: float) -> EgoPose:
+    x, y, h = road.to_world(s, d)
+    return EgoPose(float(x), float(y), float(h), v, 4.8, 1.85, s, d)
+
+
+def test_find_sumo_errors_name_the_key(tmp_path) -> None:
+    with pytest.raises(SumoNotFoundError, match="sumo_home"):
+        find_sumo(sumo_home=str(tmp_path / "nowhere"))
+    with pytest.raises(SumoNotFoundError, match="sumo_binary"):
+        find_sumo(sumo_binary=str(tmp_path / "no-sumo"))
+    paths = find_sumo()
+    assert os.path.isfile(paths.sumo_binary) and os.path.isfile(paths.netconvert)
+
+
+def test_network_cache_and_lane_centres(road: Road, network, cache_dir: str) -> None:
+    spec = NetworkSpec(road.reference_points(10.0), road.lane_width, tuple(road.speed_upper), tuple(road.speed_lower))
+    again = build_network(spec, find_sumo(), DEFAULT_VEHICLE_TYPES, cache_dir=cache_dir)
+    assert again.digest == network.digest and again.net_file == network.net_file
+    assert sorted(os.listdir(cache_dir)) == [network.digest]  # no temporary build folders left behind
+    other = NetworkSpec(spec.points, spec.lane_width, spec.lane_speed_max, spec.lane_speed_min, edge_length=300.0)
+    assert build_network(other, find_sumo(), cache_dir=cache_dir).digest != network.digest
+    # The SUMO lanes sit where the task core puts them (reference line = road centre line, spreadType="center").
+    session = SumoSession(find_sumo())
+    try:
+        session.start(["-n", network.net_file, "--no-step-log", "true"])
+        lane = session.libsumo.lane
+        for j in range(road.n_lanes):
+            shape = np.array(lane.getShape(f"e3_{j}"))
+            _, d = road.to_frenet(shape[:, 0], shape[:, 1])
+            np.testing.assert_allclose(d, road.lane_center(j), atol=0.02)
+            assert lane.getMaxSpeed(f"e3_{j}") == pytest.approx(road.speed_upper[j], abs=1e-3)
+        assert "truck" in lane.getDisallowed("e3_2") and "truck" not in lane.getDisallowed("e3_1")
+        assert "custom2" in lane.getDisallowed("e3_3") and "custom2" not in lane.getDisallowed("e3_2")
+    finally:
+        session.close()
+
+
+def test_second_instance_in_one_process_is_refused(network) -> None:
+    first, second = SumoSession(find_sumo()), SumoSession(find_sumo())
+    args = ["-n", network.net_file, "--no-step-log", "true"]
+    try:
+        first.start(args)
+        with pytest.raises(SumoInstanceError, match="one simulation per process"):
+            second.start(args)
+        first.close()
+        second.start(args)  # allowed once the first is closed
+        assert second.owns_simulation()
+    finally:
+        first.close()
+        second.close()
+    assert not SumoSession.active_in_process()
+
+
+def test_ego_pose_is_exact_and_traffic_arrays(road: Road, network) -> None:
+    be = make_backend(network)
+    try:
+        s, d, v = 1500.0, road.lane_center(1), 25.0
+        traffic = be.reset(road, pose(road, s, d, v), np.random.default_rng(0))
+        assert len(traffic) > 0
+        veh = be.session.libsumo.vehicle
+        for k in range(30):
+            s += v * 0.1
+            d = road.lane_center(1) + 1.5 * math.sin(k / 10)  # weave across the lane line
+            p = pose(road, s, d, v)
+            p.heading += 0.02
+            traffic = be.step(p, 0.1)
+            fx, fy = veh.getPosition("ego")
+            assert fx == pytest.approx(p.x + 2.4 * math.cos(p.heading), abs=1e-6)
+            assert fy == pytest.approx(p.y + 2.4 * math.sin(p.heading), abs=1e-6)
+            assert veh.getAngle("ego") == pytest.approx((90 - math.degrees(p.heading)) % 360, abs=1e-6)
+            assert veh.getSpeed("ego") == pytest.approx(v, abs=1e-6)  # setPreviousSpeed
+        # traffic arrays: centres, headings along the road, type sizes, within the context radius
+        ts, td = road.to_frenet(traffic.x, traffic.y)
+        assert np.all(np.hypot(traffic.x - p.x, traffic.y - p.y) < be.context_radius + 20)
+        assert np.all(np.abs(td) < road.half_width)
+        np.testing.assert_allclose(traffic.length, network.type_length[traffic.kind])
+        assert np.all(np.abs(np.angle(np.exp(1j * (traffic.heading - road.heading_at(ts))))) < 0.3)
+    finally:
+        be.close()
+
+
+def test_followers_brake_for_the_ego(road: Road, network) -> None:
+    be = make_backend(network, n_vehicles=0)
+    try:
+        s, d, v = 1200.0, road.lane_center(2), 30.0
+        be.reset(road, pose(road, s, d, v), np.random.default_rng(1))
+        be.insert(np.array([s - 60.0]), np.array([2]), np.array([1]), np.array([1.0]))  # car_m, desired 33 m/s
+        veh = be.session.libsumo.vehicle
+        veh.setLaneChangeMode("0", 0)  # it must follow, not overtake
+        speeds, gaps = [], []
+        for _ in range(200):
+            v = max(8.0, v - 0.3)  # the ego brakes at 3 m/s^2 down to 8 m/s
+            s += v * 0.1
+            traffic = be.step(pose(road, s, d, v), 0.1)
+            if len(traffic):
+                fs, _ = road.to_frenet(traffic.x, traffic.y)
+                gaps.append(float(s - fs[0]))
+                speeds.append(float(traffic.speed[0]))
+        assert speeds and min(speeds) < 10.0  # it slowed down with the ego ...
+        assert min(gaps) > 0.5 * (4.8 + 4.7)  # ... and never ran into it
+    finally:
+        be.close()
+
+
+def test_same_seed_same_traffic(road: Road, network) -> None:
+    be = make_backend(network, n_vehicles=40)
+    try:
+        runs = []
+        for seed in (3, 3, 4):
+            s, d, v = 2000.0, road.lane_center(1), 27.0
+            be.reset(road, pose(road, s, d, v), np.random.default_rng(seed))
+            for _ in range(60):
+                s += v * 0.1
+                traffic = be.step(pose(road, s, d, v), 0.1)
+            order = np.argsort(traffic.ids)
+            runs.append(np.stack([traffic.x[order], traffic.y[order], traffic.speed[order]]))
+        assert runs[0].shape == runs[1].shape and np.array_equal(runs[0], runs[1])
+        assert runs[0].shape != runs[2].shape or not np.array_equal(runs[0], runs[2])
+    finally:
+        be.close()
+
+
+def test_recycling_keeps_the_window_populated(road: Road, network) -> None:
+    be = make_backend(network, n_vehicles=30)
+    try:
+        s, d, v = 500.0, road.lane_center(3), 33.0
+        be.reset(road, pose(road, s, d, v), np.random.default_rng(5))
+        veh = be.session.libsumo.vehicle
+        n0 = veh.getIDCount()
+        for _ in range(300):  # 1 km: more than the 400 m behind-window
+            s += v * 0.1
+            be.step(pose(road, s, d, v), 0.1)
+        xy = np.array([veh.getPosition(i) for i in veh.getIDList() if i != "ego"])
+        vs, _ = road.to_frenet(xy[:, 0], xy[:, 1])
+        assert veh.getIDCount() >= n0 - 3
+        assert np.all(vs > s - be.window_behind - 60.0)  # nothing lingers far behind (checked every second)
+        assert be._next_id > n0  # some were re-inserted with new ids
+    finally:
+        be.close()
+
+
+def test_forced_simulator_error_then_recovery(road: Road, network) -> None:
+    be = make_backend(network)
+    try:
+        s, d, v = 1000.0, road.lane_center(1), 25.0
+        be.reset(road, pose(road, s, d, v), np.random.default_rng(2))
+        be.session.libsumo.close()  # SUMO dies under the backend's feet
+        with pytest.raises(SumoSimulationError):
+            be.step(pose(road, s + 2.5, d, v), 0.1)
+        with pytest.raises(SumoSimulationError, match="failed state"):
+            be.step(pose(road, s + 5.0, d, v), 0.1)
+        traffic = be.reset(road, pose(road, s, d, v), np.random.default_rng(2))  # restarts SUMO
+        assert len(traffic) > 0
+        be.session.libsumo.vehicle.remove("ego")  # the ego vanishes: reported, not a crash
+        with pytest.raises(SumoSimulationError, match="ego"):
+            be.step(pose(road, s + 2.5, d, v), 0.1)
+        be.reset(road, pose(road, s, d, v), np.random.default_rng(2))
+        be.step(pose(road, s + 2.5, d, v), 0.1)
+    finally:
+        be.close()
