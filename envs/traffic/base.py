@@ -29,6 +29,9 @@ class TrafficState:
     :param width: body width (m)
     :param ids: stable integer id per vehicle (for tracking across steps; recycled vehicles get new ids)
     :param kind: vehicle type index per vehicle (backend-defined, see the backend's ``VEHICLE_TYPES``)
+    :param s: optional Frenet arc length of each centre along the road reference line (m); backends that simulate in
+        Frenet coordinates pass it so the task core skips the projection, others leave it ``None``
+    :param d: optional Frenet lateral offset of each centre (m, positive to the left); ``None`` together with ``s``
     """
 
     x: np.ndarray
@@ -39,6 +42,8 @@ class TrafficState:
     width: np.ndarray
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     kind: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    s: np.ndarray | None = None
+    d: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.x.shape[0])
