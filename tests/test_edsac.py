@@ -1,0 +1,152 @@
+"""E-DSAC: the encoder is trained by the critic loss only, its target moves once by tau, and saves are complete."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_edsac import DSAC, EDSAC, ESCExtractor, FixedPermutationExtractor
+from sb3_edsac.edsac import EDSACPolicy
+from sb3_edsac.toy_envs import SetToyEnv
+
+SMALL = dict(net_arch=[32, 32], features_extractor_kwargs=dict(net_arch=[32, 32]))
+
+
+def _env(n_envs: int = 1):
+    return make_vec_env(SetToyEnv, n_envs=n_envs, seed=0, env_kwargs=dict(n_max=6, d1=3, d2=2, max_steps=10))
+
+
+def _encoder(model) -> list[th.Tensor]:
+    return [p.detach().clone() for p in model.critic.features_extractor.parameters()]
+
+
+def _same(a: list[th.Tensor], b: list[th.Tensor]) -> bool:
+    return all(th.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_defaults_follow_table_ii():
+    model = EDSAC("MultiInputPolicy", _env())
+    assert model.variant == "v1" and model.batch_size == 256 and model.gamma == 0.99
+    assert model.tau == 0.001 and model.policy_delay == 2 and model.target_entropy == -2.0
+    assert isinstance(model.policy, EDSACPolicy) and model.policy.share_features_extractor
+    assert isinstance(model.critic.features_extractor, ESCExtractor)
+    assert model.critic.features_extractor is model.actor.features_extractor
+    assert model.lr_schedules["critic"](1.0) == pytest.approx(8e-5) and model.lr_schedules["critic"](0.0) == pytest.approx(
+        4e-5
+    )
+    assert model.lr_schedules["encoder"] is model.lr_schedules["critic"]
+    assert model.lr_schedules["actor"](1.0) == pytest.approx(5e-5) and model.lr_schedules["actor"](0.0) == pytest.approx(4e-5)
+    assert model.lr_schedules["ent_coef"](1.0) == pytest.approx(1e-4)
+    assert [m.out_features for m in model.actor.latent_pi if isinstance(m, th.nn.Linear)] == [128] * 5
+    assert isinstance(model.actor.latent_pi[1], th.nn.GELU)
+    # the encoder is in the critic optimizer (its own group), never in the actor's
+    encoder_ids = {id(p) for p in model.critic.features_extractor.parameters()}
+    actor_ids = {id(p) for g in model.actor.optimizer.param_groups for p in g["params"]}
+    critic_groups = {g["name"]: {id(p) for p in g["params"]} for g in model.critic.optimizer.param_groups}
+    assert not encoder_ids & actor_ids and critic_groups["encoder"] == encoder_ids
+
+
+def test_mlp_policy_is_refused():
+    with pytest.raises(ValueError, match="MlpPolicy"):
+        EDSAC("MlpPolicy", _env())
+
+
+def test_actor_only_update_leaves_the_encoder_unchanged():
+    # critic (and so encoder) rate 0, actor rate > 0: the actor changes, the encoder must not.
+    model = EDSAC(
+        "MultiInputPolicy",
+        _env(),
+        learning_rate=1e-3,
+        critic_learning_rate=0.0,
+        learning_starts=20,
+        policy_kwargs=SMALL,
+        seed=0,
+    )
+    model.learn(20)
+    encoder, actor = _encoder(model), [p.detach().clone() for p in model.actor.latent_pi.parameters()]
+    model.learn(20, reset_num_timesteps=False)
+    assert _same(encoder, _encoder(model))
+    assert not _same(actor, [p.detach() for p in model.actor.latent_pi.parameters()])
+
+
+def test_critic_update_changes_the_encoder():
+    model = EDSAC(
+        "MultiInputPolicy",
+        _env(),
+        learning_rate=1e-3,
+        actor_learning_rate=0.0,
+        learning_starts=20,
+        policy_kwargs=SMALL,
+        seed=0,
+    )
+    model.learn(20)
+    encoder = _encoder(model)
+    model.learn(20, reset_num_timesteps=False)
+    assert not _same(encoder, _encoder(model))
+
+
+def test_target_encoder_moves_by_tau_once():
+    model = EDSAC("MultiInputPolicy", _env(), learning_rate=1e-3, tau=0.1, learning_starts=10, policy_kwargs=SMALL, seed=0)
+    assert model.actor_target.features_extractor is model.critic_target.features_extractor
+    model.learn(11)  # _n_updates = 1: no target update yet
+    target_before = [p.detach().clone() for p in model.critic_target.features_extractor.parameters()]
+    model.learn(1, reset_num_timesteps=False)  # _n_updates = 2: critic step, then one Polyak update
+    online = _encoder(model)
+    target_after = [p.detach() for p in model.critic_target.features_extractor.parameters()]
+    for before, after, on in zip(target_before, target_after, online, strict=True):
+        assert th.allclose(after, 0.9 * before + 0.1 * on, atol=1e-7)
+    assert not _same(target_before, [t.clone() for t in target_after])
+
+
+def test_variant_t_and_nearest_k_run():
+    kwargs = dict(SMALL, features_extractor_kwargs=dict(net_arch=[16], nearest_k=3))
+    model = EDSAC("MultiInputPolicy", _env(2), variant="t", learning_starts=20, policy_kwargs=kwargs, seed=0)
+    model.learn(60)
+    assert model.critic.n_critics == 2 and model.critic.features_extractor.nearest_k == 3
+
+
+@pytest.mark.parametrize("extractor", [ESCExtractor, FixedPermutationExtractor])
+def test_dsac_with_set_extractors_through_policy_kwargs(extractor):
+    """DSAC + FixedPermutationExtractor is the paper's DSAC baseline; DSAC + shared ESC is E-DSAC's training rule."""
+    kwargs = dict(net_arch=[32], features_extractor_class=extractor, share_features_extractor=True)
+    if extractor is ESCExtractor:
+        kwargs["features_extractor_kwargs"] = dict(net_arch=[16])
+    model = DSAC("MultiInputPolicy", _env(), variant="v1", learning_starts=20, policy_kwargs=kwargs, seed=0)
+    model.learn(50)
+    assert isinstance(model.critic.features_extractor, extractor)
+    assert model.actor.detach_features
+
+
+def test_unshared_encoders_are_trained_by_their_own_losses():
+    kwargs = dict(SMALL, share_features_extractor=False)
+    model = EDSAC("MultiInputPolicy", _env(), learning_rate=1e-3, learning_starts=10, policy_kwargs=kwargs, seed=0)
+    assert model.actor.features_extractor is not model.critic.features_extractor
+    actor_enc = [p.detach().clone() for p in model.actor.features_extractor.parameters()]
+    critic_enc = _encoder(model)
+    model.learn(40)
+    assert not _same(actor_enc, [p.detach() for p in model.actor.features_extractor.parameters()])
+    assert not _same(critic_enc, _encoder(model))
+
+
+def test_save_load_round_trip_includes_the_encoder(tmp_path):
+    model = EDSAC("MultiInputPolicy", _env(), learning_rate=1e-3, learning_starts=20, policy_kwargs=SMALL, seed=0)
+    model.learn(60)
+    obs = model.get_env().reset()
+    actions = model.predict(obs, deterministic=True)[0]
+    model.save(tmp_path / "edsac.zip")
+    loaded = EDSAC.load(tmp_path / "edsac.zip", env=_env())
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], actions)
+    assert _same(_encoder(model), _encoder(loaded))
+    assert loaded.critic.features_extractor is loaded.actor.features_extractor  # sharing survives loading
+    assert loaded.actor_target.features_extractor is loaded.critic_target.features_extractor
+    assert _same(
+        [p.detach() for p in model.critic_target.features_extractor.parameters()],
+        [p.detach() for p in loaded.critic_target.features_extractor.parameters()],
+    )
+    loaded.learn(20)  # keeps training
+    policy_path = tmp_path / "policy.pth"
+    model.policy.save(policy_path)
+    policy = EDSACPolicy.load(policy_path)
+    np.testing.assert_array_equal(policy.predict(obs, deterministic=True)[0], actions)
