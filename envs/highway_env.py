@@ -1,0 +1,250 @@
+"""``edsac/Highway-v0``: the E-DSAC paper's four-lane highway task on highway-env's ``AbstractEnv`` (issue 4).
+
+The task core (:class:`~edsac_envs.core.task.DrivingTask`: road, dynamic bicycle ego, sensors, observation, reward,
+failures) is fed by the vectorised numpy IDM + MOBIL backend (:class:`~edsac_envs.traffic.idm_mobil.IDMMobilTraffic`).
+highway-env's hooks are kept (``default_config``, ``_reset``, ``_rewards`` -> ``info["rewards"]``, ``_reward``,
+``_is_terminated``, ``_is_truncated``, ``_info``), but ``configure`` deep-merges and rejects unknown keys
+(``edsac_envs.config.merge_config``), and ``step``/``reset``/``render`` are our own: highway-env's per-vehicle object
+simulation and its viewer (which needs its ``RoadNetwork``) would undo the vectorised design.
+
+Usage::
+
+    import gymnasium as gym, edsac_envs
+    env = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 30}}, render_mode="rgb_array")
+    obs, info = env.reset(seed=0, options={"start_lane": 0})
+
+Episode: at most ``max_episode_steps`` = 500 steps of 0.1 s (truncation); a failure gives ``failure_reward`` (-5000),
+``terminated=True`` and ``info["failure"]`` in {"collision", "off_road", "lane_change_too_soon"} (else ``None``).
+The episode is also truncated when the ego gets within ``traffic.window_ahead`` of the road's end.
+
+Decisions where the paper is silent (also see ``edsac_envs.core.task``):
+
+* the road is generated once from ``road.seed`` (default 0: the same 32 km highway every episode, like the paper's
+  single road section); ``road.seed=None`` draws a new road from the env's RNG at every reset; a given
+  ``road.curvature_profile`` ([[length_m, curvature_1_per_m], ...]) overrides generation;
+* the ego starts at a random arc length in [window_behind + 100 m, length - 3 km], in a random lane (``start_lane``
+  config key or ``reset(options={"start_lane": k})``), at a uniform speed within the lane's range (or
+  ``start_speed_kmh``), on the lane centre in steady-state cornering;
+* ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): the action is held for the frames in between, the
+  observation and reward are evaluated at policy steps only.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+from edsac_envs.config import merge_config
+from edsac_envs.core.road import Road
+from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
+from edsac_envs.traffic.base import TrafficBackend
+from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
+from gymnasium import spaces
+from highway_env.envs.common.abstract import AbstractEnv
+
+
+class EDSACHighwayEnv(AbstractEnv):
+    """The paper's multi-lane highway task with numpy IDM + MOBIL traffic.
+
+    :param config: config overrides (deep-merged into :meth:`default_config`; unknown keys raise ``KeyError``)
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    task: DrivingTask
+    backend: TrafficBackend
+    edsac_road: Road
+    _result: StepResult
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        self._road_key: str | None = None
+        self._renderer: Any = None
+        self.task = None  # type: ignore[assignment]
+        super().__init__(config=config, render_mode=render_mode)
+
+    # ------------------------------------------------------------------ config
+    @classmethod
+    def default_config(cls) -> dict:
+        """Defaults (units in comments). Nested sections are deep-merged; unknown keys raise ``KeyError``."""
+        cfg = super().default_config()
+        for key in ("observation", "action", "other_vehicles_type", "neighbour_vehicles_connected_lanes"):
+            cfg.pop(key, None)  # highway-env's factories are not used (custom spaces below)
+        cfg.update(
+            {
+                "simulation_frequency": 10,  # Hz, dt of the ego model and the traffic
+                "policy_frequency": 10,  # Hz
+                "max_episode_steps": 500,
+                "road": {
+                    "length": 32000.0,  # m
+                    "lanes_count": 4,
+                    "lane_width": 3.75,  # m
+                    "speed_ranges_kmh": [[60.0, 100.0], [80.0, 100.0], [90.0, 120.0], [100.0, 120.0]],  # lane 0 first
+                    "min_radius": 1500.0,  # m
+                    "max_radius": 6000.0,  # m
+                    "curvature_profile": None,  # [[length_m, curvature_1_per_m], ...] overrides generation
+                    "seed": 0,  # road generation seed; None = a new road from the env RNG every reset
+                },
+                "traffic": default_traffic_config(),
+                "start_lane": None,  # None = random
+                "start_speed_kmh": None,  # None = uniform in the start lane's range
+                "screen_width": 900,  # px
+                "screen_height": 300,  # px
+                "scaling": 4.0,  # px per m
+                "centering_position": [0.35, 0.5],
+                "show_sensors": True,
+            }
+        )
+        cfg.update(default_task_config())
+        return cfg
+
+    def configure(self, config: dict | None) -> None:
+        """Deep-merge ``config`` into the current config (``KeyError`` names any unknown key, nested ones too)."""
+        self.config = merge_config(self.config, config)
+
+    def define_spaces(self) -> None:
+        """Observation space per ``observation_mode``; action ``Box([-pi/9, -4], [pi/9, 2])`` = [dxi, acc_x_exp]."""
+        from edsac_envs.core.observation import observation_space
+
+        self.observation_space = observation_space(self.config["observation_mode"], int(self.config["max_observed_vehicles"]))
+        self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
+
+    # ------------------------------------------------------------------ scene
+    def _make_road(self) -> Road:
+        rc = self.config["road"]
+        kwargs = {
+            "n_lanes": int(rc["lanes_count"]),
+            "lane_width": float(rc["lane_width"]),
+            "speed_ranges_kmh": [tuple(r) for r in rc["speed_ranges_kmh"]],
+        }
+        if rc["curvature_profile"] is not None:
+            return Road([tuple(p) for p in rc["curvature_profile"]], **kwargs)  # type: ignore[arg-type]
+        rng = self.np_random if rc["seed"] is None else np.random.default_rng(int(rc["seed"]))
+        return Road.generate(rng, length=float(rc["length"]), min_radius=float(rc["min_radius"]),
+                             max_radius=float(rc["max_radius"]), **kwargs)  # type: ignore[arg-type]
+
+    def _reset(self) -> None:
+        """Build (or reuse) the road, the task and the traffic, then place the ego and the traffic."""
+        key = repr(self.config["road"])
+        if self._road_key != key or self.config["road"]["seed"] is None:
+            self.edsac_road = self._make_road()
+            self._road_key = key
+        road = self.edsac_road
+        self.task = DrivingTask(road, self.config)
+        if getattr(self, "backend", None) is not None:
+            self.backend.close()
+        self.backend = IDMMobilTraffic(self.config["traffic"])
+        rng = self.np_random
+        lane = self._start_lane
+        if lane is None:
+            lane = int(rng.integers(road.n_lanes))
+        if not 0 <= int(lane) < road.n_lanes:
+            raise ValueError(f"start_lane must be in [0, {road.n_lanes - 1}], got {lane}")
+        lo, hi = road.speed_range(int(lane))
+        v_kmh = self.config["start_speed_kmh"]
+        speed = float(rng.uniform(lo, hi)) if v_kmh is None else float(v_kmh) / 3.6
+        behind = float(self.config["traffic"]["window_behind"]) + 100.0
+        s_hi = max(road.length - 3000.0, behind + 1.0)
+        s = float(rng.uniform(behind, s_hi))
+        self.task.set_ego(s, float(road.lane_center(int(lane))), speed)
+        self.task.set_traffic(self.backend.reset(road, self.task.ego_pose(), rng))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Reset; ``options`` may hold ``"config"`` (merged first) and ``"start_lane"`` (this episode only)."""
+        super(AbstractEnv, self).reset(seed=seed, options=options)
+        options = dict(options or {})
+        unknown = set(options) - {"config", "start_lane"}
+        if unknown:
+            raise KeyError(f"unknown reset option(s) {sorted(unknown)} (known: config, start_lane)")
+        if "config" in options:
+            self.configure(options["config"])
+        self._start_lane = options.get("start_lane", self.config["start_lane"])
+        self.define_spaces()
+        self.time = self.steps = 0
+        self.done = False
+        self._reset()
+        self._result = self.task.evaluate(self.np_random, action=np.zeros(2))
+        obs = self._result.observation
+        info = self._info(obs, np.zeros(2, dtype=np.float32))
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    # ------------------------------------------------------------------ step
+    def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
+        """Clip the action (non-finite -> ``ValueError``), simulate, observe, reward, check failures."""
+        if self.task is None:
+            raise RuntimeError("call reset() before step()")
+        frames = max(int(self.config["simulation_frequency"] // self.config["policy_frequency"]), 1)
+        dt = 1.0 / float(self.config["simulation_frequency"])
+        applied = self.task.step(action, self.backend, dt, frames)
+        self.time += 1.0 / float(self.config["policy_frequency"])
+        self.steps += 1
+        self._result = self.task.evaluate(self.np_random)
+        obs = self._result.observation
+        reward = self._reward(applied)
+        terminated = self._is_terminated()
+        truncated = self._is_truncated()
+        info = self._info(obs, applied)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def _rewards(self, action: Any) -> dict[str, float]:
+        """The paper's reward terms of the last evaluated state: ``speed``, ``smooth``, ``rule``, ``safe``."""
+        return {k: float(v) for k, v in self._result.terms.items()}
+
+    def _reward(self, action: Any) -> float:
+        """failure_reward on failure, else the sum of the terms (paper eq. (reward_function))."""
+        return float(self._result.reward)
+
+    def _is_terminated(self) -> bool:
+        return self._result.failure is not None
+
+    def _is_truncated(self) -> bool:
+        end = self.edsac_road.length - float(self.config["traffic"]["window_ahead"])
+        return self.steps >= int(self.config["max_episode_steps"]) or self.task.s >= end
+
+    def _info(self, obs: Any, action: Any = None) -> dict:
+        """``rewards`` (per term), ``failure``, and diagnostics (speed m/s, lane, s m, observed count, action)."""
+        t = self.task
+        return {
+            "rewards": self._rewards(action),
+            "failure": self._result.failure,
+            "crashed": self._result.failure == "collision",
+            "speed": float(t.ego.u),
+            "lane": int(t.lane),
+            "s": float(t.s),
+            "t_lanekeep": float(t.t_lanekeep),
+            "observed": int(t.observed.size),
+            "action": np.asarray(action, dtype=np.float32) if action is not None else None,
+        }
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        """Top-down view around the ego: road, lanes, traffic, ego, observed vehicles (red) and sensor ranges."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from edsac_envs.rendering import Renderer
+
+            self._renderer = Renderer(self.config, human=self.render_mode == "human")
+        frame = self._renderer.draw(self.task)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if getattr(self, "backend", None) is not None:
+            self.backend.close()
+        super().close()
+
+    def __deepcopy__(self, memo: dict) -> EDSACHighwayEnv:
+        cls = self.__class__
+        result = cls.__new__(cls)
+        memo[id(self)] = result
+        for k, v in self.__dict__.items():
+            setattr(result, k, None if k in ("_renderer", "viewer") else copy.deepcopy(v, memo))
+        return result
