@@ -52,7 +52,8 @@ class ESCExtractor(BaseFeaturesExtractor):
     Input (see :mod:`sb3_edsac.encoders.sets`): ``vehicles`` ``(B, N_max, d1)``, ``mask`` ``(B, N_max)``,
     ``ego`` ``(B, d2)``. Output: ``(B, encoding_dim + d2)`` = ``[x_set, x_else]`` (paper eq. of U_ESC).
 
-    - h runs on all rows of the batch in one call (``(B * N, d1)`` through the MLP).
+    - h runs on the real rows of the whole batch in one call (``(R, d1)`` through the MLP, R = number of real
+      rows in the batch): padding costs no encoder work.
     - Padded rows are masked explicitly, before h (inputs set to zero, so inf/NaN padding cannot leak into
       gradients) and after it (their encodings are excluded from the pooling): the output does not depend on
       the contents of padded rows.
@@ -152,13 +153,18 @@ class ESCExtractor(BaseFeaturesExtractor):
             k = min(self.nearest_k, self.n_max)
             idx = canonical_order(rows, real, self.distance_columns)[:, :k]  # E-DSAC (M = k): the k nearest
             rows, real = gather_rows(rows, idx), real.gather(1, idx)
-        enc = self.h(rows)  # (B, N, d3): h(x; phi) for every row in one batched call
-        keep = real.unsqueeze(-1)
+        # h(x; phi) on the real rows only, all of them in one batched call: padded rows cost nothing, so the
+        # encoder's cost follows the number of observed vehicles, not N_max.
+        batch_idx, row_idx = real.nonzero(as_tuple=True)
+        enc = self.h(rows[batch_idx, row_idx])  # (R, d3)
+        batch = rows.shape[0]
         if self.pooling == "max":
-            pooled = th.where(keep, enc, -th.inf).amax(dim=1)
-            x_set = th.where(keep.any(dim=1), pooled, 0.0)  # empty set -> zeros, not -inf
+            index = batch_idx.unsqueeze(-1).expand(-1, self.encoding_dim)
+            pooled = enc.new_full((batch, self.encoding_dim), -th.inf).scatter_reduce(0, index, enc, "amax")
+            x_set = th.where(real.any(dim=1, keepdim=True), pooled, 0.0)  # empty set -> zeros, not -inf
         else:
-            x_set = th.where(keep, enc, 0.0).sum(dim=1)  # x_set = sum_{x in X} h(x; phi)  (paper eq. of x_set)
+            # x_set = sum_{x in X} h(x; phi)  (paper eq. of x_set)
+            x_set = enc.new_zeros((batch, self.encoding_dim)).index_add(0, batch_idx, enc)
             if self.pooling == "mean":
                 x_set = x_set / real.sum(dim=1, keepdim=True).clamp(min=1).to(x_set.dtype)
         return th.cat([x_set, observations[self.ego_key]], dim=1)  # s = [x_set^T, x_else^T]^T

@@ -1,0 +1,93 @@
+"""Gradient updates per second: E-DSAC (ESC over N_max = 20 rows) vs DSAC + FixedPermutationExtractor (k = 6) vs DSAC
+with a plain MLP on the same flattened input, same batch, same 5 x 128 GELU nets, measured in one run.
+
+The observation is the paper's shape (20 x 6 rows, mask, 20-d ego) from ``sb3_edsac.toy_envs.SetToyEnv``; the replay
+buffer is filled with the same random transitions for every model and ``model.train`` is timed directly, in
+interleaved rounds (median reported, ratios to DSAC-FP).
+
+    python benchmarks/encoder_speed.py --steps 200 --rounds 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch as th
+from _common import machine, write_json
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.torch_layers import CombinedExtractor
+
+from sb3_edsac import DSAC, EDSAC, FixedPermutationExtractor
+from sb3_edsac.toy_envs import SetToyEnv
+
+NET = [128] * 5
+
+
+def build(name: str, batch_size: int):
+    env = make_vec_env(SetToyEnv, n_envs=1, seed=0, env_kwargs=dict(n_max=20, d1=6, d2=20, min_vehicles=4))
+    common = dict(batch_size=batch_size, learning_starts=0, seed=0, variant="v1")
+    if name == "E-DSAC":
+        return EDSAC("MultiInputPolicy", env, **common)
+    kwargs = dict(net_arch=NET, activation_fn=th.nn.GELU, share_features_extractor=True)
+    if name == "DSAC-FP":
+        kwargs["features_extractor_class"] = FixedPermutationExtractor
+    elif name == "DSAC-MLP":
+        kwargs["features_extractor_class"] = CombinedExtractor
+    return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common)
+
+
+def fill(model, n: int) -> None:
+    rng = np.random.default_rng(0)
+    env = model.get_env()
+    obs = env.reset()
+    for _ in range(n):
+        action = rng.uniform(-1, 1, (1, 2)).astype(np.float32)
+        next_obs, reward, done, infos = env.step(action)
+        model.replay_buffer.add(obs, next_obs, action, reward, done, infos)
+        obs = next_obs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    names = ["DSAC-FP", "E-DSAC", "DSAC-MLP"]
+    models = {}
+    for name in names:
+        m = build(name, args.batch_size)
+        m.set_logger(configure(None, [""]))
+        fill(m, 2000)
+        m.train(gradient_steps=10, batch_size=args.batch_size)
+        models[name] = m
+    rates: dict[str, list[float]] = {n: [] for n in names}
+    for _ in range(args.rounds):
+        for name in names:
+            t0 = time.perf_counter()
+            models[name].train(gradient_steps=args.steps, batch_size=args.batch_size)
+            rates[name].append(args.steps / (time.perf_counter() - t0))
+    med = {n: statistics.median(r) for n, r in rates.items()}
+    result = {
+        "command": "python benchmarks/encoder_speed.py "
+        + f"--steps {args.steps} --rounds {args.rounds} --batch-size {args.batch_size}",
+        "machine": machine(),
+        "updates_per_s_median": med,
+        "updates_per_s_rounds": rates,
+        "ratio_to_dsac_fp": {n: med[n] / med["DSAC-FP"] for n in names},
+    }
+    path = write_json("encoder_speed.json", result)
+    print("| model | updates/s (median) | ratio to DSAC-FP |\n|---|---|---|")
+    for n in names:
+        print(f"| {n} | {med[n]:.1f} | {med[n] / med['DSAC-FP']:.2f}x |")
+    print(f"written {path}")
+
+
+if __name__ == "__main__":
+    main()
