@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 from edsac_envs.core.road import Road
 from edsac_envs.traffic.base import EgoPose
-from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic, TrafficMix
+from edsac_envs.traffic.idm_mobil import TYPE_LENGTH
+from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, NetworkSpec, build_network
 from edsac_envs.traffic.sumo_session import SumoInstanceError, SumoNotFoundError, SumoSession, find_sumo
-
-MIX = TrafficMix((0.3, 0.3, 0.15, 0.15, 0.1), max_lane=(3, 3, 3, 1, 3))
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +35,8 @@ def network(road: Road, cache_dir: str):
 
 
 def make_backend(network, n_vehicles: int = 30, **kw) -> SumoTraffic:
-    return SumoTraffic(SumoSession(find_sumo()), network, MIX, n_vehicles=n_vehicles, window_behind=400.0,
-                       window_ahead=400.0, **kw)
+    traffic = {"vehicles_count": n_vehicles, "window_behind": 400.0, "window_ahead": 400.0}
+    return SumoTraffic(SumoSession(find_sumo()), network, traffic, **kw)
 
 
 def pose(road: Road, s: float, d: float, v: float) -> EgoPose:
@@ -115,7 +114,10 @@ def test_ego_pose_is_exact_and_traffic_arrays(road: Road, network) -> None:
         ts, td = road.to_frenet(traffic.x, traffic.y)
         assert np.all(np.hypot(traffic.x - p.x, traffic.y - p.y) < be.context_radius + 20)
         assert np.all(np.abs(td) < road.half_width)
-        np.testing.assert_allclose(traffic.length, network.type_length[traffic.kind])
+        lo, hi = TYPE_LENGTH[traffic.kind].T  # per-vehicle sizes drawn from the numpy backend's ranges
+        assert np.all((traffic.length >= lo) & (traffic.length <= hi))
+        sumo_len = np.array([veh.getLength(str(i)) for i in traffic.ids])
+        np.testing.assert_allclose(traffic.length, sumo_len)
         assert np.all(np.abs(np.angle(np.exp(1j * (traffic.heading - road.heading_at(ts))))) < 0.3)
     finally:
         be.close()
@@ -126,7 +128,7 @@ def test_followers_brake_for_the_ego(road: Road, network) -> None:
     try:
         s, d, v = 1200.0, road.lane_center(2), 30.0
         be.reset(road, pose(road, s, d, v), np.random.default_rng(1))
-        be.insert(np.array([s - 60.0]), np.array([2]), np.array([1]), np.array([1.0]))  # car_m, desired 33 m/s
+        be.insert(np.array([s - 60.0]), np.array([2]), np.array([1]), np.array([4.7]), np.array([1.8]), np.array([33.0]))
         veh = be.session.libsumo.vehicle
         veh.setLaneChangeMode("0", 0)  # it must follow, not overtake
         speeds, gaps = [], []

@@ -1,9 +1,12 @@
 """SUMO through libsumo as a :class:`~edsac_envs.traffic.base.TrafficBackend` (REFERENCE.md section 6).
 
 Per episode (``reset``): the running simulation is reloaded (``libsumo.load`` with ``--seed`` drawn from the env's RNG,
-no new process), ``n_vehicles`` vehicles are inserted front-most first with ``departSpeed="max"`` (so all enter in
-the first step) at positions, lanes, types and speed factors drawn from the env's RNG in a window
-``[s_ego - window_behind, s_ego + window_ahead]`` around the ego, and the ego is added.
+no new process). The vehicles are drawn exactly as the numpy backend draws them (``IDMMobilTraffic.reset`` with the
+same ``traffic`` config and the env's RNG: slot grid in ``[s_ego - window_behind, s_ego + window_ahead]``, type mix,
+per-vehicle length/width, preferred speed within the lane's range) and inserted front-most first with
+``departSpeed="max"`` (so all enter in the first step). Each vehicle's preferred speed becomes its SUMO ``maxSpeed``
+with speedFactor 1, so its desired speed on a lane is ``min(v_pref, lane limit)`` as in the IDM backend; lanes whose
+minimum it cannot reach are closed to it through its vehicle class (sumo#15055, see ``sumo_network``).
 
 Per step (``step``), two ego modes:
 
@@ -35,37 +38,21 @@ from typing import Any
 import numpy as np
 
 from .base import EgoPose, TrafficBackend, TrafficState
+from .idm_mobil import TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, IDMMobilTraffic
 from .sumo_network import SLOW_CLASSES, SumoNetwork
 from .sumo_session import SumoSession
 
-__all__ = ["EgoReading", "SumoSimulationError", "SumoTraffic", "TrafficMix"]
+__all__ = ["EgoReading", "SumoSimulationError", "SumoTraffic"]
 
 # traci constants (traci.constants), inlined so this module imports without traci.
 _CMD_GET_VEHICLE_VARIABLE = 0xA4
 _VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_SPEED_LAT, _VAR_ACCELERATION, _VAR_TYPE = 0x40, 0x42, 0x43, 0x32, 0x72, 0x4F
 EGO_ID = "ego"
+_TRUCK = VEHICLE_TYPES.index("truck")
 
 
 class SumoSimulationError(RuntimeError):
     """SUMO failed during an episode (libsumo exception, teleport, lost ego); the episode must end."""
-
-
-@dataclass(frozen=True)
-class TrafficMix:
-    """How traffic is drawn: type shares, speed-factor spread and the per-type lane restrictions.
-
-    :param type_share: probability of each vehicle type (same order as the network's types), normalised here
-    :param speed_factor_mean: mean of the driver's speed factor (desired speed = factor x lane limit)
-    :param speed_factor_std: standard deviation of the speed factor
-    :param speed_factor_bounds: clipping bounds of the speed factor
-    :param max_lane: per type, the highest lane index it may use (trucks: right lanes only)
-    """
-
-    type_share: tuple[float, ...]
-    speed_factor_mean: float = 1.0
-    speed_factor_std: float = 0.08
-    speed_factor_bounds: tuple[float, float] = (0.8, 1.15)
-    max_lane: tuple[int, ...] = ()
 
 
 @dataclass
@@ -97,61 +84,49 @@ class SumoTraffic(TrafficBackend):
     """Traffic simulated by SUMO in a window around the ego (see the module docstring).
 
     :param session: the libsumo session (one per process)
-    :param network: the built network, types and routes
-    :param mix: how vehicles are drawn
-    :param n_vehicles: vehicles kept in the window
-    :param window_behind: window length behind the ego (m)
-    :param window_ahead: window length ahead of the ego (m)
+    :param network: the built network, types (``VEHICLE_TYPES`` order) and routes
+    :param traffic_config: the env's ``traffic`` section (``vehicles_count`` / ``vehicles_density``, ``window_behind``,
+        ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``ego_clearance``, ...), as for the numpy backend
     :param step_length: SUMO step (s); must equal the env's dt
-    :param context_radius: radius of the context subscription around the ego (m); cover the sensor ranges
+    :param context_radius: radius of the context subscription around the ego's front bumper (m); cover the sensors
     :param lateral_resolution: SL2015 sublane width (m); ``None`` = lane-granular SL2015 with continuous lane changes
         of ``lanechange_duration`` (2.7x faster, REFERENCE.md section 6)
     :param lanechange_duration: duration of a traffic lane change when ``lateral_resolution`` is ``None`` (s)
     :param recycle_every: steps between window checks
-    :param slot_length: insertion slot per lane (m); vehicles are drawn into distinct slots so they never overlap
     :param ego_mode: ``"external"`` (bicycle ego pushed into SUMO) or ``"sumo"`` (SUMO drives the ego)
     :param extra_args: additional SUMO command-line options
     """
 
-    VEHICLE_TYPES: list[str]
+    VEHICLE_TYPES: tuple[str, ...] = VEHICLE_TYPES
 
     def __init__(
         self,
         session: SumoSession,
         network: SumoNetwork,
-        mix: TrafficMix,
-        n_vehicles: int,
-        window_behind: float = 1000.0,
-        window_ahead: float = 1000.0,
+        traffic_config: dict[str, Any] | None = None,
         step_length: float = 0.1,
         context_radius: float = 130.0,
         lateral_resolution: float | None = None,
         lanechange_duration: float = 3.0,
         recycle_every: int = 10,
-        slot_length: float = 25.0,
         ego_mode: str = "external",
         extra_args: Sequence[str] = (),
     ) -> None:
         if ego_mode not in ("external", "sumo"):
             raise ValueError(f"ego_mode must be 'external' or 'sumo', got {ego_mode!r}")
-        n_types = len(network.type_ids)
-        if len(mix.type_share) != n_types:
-            raise ValueError(f"type_share needs {n_types} entries ({network.type_ids}), got {len(mix.type_share)}")
+        if tuple(network.type_ids) != VEHICLE_TYPES:
+            raise ValueError(f"the network's vehicle types {network.type_ids} must be {VEHICLE_TYPES} (in that order)")
         self.session = session
         self.net = network
-        self.mix = mix
-        self.VEHICLE_TYPES = list(network.type_ids)
-        self.n_vehicles = int(n_vehicles)
-        self.window_behind = float(window_behind)
-        self.window_ahead = float(window_ahead)
+        self.placer = IDMMobilTraffic(traffic_config)  # draws the initial traffic exactly as the numpy backend
+        self.config = self.placer.config
+        self.window_behind = float(self.config["window_behind"])
+        self.window_ahead = float(self.config["window_ahead"])
         self.step_length = float(step_length)
         self.context_radius = float(context_radius)
-        self.recycle_every = int(recycle_every)
-        self.slot_length = float(slot_length)
+        self.recycle_every = max(1, int(recycle_every))
         self.ego_mode = ego_mode
-        self._share = np.asarray(mix.type_share, dtype=np.float64) / np.sum(mix.type_share)
-        self._max_lane = np.asarray(mix.max_lane if mix.max_lane else [99] * n_types, dtype=np.int64)
-        self._lane_share: np.ndarray = np.zeros((0, n_types))  # (n_lanes, n_types), set at reset from the road
+        self.n_vehicles = 0
         args = ["-n", network.net_file, "-r", network.routes_file, "--step-length", f"{self.step_length}",
                 "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
                 "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
@@ -167,16 +142,19 @@ class SumoTraffic(TrafficBackend):
         self._rng: np.random.Generator | None = None
         self._steps = 0
         self._next_id = 0
-        self._kind_of = np.zeros(0, dtype=np.int64)  # kind per integer vehicle id
-        self._slow_lane: np.ndarray = np.zeros(0, dtype=np.int64)
+        # Per integer vehicle id: kind, length (m), width (m); grown as vehicles are inserted.
+        self._kind_of = np.zeros(0, dtype=np.int64)
+        self._length_of = np.zeros(0)
+        self._width_of = np.zeros(0)
         self._known: set[str] = set()
+        self._lc_locked = False
         self.sumo_collision = False
         self.ego_length = 4.8
         self.last_seed = -1
 
     # ------------------------------------------------------------------ lifecycle
     def sumo_args(self, seed: int) -> list[str]:
-        """The SUMO options of an episode with SUMO random seed ``seed``."""
+        """The SUMO options of an episode with SUMO random seed ``seed`` (without the binary)."""
         return [*self._base_args, "--seed", str(int(seed))]
 
     def mark_broken(self) -> None:
@@ -190,17 +168,15 @@ class SumoTraffic(TrafficBackend):
     def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
         """Reload SUMO with a seed from ``rng``, insert traffic around ``ego`` and return it after one SUMO step.
 
-        :param road: the task core's road (``to_frenet``, ``lane_index``, ``length``, ``n_lanes``, ``speed_upper``)
+        :param road: the task core's :class:`~edsac_envs.core.road.Road`
         :param ego: the ego's initial pose
         :param rng: the env's generator (every draw of the episode comes from it or from SUMO's ``--seed``)
         :raises SumoSimulationError: if SUMO fails even after a restart
         """
         self._road, self._rng = road, rng
-        allowed = self._max_lane[None, :] >= np.arange(road.n_lanes)[:, None]
-        share = self._share[None, :] * allowed
-        self._lane_share = share / np.maximum(share.sum(axis=1, keepdims=True), 1e-12)
         self.ego_length = float(ego.length)
         self.last_seed = int(rng.integers(0, 2**31 - 1))
+        self.placer.reset(road, ego, rng)  # the same draws as the numpy backend
         args = self.sumo_args(self.last_seed)
         lib = self.session.libsumo
         try:
@@ -212,12 +188,15 @@ class SumoTraffic(TrafficBackend):
             self._steps = 0
             self._next_id = 0
             self._known = set()
-            self._populate(ego)
+            self._lc_locked = False
+            p = self.placer
+            self.n_vehicles = int(p.n)
+            self.insert(p.s, p.lane, p.kind, p.length, p.width, p.v_pref)
             self._add_ego(ego)
             lib.simulationStep()
             if self.ego_mode == "external":
                 lib.vehicle.setPreviousSpeed(EGO_ID, max(float(ego.speed), 0.0))
-            return self._after_step(ego)
+            return self._after_step()
         except (lib.TraCIException, lib.FatalTraCIError) as exc:
             self._needs_restart = True
             raise SumoSimulationError(f"SUMO failed during reset: {exc}") from exc
@@ -243,7 +222,7 @@ class SumoTraffic(TrafficBackend):
             self._steps += 1
             if self._steps % self.recycle_every == 0:
                 self._recycle(self.ego_s(ego))
-            return self._after_step(ego)
+            return self._after_step()
         except (lib.TraCIException, lib.FatalTraCIError) as exc:
             self._needs_restart = True
             raise SumoSimulationError(f"SUMO failed during step: {exc}") from exc
@@ -284,6 +263,12 @@ class SumoTraffic(TrafficBackend):
         return EgoReading(fx - half * math.cos(heading), fy - half * math.sin(heading), heading, float(res[_VAR_SPEED]),
                           float(res[_VAR_SPEED_LAT]), float(res[_VAR_ACCELERATION]))
 
+    def lock_ego_lane_changes(self, locked: bool) -> None:
+        """SUMO-driver mode: switch the ego's autonomous lane changes off (``laneChangeMode`` 512) or back on (1621)."""
+        if locked != self._lc_locked:
+            self.session.libsumo.vehicle.setLaneChangeMode(EGO_ID, 512 if locked else 1621)
+            self._lc_locked = locked
+
     def ego_s(self, ego: EgoPose) -> float:
         """Arc length of the ego (m): the pose's own in external mode, SUMO's in ``"sumo"`` mode."""
         if self.ego_mode == "external":
@@ -293,106 +278,116 @@ class SumoTraffic(TrafficBackend):
         return float(s)
 
     # ------------------------------------------------------------------ traffic
-    def _draw(self, n: int, s_lo: float, s_hi: float, avoid: tuple[float, float, int] | None = None,
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Draw ``n`` vehicles: arc length, lane, kind, speed factor (all from the env's RNG)."""
-        rng = self._rng
-        assert rng is not None
-        road = self._road
-        # Distinct (slot, lane) cells of ``slot_length`` metres (plus jitter), so no two vehicles overlap at insertion:
-        # an overlapping insertion would stay pending forever. The type is drawn given the lane (trucks: right lanes).
-        n_slots = max(1, int((s_hi - s_lo) // self.slot_length))
-        n_cells = n_slots * road.n_lanes
-        cell = rng.choice(n_cells, size=min(n, n_cells), replace=False)
-        lane = (cell % road.n_lanes).astype(np.int64)
-        slot = cell // road.n_lanes
-        cdf = np.cumsum(self._lane_share[lane], axis=1)
-        kind = np.minimum((rng.uniform(0.0, 1.0, size=(len(cell), 1)) > cdf).sum(axis=1), len(self._share) - 1)
-        sf = np.clip(rng.normal(self.mix.speed_factor_mean, self.mix.speed_factor_std, size=len(cell)),
-                     *self.mix.speed_factor_bounds)
-        s = s_lo + (slot + 0.5 + rng.uniform(-0.15, 0.15, size=len(cell))) * self.slot_length
-        if avoid is not None:  # keep the ego's start slot free: push overlapping draws out of +-gap around the ego
-            s_e, gap, lane_e = avoid
-            near = (np.abs(s - s_e) < gap) & (lane == lane_e)
-            s = np.where(near, s_e + np.sign(s - s_e + 1e-9) * gap, s)
-        return s, lane, kind, sf
+    def _allowed_top_lane(self, kind: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
+        """Highest lane each vehicle may use: trucks' lanes and the lane minimum speeds (emulated, sumo#15055).
 
-    def _allowed_top_lane(self, kind: np.ndarray, sf: np.ndarray) -> np.ndarray:
-        """Highest lane each vehicle may use: its type's limit and the lane minimum speeds (emulated, sumo#15055)."""
+        Allowed lanes are a prefix ``0..k`` (lower limits grow to the left); ``k = -1`` cannot happen for vehicles drawn
+        within a lane's range.
+        """
         road = self._road
-        vmax_type = self.net.type_max_speed[kind]
-        desired = np.minimum(vmax_type[:, None], sf[:, None] * road.speed_upper[None, :])  # (n, n_lanes)
-        ok = desired >= road.speed_lower[None, :] - 1e-9
-        # allowed lanes form a prefix 0..k: k = last lane before the first not-ok lane
+        ok = v_pref[:, None] >= road.speed_lower[None, :] - 1e-9  # (n, n_lanes)
         first_bad = np.where(ok.all(axis=1), road.n_lanes, np.argmin(ok, axis=1))
-        return np.minimum(np.maximum(first_bad - 1, 0), np.minimum(self._max_lane[kind], road.n_lanes - 1))
+        top = np.maximum(first_bad - 1, 0)
+        return np.where(kind == _TRUCK, np.minimum(top, self._truck_top()), top)
 
-    def insert(self, s: np.ndarray, lane: np.ndarray, kind: np.ndarray, sf: np.ndarray) -> None:
-        """Add vehicles at (s, lane), front-most first, each with its speed factor and permission class."""
+    def _truck_top(self) -> int:
+        return int(max(int(v) for v in self.config["truck_lanes"]))
+
+    def _draw_recycled(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """New vehicles as the numpy backend draws them: kind from the mix, random allowed lane, size, preferred speed.
+
+        :return: lane, kind, length (m), width (m), preferred speed (m/s)
+        """
+        rng, road = self._rng, self._road
+        assert rng is not None
+        kind = rng.choice(len(VEHICLE_TYPES), size=k, p=self.placer._mix).astype(np.int64)
+        top = np.where(kind == _TRUCK, self._truck_top(), road.n_lanes - 1)
+        lane = np.minimum(np.floor(rng.random(k) * (top + 1)).astype(np.int64), top)
+        u = rng.random((3, k))
+        length = TYPE_LENGTH[kind, 0] + u[0] * (TYPE_LENGTH[kind, 1] - TYPE_LENGTH[kind, 0])
+        width = TYPE_WIDTH[kind, 0] + u[1] * (TYPE_WIDTH[kind, 1] - TYPE_WIDTH[kind, 0])
+        lo = road.speed_lower[lane]
+        hi = np.maximum(np.minimum(road.speed_upper[lane], TYPE_MAX_SPEED[kind]), lo)
+        return lane, kind, length, width, lo + u[2] * (hi - lo)
+
+    def insert(self, s: np.ndarray, lane: np.ndarray, kind: np.ndarray, length: np.ndarray, width: np.ndarray,
+               v_pref: np.ndarray) -> None:
+        """Add vehicles with centres at arc length ``s`` (m) on ``lane``, front-most first.
+
+        Each gets its size (m), its preferred speed as SUMO ``maxSpeed`` (m/s; speedFactor 1) and, when it cannot reach
+        some lane's minimum, the permission class that keeps it off those lanes (set while pending, before insertion).
+
+        :param s: centre arc lengths (m)
+        :param lane: lane indices (0 = rightmost)
+        :param kind: type indices into ``VEHICLE_TYPES``
+        :param length: body lengths (m)
+        :param width: body widths (m)
+        :param v_pref: preferred speeds (m/s)
+        """
         lib = self.session.libsumo
         road = self._road
-        ok = (s > 5.0) & (s < road.length - 20.0)
-        s, lane, kind, sf = s[ok], lane[ok], kind[ok], sf[ok]
-        order = np.argsort(-s)
-        s, lane, kind, sf = s[order], lane[order], kind[order], sf[order]
-        top = self._allowed_top_lane(kind, sf)
+        s, lane, kind = np.asarray(s, float), np.asarray(lane, np.int64), np.asarray(kind, np.int64)
+        length, width, v_pref = np.asarray(length, float), np.asarray(width, float), np.asarray(v_pref, float)
+        front = s + 0.5 * length
+        ok = (s - 0.5 * length > 1.0) & (front < road.length - 20.0)
+        order = np.flatnonzero(ok)[np.argsort(-front[ok])]
+        s, lane, kind, length, width, v_pref, front = (a[order] for a in (s, lane, kind, length, width, v_pref, front))
+        top = self._allowed_top_lane(kind, v_pref)
         lane = np.minimum(lane, top)
-        front = s + 0.5 * self.net.type_length[kind]
         edge, pos = self.net.locate(front, lane)
         n = len(s)
         ids = np.arange(self._next_id, self._next_id + n)
         self._next_id += n
-        self._kind_of = np.concatenate([self._kind_of, np.full(max(0, self._next_id - len(self._kind_of)), -1)])
-        self._kind_of[ids] = kind
-        max_lane = np.minimum(self._max_lane[kind], road.n_lanes - 1)
+        grow = self._next_id - len(self._kind_of)
+        if grow > 0:
+            self._kind_of = np.concatenate([self._kind_of, np.zeros(grow + 64, np.int64)])
+            self._length_of = np.concatenate([self._length_of, np.zeros(grow + 64)])
+            self._width_of = np.concatenate([self._width_of, np.zeros(grow + 64)])
+        self._kind_of[ids], self._length_of[ids], self._width_of[ids] = kind, length, width
+        full_top = np.where(kind == _TRUCK, self._truck_top(), road.n_lanes - 1)
+        veh = lib.vehicle
         for i in range(n):  # insertion only (reset and recycling), never in the per-step observation path
             vid = str(int(ids[i]))
-            lib.vehicle.add(vid, self.net.route_id(int(edge[i])), typeID=self.net.type_ids[int(kind[i])],
-                            departLane=str(int(lane[i])), departPos=f"{pos[i]:.2f}", departSpeed="max")
-            lib.vehicle.setSpeedFactor(vid, float(sf[i]))
-            if top[i] < max_lane[i]:  # slower than some lane's minimum: ban it from those lanes
-                lib.vehicle.setVehicleClass(vid, SLOW_CLASSES[int(top[i])])
-            lib.vehicle.subscribe(vid, [_VAR_POSITION])
+            veh.add(vid, self.net.route_id(int(edge[i])), typeID=self.net.type_ids[int(kind[i])],
+                    departLane=str(int(lane[i])), departPos=f"{pos[i]:.2f}", departSpeed="max")
+            veh.setLength(vid, float(length[i]))
+            veh.setWidth(vid, float(width[i]))
+            veh.setMaxSpeed(vid, float(v_pref[i]))
+            if top[i] < full_top[i]:  # cannot reach some lane's minimum: ban it from those lanes
+                veh.setVehicleClass(vid, SLOW_CLASSES[int(top[i])])
+            veh.subscribe(vid, [_VAR_POSITION])
             self._known.add(vid)
 
-    def _populate(self, ego: EgoPose) -> None:
-        lo = max(0.0, ego.s - self.window_behind)
-        hi = min(self._road.length, ego.s + self.window_ahead)
-        lane_e = int(self._road.lane_index(ego.d))
-        self.insert(*self._draw(self.n_vehicles, lo, hi, avoid=(ego.s, 15.0 + ego.speed * 0.5, lane_e)))
-
     def _recycle(self, s_ego: float) -> None:
-        """Re-insert vehicles outside the window (or gone / stuck pending) on the far side of the window."""
+        """Re-insert vehicles outside the window (or gone / stuck pending) at the far end of the window."""
         lib = self.session.libsumo
         subs = lib.vehicle.getAllSubscriptionResults()
         present = [v for v in subs if v != EGO_ID]
         xy = np.array([subs[v][_VAR_POSITION] for v in present], dtype=np.float64).reshape(-1, 2)
-        s, _ = self._road.to_frenet(xy[:, 0], xy[:, 1])
-        s = np.asarray(s).reshape(-1)
-        pending = set(lib.simulation.getPendingVehicles())
+        s = np.atleast_1d(self._road.to_frenet(xy[:, 0], xy[:, 1])[0]) if len(present) else np.zeros(0)
         behind = s < s_ego - self.window_behind
         ahead = s > s_ego + self.window_ahead
-        gone = self._known.difference(present)  # arrived at the road's end, or never inserted
+        gone = self._known.difference(present)  # arrived at the road's end, or still pending
+        pending = set(lib.simulation.getPendingVehicles())
         out = [v for v, b, a in zip(present, behind, ahead) if b or a]
-        for v in out:  # unsubscribe first: libsumo keeps a removed vehicle's subscription and the next step fails
-            lib.vehicle.unsubscribe(v)
+        for v in out + [v for v in gone if v in pending]:
+            lib.vehicle.unsubscribe(v)  # first: libsumo keeps a removed vehicle's subscription and the next step fails
             lib.vehicle.remove(v)
         self._known.difference_update(out)
         self._known.difference_update(gone)
-        for v in pending & gone:  # never inserted: drop it (its subscription first, or the next step fails)
-            lib.vehicle.unsubscribe(v)
-            lib.vehicle.remove(v)
         n_front = int(np.count_nonzero(behind)) + len(gone)
         n_back = int(np.count_nonzero(ahead))
-        band = 0.2 * min(self.window_ahead, self.window_behind)
-        if n_front:
-            hi = min(s_ego + self.window_ahead, self._road.length - 20.0)
-            self.insert(*self._draw(n_front, hi - band, hi))
-        if n_back:
-            lo = max(s_ego - self.window_behind, 5.0)
-            self.insert(*self._draw(n_back, lo, lo + band))
+        rng = self._rng
+        assert rng is not None
+        if n_front + n_back == 0:
+            return
+        lane, kind, length, width, v_pref = self._draw_recycled(n_front + n_back)
+        band = 30.0  # m, as the numpy backend
+        s_new = np.concatenate([s_ego + self.window_ahead - rng.random(n_front) * band,
+                                s_ego - self.window_behind + rng.random(n_back) * band])
+        self.insert(s_new, lane, kind, length, width, v_pref)
 
-    def _after_step(self, ego: EgoPose) -> TrafficState:
+    def _after_step(self) -> TrafficState:
         lib = self.session.libsumo
         if lib.simulation.getStartingTeleportNumber() > 0:
             raise SumoSimulationError(f"SUMO teleported vehicles {lib.simulation.getStartingTeleportIDList()}")
@@ -408,16 +403,14 @@ class SumoTraffic(TrafficBackend):
         :param res: ``getContextSubscriptionResults`` of the ego (the ego's own entry is dropped)
         """
         keys = [k for k in res if k != EGO_ID]
-        n = len(keys)
-        if n == 0:
+        if not keys:
             return TrafficState.empty()
         rows = np.array([(*res[k][_VAR_POSITION], res[k][_VAR_ANGLE], res[k][_VAR_SPEED]) for k in keys], dtype=np.float64)
         ids = np.array(keys, dtype=np.int64)
-        kind = self._kind_of[ids]
-        length = self.net.type_length[kind]
+        length = self._length_of[ids]
         heading = np.deg2rad(90.0 - rows[:, 2])
         # SUMO positions are front-bumper centres: step back half a length along the heading.
         x = rows[:, 0] - 0.5 * length * np.cos(heading)
         y = rows[:, 1] - 0.5 * length * np.sin(heading)
         heading = (heading + np.pi) % (2 * np.pi) - np.pi
-        return TrafficState(x, y, heading, rows[:, 3].copy(), length, self.net.type_width[kind], ids, kind)
+        return TrafficState(x, y, heading, rows[:, 3].copy(), length, self._width_of[ids], ids, self._kind_of[ids])

@@ -79,15 +79,16 @@ class VehicleTypeSpec:
     min_gap: float = 2.5
 
 
-#: Default mix (research/sumo.md section 2). The SUMO backend overrides sizes/speeds with the task's traffic table
-#: when one is configured so both backends see the same vehicles.
 DEFAULT_VEHICLE_TYPES: tuple[VehicleTypeSpec, ...] = (
-    VehicleTypeSpec("car_s", "passenger", 4.0, 1.70, 50.0, 2.8, 4.5, 9.0, 0.5, 1.0),
-    VehicleTypeSpec("car_m", "passenger", 4.7, 1.85, 55.0, 2.6, 4.5, 9.0, 0.5, 1.0),
-    VehicleTypeSpec("car_l", "passenger", 5.3, 2.00, 50.0, 2.2, 4.5, 9.0, 0.5, 1.1),
-    VehicleTypeSpec("truck", "truck", 16.5, 2.55, 25.0, 1.0, 4.0, 7.0, 0.4, 1.5, 3.0),
-    VehicleTypeSpec("moto", "motorcycle", 2.2, 0.90, 55.0, 4.0, 7.0, 10.0, 0.5, 0.9),
+    VehicleTypeSpec("car_small", "passenger", 3.9, 1.68, 50.0, 2.8, 4.5, 9.0, 0.5, 1.0),
+    VehicleTypeSpec("car_medium", "passenger", 4.6, 1.83, 55.0, 2.6, 4.5, 9.0, 0.5, 1.0),
+    VehicleTypeSpec("car_large", "passenger", 5.2, 1.98, 50.0, 2.2, 4.5, 9.0, 0.5, 1.1),
+    VehicleTypeSpec("truck", "truck", 13.0, 2.48, 25.0, 1.0, 4.0, 7.0, 0.4, 1.5, 3.0),
+    VehicleTypeSpec("motorcycle", "motorcycle", 2.15, 0.8, 55.0, 4.0, 7.0, 10.0, 0.5, 0.9),
 )
+"""The traffic mix in ``edsac_envs.traffic.idm_mobil.VEHICLE_TYPES`` order (ids equal), Krauss/SL2015 behaviour after
+research/sumo.md section 2. Sizes here are the means of the numpy backend's ranges; the SUMO backend sets each
+vehicle's own length, width and top speed (its preferred speed) at insertion."""
 
 
 @dataclass(frozen=True)
