@@ -185,3 +185,13 @@ def test_train_mode_only_during_updates():
     model = DSAC("MlpPolicy", "Pendulum-v1", learning_starts=10, policy_kwargs=SMALL, seed=0)
     model.learn(20)
     assert not model.critic_target.training and not model.actor_target.training
+
+
+def test_cnn_policy_on_images():
+    from stable_baselines3.common.envs import FakeImageEnv
+
+    env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False)
+    model = DSAC("CnnPolicy", env, learning_starts=10, buffer_size=100, policy_kwargs=dict(net_arch=[16]), seed=0)
+    model.learn(20)
+    assert model.actor.features_extractor.__class__.__name__ == "NatureCNN"
+    assert model.predict(env.observation_space.sample(), deterministic=True)[0].shape == env.action_space.shape
