@@ -164,7 +164,7 @@ class DrivingTask:
         s: float,
         d: float,
         speed: float,
-        phi_rel: float = 0.0,
+        phi_rel: float | None = None,
         v_y: float = 0.0,
         yaw_rate: float | None = None,
         xi: float | None = None,
@@ -174,25 +174,44 @@ class DrivingTask:
     ) -> None:
         """Place the ego by its Frenet pose (m, m), speed (m/s), heading relative to the road (rad) and dynamic state.
 
-        ``yaw_rate`` and ``xi`` default to steady-state cornering on the local curvature (0 on straights);
+        ``yaw_rate`` and ``xi`` default to steady-state cornering on the local curvature (0 on straights), and then a
+        zero ``v_y`` is replaced by the steady-state lateral speed; ``phi_rel=None`` aligns the *velocity* with the
+        road (heading = road heading - atan(v_y / u), the sideslip; 0 on straights);
         ``t_lanekeep`` defaults to ``initial_lanekeep_time``.
         """
         x, y, th = self.road.to_world(s, d)
         kappa = float(self.road.curvature_at(s))
-        p = self.ego.params
-        if yaw_rate is None:
-            yaw_rate = speed * kappa
-        if xi is None:
-            # Linear bicycle model steady state: delta = kappa (L + K u^2) (see VehicleParams.linear_yaw_rate).
-            wheelbase = p.lf + p.lr
-            cf, cr = -p.kf, -p.kr
-            k_us = p.mass * (p.lr * cr - p.lf * cf) / (wheelbase * cf * cr)
-            xi = p.steering_ratio * kappa * (wheelbase + k_us * speed * speed)
+        kappa_lane = kappa / (1.0 - kappa * d)  # curvature of the path at offset d
+        if yaw_rate is None or xi is None:
+            w_ss, v_ss, xi_ss = self._steady_cornering(speed, kappa_lane)
+            if yaw_rate is None:
+                yaw_rate = w_ss
+                v_y = v_y if v_y != 0.0 else v_ss
+            if xi is None:
+                xi = xi_ss
+        if phi_rel is None:
+            phi_rel = -math.atan2(v_y, speed) if speed > 0.1 else 0.0
         self.ego.set_state(float(x), float(y), float(th) + phi_rel, speed, v_y, yaw_rate, xi, acc_x, acc_y)
         self.s, self.d, self.road_heading = float(s), float(d), float(th)
         self.lane = int(self.road.lane_index(self.d))
         self.t_lanekeep = self.initial_lanekeep_time if t_lanekeep is None else float(t_lanekeep)
         self.lane_change_violation = False
+
+    def _steady_cornering(self, u: float, kappa: float) -> tuple[float, float, float]:
+        """Yaw rate (rad/s), lateral speed (m/s) and steering wheel angle (rad) of steady cornering on ``kappa``.
+
+        Solves the fixed point of the discrete model (REFERENCE.md sec. 4), which is the linear bicycle model's steady
+        state: w = u kappa and the 2x2 system for (v, delta).
+        """
+        p = self.ego.params
+        w = u * kappa
+        if u < 0.1 or kappa == 0.0:
+            return w, 0.0, p.steering_ratio * kappa * (p.lf + p.lr)
+        kf, kr, lf, lr, m = p.kf, p.kr, p.lf, p.lr, p.mass
+        a = np.array([[-(kf + kr), kf * u], [lf * kf - lr * kr, -lf * kf * u]])
+        b = np.array([(lf * kf - lr * kr - m * u * u) * w, -(lf * lf * kf + lr * lr * kr) * w])
+        v, delta = np.linalg.solve(a, b)
+        return w, float(v), float(delta) * p.steering_ratio
 
     def set_traffic(self, traffic: TrafficState) -> None:
         """Replace the surrounding traffic (projects it to Frenet unless the state carries ``s``/``d``)."""
