@@ -165,18 +165,26 @@ class SumoTraffic(TrafficBackend):
         """End the simulation (idempotent)."""
         self.session.close()
 
-    def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
+    def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator, placed: IDMMobilTraffic | None = None,
+              ) -> TrafficState:
         """Reload SUMO with a seed from ``rng``, insert traffic around ``ego`` and return it after one SUMO step.
+
+        The insertion step places every vehicle at its drawn position (SUMO does not move a vehicle in the step that
+        inserts it); speeds are SUMO's safe insertion speeds (``departSpeed="max"``).
 
         :param road: the task core's :class:`~edsac_envs.core.road.Road`
         :param ego: the ego's initial pose
         :param rng: the env's generator (every draw of the episode comes from it or from SUMO's ``--seed``)
-        :raises SumoSimulationError: if SUMO fails even after a restart
+        :param placed: an already reset numpy backend whose vehicles to insert (the env passes the one its parent
+            class drew, so both envs start from the same traffic); ``None`` = draw here with the same code
+        :raises SumoSimulationError: if SUMO fails
         """
         self._road, self._rng = road, rng
         self.ego_length = float(ego.length)
+        if placed is None:
+            self.placer.reset(road, ego, rng)  # the same draws as the numpy backend
+            placed = self.placer
         self.last_seed = int(rng.integers(0, 2**31 - 1))
-        self.placer.reset(road, ego, rng)  # the same draws as the numpy backend
         args = self.sumo_args(self.last_seed)
         lib = self.session.libsumo
         try:
@@ -189,7 +197,7 @@ class SumoTraffic(TrafficBackend):
             self._next_id = 0
             self._known = set()
             self._lc_locked = False
-            p = self.placer
+            p = placed
             self.n_vehicles = int(p.n)
             self.insert(p.s, p.lane, p.kind, p.length, p.width, p.v_pref)
             self._add_ego(ego)

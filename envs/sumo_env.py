@@ -1,0 +1,236 @@
+"""``edsac/SumoHighway-v0``: the same driving task as ``edsac/Highway-v0`` with SUMO traffic through libsumo (issue 5).
+
+A drop-in replacement for :class:`~edsac_envs.highway_env.EDSACHighwayEnv`: it *is* that env (subclass) with the
+traffic backend swapped for :class:`~edsac_envs.traffic.sumo.SumoTraffic`, so the task core (road, dynamic bicycle
+ego, sensors, observation, reward, failure checks), the spaces, the ``info`` keys, the renderer and the config
+handling (deep merge, unknown keys raise ``KeyError``) are the very same code. Usage::
+
+    import gymnasium as gym, edsac_envs
+    env = gym.make("edsac/SumoHighway-v0", config={"traffic": {"vehicles_count": 30}, "sumo": {"lateral_resolution": 0.8}})
+    obs, info = env.reset(seed=0, options={"start_lane": 0})
+
+Config: every key of ``edsac/Highway-v0`` with the same meaning, except the IDM/MOBIL parameters (``traffic.idm``,
+``traffic.mobil``), which do not exist here (SUMO drives its traffic with Krauss + SL2015), plus a ``sumo`` section:
+
+* ``ego_driver``: ``"policy"`` (default; the action drives the bicycle ego, whose pose is pushed into SUMO each
+  frame) or ``"sumo"`` (SUMO's own Krauss + SL2015 driver moves the ego, the paper's rule-based baseline; see
+  :mod:`edsac_envs.sumo_driver`);
+* ``lateral_resolution`` (m or ``None``): SL2015 sublane width; ``None`` (default) = lane-granular SL2015 with
+  continuous lane changes lasting the mean of ``traffic.lane_change_duration`` (s), about 2.7x faster;
+* ``context_radius`` (m or ``None``): radius of the context subscription; ``None`` = the sensor range plus margins;
+* ``edge_length`` (m), ``recycle_every`` (steps), ``extra_args`` (extra SUMO options), ``sumo_home``,
+  ``sumo_binary``, ``cache_dir`` (network cache, default ``~/.cache/edsac_envs/sumo``).
+
+Traffic: drawn at reset exactly as the numpy backend draws it (same RNG stream, so a seed gives the same initial
+vehicles, ego and road as ``edsac/Highway-v0``), then simulated by SUMO in the same window, recycled; SUMO's
+``--seed`` comes from the env's RNG, so a seed fixes the whole episode.
+
+libsumo runs **one simulation per process**: a second ``SumoHighwayEnv`` in a process raises
+:class:`~edsac_envs.traffic.sumo_session.SumoInstanceError` (close the first, or use ``AsyncVectorEnv`` /
+``SubprocVecEnv``; ``SyncVectorEnv`` / ``DummyVecEnv`` with several SUMO envs cannot work). The simulation starts in
+the constructor (highway-env's ``AbstractEnv`` resets there) and is reloaded, not restarted, at every reset.
+
+Faults: a SUMO error (libsumo exception, teleport, lost ego) ends the episode with ``truncated=True``, reward 0,
+the last valid observation and ``info["failure"] = "simulator_error"``; the next ``reset`` restarts SUMO. Collisions
+and road departure are always decided by the task core; SUMO's own collision list is only a cross-check
+(:attr:`SumoHighwayEnv.sumo_collision_mismatches` counts the steps where the two disagree).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from edsac_envs.config import extend_config
+from edsac_envs.core.road import Road
+from edsac_envs.core.sensors import wrap_angle
+from edsac_envs.core.task import DrivingTask
+from edsac_envs.highway_env import EDSACHighwayEnv
+from edsac_envs.traffic.idm_mobil import TYPE_LENGTH, IDMMobilTraffic
+from edsac_envs.traffic.sumo import EgoReading, SumoSimulationError, SumoTraffic
+from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, EgoTypeSpec, NetworkSpec, SumoNetwork, build_network
+from edsac_envs.traffic.sumo_session import SumoSession, find_sumo
+
+__all__ = ["SumoHighwayEnv", "default_sumo_config"]
+
+EGO_DRIVERS = ("policy", "sumo")
+
+
+def default_sumo_config() -> dict[str, Any]:
+    """The ``sumo`` config section (units in comments)."""
+    return {
+        "ego_driver": "policy",  # "policy" (bicycle ego driven by the action) or "sumo" (SUMO drives the ego)
+        "lateral_resolution": None,  # m; None = no sublanes, continuous lane changes (traffic.lane_change_duration)
+        "context_radius": None,  # m; None = sensor range + vehicle half lengths + 10 m
+        "edge_length": 500.0,  # m, SUMO edge length along the reference line
+        "recycle_every": 10,  # steps between window recycling passes
+        "extra_args": [],  # additional SUMO command-line options
+        "sumo_home": None,  # None = the eclipse-sumo wheel, then $SUMO_HOME
+        "sumo_binary": None,  # None = <sumo_home>/bin/sumo
+        "cache_dir": None,  # None = $EDSAC_SUMO_CACHE or ~/.cache/edsac_envs/sumo
+    }
+
+
+class _SumoDrivenTask(DrivingTask):
+    """The task core with SUMO moving the ego (SUMO-driver mode); everything but :meth:`step` is the core's own."""
+
+    def step(self, action: Any, backend: Any, dt: float, frames: int = 1) -> np.ndarray:
+        """Ignore ``action`` (still validated), let SUMO drive for ``frames`` frames, copy its ego into the core.
+
+        :return: the implied (clipped) action ``[xi_t - xi_{t-1}, acc_x]`` used by the reward's smoothness terms
+        """
+        self.clip_action(action)
+        xi0 = self.ego.xi
+        violation = False
+        for _ in range(frames):
+            traffic = backend.step(self.ego_pose(), dt)
+            violation |= self._sync(backend.ego_reading(), dt)
+            self.set_traffic(traffic)
+            # The paper's 3 s lane-keeping rule: no autonomous lane change until t_lanekeep allows one (+0.5 s margin).
+            backend.lock_ego_lane_changes(self.t_lanekeep < self.min_lanekeep_time + 0.5)
+        self.lane_change_violation = violation
+        self.last_action = self.clip_action([self.ego.xi - xi0, self.ego.acc_x])
+        return self.last_action
+
+    def _sync(self, r: EgoReading, dt: float) -> bool:
+        """Copy SUMO's ego into the core's ego state; returns whether a lane change broke the 3 s rule."""
+        e, road = self.ego, self.road
+        p = e.params
+        w = float(wrap_angle(r.heading - e.phi)) / dt
+        u = max(r.speed, 0.0)
+        # Kinematic bicycle: yaw rate w = u tan(delta) / L -> steering wheel angle xi = ratio * delta.
+        xi = p.steering_ratio * math.atan((p.lf + p.lr) * w / max(u, 1.0))
+        s, d = road.to_frenet(r.x, r.y)
+        lane_before, t_keep = self.lane, self.t_lanekeep + dt
+        th = float(road.heading_at(float(s)))
+        self.set_ego(float(s), float(d), u, phi_rel=float(wrap_angle(r.heading - th)), v_y=0.0, yaw_rate=w, xi=xi,
+                     acc_x=r.acceleration, acc_y=u * w, t_lanekeep=t_keep)
+        if self.lane != lane_before:
+            self.t_lanekeep = 0.0
+            return t_keep < self.min_lanekeep_time
+        return False
+
+
+class SumoHighwayEnv(EDSACHighwayEnv):
+    """``edsac/Highway-v0`` with SUMO traffic (see the module docstring).
+
+    :param config: config overrides (deep-merged into :meth:`default_config`; unknown keys raise ``KeyError``)
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (the highway env's renderer)
+    """
+
+    backend: SumoTraffic
+    session: SumoSession | None
+    network: SumoNetwork | None
+    sumo_collision_mismatches: int
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        self.session = None
+        self.network = None
+        self._sumo_backend: SumoTraffic | None = None
+        self._net_road: Road | None = None
+        self.sumo_collision_mismatches = 0
+        super().__init__(config=config, render_mode=render_mode)
+
+    # ------------------------------------------------------------------ config
+    @classmethod
+    def default_config(cls) -> dict:
+        """The highway env's defaults without the IDM/MOBIL parameters, plus the ``sumo`` section."""
+        cfg = super().default_config()
+        for key in ("idm", "mobil"):
+            cfg["traffic"].pop(key, None)  # SUMO's Krauss + SL2015 drive the traffic
+        return extend_config(cfg, {"sumo": default_sumo_config()})
+
+    def set_ego_driver(self, driver: str) -> None:
+        """Who drives the ego from the next reset on: ``"policy"`` (the action) or ``"sumo"`` (SUMO's driver model).
+
+        :param driver: ``"policy"`` or ``"sumo"``
+        """
+        if driver not in EGO_DRIVERS:
+            raise ValueError(f"sumo.ego_driver must be one of {EGO_DRIVERS}, got {driver!r}")
+        self.config["sumo"]["ego_driver"] = driver
+
+    # ------------------------------------------------------------------ SUMO plumbing
+    def _context_radius(self) -> float:
+        sc = self.config["sumo"]
+        if sc["context_radius"] is not None:
+            return float(sc["context_radius"])
+        sens = self.config["sensors"]
+        reach = max(float(sens["lidar_range"]), float(sens["camera_range"])) + abs(float(sens["origin_offset"]))
+        # Centres within the sensor range <=> front bumpers within range + both half lengths.
+        return reach + 0.5 * float(TYPE_LENGTH.max()) + 0.5 * float(self.config["ego"]["length"]) + 10.0
+
+    def _build_backend(self, road: Road) -> SumoTraffic:
+        """Build (cached) the network for ``road`` and a backend on this env's libsumo session."""
+        sc, tc = self.config["sumo"], self.config["traffic"]
+        truck = sorted(int(v) for v in tc["truck_lanes"])
+        if truck != list(range(len(truck))):
+            raise ValueError(f"traffic.truck_lanes must be the rightmost lanes 0..k for SUMO permissions, got {truck}")
+        if self.session is None:
+            self.session = SumoSession(find_sumo(sc["sumo_home"], sc["sumo_binary"]))
+        spec = NetworkSpec(road.reference_points(10.0), road.lane_width, tuple(float(v) for v in road.speed_upper),
+                           tuple(float(v) for v in road.speed_lower), truck_max_lane=truck[-1] if truck else -1,
+                           edge_length=float(sc["edge_length"]))
+        ec = self.config["ego"]
+        self.network = build_network(spec, self.session.paths, DEFAULT_VEHICLE_TYPES,
+                                     EgoTypeSpec(length=float(ec["length"]), width=float(ec["width"])), sc["cache_dir"])
+        lo, hi = (float(v) for v in tc["lane_change_duration"])
+        return SumoTraffic(self.session, self.network, dict(tc), step_length=1.0 / float(self.config["simulation_frequency"]),
+                           context_radius=self._context_radius(), lateral_resolution=sc["lateral_resolution"],
+                           lanechange_duration=0.5 * (lo + hi), recycle_every=int(sc["recycle_every"]),
+                           extra_args=[str(a) for a in sc["extra_args"]])
+
+    def _reset(self) -> None:
+        """The highway env's reset (road, task, ego, traffic draws), then the same traffic inserted into SUMO."""
+        driver = self.config["sumo"]["ego_driver"]
+        if driver not in EGO_DRIVERS:
+            raise ValueError(f"sumo.ego_driver must be one of {EGO_DRIVERS}, got {driver!r}")
+        if int(self.config["simulation_frequency"]) % int(self.config["policy_frequency"]):
+            raise ValueError("simulation_frequency must be a multiple of policy_frequency")
+        self.backend = None  # type: ignore[assignment]  # keep the parent from closing SUMO: it is reused
+        super()._reset()  # builds road + task, places the ego and draws the traffic with IDMMobilTraffic
+        placed: IDMMobilTraffic = self.backend  # type: ignore[assignment]
+        road = self.edsac_road
+        if self._sumo_backend is None or self._net_road is not road:
+            self._sumo_backend = self._build_backend(road)
+            self._net_road = road
+        be = self._sumo_backend
+        be.ego_mode = "sumo" if driver == "sumo" else "external"
+        self.backend = be
+        if driver == "sumo":
+            self.task.__class__ = _SumoDrivenTask  # same state, SUMO-driven step (see _SumoDrivenTask)
+        pose = self.task.ego_pose()
+        try:
+            traffic = be.reset(road, pose, self.np_random, placed=placed)
+        except SumoSimulationError:  # SUMO died in an earlier episode or during this reset: one clean restart
+            be.mark_broken()
+            traffic = be.reset(road, pose, self.np_random, placed=placed)
+        self.task.set_traffic(traffic)
+
+    # ------------------------------------------------------------------ step
+    def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
+        """The highway env's step on SUMO traffic; a SUMO fault ends the episode (``info["failure"]="simulator_error"``)."""
+        last = self._result
+        try:
+            obs, reward, terminated, truncated, info = super().step(action)
+        except SumoSimulationError:
+            self._result = last
+            self.steps += 1
+            info = self._info(last.observation, self.task.last_action)
+            info["failure"] = "simulator_error"
+            info["crashed"] = False
+            return last.observation, 0.0, False, True, info
+        if self.backend.sumo_collision != (self._result.failure == "collision"):
+            self.sumo_collision_mismatches += 1  # expected for lane-straddling egos (sumo#7496)
+        return obs, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        """Close SUMO (the libsumo simulation of this process) and the renderer."""
+        if self._sumo_backend is not None:
+            self._sumo_backend.close()
+        if self.session is not None:
+            self.session.close()
+        super().close()
+
+    def __deepcopy__(self, memo: dict) -> SumoHighwayEnv:
+        raise TypeError("SumoHighwayEnv cannot be deep-copied: libsumo holds one simulation per process")
