@@ -15,8 +15,11 @@ Config: every key of ``edsac/Highway-v0`` with the same meaning, except the IDM/
 * ``ego_driver``: ``"policy"`` (default; the action drives the bicycle ego, whose pose is pushed into SUMO each
   frame) or ``"sumo"`` (SUMO's own Krauss + SL2015 driver moves the ego, the paper's rule-based baseline; see
   :mod:`edsac_envs.sumo_driver`);
-* ``lateral_resolution`` (m or ``None``): SL2015 sublane width; ``None`` (default) = lane-granular SL2015 with
-  continuous lane changes lasting the mean of ``traffic.lane_change_duration`` (s), about 2.7x faster;
+* ``lateral_resolution`` (m or ``None``): SL2015 sublane width, default 1.875 (half a lane). SL2015 changes lanes
+  gradually only with sublanes; traffic moves sideways at lane width / mean ``traffic.lane_change_duration`` (m/s),
+  so that key keeps its meaning. Measured at 50 vehicles: 0.8 m 706, 1.875 m 747, 3.75 m 852 env steps/s. ``None``
+  turns the sublane model off (instantaneous lane changes; with ``--lanechange.duration`` instead, SL2015 made no
+  lane change at all in SUMO 1.28);
 * ``context_radius`` (m or ``None``): radius of the context subscription; ``None`` = the sensor range plus margins;
 * ``edge_length`` (m), ``recycle_every`` (steps), ``extra_args`` (extra SUMO options), ``sumo_home``,
   ``sumo_binary``, ``cache_dir`` (network cache, default ``~/.cache/edsac_envs/sumo``).
@@ -61,7 +64,7 @@ def default_sumo_config() -> dict[str, Any]:
     """The ``sumo`` config section (units in comments)."""
     return {
         "ego_driver": "policy",  # "policy" (bicycle ego driven by the action) or "sumo" (SUMO drives the ego)
-        "lateral_resolution": None,  # m; None = no sublanes, continuous lane changes (traffic.lane_change_duration)
+        "lateral_resolution": 1.875,  # m, SL2015 sublane width; None = no sublane model (instantaneous lane changes)
         "context_radius": None,  # m; None = sensor range + vehicle half lengths + 10 m
         "edge_length": 500.0,  # m, SUMO edge length along the reference line
         "recycle_every": 10,  # steps between window recycling passes
@@ -177,7 +180,7 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         lo, hi = (float(v) for v in tc["lane_change_duration"])
         return SumoTraffic(self.session, self.network, dict(tc), step_length=1.0 / float(self.config["simulation_frequency"]),
                            context_radius=self._context_radius(), lateral_resolution=sc["lateral_resolution"],
-                           lanechange_duration=0.5 * (lo + hi), recycle_every=int(sc["recycle_every"]),
+                           max_speed_lat=road.lane_width / (0.5 * (lo + hi)), recycle_every=int(sc["recycle_every"]),
                            extra_args=[str(a) for a in sc["extra_args"]])
 
     def _reset(self) -> None:

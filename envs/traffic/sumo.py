@@ -89,9 +89,8 @@ class SumoTraffic(TrafficBackend):
         ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``ego_clearance``, ...), as for the numpy backend
     :param step_length: SUMO step (s); must equal the env's dt
     :param context_radius: radius of the context subscription around the ego's front bumper (m); cover the sensors
-    :param lateral_resolution: SL2015 sublane width (m); ``None`` = lane-granular SL2015 with continuous lane changes
-        of ``lanechange_duration`` (2.7x faster, REFERENCE.md section 6)
-    :param lanechange_duration: duration of a traffic lane change when ``lateral_resolution`` is ``None`` (s)
+    :param lateral_resolution: SL2015 sublane width (m); ``None`` = no sublane model (instantaneous lane changes)
+    :param max_speed_lat: lateral speed of traffic lane changes (m/s), e.g. lane width / lane-change duration
     :param recycle_every: steps between window checks
     :param ego_mode: ``"external"`` (bicycle ego pushed into SUMO) or ``"sumo"`` (SUMO drives the ego)
     :param extra_args: additional SUMO command-line options
@@ -106,8 +105,8 @@ class SumoTraffic(TrafficBackend):
         traffic_config: dict[str, Any] | None = None,
         step_length: float = 0.1,
         context_radius: float = 130.0,
-        lateral_resolution: float | None = None,
-        lanechange_duration: float = 3.0,
+        lateral_resolution: float | None = 1.875,
+        max_speed_lat: float = 1.0,
         recycle_every: int = 10,
         ego_mode: str = "external",
         extra_args: Sequence[str] = (),
@@ -132,10 +131,11 @@ class SumoTraffic(TrafficBackend):
                 "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
                 "--time-to-teleport", "-1", "--default.emergencydecel", "decel", "--begin", "0",
                 "--xml-validation", "never"]
+        # SL2015 needs the sublane model for gradual lane changes: with --lanechange.duration instead, SL2015 vehicles
+        # made no lane change at all here (measured, SUMO 1.28); without either, its lane changes are instantaneous.
         if lateral_resolution is not None:
             args += ["--lateral-resolution", f"{float(lateral_resolution)}"]
-        else:
-            args += ["--lanechange.duration", f"{float(lanechange_duration)}"]
+        self.max_speed_lat = float(max_speed_lat)
         self._base_args = args + list(extra_args)
         self._needs_restart = False
         self._road: Any = None
@@ -361,6 +361,7 @@ class SumoTraffic(TrafficBackend):
             veh.setLength(vid, float(length[i]))
             veh.setWidth(vid, float(width[i]))
             veh.setMaxSpeed(vid, float(v_pref[i]))
+            veh.setMaxSpeedLat(vid, self.max_speed_lat)
             if top[i] < full_top[i]:  # cannot reach some lane's minimum: ban it from those lanes
                 veh.setVehicleClass(vid, SLOW_CLASSES[int(top[i])])
             veh.subscribe(vid, [_VAR_POSITION])
