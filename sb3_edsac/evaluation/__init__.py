@@ -1,0 +1,1 @@
+"""Driving-behaviour evaluation (issue 7)."""
