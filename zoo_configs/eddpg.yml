@@ -1,0 +1,28 @@
+# E-DDPG (arXiv 2109.05540, Appendix "Extension"): SB3's DDPG with the ESC encoder through policy_kwargs
+# (sb3_edsac.presets.EDDPG, nets 5 x 128 GELU). Table II values where they apply (batch, rate, gamma, tau).
+# Exploration noise is not given in the paper: Gaussian, std 0.1 in action units (our choice).
+edsac/Highway-v0: &highway
+  n_timesteps: !!float 1e6
+  policy: MultiInputPolicy
+  learning_rate: cos_8e-5_4e-5
+  batch_size: 256
+  buffer_size: 1000000
+  learning_starts: 10000
+  gamma: 0.99
+  tau: 0.001
+  noise_type: normal
+  noise_std: 0.1
+
+edsac/SumoHighway-v0: *highway
+
+# No vehicle set on Pendulum: FlattenExtractor replaces ESC; the zoo's DDPG Pendulum settings otherwise.
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: MlpPolicy
+  gamma: 0.98
+  buffer_size: 200000
+  learning_starts: 10000
+  noise_type: normal
+  noise_std: 0.1
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(features_extractor_class=get_class_by_name('stable_baselines3.common.torch_layers.FlattenExtractor'))"

@@ -1,0 +1,25 @@
+# E-DSAC (M = 6): the paper's six nearest vehicles through the ESC encoder (arXiv 2109.05540, Sec. V).
+# Identical to zoo_configs/edsac.yml except features_extractor_kwargs.nearest_k = 6; a separate zoo key so runs
+# land in logs/edsac_m6/ and get their own curve. Table II values as in edsac.yml.
+edsac/Highway-v0: &highway
+  n_timesteps: !!float 1e6
+  policy: MultiInputPolicy
+  variant: v1
+  learning_rate: cos_8e-5_4e-5
+  critic_learning_rate: cos_8e-5_4e-5
+  encoder_learning_rate: cos_8e-5_4e-5
+  actor_learning_rate: cos_5e-5_4e-5
+  ent_coef_learning_rate: cos_1e-4_4e-5
+  batch_size: 256
+  buffer_size: 1000000
+  learning_starts: 10000
+  gamma: 0.99
+  tau: 0.001
+  policy_delay: 2
+  ent_coef: auto
+  target_entropy: -2.0
+  policy_kwargs: "dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU,
+    features_extractor_kwargs=dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, pooling='sum',
+    nearest_k=6))"
+
+edsac/SumoHighway-v0: *highway

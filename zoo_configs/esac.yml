@@ -1,0 +1,23 @@
+# E-SAC (arXiv 2109.05540, Appendix "Extension"): SB3's SAC with the ESC encoder through policy_kwargs
+# (sb3_edsac.presets.ESAC: feature, actor and critic nets 5 x 128 GELU, one encoder per network).
+# Table II values where they apply; SB3's SAC has one learning_rate for every optimizer (value/feature rate used).
+edsac/Highway-v0: &highway
+  n_timesteps: !!float 1e6
+  policy: MultiInputPolicy
+  learning_rate: cos_8e-5_4e-5
+  batch_size: 256
+  buffer_size: 1000000
+  learning_starts: 10000
+  gamma: 0.99
+  tau: 0.001
+  ent_coef: auto
+  target_entropy: -2.0
+
+edsac/SumoHighway-v0: *highway
+
+# No vehicle set on Pendulum: FlattenExtractor replaces ESC, i.e. SAC with the paper's 5 x 128 GELU nets.
+Pendulum-v1:
+  n_timesteps: 20000
+  policy: MlpPolicy
+  learning_rate: !!float 1e-3
+  policy_kwargs: "dict(features_extractor_class=get_class_by_name('stable_baselines3.common.torch_layers.FlattenExtractor'))"
