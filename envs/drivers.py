@@ -1,0 +1,152 @@
+"""Rule-based reference driver for the E-DSAC highway envs: IDM + MOBIL driving the ego through the action interface.
+
+``IDMMobilDriver(env)`` is usable wherever an SB3 model is: ``action, state = driver.predict(obs, state=None,
+episode_start=None, deterministic=True)``. It reads the **true scene from the env's task core** (privileged, noise-free
+information: ``env.unwrapped.task``, a :class:`~edsac_envs.core.task.DrivingTask`), not the observation, so it is a
+reference for what a sensible rule-based ego achieves, comparable to the paper's SUMO rule-based ego. Any env exposing
+``unwrapped.task`` works (``edsac/Highway-v0``, and the SUMO env if it does the same). For an SB3 ``DummyVecEnv`` pass
+the VecEnv: one driver per sub-env, batched actions.
+
+Policy (every step, after the env stepped):
+
+* longitudinal: IDM (the traffic's parameters, v0 = the current lane's upper limit) towards the leader in the target
+  lane (and the current one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
+* lane choice: MOBIL every ``decision_period`` s once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never
+  crossed less than 3 s after the previous crossing): the incentive a_new - a_old (+ ``keep_right_bias`` to the right)
+  must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``;
+* lateral: a heading-and-offset controller to the target lane's centre, converted to a steering wheel angle through the
+  linear bicycle model (yaw rate -> front wheel angle, times the steering ratio), sent as dxi = xi_des - xi clipped to
+  the action bound.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
+from edsac_envs.traffic.idm_mobil import default_traffic_config, idm_acceleration
+
+
+class IDMMobilDriver:
+    """IDM + MOBIL ego driver, SB3-``predict`` compatible.
+
+    :param env: a gymnasium env whose ``unwrapped`` has a ``task`` (DrivingTask), or an SB3 VecEnv with ``envs``
+    :param min_acc_gain: MOBIL threshold (m/s^2)
+    :param max_braking_imposed: MOBIL safety bound on the new follower's deceleration (m/s^2)
+    :param keep_right_bias: MOBIL bonus for moving right (m/s^2)
+    :param decision_period: time between lane decisions (s)
+    :param min_lanekeep_time: no lane change before this time in lane (s)
+    :param lateral_gain: gain from lateral offset (m) to desired heading (rad per m, scaled by 10 m/s over speed)
+    :param heading_gain: gain from heading error (rad) to yaw rate (1/s)
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        min_acc_gain: float = 0.2,
+        max_braking_imposed: float = 2.0,
+        keep_right_bias: float = 0.1,
+        decision_period: float = 1.0,
+        min_lanekeep_time: float = 3.5,
+        lateral_gain: float = 0.15,
+        heading_gain: float = 1.5,
+    ) -> None:
+        self.env = env
+        self.sub = list(env.envs) if hasattr(env, "envs") else None
+        self.params = dict(min_acc_gain=min_acc_gain, max_braking_imposed=max_braking_imposed,
+                           keep_right_bias=keep_right_bias, decision_period=decision_period,
+                           min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
+        idm = default_traffic_config()["idm"]
+        self._idm_params = (idm["acc_max"], idm["decel_comfort"], idm["time_gap"], idm["jam_distance"], idm["delta"])
+        self._target: dict[int, int] = {}
+        self._last_decision: dict[int, float] = {}
+
+    # ------------------------------------------------------------------ SB3 interface
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """Actions [dxi, acc_x_exp] for the env's current scene(s); ``observation`` is only used for batching."""
+        if self.sub is None:
+            return self.act(self.env.unwrapped.task, 0), state
+        return np.stack([self.act(e.unwrapped.task, i) for i, e in enumerate(self.sub)]), state
+
+    # ------------------------------------------------------------------ policy
+    def _idm(self, task: DrivingTask, lane: int) -> tuple[float, int]:
+        """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none)."""
+        road, e = task.road, task.ego
+        t = task.traffic
+        v0 = float(road.speed_upper[lane])
+        if len(t) == 0:
+            return float(idm_acceleration(np.array([e.u]), np.array([v0]), np.array([np.inf]), np.array([0.0]),
+                                          np.array([0.0]), *self._idm_params)[0]), -1
+        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
+        ahead = in_lane & (task.traffic_s > task.s)
+        if not ahead.any():
+            gap, vf, hl, lead = np.inf, 0.0, 0.0, -1
+        else:
+            cand = np.flatnonzero(ahead)
+            lead = int(cand[np.argmin(task.traffic_s[cand])])
+            gap, vf = task.traffic_s[lead] - task.s, t.speed[lead]
+            hl = 0.5 * (t.length[lead] + e.params.length)
+        a = idm_acceleration(np.array([e.u]), np.array([v0]), np.array([gap]), np.array([vf]), np.array([hl]),
+                             *self._idm_params)
+        return float(a[0]), lead
+
+    def _follower_braking(self, task: DrivingTask, lane: int) -> float:
+        """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none)."""
+        road, e, t = task.road, task.ego, task.traffic
+        if len(t) == 0:
+            return 0.0
+        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
+        behind = in_lane & (task.traffic_s <= task.s)
+        if not behind.any():
+            return 0.0
+        cand = np.flatnonzero(behind)
+        f = int(cand[np.argmax(task.traffic_s[cand])])
+        gap = task.s - task.traffic_s[f]
+        if gap - 0.5 * (t.length[f] + e.params.length) <= 1.0:
+            return -np.inf
+        v0 = float(road.speed_upper[lane])
+        return float(idm_acceleration(np.array([t.speed[f]]), np.array([v0]), np.array([gap]), np.array([e.u]),
+                                      np.array([0.5 * (t.length[f] + e.params.length)]), *self._idm_params)[0])
+
+    def act(self, task: DrivingTask, key: int = 0) -> np.ndarray:
+        """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets)."""
+        p = self.params
+        road, e = task.road, task.ego
+        target = self._target.get(key, task.lane)
+        if abs(task.d - road.lane_center(target)) > 1.5 * road.lane_width:
+            target = task.lane  # a new episode started elsewhere: re-sync
+        t_now = task.t_lanekeep
+        acc_cur, _ = self._idm(task, task.lane)
+        acc = acc_cur
+        if target != task.lane:
+            acc = min(acc, self._idm(task, target)[0])
+        elif t_now >= p["min_lanekeep_time"] and e.u > 1.0:
+            best, best_gain = target, -np.inf
+            for side, bias in ((-1, p["keep_right_bias"]), (1, 0.0)):  # two candidate lanes, not a per-vehicle loop
+                lane = task.lane + side
+                if not 0 <= lane < road.n_lanes:
+                    continue
+                if self._follower_braking(task, lane) < -p["max_braking_imposed"]:
+                    continue
+                gain = self._idm(task, lane)[0] - acc_cur + bias
+                if gain > p["min_acc_gain"] and gain > best_gain:
+                    best, best_gain = lane, gain
+            target = best
+        self._target[key] = target
+        # Lateral: desired heading towards the target centre, yaw rate to track it, linear bicycle steering.
+        err = float(road.lane_center(target)) - task.d
+        u = max(e.u, 1.0)
+        phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
+        phi_des = max(-0.05, min(0.05, p["lateral_gain"] * err * 10.0 / max(u, 10.0)))
+        kappa = float(road.curvature_at(task.s))
+        w_des = u * kappa + p["heading_gain"] * (phi_des - phi_rel)
+        vp = e.params
+        wheelbase = vp.lf + vp.lr
+        k_us = vp.mass * (vp.lr * -vp.kr - vp.lf * -vp.kf) / (wheelbase * vp.kf * vp.kr)
+        xi_des = vp.steering_ratio * w_des * (wheelbase + k_us * u * u) / u
+        dxi = xi_des - e.xi
+        return np.clip(np.array([dxi, acc], dtype=np.float32), ACTION_LOW, ACTION_HIGH)
