@@ -220,9 +220,11 @@ class SumoHighwayEnv(EDSACHighwayEnv):
             self._result = last
             self.steps += 1
             info = self._info(last.observation, self.task.last_action)
+            self.backend.mark_broken()
             info["failure"] = "simulator_error"
             info["crashed"] = False
-            return last.observation, 0.0, False, True, info
+            obs = {k: v.copy() for k, v in last.observation.items()}  # never hand out the same arrays twice
+            return obs, 0.0, False, True, info
         if self.backend.sumo_collision != (self._result.failure == "collision"):
             self.sumo_collision_mismatches += 1  # expected for lane-straddling egos (sumo#7496)
         return obs, reward, terminated, truncated, info
