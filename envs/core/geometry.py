@@ -4,19 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 
+_LON_SIGN = np.array([1.0, 1.0, -1.0, -1.0])
+_LAT_SIGN = np.array([1.0, -1.0, -1.0, 1.0])
+
 
 def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray) -> np.ndarray:
     """Corners of rotated rectangles centred at (x, y) (m) with the given heading (rad), shape (n, 4, 2).
 
     Order: front-left, front-right, rear-right, rear-left.
     """
-    c, s = np.cos(heading), np.sin(heading)
-    hl, hw = 0.5 * length, 0.5 * width
-    lon = np.stack([hl, hl, -hl, -hl], axis=-1)
-    lat = np.stack([hw, -hw, -hw, hw], axis=-1)
-    cx = x[:, None] + lon * c[:, None] - lat * s[:, None]
-    cy = y[:, None] + lon * s[:, None] + lat * c[:, None]
-    return np.stack([cx, cy], axis=-1)
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    lon = (0.5 * length)[:, None] * _LON_SIGN
+    lat = (0.5 * width)[:, None] * _LAT_SIGN
+    out = np.empty((x.shape[0], 4, 2))
+    out[..., 0] = x[:, None] + lon * c - lat * s
+    out[..., 1] = y[:, None] + lon * s + lat * c
+    return out
 
 
 def boxes_overlap_one(

@@ -185,12 +185,13 @@ class Road:
     def lane_index(self, d: np.ndarray | float) -> np.ndarray | int:
         """Lane containing lateral offset ``d`` (m), clipped to [0, n_lanes - 1]."""
         idx = np.floor(np.asarray(d) / self.lane_width + 0.5 * self.n_lanes)
-        idx = np.clip(idx, 0, self.n_lanes - 1).astype(np.int64)
+        idx = np.minimum(np.maximum(idx, 0), self.n_lanes - 1).astype(np.int64)
         return int(idx) if idx.ndim == 0 else idx
 
     # ------------------------------------------------------------------ reference line
     def _interval(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        i = np.clip((s / self.sample_spacing).astype(np.int64), 0, self.s_samples.shape[0] - 1)
+        # np.minimum/maximum instead of np.clip: the clip wrapper costs ~6 us per call on this hot path.
+        i = np.minimum(np.maximum((s / self.sample_spacing).astype(np.int64), 0), self.s_samples.shape[0] - 1)
         return i, s - self.s_samples[i]
 
     def heading_at(self, s: np.ndarray | float) -> np.ndarray:

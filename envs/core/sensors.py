@@ -133,6 +133,15 @@ class SensorModel:
         blo = off + lo[None, :]
         bhi = off + hi[None, :]
         valid = (dist[None, :] < dist[:, None]) & (bhi > lo[:, None]) & (blo < hi[:, None])
+        occluded = np.zeros(dist.shape[0], dtype=bool)
+        # Fast paths: no nearer overlapping vehicle -> visible; one nearer vehicle covering it all -> hidden.
+        full = (valid & (blo <= lo[:, None]) & (bhi >= hi[:, None])).any(axis=1)
+        occluded |= full
+        rows = np.flatnonzero(~full & (valid.sum(axis=1) > 1))
+        if rows.size == 0:
+            return occluded
+        # Remaining rows: union of several partial shadows (sort the intervals by their start, scan the reach).
+        valid, blo, bhi, lo, hi = valid[rows], blo[rows], bhi[rows], lo[rows], hi[rows]
         blo = np.where(valid, blo, np.inf)
         bhi = np.where(valid, bhi, -np.inf)
         order = np.argsort(blo, axis=1)
@@ -142,4 +151,5 @@ class SensorModel:
         prev = np.concatenate([np.full((cum.shape[0], 1), -np.inf), cum[:, :-1]], axis=1)
         reach = np.maximum(lo[:, None], prev)  # covered up to here before interval k (if no earlier gap)
         gap = np.isfinite(blo) & (blo > reach) & (reach < hi[:, None])
-        return ~gap.any(axis=1) & (np.maximum(lo, cum[:, -1]) >= hi)
+        occluded[rows] = ~gap.any(axis=1) & (np.maximum(lo, cum[:, -1]) >= hi)
+        return occluded

@@ -312,14 +312,14 @@ class DrivingTask:
         """True (noise-free) features (k, 6) of the vehicles ``idx``: D_long, D_lat, dv, Phi_other, L, W."""
         t = self.traffic
         s = self.traffic_s[idx]
-        return np.stack([
-            s - self.s,
-            self.traffic_d[idx] - self.d,
-            t.speed[idx] - self.ego.u,
-            wrap_angle(t.heading[idx] - self.road.heading_at(s)),
-            t.length[idx],
-            t.width[idx],
-        ], axis=1)
+        out = np.empty((idx.shape[0], 6))
+        out[:, 0] = s - self.s
+        out[:, 1] = self.traffic_d[idx] - self.d
+        out[:, 2] = t.speed[idx] - self.ego.u
+        out[:, 3] = wrap_angle(t.heading[idx] - self.road.heading_at(s))
+        out[:, 4] = t.length[idx]
+        out[:, 5] = t.width[idx]
+        return out
 
     def observe(self, rng: np.random.Generator | None) -> dict[str, np.ndarray]:
         """Detect the vehicles, keep the nearest ``N_max``, add noise (if enabled and ``rng`` given), pack.

@@ -92,7 +92,8 @@ def idm_acceleration(
     :param v_front: leader speeds (m/s; ignored where gap_cc is inf)
     :param half_lengths: (L_self + L_front) / 2 (m)
     """
-    free = acc_max * (1.0 - np.power(np.maximum(v, 0.0) / np.maximum(v0, 1e-3), delta))
+    ratio = np.maximum(v, 0.0) / np.maximum(v0, 1e-3)
+    free = acc_max * (1.0 - (np.square(np.square(ratio)) if delta == 4.0 else np.power(ratio, delta)))
     d_star = jam + half_lengths + v * time_gap + v * (v - v_front) / (2.0 * math.sqrt(acc_max * decel))
     with np.errstate(invalid="ignore", divide="ignore"):
         inter = np.where(np.isfinite(gap_cc), acc_max * (d_star / np.maximum(gap_cc, 1e-3)) ** 2, 0.0)
@@ -315,7 +316,7 @@ class IDMMobilTraffic(TrafficBackend):
             other = np.where(self.lane[ci] == self.target[ci], self.lane_from[ci], self.target[ci])
             lead_t = self._leader(keys, owner, key_lane, other, self.s[ci])
             acc[ci] = np.minimum(acc[ci], self._acc(ci, lead_t, s_ext, v_ext, l_ext, v0_ext))
-        acc = np.clip(acc, -self._acc_limit, self._acc_limit)
+        acc = np.minimum(np.maximum(acc, -self._acc_limit), self._acc_limit)
 
         mob = self.config["mobil"]
         period = max(round(float(mob["decision_period"]) / dt), 1)
