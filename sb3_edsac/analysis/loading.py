@@ -1,0 +1,153 @@
+"""Load RL-Zoo run folders into one tidy table (one row per run and evaluation).
+
+Layout read (the zoo's, see :mod:`sb3_edsac.zoo`): ``<root>/<algo>/<EnvName>_<N>[_uuid]/evaluations.npz`` with
+``timesteps (n_eval,)``, ``results (n_eval, n_episodes)``, ``ep_lengths (n_eval, n_episodes)``. The env id and the
+seed come from the run record ``sb3_edsac_run.json`` written by ``sb3-edsac train`` or, for plain zoo runs, from
+``<run>/<EnvName>/args.yml``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+__all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_run", "load_runs"]
+
+#: Columns of the tidy table. ``eval_return`` / ``episode_length`` are means over the evaluation episodes at ``step``
+#: (returns are sums of env rewards, unitless; lengths in env steps); ``eval_return_std`` is their spread.
+TIDY_COLUMNS: list[str] = [
+    "algo",
+    "env",
+    "seed",
+    "tag",
+    "run",
+    "step",
+    "eval_return",
+    "eval_return_std",
+    "episode_length",
+    "n_episodes",
+]
+
+
+def _run_meta(run_dir: Path) -> dict[str, Any]:
+    """algo, env, seed, tag, status of one run folder (run record first, else the zoo's args.yml)."""
+    meta: dict[str, Any] = {"algo": run_dir.parent.name, "env": None, "seed": None, "tag": "", "status": None}
+    record = run_dir / "sb3_edsac_run.json"
+    if record.is_file():
+        data = json.loads(record.read_text())
+        meta.update({k: data.get(k) for k in ("algo", "env", "seed", "status")})
+        meta["tag"] = data.get("tag") or ""
+    if meta["env"] is None or meta["seed"] is None:
+        for args_file in run_dir.glob("*/args.yml"):
+            # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
+            args = yaml.load(args_file.read_text(), Loader=yaml.UnsafeLoader)
+            args = dict(args) if not isinstance(args, dict) else args
+            meta["env"] = meta["env"] or str(args.get("env"))
+            meta["seed"] = meta["seed"] if meta["seed"] is not None else args.get("seed")
+            break
+    return meta
+
+
+def find_runs(root: str | Path) -> list[Path]:
+    """Run folders under a zoo log root that hold ``evaluations.npz``.
+
+    :param root: the zoo's ``-f`` folder (``<root>/<algo>/<env>_<N>/``)
+    :return: sorted run folders
+    """
+    return sorted(p.parent for p in Path(root).glob("*/*/evaluations.npz"))
+
+
+def load_run(run_dir: str | Path) -> pd.DataFrame:
+    """One run's evaluations as tidy rows.
+
+    :param run_dir: a zoo run folder
+    :return: a frame with :data:`TIDY_COLUMNS` (empty when the run has no evaluation yet)
+    """
+    run_dir = Path(run_dir)
+    meta = _run_meta(run_dir)
+    with np.load(run_dir / "evaluations.npz") as data:
+        steps = np.asarray(data["timesteps"], dtype=np.int64)
+        results = np.asarray(data["results"], dtype=float).reshape(len(steps), -1)
+        lengths = np.asarray(data["ep_lengths"], dtype=float).reshape(len(steps), -1)
+    return pd.DataFrame(
+        {
+            "algo": meta["algo"],
+            "env": meta["env"],
+            "seed": pd.array([meta["seed"]] * len(steps), dtype="Int64"),
+            "tag": meta["tag"],
+            "run": str(run_dir),
+            "step": steps,
+            "eval_return": results.mean(axis=1) if results.size else np.full(len(steps), np.nan),
+            "eval_return_std": results.std(axis=1) if results.size else np.full(len(steps), np.nan),
+            "episode_length": lengths.mean(axis=1) if lengths.size else np.full(len(steps), np.nan),
+            "n_episodes": results.shape[1],
+        },
+        columns=TIDY_COLUMNS,
+    )
+
+
+def load_runs(
+    roots: str | Path | Iterable[str | Path],
+    algos: Iterable[str] | None = None,
+    envs: Iterable[str] | None = None,
+    include_unfinished: bool = False,
+) -> pd.DataFrame:
+    """All runs under one or more zoo log roots as one tidy table (:data:`TIDY_COLUMNS`).
+
+    Runs whose record says ``failed`` / ``running`` / ``interrupted`` are left out unless ``include_unfinished``
+    (a grid retry would otherwise count one seed twice). Plain zoo runs (no record) are kept.
+
+    :param roots: zoo ``-f`` folders
+    :param algos: keep only these algorithm keys
+    :param envs: keep only these env ids (e.g. ``"edsac/Highway-v0"``)
+    :param include_unfinished: keep runs that did not finish
+    :return: the tidy table, sorted by algo, env, seed, step
+    """
+    if isinstance(roots, str | Path):
+        roots = [roots]
+    keep_algos = set(algos) if algos is not None else None
+    keep_envs = set(envs) if envs is not None else None
+    frames = []
+    for root in roots:
+        for run_dir in find_runs(root):
+            meta = _run_meta(run_dir)
+            if keep_algos is not None and meta["algo"] not in keep_algos:
+                continue
+            if keep_envs is not None and meta["env"] not in keep_envs:
+                continue
+            if not include_unfinished and meta["status"] not in (None, "done"):
+                continue
+            frame = load_run(run_dir)
+            if len(frame):
+                frames.append(frame)
+    if not frames:
+        return pd.DataFrame({c: pd.Series(dtype=object) for c in TIDY_COLUMNS})
+    table = pd.concat(frames, ignore_index=True)
+    return table.sort_values(["algo", "env", "seed", "step"], kind="stable").reset_index(drop=True)
+
+
+def final_returns(table: pd.DataFrame, last_k: int = 1) -> pd.DataFrame:
+    """Final return per run: the mean of its last ``last_k`` evaluations.
+
+    :param table: a tidy table from :func:`load_runs`
+    :param last_k: number of final evaluations averaged per run
+    :return: one row per run: algo, env, tag, seed, run, step (of the last evaluation), final_return
+    :raises ValueError: for ``last_k < 1``
+    """
+    if last_k < 1:
+        raise ValueError(f"last_k={last_k!r}: expected >= 1")
+    rows = []
+    for (algo, env, tag, seed, run), group in table.groupby(["algo", "env", "tag", "seed", "run"], sort=True, dropna=False):
+        group = group.sort_values("step")
+        tail = group.tail(last_k)
+        rows.append(
+            {"algo": algo, "env": env, "tag": tag, "seed": seed, "run": run, "step": int(tail["step"].iloc[-1]),
+             "final_return": float(tail["eval_return"].mean())}
+        )
+    return pd.DataFrame(rows, columns=["algo", "env", "tag", "seed", "run", "step", "final_return"])
