@@ -5,11 +5,17 @@ from __future__ import annotations
 import json
 import os
 import platform
+import statistics
 import subprocess
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.logger import configure
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -41,3 +47,53 @@ def write_json(name: str, payload: dict[str, Any]) -> Path:
     path = RESULTS / name
     path.write_text(json.dumps(payload, indent=2))
     return path
+
+
+def fill_buffer(
+    model: BaseAlgorithm, n: int, sample_action: Callable[[np.random.Generator], np.ndarray], seed: int = 0
+) -> None:
+    """Add ``n`` transitions from the model's env under ``sample_action`` to its replay buffer (no training)."""
+    rng = np.random.default_rng(seed)
+    env = model.get_env()
+    obs = env.reset()
+    for _ in range(n):
+        action = sample_action(rng)
+        next_obs, reward, done, infos = env.step(model.policy.unscale_action(action))
+        model.replay_buffer.add(obs, next_obs, action, reward, done, infos)  # type: ignore[union-attr]
+        obs = next_obs
+
+
+def time_updates(models: dict[str, BaseAlgorithm], steps: int, rounds: int, batch_size: int) -> dict[str, list[float]]:
+    """Gradient updates per second of each model's ``train``, in interleaved rounds (A, B, C, A, B, C, ...).
+
+    Interleaving spreads background load over every model alike; callers report the median round.
+    """
+    for model in models.values():
+        model.set_logger(configure(None, [""]))
+        model.train(gradient_steps=10, batch_size=batch_size)  # warm-up: allocations, first-call overhead
+    rates: dict[str, list[float]] = {name: [] for name in models}
+    for _ in range(rounds):
+        for name, model in models.items():
+            t0 = time.perf_counter()
+            model.train(gradient_steps=steps, batch_size=batch_size)
+            rates[name].append(steps / (time.perf_counter() - t0))
+    return rates
+
+
+def report_rates(name: str, command: str, rates: dict[str, list[float]], reference: str) -> None:
+    """Write ``results/<name>.json`` and print a Markdown table of median rates and ratios to ``reference``."""
+    med = {n: statistics.median(r) for n, r in rates.items()}
+    path = write_json(
+        f"{name}.json",
+        {
+            "command": command,
+            "machine": machine(),
+            "updates_per_s_median": med,
+            "updates_per_s_rounds": rates,
+            f"ratio_to_{reference}": {n: med[n] / med[reference] for n in med},
+        },
+    )
+    print(f"| model | updates/s (median) | ratio to {reference} |\n|---|---|---|")
+    for n, v in med.items():
+        print(f"| {n} | {v:.1f} | {v / med[reference]:.2f}x |")
+    print(f"written {path}")

@@ -11,14 +11,12 @@ interleaved rounds (median reported, ratios to DSAC-FP).
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+import sys
 
 import numpy as np
 import torch as th
-from _common import machine, write_json
+from _common import fill_buffer, report_rates, time_updates
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.logger import configure
 from stable_baselines3.common.torch_layers import CombinedExtractor
 
 from sb3_edsac import DSAC, EDSAC, FixedPermutationExtractor
@@ -40,17 +38,6 @@ def build(name: str, batch_size: int):
     return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common)
 
 
-def fill(model, n: int) -> None:
-    rng = np.random.default_rng(0)
-    env = model.get_env()
-    obs = env.reset()
-    for _ in range(n):
-        action = rng.uniform(-1, 1, (1, 2)).astype(np.float32)
-        next_obs, reward, done, infos = env.step(action)
-        model.replay_buffer.add(obs, next_obs, action, reward, done, infos)
-        obs = next_obs
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=200)
@@ -60,33 +47,12 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(args.threads)
     names = ["DSAC-FP", "E-DSAC", "DSAC-MLP"]
-    models = {}
-    for name in names:
-        m = build(name, args.batch_size)
-        m.set_logger(configure(None, [""]))
-        fill(m, 2000)
-        m.train(gradient_steps=10, batch_size=args.batch_size)
-        models[name] = m
-    rates: dict[str, list[float]] = {n: [] for n in names}
-    for _ in range(args.rounds):
-        for name in names:
-            t0 = time.perf_counter()
-            models[name].train(gradient_steps=args.steps, batch_size=args.batch_size)
-            rates[name].append(args.steps / (time.perf_counter() - t0))
-    med = {n: statistics.median(r) for n, r in rates.items()}
-    result = {
-        "command": "python benchmarks/encoder_speed.py "
-        + f"--steps {args.steps} --rounds {args.rounds} --batch-size {args.batch_size}",
-        "machine": machine(),
-        "updates_per_s_median": med,
-        "updates_per_s_rounds": rates,
-        "ratio_to_dsac_fp": {n: med[n] / med["DSAC-FP"] for n in names},
-    }
-    path = write_json("encoder_speed.json", result)
-    print("| model | updates/s (median) | ratio to DSAC-FP |\n|---|---|---|")
-    for n in names:
-        print(f"| {n} | {med[n]:.1f} | {med[n] / med['DSAC-FP']:.2f}x |")
-    print(f"written {path}")
+    models = {name: build(name, args.batch_size) for name in names}
+    for model in models.values():
+        fill_buffer(model, 2000, lambda rng: rng.uniform(-1, 1, (1, 2)).astype(np.float32))
+    rates = time_updates(models, args.steps, args.rounds, args.batch_size)
+    command = "python " + " ".join(sys.argv)
+    report_rates("encoder_speed", command, rates, "DSAC-FP")
 
 
 if __name__ == "__main__":

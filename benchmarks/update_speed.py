@@ -11,15 +11,13 @@ ratio to SAC measured in the same run.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+import sys
 
 import numpy as np
 import torch as th
-from _common import machine, write_json
+from _common import fill_buffer, report_rates, time_updates
 from sb3_contrib import TQC
 from stable_baselines3 import SAC
-from stable_baselines3.common.logger import configure
 
 from sb3_edsac import DSAC
 
@@ -38,17 +36,6 @@ def build(name: str, net: list[int], batch_size: int, seed: int):
     raise ValueError(name)
 
 
-def fill(model, n: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    env = model.get_env()
-    obs = env.reset()
-    for _ in range(n):
-        action = rng.uniform(-1, 1, (1, 1)).astype(np.float32)
-        next_obs, reward, done, infos = env.step(action * 2.0)
-        model.replay_buffer.add(obs, next_obs, action, reward, done, infos)
-        obs = next_obs
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=300, help="gradient steps per timed round")
@@ -60,33 +47,12 @@ def main() -> None:
     th.set_num_threads(args.threads)
 
     names = ["SAC", "DSAC-v1", "DSAC-T", "TQC"]
-    models = {}
-    for name in names:
-        m = build(name, args.net, args.batch_size, seed=0)
-        m.set_logger(configure(None, [""]))
-        fill(m, 2000, seed=0)
-        m.train(gradient_steps=20, batch_size=args.batch_size)  # warm-up
-        models[name] = m
-    rates: dict[str, list[float]] = {n: [] for n in names}
-    for _ in range(args.rounds):
-        for name in names:
-            t0 = time.perf_counter()
-            models[name].train(gradient_steps=args.steps, batch_size=args.batch_size)
-            rates[name].append(args.steps / (time.perf_counter() - t0))
-    med = {n: statistics.median(r) for n, r in rates.items()}
-    result = {
-        "command": "python benchmarks/update_speed.py "
-        + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),
-        "machine": machine(),
-        "updates_per_s_median": med,
-        "updates_per_s_rounds": rates,
-        "ratio_to_sac": {n: med[n] / med["SAC"] for n in names},
-    }
-    path = write_json("update_speed.json", result)
-    print("| algorithm | updates/s (median) | ratio to SAC |\n|---|---|---|")
-    for n in names:
-        print(f"| {n} | {med[n]:.1f} | {med[n] / med['SAC']:.2f}x |")
-    print(f"written {path}")
+    models = {name: build(name, args.net, args.batch_size, seed=0) for name in names}
+    for model in models.values():
+        fill_buffer(model, 2000, lambda rng: rng.uniform(-1, 1, (1, 1)).astype(np.float32))
+    rates = time_updates(models, args.steps, args.rounds, args.batch_size)
+    command = "python " + " ".join(sys.argv)
+    report_rates("update_speed", command, rates, "SAC")
 
 
 if __name__ == "__main__":
