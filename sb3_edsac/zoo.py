@@ -266,6 +266,7 @@ def _experiment_manager_class() -> type:
                 env=env_id,
                 seed=int(self.seed),
                 run_key=_RUN_STATE.get("run_key"),
+                tag=_RUN_STATE.get("tag", ""),
                 status="running",
                 n_timesteps=None,
                 started=time.time(),
@@ -396,20 +397,22 @@ def _pop_option(argv: list[str], flag: str) -> str | None:
 def train(argv: Sequence[str]) -> int:
     """``sb3-edsac train``: rl_zoo3's train with our algorithms, configs, envs, schedules and unique run folders.
 
-    Every zoo option works (``--algo --env -n --seed -f -params --eval-freq -optimize --storage ...``). Ours:
-    ``--run-key KEY`` is stored in the run record (the grid runner uses it to find finished runs).
+    Every zoo option works (``--algo --env -n --seed -f -params --eval-freq -optimize --storage ...``). Ours, stored
+    in the run record: ``--run-key KEY`` (the grid runner finds finished runs by it) and ``--run-tag TAG`` (a label
+    for a hyper-parameter override; analysis groups runs by algo and tag).
 
     :param argv: command-line arguments after ``train``
     :return: 0 on success
     """
     args = list(argv)
     run_key = _pop_option(args, "--run-key")
+    run_tag = _pop_option(args, "--run-tag")
     register()
     import rl_zoo3.train
 
     zoo_args = prepare_argv("train", args)
     _RUN_STATE.clear()
-    _RUN_STATE.update(run_key=run_key, argv=zoo_args)
+    _RUN_STATE.update(run_key=run_key, tag=run_tag or "", argv=zoo_args)
     saved = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = UniqueRunExperimentManager.get()
     try:
