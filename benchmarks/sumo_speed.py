@@ -1,19 +1,23 @@
 """Env steps per second: ``edsac/SumoHighway-v0`` vs a bare libsumo loop vs ``edsac/Highway-v0`` (issue 5).
 
-One run measures, on the same road, at the same density:
+One run measures, per vehicle count, with the same road, window and traffic draws:
 
-1. **bare**: a plain libsumo loop on the *same* network, vehicle types, SUMO options, vehicles (same count in the same
-   window) and context subscription, without any env: the ego moves along its lane centre at constant speed
+1. **sumo_env**: ``gym.make("edsac/SumoHighway-v0")`` with small random actions; episodes reset on termination.
+   Step time and reset time are measured apart (process CPU time; libsumo runs in-process, so it covers SUMO), and
+   the time inside ``backend.step`` (SUMO step + ego push + subscription -> arrays + recycling) is timed as well.
+2. **bare**: a plain libsumo loop on the *same* network, vehicle types, SUMO options, traffic (inserted by the env's
+   backend, re-inserted every mean episode length of run 1 so both see the same traffic states) and context
+   subscription, without env or task core: the ego moves along its lane centre at constant speed
    (``moveToXY`` + ``simulationStep`` + ``setPreviousSpeed``), the subscription is read into numpy arrays and the
-   window is recycled every second. This is the SUMO floor an env can not beat.
-2. **sumo_env**: ``gym.make("edsac/SumoHighway-v0")`` with random actions (episodes reset on termination; resets are
-   counted in the time, as in training).
-3. **highway_env**: ``gym.make("edsac/Highway-v0")`` at the same density and window, random actions.
+   backend's recycling runs every ``recycle_every`` steps. This is the SUMO floor.
+3. **highway_env**: ``gym.make("edsac/Highway-v0")`` with the same config, random actions.
 
-Overhead of the env over the bare loop = (bare steps/s) / (env steps/s) - 1 (target <= 30 %). Times are wall-clock
-and CPU (process time; libsumo runs in-process, so CPU time covers SUMO). Usage::
+Reported: ``env_overhead_vs_bare`` = env ms/step / bare ms/step - 1 (the issue's target is <= 30 %), and its split:
+``backend_overhead_vs_bare`` = backend ms/step / bare ms/step - 1 (the SUMO coupling's own cost); the rest is the
+task core (bicycle model, Frenet projection, sensors, observation, reward, failure checks) and the gymnasium
+wrappers, i.e. the same code ``edsac/Highway-v0`` runs. Usage::
 
-    OMP_NUM_THREADS=1 python benchmarks/sumo_speed.py --steps 2000 --density 30 --json out.json
+    OMP_NUM_THREADS=1 python benchmarks/sumo_speed.py --steps 2000 --vehicles 50 100 --json out.json
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ def _timed(fn: Any) -> tuple[float, float]:
     return time.perf_counter() - w0, time.process_time() - c0
 
 
-def bare_loop(env: Any, steps: int, seed: int) -> dict[str, float]:
+def bare_loop(env: Any, steps: int, seed: int, episode_len: int) -> dict[str, float]:
     """The bare libsumo loop on the SUMO env's own network, options, traffic and subscription (no env code).
 
     Setup (untimed) reuses the env's backend to insert the same number of vehicles in the same window; the timed loop
@@ -45,6 +49,8 @@ def bare_loop(env: Any, steps: int, seed: int) -> dict[str, float]:
     :param env: an unwrapped ``SumoHighwayEnv`` (its backend, road and ego size are used)
     :param steps: steps to time
     :param seed: RNG seed of the traffic
+    :param episode_len: steps between (untimed) re-insertions of the traffic, the env run's mean episode length, so
+        both loops simulate the same traffic states (fresh traffic is denser than a long-run window)
     """
     from edsac_envs.traffic.base import EgoPose
 
@@ -54,12 +60,25 @@ def bare_loop(env: Any, steps: int, seed: int) -> dict[str, float]:
     s_ego, d_ego, v = 0.35 * road.length, float(road.lane_center(1)), 25.0
     length, width = env.task.ego.params.length, env.task.ego.params.width
     half = 0.5 * length
-    x, y, h = road.to_world(s_ego, d_ego)
-    be.reset(road, EgoPose(float(x), float(y), float(h), v, length, width, s_ego, d_ego), np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    s_start = s_ego
+    clock = {"reset_s": 0.0}
+
+    def reset() -> None:
+        nonlocal s_ego
+        t0 = time.process_time()
+        s_ego = s_start
+        x, y, h = road.to_world(s_ego, d_ego)
+        be.reset(road, EgoPose(float(x), float(y), float(h), v, length, width, s_ego, d_ego), rng)
+        clock["reset_s"] += time.process_time() - t0
+
+    reset()
 
     def run() -> None:
         nonlocal s_ego
         for i in range(steps):
+            if i and i % episode_len == 0:
+                reset()
             s_ego += v * 0.1
             x, y, h = road.to_world(s_ego, d_ego)
             lib.vehicle.moveToXY("ego", "", -1, float(x) + half * math.cos(h), float(y) + half * math.sin(h),
@@ -73,15 +92,19 @@ def bare_loop(env: Any, steps: int, seed: int) -> dict[str, float]:
             if i % be.recycle_every == be.recycle_every - 1:
                 be._recycle(s_ego)
 
-    wall, cpu = _timed(run)
-    n_veh = lib.vehicle.getIDCount()
+    _, cpu = _timed(run)
+    n_veh = lib.vehicle.getIDCount() - 1
     be.close()
-    return {"steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall, "cpu_steps_per_s": steps / cpu,
-            "vehicles_at_end": n_veh}
+    cpu -= clock["reset_s"]
+    return {"steps": steps, "cpu_s": cpu, "cpu_steps_per_s": steps / cpu, "ms_per_step": 1e3 * cpu / steps,
+            "episode_len": episode_len, "vehicles_at_end": n_veh}
 
 
 def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str, float], Any]:
-    """Random-action env steps per second (resets included).
+    """Random-action env steps per second; resets are timed apart (the bare loop has none).
+
+    For the SUMO env the time spent inside ``backend.step`` (SUMO + subscription + recycling) is timed as well, which
+    splits the env's overhead over the bare loop into the backend's share and the shared task core's share.
 
     :param env_id: gymnasium id
     :param config: env config
@@ -94,43 +117,72 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
     env = gym.make(env_id, config=config)
     env.reset(seed=seed)
     env.action_space.seed(seed)
-    actions = [env.action_space.sample() * np.array([0.05, 0.5], dtype=np.float32) for _ in range(steps)]
-    counts = {"resets": 0}
+    actions = [env.action_space.sample() * np.array([0.02, 0.5], dtype=np.float32) for _ in range(steps)]
+    acc = {"resets": 0, "reset_s": 0.0, "backend_s": 0.0}
+    base = env.unwrapped
+    inner = base.backend.step if hasattr(base.backend, "session") else None
+    if inner is not None:
+        def timed_step(ego: Any, dt: float) -> Any:
+            t0 = time.process_time()
+            out = inner(ego, dt)
+            acc["backend_s"] += time.process_time() - t0
+            return out
+
+        base.backend.step = timed_step  # instance attribute: the task calls backend.step(...)
 
     def run() -> None:
         for a in actions:
             _, _, term, trunc, _ = env.step(a)
             if term or trunc:
+                t0 = time.process_time()
                 env.reset()
-                counts["resets"] += 1
+                acc["reset_s"] += time.process_time() - t0
+                acc["resets"] += 1
 
     wall, cpu = _timed(run)
-    return {"steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall, "cpu_steps_per_s": steps / cpu,
-            "resets": counts["resets"]}, env
+    cpu_steps = cpu - acc["reset_s"]
+    res = {"steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s_incl_resets": steps / wall,
+           "resets": acc["resets"], "reset_ms": 1e3 * acc["reset_s"] / max(acc["resets"], 1),
+           "cpu_steps_per_s": steps / cpu_steps, "ms_per_step": 1e3 * cpu_steps / steps}
+    if inner is not None:
+        res["backend_ms_per_step"] = 1e3 * acc["backend_s"] / steps
+        base.backend.step = inner
+    return res, env
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--json", type=str, default=None, help="write the results here")
+    ap.add_argument("--vehicles", type=int, nargs="+", default=[50, 100], help="traffic.vehicles_count values")
     ap.add_argument("--config", type=str, default="{}", help="JSON config overrides shared by both envs")
+    ap.add_argument("--sumo-config", type=str, default="{}", help="JSON overrides of the SUMO env's sumo section")
+    ap.add_argument("--json", type=str, default=None, help="write the results here")
     args = ap.parse_args()
-    shared = json.loads(args.config)
-    out: dict[str, Any] = {"command": "python benchmarks/sumo_speed.py " + " ".join(
-        f"--{k} {v}" for k, v in vars(args).items() if v is not None and k != "json"),
-        "machine": f"{platform.node()} {platform.processor() or platform.machine()} {os.cpu_count()} cpus, "
-                   f"python {platform.python_version()}, load avg {os.getloadavg()[0]:.2f}"}
-    sumo_res, env = env_loop("edsac/SumoHighway-v0", shared, args.steps, args.seed)
-    out["sumo_env"] = sumo_res
-    out["n_vehicles"] = env.unwrapped.backend.n_vehicles
-    out["bare"] = bare_loop(env.unwrapped, args.steps, args.seed)
-    env.close()
-    out["highway_env"], henv = env_loop("edsac/Highway-v0", shared, args.steps, args.seed)
-    henv.close()
-    out["overhead_vs_bare"] = out["bare"]["steps_per_s"] / out["sumo_env"]["steps_per_s"] - 1.0
-    out["overhead_vs_bare_cpu"] = out["bare"]["cpu_steps_per_s"] / out["sumo_env"]["cpu_steps_per_s"] - 1.0
-    out["sumo_env_vs_highway_env"] = out["sumo_env"]["steps_per_s"] / out["highway_env"]["steps_per_s"]
+    out: dict[str, Any] = {
+        "command": "python benchmarks/sumo_speed.py " + " ".join(
+            f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+            for k, v in vars(args).items() if v is not None and k != "json"),
+        "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}, "
+                   f"load avg at start {os.getloadavg()[0]:.2f}",
+        "runs": [],
+    }
+    for n in args.vehicles:
+        shared = json.loads(args.config)
+        shared.setdefault("traffic", {})["vehicles_count"] = n
+        sumo_cfg = {**shared, "sumo": json.loads(args.sumo_config)}
+        sumo_res, env = env_loop("edsac/SumoHighway-v0", sumo_cfg, args.steps, args.seed)
+        bare = bare_loop(env.unwrapped, args.steps, args.seed, max(1, round(args.steps / (sumo_res["resets"] + 1))))
+        env.close()
+        hw, henv = env_loop("edsac/Highway-v0", shared, args.steps, args.seed)
+        henv.close()
+        bare_ms = 1e3 * bare["cpu_s"] / bare["steps"]
+        out["runs"].append({
+            "vehicles": n, "sumo_env": sumo_res, "bare": bare, "highway_env": hw,
+            "env_overhead_vs_bare": sumo_res["ms_per_step"] / bare_ms - 1.0,
+            "backend_overhead_vs_bare": sumo_res["backend_ms_per_step"] / bare_ms - 1.0,
+            "sumo_env_vs_highway_env": sumo_res["cpu_steps_per_s"] / hw["cpu_steps_per_s"],
+        })
     print(json.dumps(out, indent=2))
     if args.json:
         with open(args.json, "w") as f:

@@ -67,7 +67,7 @@ def default_sumo_config() -> dict[str, Any]:
         "lateral_resolution": 1.875,  # m, SL2015 sublane width; None = no sublane model (instantaneous lane changes)
         "context_radius": None,  # m; None = sensor range + vehicle half lengths + 10 m
         "edge_length": 500.0,  # m, SUMO edge length along the reference line
-        "recycle_every": 10,  # steps between window recycling passes
+        "recycle_every": 5,  # steps between window recycling passes
         "extra_args": [],  # additional SUMO command-line options
         "sumo_home": None,  # None = the eclipse-sumo wheel, then $SUMO_HOME
         "sumo_binary": None,  # None = <sumo_home>/bin/sumo

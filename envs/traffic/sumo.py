@@ -107,7 +107,7 @@ class SumoTraffic(TrafficBackend):
         context_radius: float = 130.0,
         lateral_resolution: float | None = 1.875,
         max_speed_lat: float = 1.0,
-        recycle_every: int = 10,
+        recycle_every: int = 5,
         ego_mode: str = "external",
         extra_args: Sequence[str] = (),
     ) -> None:
@@ -148,6 +148,7 @@ class SumoTraffic(TrafficBackend):
         self._width_of = np.zeros(0)
         self._known: set[str] = set()
         self._lc_locked = False
+        self._owed_front = self._owed_back = 0
         self.sumo_collision = False
         self.ego_length = 4.8
         self.last_seed = -1
@@ -197,6 +198,7 @@ class SumoTraffic(TrafficBackend):
             self._next_id = 0
             self._known = set()
             self._lc_locked = False
+            self._owed_front = self._owed_back = 0
             p = placed
             self.n_vehicles = int(p.n)
             self.insert(p.s, p.lane, p.kind, p.length, p.width, p.v_pref)
@@ -368,33 +370,68 @@ class SumoTraffic(TrafficBackend):
             self._known.add(vid)
 
     def _recycle(self, s_ego: float) -> None:
-        """Re-insert vehicles outside the window (or gone / stuck pending) at the far end of the window."""
+        """Keep ``n_vehicles`` in the window: vehicles that left it are removed and replaced at its far end.
+
+        Replacements (drawn as the numpy backend draws them) land in a 30 m band at the window's front (or back, for
+        vehicles that ran ahead of it) in a lane with ``traffic.spawn_gap`` metres of free space to the vehicles there;
+        those without a free spot, and vehicles SUMO could not insert, are retried at the next pass.
+        """
         lib = self.session.libsumo
+        road = self._road
+        rng = self._rng
+        assert rng is not None
         subs = lib.vehicle.getAllSubscriptionResults()
         present = [v for v in subs if v != EGO_ID]
         xy = np.array([subs[v][_VAR_POSITION] for v in present], dtype=np.float64).reshape(-1, 2)
-        s = np.atleast_1d(self._road.to_frenet(xy[:, 0], xy[:, 1])[0]) if len(present) else np.zeros(0)
+        ids = np.array(present, dtype=np.int64)
+        front_s, d = (np.atleast_1d(a) for a in road.to_frenet(xy[:, 0], xy[:, 1])) if present else (np.zeros(0),) * 2
+        s = front_s - 0.5 * self._length_of[ids]  # positions are front bumpers
         behind = s < s_ego - self.window_behind
         ahead = s > s_ego + self.window_ahead
-        gone = self._known.difference(present)  # arrived at the road's end, or still pending
-        pending = set(lib.simulation.getPendingVehicles())
         out = [v for v, b, a in zip(present, behind, ahead) if b or a]
-        for v in out + [v for v in gone if v in pending]:
+        stale = self._known.difference(present)  # arrived at the road's end, or never inserted (still pending)
+        pending = set(lib.simulation.getPendingVehicles())
+        for v in out + [v for v in stale if v in pending]:
             lib.vehicle.unsubscribe(v)  # first: libsumo keeps a removed vehicle's subscription and the next step fails
             lib.vehicle.remove(v)
         self._known.difference_update(out)
-        self._known.difference_update(gone)
-        n_front = int(np.count_nonzero(behind)) + len(gone)
-        n_back = int(np.count_nonzero(ahead))
-        rng = self._rng
-        assert rng is not None
-        if n_front + n_back == 0:
+        self._known.difference_update(stale)
+        keep = ~(behind | ahead)
+        # Pending replacements per window end: leavers behind re-enter at the front, leavers ahead at the back; vehicles
+        # gone at the road's end, never inserted or without a free spot last time stay owed (re-synced to the count).
+        self._owed_front += int(np.count_nonzero(behind))
+        self._owed_back += int(np.count_nonzero(ahead))
+        need = self.n_vehicles - int(np.count_nonzero(keep))
+        self._owed_back = min(self._owed_back, max(need, 0))
+        self._owed_front = max(need - self._owed_back, 0)
+        if need <= 0:
             return
-        lane, kind, length, width, v_pref = self._draw_recycled(n_front + n_back)
+        lane, kind, length, width, v_pref = self._draw_recycled(need)
+        at_back = np.arange(need) >= self._owed_front
         band = 30.0  # m, as the numpy backend
-        s_new = np.concatenate([s_ego + self.window_ahead - rng.random(n_front) * band,
-                                s_ego - self.window_behind + rng.random(n_back) * band])
-        self.insert(s_new, lane, kind, length, width, v_pref)
+        s_new = np.where(at_back, s_ego - self.window_behind + rng.random(need) * band,
+                         s_ego + self.window_ahead - rng.random(need) * band)
+        top = self._allowed_top_lane(kind, v_pref)
+        occ_s, occ_l = s[keep], np.asarray(road.lane_index(d[keep]), dtype=np.int64).reshape(-1)
+        occ_len = self._length_of[ids[keep]]
+        gap = float(self.config["spawn_gap"])
+        placed = np.zeros(need, dtype=bool)
+        # Greedy landing (a handful of vehicles per pass, vectorised against the occupied spots): own lane first, then
+        # the other allowed lanes in random order; a spot needs spawn_gap metres bumper to bumper (as the numpy backend).
+        for k in range(need):
+            lanes = [int(lane[k]), *[int(x) for x in rng.permutation(int(top[k]) + 1) if x != lane[k]]]
+            for cand in lanes:
+                if cand > top[k]:
+                    continue
+                same = occ_l == cand
+                if np.all(np.abs(occ_s[same] - s_new[k]) - 0.5 * (occ_len[same] + length[k]) >= gap):
+                    lane[k], placed[k] = cand, True
+                    occ_s, occ_l, occ_len = np.append(occ_s, s_new[k]), np.append(occ_l, cand), np.append(occ_len, length[k])
+                    break
+        self._owed_front -= int(np.count_nonzero(placed & ~at_back))
+        self._owed_back -= int(np.count_nonzero(placed & at_back))
+        if placed.any():
+            self.insert(s_new[placed], lane[placed], kind[placed], length[placed], width[placed], v_pref[placed])
 
     def _after_step(self) -> TrafficState:
         lib = self.session.libsumo
