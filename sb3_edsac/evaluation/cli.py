@@ -1,0 +1,160 @@
+"""``sb3-edsac evaluate``: the behaviour-evaluation protocol from the command line.
+
+Examples::
+
+    sb3-edsac evaluate --policy edsac=runs/edsac.zip --policy rule --episodes 100 --duration 100 --out results/eval
+    sb3-edsac evaluate --env edsac/SumoHighway-v0 --policy rule --policy random --episodes 5 --disturbance --video mp4
+
+Each ``--policy`` is ``[NAME=]SPEC`` with SPEC a saved ``.zip`` or one of ``rule`` (the env's rule-based driver:
+IDM+MOBIL on ``edsac/Highway-v0``, SUMO's Krauss+SL2015 on ``edsac/SumoHighway-v0``), ``idm``, ``sumo``, ``random``,
+``zero``. Writes the CSV tables, ``summary.md``, the figures and optionally a video into ``--out`` and prints the paths.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["build_parser", "main", "run_evaluation"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``sb3-edsac evaluate``."""
+    p = argparse.ArgumentParser(prog="sb3-edsac evaluate", description="Driving-behaviour evaluation (paper Sec. IV-D).",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--policy", action="append", required=True, metavar="[NAME=]SPEC",
+                   help="policy to evaluate (repeatable): a .zip, rule, idm, sumo, random or zero")
+    p.add_argument("--algo", default=None, help="algorithm of the zips (default: detected from the zip)")
+    p.add_argument("--env", default="edsac/Highway-v0", help="env id (edsac/Highway-v0 or edsac/SumoHighway-v0)")
+    p.add_argument("--env-config", default=None, help="env config overrides as JSON (or @file.json)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per policy")
+    p.add_argument("--duration", type=float, default=100.0, help="episode length (s)")
+    p.add_argument("--start-lane", default="0", help="start lane (0 = rightmost) or 'random'")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
+    p.add_argument("--lane-change-window", type=float, default=0.0,
+                   help="before/after lane-change window (s); 0 = the adjacent steps")
+    p.add_argument("--disturbance", action="store_true", help="also run steering disturbances (paper Fig. 11)")
+    p.add_argument("--disturbance-angles", type=float, nargs="+", default=[-50.0, -35.0], help="held wheel angles (deg)")
+    p.add_argument("--disturbance-start", type=float, default=5.0, help="onset (s after reset)")
+    p.add_argument("--disturbance-duration", type=float, default=1.0, help="hold time (s)")
+    p.add_argument("--disturbance-episode", type=float, default=20.0, help="disturbance episode length (s)")
+    p.add_argument("--disturbance-lane", type=int, default=1, help="start lane of the disturbance episodes")
+    p.add_argument("--video", choices=["none", "gif", "mp4"], default="none", help="record one episode per policy")
+    p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--out", default="results/eval", help="output folder")
+    return p
+
+
+def _parse_policy(arg: str) -> tuple[str | None, str]:
+    if "=" in arg:
+        name, spec = arg.split("=", 1)
+        if not name:
+            raise ValueError(f"--policy {arg!r}: empty name before '='")
+        return name, spec
+    return None, arg
+
+
+def _env_config(text: str | None) -> dict[str, Any]:
+    if not text:
+        return {}
+    if text.startswith("@"):
+        text = Path(text[1:]).read_text()
+    try:
+        cfg = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-config is not valid JSON: {exc}") from exc
+    if not isinstance(cfg, dict):
+        raise ValueError(f"--env-config must be a JSON object, got {type(cfg).__name__}")
+    return cfg
+
+
+def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, config: Any, disturbance: Any = None,
+                   video: str = "none", video_seconds: float = 20.0, plots: bool = True, algo: str | None = None,
+                   notes: list[str] | None = None) -> dict[str, Path]:
+    """Evaluate every policy with the same protocol and write tables, figures and videos into ``out``.
+
+    :param policies: ``(name or None, spec)`` pairs
+    :param out: output folder
+    :param config: :class:`~sb3_edsac.evaluation.protocol.EvalConfig`
+    :param disturbance: :class:`~sb3_edsac.evaluation.protocol.DisturbanceConfig` or None
+    :param video: ``"none"``, ``"gif"`` or ``"mp4"``
+    :param video_seconds: video episode length (s)
+    :param plots: write the figures
+    :param algo: algorithm of zips
+    :param notes: extra lines for ``summary.md``
+    :return: written files by name
+    """
+    from sb3_edsac.evaluation.protocol import evaluate_policy_protocol
+    from sb3_edsac.evaluation.report import write_tables
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    names: set[str] = set()
+    for name, spec in policies:
+        res = evaluate_policy_protocol(spec, config, name=name, disturbance=disturbance, algo=algo)
+        if res.name in names:
+            raise ValueError(f"two policies are named {res.name!r}; name them with --policy NAME=SPEC")
+        names.add(res.name)
+        results.append(res)
+    lane = "random" if config.start_lane is None else config.start_lane
+    notes = [
+        *(notes or []),
+        f"env {config.env_id}; {config.n_episodes} episodes of {config.duration_s:g} s per policy; start lane {lane}; "
+        f"seeds {config.seed}..{config.seed + config.n_episodes - 1} (the same for every policy)",
+    ]
+    files = write_tables(results, out, notes=notes)
+    if plots:
+        from sb3_edsac.evaluation.plots import plot_all
+
+        files.update(plot_all(results, out))
+    if video != "none":
+        from sb3_edsac.evaluation.video import record_video
+
+        for (_name, spec), res in zip(policies, results):
+            path, _ = record_video(spec, out / f"episode_{res.name}.{video}", config.env_id, config.seed,
+                                   config.start_lane, video_seconds, config.env_config, name=res.name, algo=algo)
+            files[f"video_{res.name}"] = path
+    return files
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``sb3-edsac evaluate`` (``sb3_edsac.cli`` dispatches here).
+
+    :param argv: arguments after ``evaluate``
+    :return: exit status (0 ok, 2 bad arguments)
+    """
+    from sb3_edsac.evaluation.protocol import DisturbanceConfig, EvalConfig
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        policies = [_parse_policy(p) for p in args.policy]
+        lane = None if str(args.start_lane).lower() == "random" else int(args.start_lane)
+        config = EvalConfig(env_id=args.env, n_episodes=args.episodes, duration_s=args.duration, start_lane=lane,
+                            seed=args.seed, env_config=_env_config(args.env_config),
+                            lane_change_window_s=args.lane_change_window)
+    except ValueError as exc:
+        parser.print_usage(sys.stderr)
+        print(f"sb3-edsac evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    dist = None
+    if args.disturbance:
+        dist = DisturbanceConfig(angles_deg=tuple(args.disturbance_angles), start_s=args.disturbance_start,
+                                 duration_s=args.disturbance_duration, episode_s=args.disturbance_episode,
+                                 start_lane=args.disturbance_lane)
+    t0 = time.perf_counter()
+    files = run_evaluation(policies, args.out, config, dist, args.video, args.video_seconds, not args.no_plots, args.algo)
+    print(f"evaluation done in {time.perf_counter() - t0:.1f} s; results in {Path(args.out).resolve()}")
+    for key, path in files.items():
+        print(f"  {key}: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

@@ -1,0 +1,118 @@
+"""Behaviour metrics on constructed traces and scenes with known answers, and the fixed-seed protocol on the real env."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from edsac_envs.core.road import Road
+from edsac_envs.core.task import DrivingTask
+
+from sb3_edsac.evaluation import EpisodeTrace, EvalConfig, episode_metrics, evaluate_policy_protocol, lane_change_events
+from sb3_edsac.evaluation.metrics import lane_change_steps, rms, step_quantities
+
+
+def test_speeds_are_step_means_in_kmh_and_ignore_missing_leaders() -> None:
+    n = 11
+    leader = np.full(n, np.nan)
+    leader[:4] = 20.0  # 72 km/h on 4 steps, no leader afterwards
+    tr = EpisodeTrace.from_arrays(speed=np.linspace(20.0, 30.0, n), leader_speed=leader,
+                                  traffic_speed=np.full(n, 10.0), lane=np.zeros(n))
+    m = episode_metrics(tr)
+    assert m["ego_speed_kmh"] == pytest.approx(25.0 * 3.6)
+    assert m["leader_speed_kmh"] == pytest.approx(72.0)
+    assert m["traffic_speed_kmh"] == pytest.approx(36.0)
+    assert m["duration_s"] == pytest.approx(1.0)
+    assert m["lane_changes"] == 0 and math.isnan(m["gap_before_m"])
+
+
+def test_lane_change_counts_and_before_after_gaps() -> None:
+    lane = np.array([0, 0, 0, 1, 1, 1, 1, 2, 2, 1])
+    gap = np.array([30, 25, 20, 50, 52, 54, 10, 80, 81, 5], dtype=float)
+    lead_v = np.array([20, 20, 22, 30, 30, 30, 25, 33, 33, 15], dtype=float)
+    tr = EpisodeTrace.from_arrays(lane=lane, leader_gap=gap, leader_speed=lead_v, speed=np.full(10, 25.0))
+    assert lane_change_steps(lane).tolist() == [3, 7, 9]
+    ev = lane_change_events(tr)
+    assert [(e["from_lane"], e["to_lane"], e["step"]) for e in ev] == [(0, 1, 3), (1, 2, 7), (2, 1, 9)]
+    assert [e["gap_before"] for e in ev] == [20.0, 10.0, 81.0]
+    assert [e["gap_after"] for e in ev] == [50.0, 80.0, 5.0]
+    assert ev[0]["leader_speed_before"] == pytest.approx(22 * 3.6)
+    assert ev[0]["leader_speed_after"] == pytest.approx(30 * 3.6)
+    m = episode_metrics(tr)
+    assert m["lane_changes"] == 3
+    assert m["gap_before_m"] == pytest.approx((20 + 10 + 81) / 3)
+    assert m["gap_after_m"] == pytest.approx((50 + 80 + 5) / 3)
+    # time in lane: steps 1..9 end in lanes 0,0,1,1,1,1,2,2,1 -> 0.2 s, 0.5 s, 0.2 s
+    assert [m[f"time_lane{k}_s"] for k in range(4)] == pytest.approx([0.2, 0.5, 0.2, 0.0])
+
+
+def test_lane_change_window_means_stop_at_neighbouring_changes() -> None:
+    lane = np.array([0, 0, 0, 0, 1, 1, 2, 2, 2, 2])
+    gap = np.array([1, 2, 3, 4, 10, 20, 100, 200, 300, 400], dtype=float)
+    tr = EpisodeTrace.from_arrays(lane=lane, leader_gap=gap)
+    ev = lane_change_events(tr, window_s=0.3)  # 3 steps each side, clipped at the other change
+    assert ev[0]["gap_before"] == pytest.approx((2 + 3 + 4) / 3)
+    assert ev[0]["gap_after"] == pytest.approx((10 + 20) / 2)
+    assert ev[1]["gap_before"] == pytest.approx((10 + 20) / 2)
+    assert ev[1]["gap_after"] == pytest.approx((100 + 200 + 300) / 3)
+
+
+def test_comfort_metrics() -> None:
+    n = 21
+    acc = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+    xi = 0.01 * np.arange(n)  # rad, +0.01 per 0.1 s step = 0.1 rad/s
+    tr = EpisodeTrace.from_arrays(acc_x=acc, acc_y=np.full(n, 0.5), yaw_rate=np.full(n, math.radians(2.0)), xi=xi,
+                                  lane=np.zeros(n))
+    m = episode_metrics(tr)
+    assert m["rms_acc_x"] == pytest.approx(1.0)
+    assert m["rms_acc_y"] == pytest.approx(0.5)
+    assert m["rms_yaw_rate_deg_s"] == pytest.approx(2.0)
+    assert m["rms_jerk"] == pytest.approx(20.0)  # |diff| = 2 m/s^2 per 0.1 s
+    assert m["rms_steering_rate_deg_s"] == pytest.approx(math.degrees(0.1))
+    assert rms(np.array([np.nan, 3.0, -4.0])) == pytest.approx(math.sqrt(12.5))
+
+
+def test_step_quantities_leader_and_follower_in_the_ego_lane() -> None:
+    road = Road([(3000.0, 0.0)])
+    task = DrivingTask(road)
+    task.set_ego(500.0, float(road.lane_center(1)), 25.0)
+    c1, c2 = float(road.lane_center(1)), float(road.lane_center(2))
+    # lane 1: leader 30 m ahead (L 5), a farther one, follower 20 m behind (L 4); lane 2: a closer car (ignored)
+    s = np.array([530.0, 560.0, 480.0, 510.0])
+    d = np.array([c1, c1, c1, c2])
+    task.set_traffic(task.make_traffic(s, d, speed=np.array([20.0, 30.0, 27.0, 40.0]),
+                                       length=np.array([5.0, 5.0, 4.0, 4.0])))
+    task.observe(None)
+    q = step_quantities(task)
+    assert q["leader_gap"] == pytest.approx(30.0 - (4.8 + 5.0) / 2)
+    assert q["leader_speed"] == pytest.approx(20.0)
+    assert q["follower_gap"] == pytest.approx(20.0 - (4.8 + 4.0) / 2)
+    assert q["follower_speed"] == pytest.approx(27.0)
+    assert q["lane"] == 1 and q["d_center"] == pytest.approx(0.0)
+    obs = task.observed
+    assert q["n_observed"] == obs.size and q["traffic_speed"] == pytest.approx(np.mean(task.traffic.speed[obs]))
+    # out of range: no leader
+    assert math.isnan(step_quantities(task, gap_range=10.0)["leader_gap"])
+
+
+def test_protocol_gives_every_policy_the_same_start_and_traffic() -> None:
+    cfg = EvalConfig(n_episodes=2, duration_s=1.0, start_lane=0, seed=7)
+    a = evaluate_policy_protocol("zero", cfg)
+    b = evaluate_policy_protocol("idm", cfg)
+    for ta, tb in zip(a.traces, b.traces):
+        for key in ("s", "d", "speed", "leader_gap", "follower_gap", "lane"):
+            assert ta.data[key][0] == tb.data[key][0] or (np.isnan(ta.data[key][0]) and np.isnan(tb.data[key][0]))
+        assert ta.data["lane"][0] == 0
+    assert a.traces[0].data["s"][0] != a.traces[1].data["s"][0]  # seeds differ between episodes
+    assert [len(t) for t in b.traces] == [11, 11]  # 1 s at 10 Hz + the reset state
+    assert [e["episode"] for e in b.episodes] == [0, 1] and b.episodes[0]["seed"] == 7
+
+
+def test_protocol_rejects_bad_settings() -> None:
+    with pytest.raises(ValueError, match="n_episodes"):
+        EvalConfig(n_episodes=0)
+    with pytest.raises(ValueError, match="duration_s"):
+        EvalConfig(duration_s=0)
+    with pytest.raises(ValueError, match="neither a model file"):
+        evaluate_policy_protocol("no_such_policy", EvalConfig(n_episodes=1, duration_s=0.5))
