@@ -19,10 +19,12 @@ Per step (``step``), two ego modes:
 - ``"sumo"`` (the rule-based baseline, see ``edsac_envs.sumo_driver``): SUMO drives the ego with Krauss + SL2015 and
   :meth:`SumoTraffic.ego_reading` returns its pose, speed and acceleration after each step.
 
-Traffic comes from one context subscription around the ego (position, angle, speed; sizes cached per type), turned
-into arrays without per-vehicle getters. Every ``recycle_every`` steps, vehicles that fell behind the window are
-re-inserted ahead (and those that left it ahead, behind), with new ids, from the env's RNG; vehicles that reached
-the road's end or could not be inserted are retried the same way. All of it reads one ``getAllSubscriptionResults``.
+Traffic comes from one context subscription around the ego (position, angle, speed; sizes and types are kept per
+vehicle id at insertion), turned into arrays without per-vehicle getters. Every ``recycle_every`` steps, vehicles that
+left the window are removed and replaced at its other end (new ids, drawn from the env's RNG as the numpy backend
+draws recycled vehicles) where ``traffic.spawn_gap`` is free; replacements that find no spot, vehicles that reached the
+road's end and insertions SUMO could not make are owed and retried, so the window keeps its vehicle count. A pass reads
+one ``getAllSubscriptionResults`` (per-vehicle position subscriptions).
 
 Faults: any libsumo exception, a teleport, or a lost ego raises :class:`SumoSimulationError`; the env turns it into
 ``info["failure"] = "simulator_error"`` and the next ``reset`` restarts SUMO (``SumoSession.restart``).
@@ -255,6 +257,8 @@ class SumoTraffic(TrafficBackend):
             lib.vehicle.setLaneChangeMode(EGO_ID, 0)
         else:
             lib.vehicle.subscribe(EGO_ID, [_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED, _VAR_SPEED_LAT, _VAR_ACCELERATION])
+            lib.vehicle.setLaneChangeMode(EGO_ID, 512)  # t_lanekeep starts below 3 s: no lane change yet
+            self._lc_locked = True
         self._push_ego(ego)  # exact initial pose (also inserts the pending ego there)
         lib.vehicle.subscribeContext(EGO_ID, _CMD_GET_VEHICLE_VARIABLE, self.context_radius,
                                      [_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED])

@@ -238,7 +238,7 @@ def _plain_xml(spec: NetworkSpec) -> tuple[str, str, np.ndarray]:
 def _routes_xml(types: Sequence[VehicleTypeSpec], ego: EgoTypeSpec, n_edges: int) -> str:
     out = ["<routes>"]
     for t in types:
-        # speedFactor is drawn per vehicle from the env's RNG (setSpeedFactor), so the type's own spread is off.
+        # Desired speeds come per vehicle (maxSpeed = its preferred speed, set at insertion): no speedFactor spread.
         out.append(
             f'    <vType id="{t.id}" vClass="{t.vclass}" length="{t.length}" width="{t.width}" maxSpeed="{t.max_speed}" '
             f'accel="{t.accel}" decel="{t.decel}" emergencyDecel="{t.emergency_decel}" sigma="{t.sigma}" tau="{t.tau}" '
