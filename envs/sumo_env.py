@@ -81,6 +81,10 @@ class _SumoDrivenTask(DrivingTask):
     def step(self, action: Any, backend: Any, dt: float, frames: int = 1) -> np.ndarray:
         """Ignore ``action`` (still validated), let SUMO drive for ``frames`` frames, copy its ego into the core.
 
+        :param action: the policy's action (validated, then ignored: SUMO drives)
+        :param backend: the SUMO backend in ``"sumo"`` ego mode
+        :param dt: frame length (s)
+        :param frames: frames per env step
         :return: the implied (clipped) action ``[xi_t - xi_{t-1}, acc_x]`` used by the reward's smoothness terms
         """
         self.clip_action(action)
@@ -97,7 +101,11 @@ class _SumoDrivenTask(DrivingTask):
         return self.last_action
 
     def _sync(self, r: EgoReading, dt: float) -> bool:
-        """Copy SUMO's ego into the core's ego state; returns whether a lane change broke the 3 s rule."""
+        """Copy SUMO's ego into the core's ego state; returns whether a lane change broke the 3 s rule.
+
+        :param r: SUMO's ego after the frame (centre pose, speeds, acceleration)
+        :param dt: frame length (s)
+        """
         e, road = self.ego, self.road
         p = e.params
         w = float(wrap_angle(r.heading - e.phi)) / dt
@@ -164,7 +172,10 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         return reach + 0.5 * float(TYPE_LENGTH.max()) + 0.5 * float(self.config["ego"]["length"]) + 10.0
 
     def _build_backend(self, road: Road) -> SumoTraffic:
-        """Build (cached) the network for ``road`` and a backend on this env's libsumo session."""
+        """Build (cached) the network for ``road`` and a backend on this env's libsumo session.
+
+        :param road: the task core's road
+        """
         sc, tc = self.config["sumo"], self.config["traffic"]
         truck = sorted(int(v) for v in tc["truck_lanes"])
         if truck != list(range(len(truck))):
@@ -212,7 +223,10 @@ class SumoHighwayEnv(EDSACHighwayEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
-        """The highway env's step on SUMO traffic; a SUMO fault ends the episode (``info["failure"]="simulator_error"``)."""
+        """The highway env's step on SUMO traffic; a SUMO fault ends the episode (``info["failure"]="simulator_error"``).
+
+        :param action: ``[dxi (rad), acc_x_exp (m/s^2)]`` (clipped; non-finite raises ``ValueError``)
+        """
         last = self._result
         try:
             obs, reward, terminated, truncated, info = super().step(action)

@@ -171,6 +171,13 @@ def test_vector_envs_with_two_subprocesses() -> None:
         for _ in range(5):
             obs, _, _, _, _ = venv.step(np.zeros((2, 2), dtype=np.float32))
         assert obs["vehicles"].shape == (2, 20, 6)
+        driver = SumoDriver(venv)  # attaches to both workers (next reset)
+        obs, _ = venv.reset(seed=[2, 3])
+        for _ in range(5):
+            action, _ = driver.predict(obs)
+            obs, _, _, _, info = venv.step(action)
+        assert action.shape == (2, 2) and list(info["failure"]) == [None, None]
+        assert venv.get_attr("config")[0]["sumo"]["ego_driver"] == "sumo"
     finally:
         venv.close()
     sb3 = SubprocVecEnv([_make_small, _make_small])
