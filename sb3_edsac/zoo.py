@@ -18,6 +18,8 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   the next N when it already exists, keeping the zoo layout ``<log-folder>/<algo>/<env>_<N>/``;
 - a run record ``sb3_edsac_run.json`` in each run folder (algo, env, seed, status, the ``--run-key`` given by the
   grid runner), which :mod:`sb3_edsac.grid` uses to skip finished runs;
+- ``--vec-env subproc`` for ``edsac/SumoHighway-v0`` (libsumo allows one simulation per process and the zoo builds a
+  train and an eval env) unless ``--vec-env`` is given;
 - on the ``edsac/`` envs, the paper's evaluation protocol by default (every 20000 steps, 5 episodes) unless
   ``--eval-freq`` / ``--eval-episodes`` is given.
 """
@@ -71,6 +73,8 @@ LR_KEYS: tuple[str, ...] = (
     "encoder_learning_rate",
     "ent_coef_learning_rate",
 )
+#: Env ids that allow one instance per process (libsumo): ``train`` runs them in ``SubprocVecEnv`` by default.
+ONE_PER_PROCESS_ENVS: tuple[str, ...] = ("edsac/SumoHighway-v0",)
 #: Name of the per-run record written into each run folder.
 RUN_RECORD = "sb3_edsac_run.json"
 #: The paper's evaluation protocol (Sec. V-D): every 20000 iterations, mean return of 5 episodes.
@@ -365,6 +369,9 @@ def prepare_argv(command: str, argv: Sequence[str]) -> list[str]:
             if path is not None:
                 args += ["--conf-file", str(path)]
         env = _value(args, "--env") or ""
+        if env in ONE_PER_PROCESS_ENVS and not _has(args, "--vec-env"):
+            # libsumo: one simulation per process, and the zoo builds a train and an eval env -> one subprocess each
+            args += ["--vec-env", "subproc"]
         if env.startswith("edsac/") and not _has(args, "-optimize", "--optimize-hyperparameters"):
             if not _has(args, "--eval-freq"):
                 args += ["--eval-freq", str(PAPER_EVAL_FREQ)]

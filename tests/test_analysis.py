@@ -1,0 +1,106 @@
+"""Statistics and the loader of zoo logs (evaluations.npz written exactly as SB3's EvalCallback writes them)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sb3_edsac.analysis import (
+    TIDY_COLUMNS,
+    bootstrap_ci,
+    final_returns,
+    final_table,
+    iqm,
+    learning_curves,
+    load_runs,
+    mean_ci,
+    t_quantile,
+    to_markdown,
+)
+from sb3_edsac.analysis.plot import main as plot_main
+
+
+@pytest.mark.parametrize(("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),
+                                              (30, 2.0423), (120, 1.9799)])
+def test_t_quantile_matches_tables(df: int, expected: float) -> None:
+    assert t_quantile(0.975, df) == pytest.approx(expected, abs=1e-4)
+    assert t_quantile(0.025, df) == pytest.approx(-expected, abs=1e-4)
+
+
+def test_mean_ci_iqm_bootstrap() -> None:
+    mean, low, high = mean_ci([1.0, 2.0, 3.0, 4.0, 5.0])
+    half = 2.7764 * math.sqrt(2.5) / math.sqrt(5)
+    assert (mean, low, high) == pytest.approx((3.0, 3.0 - half, 3.0 + half), abs=1e-3)
+    assert mean_ci([2.0]) == (2.0, 2.0, 2.0)
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 100]) == 4.5  # 2 trimmed from each end
+    est, lo, hi = bootstrap_ci([1.0, 2.0, 3.0, 4.0, 100.0], "iqm", n_boot=500, seed=1)
+    assert est == pytest.approx(3.0) and lo <= est <= hi and hi < 100.0
+    assert bootstrap_ci([1.0, 2.0, 3.0], n_boot=200, seed=3) == bootstrap_ci([1.0, 2.0, 3.0], n_boot=200, seed=3)
+    with pytest.raises(ValueError, match="statistic"):
+        bootstrap_ci([1.0], "median")
+
+
+def write_run(root: Path, algo: str, env: str, n: int, seed: int, returns: list[float], status: str | None = "done",
+              steps: list[int] | None = None) -> Path:
+    run = root / algo / f"{env.replace('/', '-')}_{n}"
+    run.mkdir(parents=True)
+    steps = steps or [100 * (i + 1) for i in range(len(returns))]
+    results = np.array([[r - 1.0, r + 1.0] for r in returns])
+    np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=results, ep_lengths=np.full(results.shape, 50))
+    if status is not None:
+        (run / "sb3_edsac_run.json").write_text(json.dumps({"algo": algo, "env": env, "seed": seed, "status": status}))
+    else:  # a plain rl_zoo3 run: env and seed only in args.yml (an OrderedDict dumped by PyYAML)
+        (run / env.replace("/", "-")).mkdir()
+        (run / env.replace("/", "-") / "args.yml").write_text(
+            f"!!python/object/apply:collections.OrderedDict\n- - - env\n    - {env}\n  - - seed\n    - {seed}\n")
+    return run
+
+
+def test_load_curves_and_tables(tmp_path: Path) -> None:
+    env = "edsac/Highway-v0"
+    write_run(tmp_path, "edsac", env, 1, 0, [10.0, 20.0, 30.0])
+    write_run(tmp_path, "edsac", env, 2, 1, [12.0, 22.0])  # shorter run: step 300 not reached by every seed
+    write_run(tmp_path, "edsac", env, 3, 2, [0.0, 0.0], status="failed")  # left out
+    write_run(tmp_path, "dsac", env, 1, 0, [1.0, 2.0], status=None)
+    table = load_runs(tmp_path)
+    assert list(table.columns) == TIDY_COLUMNS
+    assert sorted(table.groupby("algo")["run"].nunique().items()) == [("dsac", 1), ("edsac", 2)]
+    dsac = table[table["algo"] == "dsac"]
+    assert dsac["seed"].tolist() == [0, 0] and dsac["env"].tolist() == [env, env]
+    assert table.loc[table["algo"] == "edsac", "eval_return"].tolist() == [10.0, 20.0, 30.0, 12.0, 22.0]
+    assert (table["eval_return_std"] == 1.0).all() and (table["episode_length"] == 50).all()
+    assert len(load_runs(tmp_path, include_unfinished=True)) == len(table) + 2
+
+    curves = learning_curves(table)
+    e = curves[curves["algo"] == "edsac"]
+    assert e["step"].tolist() == [100, 200] and e["n"].tolist() == [2, 2]
+    assert e["mean"].tolist() == [11.0, 21.0]
+    assert e["ci_low"].iloc[0] == pytest.approx(11.0 - 12.7062 * math.sqrt(2.0) / math.sqrt(2), abs=1e-3)
+
+    finals = final_returns(table, last_k=1)
+    assert finals.set_index(["algo", "seed"])["final_return"].to_dict() == {("dsac", 0): 2.0, ("edsac", 0): 30.0,
+                                                                           ("edsac", 1): 22.0}
+    assert final_returns(table, last_k=2).set_index(["algo", "seed"])["final_return"][("edsac", 0)] == 25.0
+    stats = final_table(finals, n_boot=200)
+    row = stats[stats["algo"] == "edsac"].iloc[0]
+    assert (row["n"], row["mean"], row["std"]) == (2, 26.0, pytest.approx(math.sqrt(32.0)))
+    md = to_markdown(stats)
+    assert "| edsac/Highway-v0 | E-DSAC (M in [1, N]) | 2 | 26.00 +- 5.66 |" in md and "| DSAC | 1 |" in md
+
+
+def test_plot_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    env = "edsac/Highway-v0"
+    for i, algo in enumerate(["edsac", "edsac_m6", "dsac"]):
+        for seed in range(3):
+            write_run(tmp_path / "logs", algo, env, seed + 1, seed, [i + seed, 2.0 * i + seed, 3.0 * i])
+    out = tmp_path / "fig"
+    assert plot_main(["-f", str(tmp_path / "logs"), "-o", str(out), "--comparison", "paper", "--format", "png"]) == 0
+    assert (out / "curves_paper_edsac-Highway-v0.png").stat().st_size > 1000
+    assert len(pd.read_csv(out / "results.csv")) == 27 and "E-DSAC (M = 6)" in (out / "final_returns.md").read_text()
+    assert plot_main(["-f", str(tmp_path / "empty"), "-o", str(out)]) == 1
+    assert "no evaluations.npz" in capsys.readouterr().out

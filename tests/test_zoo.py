@@ -1,0 +1,220 @@
+"""RL-Zoo integration through the real ``sb3-edsac`` CLI and the real rl_zoo3 (tiny budgets, small nets)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import re
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_edsac import cli, zoo
+from sb3_edsac.schedules import CosineSchedule
+
+REPO = Path(__file__).resolve().parent.parent
+HIGHWAY = "edsac/Highway-v0"
+SUMO = "edsac/SumoHighway-v0"
+# The SUMO env is part of the matrix once its module exists (issue 5); parametrised, never skipped.
+ENVS = [HIGHWAY, "Pendulum-v1"] + ([SUMO] if importlib.util.find_spec("edsac_envs.sumo_env") else [])
+OUR_ALGOS = list(zoo.ALGO_CLASSES)
+
+SMALL = "dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16]))"
+FLAT = "features_extractor_class=get_class_by_name('stable_baselines3.common.torch_layers.FlattenExtractor')"
+
+
+def small_policy_kwargs(algo: str, env: str) -> str:
+    """Tiny nets that keep each YAML entry's state representation (the -params override replaces policy_kwargs)."""
+    if env == "Pendulum-v1":
+        return "dict(net_arch=[16])" if algo == "dsac" else f"dict(net_arch=[16], {FLAT})"
+    if algo == "dsac":
+        fp = "get_class_by_name('sb3_edsac.encoders.FixedPermutationExtractor')"
+        return f"dict(net_arch=[16], features_extractor_class={fp})"
+    if algo == "edsac_m6":
+        return "dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16], nearest_k=6))"
+    return SMALL
+
+
+def env_name(env: str) -> str:
+    return env.replace("/", "-")
+
+
+def run_dirs(root: Path, algo: str, env: str) -> list[Path]:
+    return sorted((root / algo).glob(f"{env_name(env)}_*"))
+
+
+def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, extra: tuple[str, ...] = ()) -> Path:
+    argv = ["train", "--algo", algo, "--env", env, "-n", str(n), "--seed", str(seed), "-f", str(root),
+            "--eval-freq", str(n // 2), "--eval-episodes", "1", "--device", "cpu", "-params", "learning_starts:100",
+            "batch_size:32", "buffer_size:2000", f"policy_kwargs:{small_policy_kwargs(algo, env)}", *extra]
+    assert cli.main(argv) == 0
+    dirs = run_dirs(root, algo, env)
+    assert dirs, f"no run folder for {algo} on {env}"
+    return dirs[-1]
+
+
+def test_import_does_not_need_rl_zoo3() -> None:
+    code = "import sys, sb3_edsac, sb3_edsac.cli, sb3_edsac.zoo, sb3_edsac.grid; assert 'rl_zoo3' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# E-DSAC (M = 6) needs a vehicle set: it has no Pendulum-v1 entry.
+MATRIX = [(a, e) for a in OUR_ALGOS for e in ENVS if not (a == "edsac_m6" and e == "Pendulum-v1")]
+
+
+@pytest.mark.parametrize(("algo", "env"), MATRIX)
+def test_train_and_enjoy(tmp_path: Path, algo: str, env: str) -> None:
+    import rl_zoo3
+
+    n = 200 if env == "Pendulum-v1" else 300
+    run = tiny_train(tmp_path, algo, env, seed=3, n=n)
+    name = env_name(env)
+    assert run.name == f"{name}_1"
+    assert (run / f"{name}.zip").is_file() and (run / name / "config.yml").is_file()
+    record = json.loads((run / zoo.RUN_RECORD).read_text())
+    assert record["status"] == "done" and record["algo"] == algo and record["env"] == env and record["seed"] == 3
+    with np.load(run / "evaluations.npz") as data:
+        assert list(data["timesteps"]) == [n // 2, n]
+        assert np.isfinite(data["results"]).all()
+    # The config came from zoo_configs/<algo>.yml (found without --conf-file) and keeps the raw schedule strings.
+    assert str(REPO / "zoo_configs" / f"{algo}.yml") in record["argv"]
+    model = rl_zoo3.ALGOS[algo].load(run / f"{name}.zip", device="cpu")
+    assert type(model) is rl_zoo3.ALGOS[algo] and model.num_timesteps == n
+    extractor = type(model.policy.actor.features_extractor).__name__
+    if env != "Pendulum-v1":
+        assert extractor == ("FixedPermutationExtractor" if algo == "dsac" else "ESCExtractor")
+    if algo == "edsac_m6" and env != "Pendulum-v1":
+        assert model.policy.actor.features_extractor.nearest_k == 6
+
+    reward_log = tmp_path / "enjoy"
+    steps = 210 if env == "Pendulum-v1" else 120
+    assert cli.main(["enjoy", "--algo", algo, "--env", env, "-f", str(tmp_path), "--exp-id", "1", "-n", str(steps),
+                     "--no-render", "--deterministic", "--device", "cpu", "--reward-log", str(reward_log)]) == 0
+    monitor = list(reward_log.glob("*monitor.csv"))
+    assert monitor, "enjoy wrote no monitor file"
+    rows = monitor[0].read_text().strip().splitlines()[2:]  # header comment + column names
+    assert len(rows) >= 1 and all(math.isfinite(float(r.split(",")[0])) for r in rows)
+
+
+def test_cos_schedule_reaches_end_value(tmp_path: Path) -> None:
+    import rl_zoo3
+
+    extra = ("learning_rate:'cos_1e-3_1e-5'", "actor_learning_rate:'cos_5e-4_2e-5'")
+    run = tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=extra)
+    model = rl_zoo3.ALGOS["dsac"].load(run / "Pendulum-v1.zip", device="cpu")
+    assert isinstance(model.lr_schedule, CosineSchedule)  # the zoo alone would have made it linear
+    assert model.lr_schedule(0.0) == pytest.approx(1e-5) and model.lr_schedule(1.0) == pytest.approx(1e-3)
+    # cosine, not linear, in between: at 25% of training the cosine has lost only ~14.6% of the range
+    assert model.lr_schedule(0.75) == pytest.approx(1e-5 + (1e-3 - 1e-5) * 0.5 * (1 + math.cos(math.pi / 4)))
+    # the last update ran at progress 0: the optimizers hold the end values
+    assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5, rel=1e-6)
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(2e-5, rel=1e-6)
+    saved = yaml.load((run / "Pendulum-v1" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert dict(saved)["learning_rate"] == "cos_1e-3_1e-5"
+
+
+def test_malformed_schedule_names_the_key(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="actor_learning_rate"):
+        tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=("actor_learning_rate:'cos_1e-3'",))
+    record = json.loads((run_dirs(tmp_path, "dsac", "Pendulum-v1")[-1] / zoo.RUN_RECORD).read_text())
+    assert record["status"] == "failed" and "actor_learning_rate" in record["error"]
+
+
+def test_preprocess_schedules_keeps_zoo_semantics() -> None:
+    zoo.register()
+    out = zoo.preprocess_schedules({"learning_rate": "lin_0.5", "clip_range": 0.2, "critic_learning_rate": 1e-4})
+    assert out["learning_rate"](0.5) == pytest.approx(0.25) and out["learning_rate"](0.0) == 0.0
+    assert out["clip_range"](0.3) == 0.2 and out["critic_learning_rate"](0.1) == pytest.approx(1e-4)
+
+
+def test_optimize_edsac_with_journal_storage(tmp_path: Path) -> None:
+    import optuna
+
+    storage = tmp_path / "study.log"
+    argv = ["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "200", "-f", str(tmp_path), "-optimize",
+            "--n-trials", "1", "--n-evaluations", "1", "--eval-episodes", "1", "--storage", str(storage),
+            "--study-name", "t", "--sampler", "random", "--pruner", "none", "--device", "cpu", "-params",
+            "learning_starts:50", f"policy_kwargs:{SMALL}"]
+    assert cli.main(argv) == 0
+    study = optuna.load_study(study_name="t",
+                              storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage))))
+    trial = study.trials[0]
+    assert trial.state == optuna.trial.TrialState.COMPLETE
+    assert {"critic_lr", "actor_lr", "alpha_lr", "policy_delay", "tau"} <= set(trial.params)
+    converted = zoo.convert_dsac_params(trial.params)
+    assert converted["critic_learning_rate"].startswith("cos_") and converted["batch_size"] in (64, 128, 256, 512)
+
+
+def test_reserved_run_folders_are_unique(tmp_path: Path) -> None:
+    zoo.register()
+    got: list[str] = []
+    barrier = threading.Barrier(8)
+
+    def reserve() -> None:
+        barrier.wait()
+        got.append(zoo._reserve_run_dir(str(tmp_path / "edsac"), "edsac-Highway-v0"))
+
+    threads = [threading.Thread(target=reserve) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(Path(p).name for p in got) == sorted(f"edsac-Highway-v0_{i}" for i in range(1, 9))
+
+
+def test_prepare_argv() -> None:
+    args = zoo.prepare_argv("train", ["--algo", "edsac", "--env", SUMO])
+    assert args[args.index("--gym-packages") + 1] == "edsac_envs"
+    assert args[args.index("--conf-file") + 1] == str(REPO / "zoo_configs" / "edsac.yml")
+    assert args[args.index("--vec-env") + 1] == "subproc"  # libsumo: one simulation per process
+    assert args[args.index("--eval-freq") + 1] == "20000" and args[args.index("--eval-episodes") + 1] == "5"
+    mine = zoo.prepare_argv("train", ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", "x.yml",
+                                      "--gym-packages", "foo"])
+    assert mine.count("--conf-file") == 1 and "--eval-freq" not in mine
+    assert mine[mine.index("--gym-packages") + 1 : mine.index("--gym-packages") + 3] == ["edsac_envs", "foo"]
+    assert "--conf-file" not in zoo.prepare_argv("train", ["--algo", "ppo", "--env", "Pendulum-v1"])
+
+
+def test_yaml_configs() -> None:
+    import rl_zoo3.exp_manager
+
+    files = sorted((REPO / "zoo_configs").glob("*.yml"))
+    assert {f.stem for f in files} >= {"edsac", "edsac_m6", "dsac", "esac", "etd3", "eddpg", "sac", "tqc"}
+    number = r"^[-+]?[0-9.]+(e[-+]?[0-9]+)?$"
+    for path in files:
+        entries = yaml.safe_load(path.read_text())
+        assert {HIGHWAY, SUMO} <= set(entries), path.name
+        for env, hp in entries.items():
+            assert "n_timesteps" in hp and "policy" in hp, f"{path.name}:{env}"
+            for key, value in hp.items():
+                # YAML 1.1 reads 1e-3 as a string: every number must have been written so that it parses as one
+                assert not (isinstance(value, str) and re.match(number, value)), f"{path.name}:{env}:{key}"
+            if isinstance(hp.get("policy_kwargs"), str):
+                kwargs = eval(hp["policy_kwargs"], vars(rl_zoo3.exp_manager))  # as the zoo does
+                assert isinstance(kwargs, dict)
+    edsac = yaml.safe_load((REPO / "zoo_configs" / "edsac.yml").read_text())[HIGHWAY]
+    # Table II
+    assert (edsac["batch_size"], edsac["gamma"], edsac["tau"], edsac["policy_delay"], edsac["target_entropy"]) == (
+        256, 0.99, 0.001, 2, -2.0)
+    assert (edsac["critic_learning_rate"], edsac["encoder_learning_rate"], edsac["actor_learning_rate"],
+            edsac["ent_coef_learning_rate"]) == ("cos_8e-5_4e-5", "cos_8e-5_4e-5", "cos_5e-5_4e-5", "cos_1e-4_4e-5")
+    assert isinstance(edsac["n_timesteps"], float)
+    m6 = yaml.safe_load((REPO / "zoo_configs" / "edsac_m6.yml").read_text())[HIGHWAY]
+    assert "nearest_k=6" in m6["policy_kwargs"] and "nearest_k" not in edsac["policy_kwargs"]
+
+
+def test_cli_dispatch_errors(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    assert cli.main(["bogus"]) == 2
+    assert "unknown command 'bogus'" in capsys.readouterr().err
+    assert cli.main([]) == 2
+    monkeypatch.setitem(cli.COMMANDS, "evaluate", ("sb3_edsac.no_such_module:main", "x"))
+    assert cli.main(["evaluate"]) == 2
+    assert "sb3_edsac.no_such_module is not available" in capsys.readouterr().err
+    out = subprocess.run([sys.executable, "-m", "sb3_edsac", "--help"], capture_output=True, text=True, check=True)
+    assert all(c in out.stdout for c in ("train", "enjoy", "plot", "grid", "evaluate", "export"))
