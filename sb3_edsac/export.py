@@ -104,7 +104,12 @@ class DenseESC(nn.Module):
             pooled = th.where(keep, enc, th.full_like(enc, -th.inf)).amax(dim=1)
             x_set = th.where(real.any(dim=1, keepdim=True), pooled, th.zeros_like(pooled))
         else:
-            x_set = th.where(keep, enc, th.zeros_like(enc)).sum(dim=1)  # x_set = sum_x h(x; phi)
+            # x_set = sum_x h(x; phi), accumulated row by row in index order like the training ESC's index_add (padded
+            # rows add exact zeros), so the float rounding matches it instead of a tree reduction's.
+            masked = th.where(keep, enc, th.zeros_like(enc))
+            x_set = masked[:, 0]
+            for j in range(1, masked.shape[1]):
+                x_set = x_set + masked[:, j]
             if self.pooling == "mean":
                 x_set = x_set / real.sum(dim=1, keepdim=True).clamp(min=1).to(x_set.dtype)
         return th.cat([x_set, ego], dim=1)
@@ -166,8 +171,9 @@ class DeployablePolicy(nn.Module):
         super().__init__()
         self.encoder = encoder
         self.head = head
-        self.register_buffer("low", th.as_tensor(np.asarray(low, dtype=np.float32)))
-        self.register_buffer("high", th.as_tensor(np.asarray(high, dtype=np.float32)))
+        # copies: th.as_tensor would share memory with the action space's arrays
+        self.register_buffer("low", th.tensor(np.array(low, dtype=np.float32)))
+        self.register_buffer("high", th.tensor(np.array(high, dtype=np.float32)))
 
     def forward(self, vehicles: th.Tensor, mask: th.Tensor, ego: th.Tensor) -> th.Tensor:
         """Physical actions ``(B, action_dim)`` for a batch of observations."""

@@ -1,0 +1,88 @@
+"""The steering-disturbance wrapper on the real env (override and release at the exact steps) and its metrics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sb3_edsac.evaluation import EpisodeTrace, SteeringDisturbance, disturbance_metrics
+from sb3_edsac.evaluation.protocol import make_env
+
+DXI = 0.01  # rad per step, the "policy" action during the test
+
+
+def test_wrapper_overrides_exactly_the_configured_steps_and_hands_back() -> None:
+    # 20 km/h (the paper's real-vehicle test speed), no traffic: the episode cannot end during the 25 steps
+    cfg = {"traffic": {"vehicles_count": 0}, "start_speed_kmh": 20.0}
+    env = SteeringDisturbance(make_env("edsac/Highway-v0", 4.0, cfg), angle_deg=-50.0, start_s=1.0, duration_s=0.6)
+    try:
+        assert (env.start_step, env.end_step) == (10, 16)
+        env.reset(seed=3, options={"start_lane": 1})
+        task = env.unwrapped.task
+        flags, applied, xi = [], [], []
+        for _ in range(25):
+            _, _, terminated, truncated, info = env.step(np.array([DXI, 0.0], dtype=np.float32))
+            flags.append(info["disturbance"])
+            applied.append(float(task.last_action[0]))
+            xi.append(task.ego.xi)
+            np.testing.assert_allclose(info["policy_action"], [DXI, 0.0])
+            assert not (terminated or truncated)
+    finally:
+        env.close()
+    flags_arr = np.array(flags)
+    assert np.flatnonzero(flags_arr).tolist() == list(range(10, 16))
+    applied_arr, xi_arr = np.array(applied), np.array(xi)
+    # before and after: the policy's increment passes unchanged
+    np.testing.assert_allclose(applied_arr[:10], DXI, atol=1e-7)
+    np.testing.assert_allclose(applied_arr[16:], DXI, atol=1e-7)
+    # during: the wheel is driven to -50 deg at the action bound (20 deg per step), then held there
+    target = math.radians(-50.0)
+    np.testing.assert_allclose(applied_arr[10:12], -math.pi / 9, atol=1e-7)
+    np.testing.assert_allclose(xi_arr[13:16], target, atol=1e-9)
+    # after the release the wheel moves with the policy again: +DXI per step from -50 deg
+    np.testing.assert_allclose(np.diff(xi_arr[15:20]), DXI, atol=1e-7)
+
+
+def test_wrapper_rejects_bad_settings() -> None:
+    env = make_env("edsac/Highway-v0", 1.0)
+    try:
+        with pytest.raises(ValueError, match="duration_s"):
+            SteeringDisturbance(env, duration_s=0.0)
+        with pytest.raises(ValueError, match="angle_deg"):
+            SteeringDisturbance(env, angle_deg=float("nan"))
+    finally:
+        env.close()
+
+
+def _trace(d: np.ndarray, failure: str | None = None) -> EpisodeTrace:
+    centers = (-5.625, -1.875, 1.875, 5.625)
+    lane = np.floor(d / 3.75 + 2).clip(0, 3).astype(int)
+    d_center = d - np.asarray(centers)[lane]
+    return EpisodeTrace.from_arrays(d=d, lane=lane, d_center=d_center, failure=failure, disturbance=(10, 20),
+                                    lane_centers=centers)
+
+
+def test_disturbance_metrics_known_answers() -> None:
+    c1 = -1.875
+    dev = np.zeros(60)
+    dev[10:20] = -np.linspace(0.0, 1.2, 10)  # pushed 1.2 m to the right while held
+    dev[20:30] = np.linspace(-1.0, -0.35, 10)  # back towards the centre after the release (index 20)
+    dev[30:33] = -0.25  # within 0.3 m ...
+    dev[33] = -0.4  # ... but leaves again: does not count as returned
+    dev[34:] = -0.1  # settled from index 34 on
+    m = disturbance_metrics(_trace(c1 + dev), tol=0.3, settle_s=1.0)
+    assert m["reached"] and m["onset_lane"] == 1
+    assert m["peak_deviation_m"] == pytest.approx(1.2)
+    assert m["return_time_s"] == pytest.approx((34 - 20) * 0.1)
+    assert m["returned_lane"] == 1 and not m["failed"]
+
+
+def test_disturbance_metrics_failure_and_not_reached() -> None:
+    d = np.full(40, -1.875) - np.linspace(0, 6, 40)  # drifts off the road
+    m = disturbance_metrics(_trace(d, failure="off_road"))
+    assert m["failed"] and m["failure"] == "off_road" and math.isnan(m["return_time_s"])
+    short = _trace(np.full(8, -1.875), failure="collision")  # ended before the onset (step 10)
+    m = disturbance_metrics(short)
+    assert not m["reached"] and math.isnan(m["peak_deviation_m"])
