@@ -47,6 +47,9 @@ TYPE_MAX_SPEED = np.array([np.inf, np.inf, np.inf, 90.0 / 3.6, np.inf])
 """Cap on the preferred speed per type (m/s): trucks 90 km/h."""
 TRUCK = VEHICLE_TYPES.index("truck")
 _BIG = 1.0e6  # lane stride of the sort keys (m), > any road length
+_NOBODY = (np.inf, 0.0, 0.0, 1.0)
+"""Sentinel column (s, speed, length, v0) of the extended arrays, indexed by -1 = "no leader": at s = +inf the IDM gap
+is infinite and the interaction term exactly 0, so lookups need no masking."""
 
 
 def default_traffic_config() -> dict[str, Any]:
@@ -92,12 +95,17 @@ def idm_acceleration(
     :param v_front: leader speeds (m/s; ignored where gap_cc is inf)
     :param half_lengths: (L_self + L_front) / 2 (m)
     """
-    ratio = np.maximum(v, 0.0) / np.maximum(v0, 1e-3)
-    free = acc_max * (1.0 - (np.square(np.square(ratio)) if delta == 4.0 else np.power(ratio, delta)))
+    free = _idm_free(v, v0, acc_max, delta)
     d_star = jam + half_lengths + v * time_gap + v * (v - v_front) / (2.0 * math.sqrt(acc_max * decel))
     with np.errstate(invalid="ignore", divide="ignore"):
         inter = np.where(np.isfinite(gap_cc), acc_max * (d_star / np.maximum(gap_cc, 1e-3)) ** 2, 0.0)
     return free - inter
+
+
+def _idm_free(v: np.ndarray, v0: np.ndarray, acc_max: float, delta: float) -> np.ndarray:
+    """The IDM free-road term A (1 - (v / v0)^delta) (m/s^2)."""
+    ratio = np.maximum(v, 0.0) / np.maximum(v0, 1e-3)
+    return acc_max * (1.0 - (np.square(np.square(ratio)) if delta == 4.0 else np.power(ratio, delta)))
 
 
 class IDMMobilTraffic(TrafficBackend):
@@ -123,6 +131,10 @@ class IDMMobilTraffic(TrafficBackend):
         if np.any(p < 0) or p.sum() <= 0:
             raise ValueError(f"traffic.vehicle_mix weights must be >= 0 with a positive sum, got {dict(mix)}")
         self._mix = p / p.sum()
+        # rng.choice(p=...) draws one uniform per vehicle and searches this CDF (side="right"); doing it directly gives
+        # the same random stream without choice()'s per-call validation overhead.
+        self._mix_cdf = np.cumsum(self._mix)
+        self._mix_cdf /= self._mix_cdf[-1]
         self.road: Road | None = None
         self.rng: np.random.Generator | None = None
         self.n = 0
@@ -160,8 +172,9 @@ class IDMMobilTraffic(TrafficBackend):
         return length, width, lo + u[2] * (hi - lo)
 
     def _draw_kind(self, k: int) -> np.ndarray:
+        """Vehicle types of ``k`` new vehicles, drawn from ``vehicle_mix`` (same draws as ``rng.choice(p=mix)``)."""
         assert self.rng is not None
-        return self.rng.choice(len(VEHICLE_TYPES), size=k, p=self._mix).astype(np.int64)
+        return self._mix_cdf.searchsorted(self.rng.random(k), side="right").astype(np.int64)
 
     def reset(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
         """Place the vehicles on a jittered slot grid in the window (none within ``ego_clearance`` of the ego)."""
@@ -208,6 +221,7 @@ class IDMMobilTraffic(TrafficBackend):
         self.lc_duration = np.ones(n)
         self.d_dot = np.zeros(n)
         self.ids = np.arange(n, dtype=np.int64)
+        self._index = np.arange(n, dtype=np.int64)
         self._next_id = n
         self.n = n
         self.time = 0.0
@@ -215,11 +229,10 @@ class IDMMobilTraffic(TrafficBackend):
         self._decision_steps = 1
         self._decision_phase = int(rng.integers(0, 1 << 30))
         # Start near the IDM equilibrium: no vehicle faster than its gap allows.
-        keys, owner, key_lane, _ = self._sorted_keys(ego)
-        lead = self._leader(keys, owner, key_lane, self.lane, self.s)
-        has = lead >= 0
-        s_ext, _, l_ext = self._ext(ego)
-        gap = np.where(has, s_ext[lead] - self.s - 0.5 * (self.length + l_ext[lead]), np.inf)
+        ext = self._extended(ego, self.speed)
+        *_, lead_u = self._neighbours(ego, ext, self.changing.nonzero()[0])
+        lead = lead_u[:n]
+        gap = ext[0, lead] - self.s - 0.5 * (self.length + ext[2, lead])  # +inf without leader (sentinel)
         jam, tg = self._idm[3], self._idm[2]
         self.speed = np.clip(np.minimum(self.speed, (gap - jam) / tg), 0.0, None)
         return self.state()
@@ -242,58 +255,83 @@ class IDMMobilTraffic(TrafficBackend):
         self.changing = np.zeros(n, dtype=bool)
         self.lc_time, self.lc_duration, self.d_dot = np.zeros(n), np.ones(n), np.zeros(n)
         self.ids = np.arange(n, dtype=np.int64)
+        self._index = np.arange(n, dtype=np.int64)
         self._next_id, self.n, self.time, self._step_count = n, n, 0.0, 0
         self._decision_steps, self._decision_phase = 1, 0
         return self.state()
 
     # ------------------------------------------------------------------ neighbours
-    def _ext(self, ego: EgoPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """s, speed, length of the traffic with the ego appended (index n)."""
-        return (np.append(self.s, ego.s), np.append(self.speed, ego.speed), np.append(self.length, ego.length))
+    def _extended(self, ego: EgoPose, v0: np.ndarray) -> np.ndarray:
+        """Rows s, speed, length, v0 (4, n + 2) of the vehicles, the ego (column n) and the sentinel (column n + 1 = -1).
 
-    def _sorted_keys(self, ego: EgoPose) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """Sorted keys lane*BIG+s with their owner (vehicle index, n = ego) and lane."""
+        ``v0`` is the vehicles' desired speed; the ego's is its own speed (>= 1 m/s), the sentinel's see ``_NOBODY``.
+        """
+        n = self.n
+        ext = np.empty((4, n + 2))
+        ext[0, :n], ext[1, :n], ext[2, :n], ext[3, :n] = self.s, self.speed, self.length, v0
+        ext[:, n] = (ego.s, ego.speed, ego.length, max(ego.speed, 1.0))
+        ext[:, n + 1] = _NOBODY
+        return ext
+
+    def _ego_lanes(self, ego: EgoPose) -> list[int]:
+        """Lanes the ego's body overlaps (scalar math: one vehicle)."""
         road = self.road
         assert road is not None
+        lo = road.lane_index(ego.d - 0.5 * ego.width)
+        hi = road.lane_index(ego.d + 0.5 * ego.width)
+        return [lo] if lo == hi else [lo, hi]
+
+    def _neighbours(
+        self, ego: EgoPose, ext: np.ndarray, ci: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Lane-occupancy entries sorted by lane*BIG+s and the leader of every entry.
+
+        Entries, unsorted order: every vehicle in its centre lane (n), the lane-changing vehicles ``ci`` in their other
+        lane, the ego in each lane it overlaps, and a terminal sentinel (key +inf, lane -1, owner -1) so searches never
+        run off the end. The leader of an entry (first entry strictly ahead in its lane) is what ``_leader`` returns for
+        the entry's own (lane, s), for all entries with one ``searchsorted``.
+
+        :return: sorted keys, their owners (vehicle index, n = ego, -1 = sentinel) and lanes; then in *unsorted* order
+            the owners and the leader owner of each entry (-1 = none): ``[:n]`` are the vehicles in their own lanes,
+            ``[n:n + ci.size]`` ``ci`` in their target/origin lanes
+        """
         n = self.n
-        ci = np.flatnonzero(self.changing)
         other = np.where(self.lane[ci] == self.target[ci], self.lane_from[ci], self.target[ci])
-        ego_lanes = np.unique(road.lane_index(np.array([ego.d - 0.5 * ego.width, ego.d + 0.5 * ego.width])))
-        owner = np.concatenate((np.arange(n), ci, np.full(ego_lanes.shape[0], n)))
-        key_lane = np.concatenate((self.lane, other, ego_lanes))
-        s_ext = np.append(self.s, ego.s)
-        keys = key_lane * _BIG + s_ext[owner]
-        order = np.argsort(keys, kind="stable")
-        return keys[order], owner[order], key_lane[order], n
+        ego_lanes = self._ego_lanes(ego)
+        owner_u = np.concatenate((self._index, ci, [n] * len(ego_lanes), [-1]))
+        lane_u = np.concatenate((self.lane, other, ego_lanes, [-1]))
+        keys_u = lane_u * _BIG + ext[0, owner_u]
+        order = np.argsort(keys_u, kind="stable")
+        keys, owner, key_lane = keys_u[order], owner_u[order], lane_u[order]
+        pos = np.minimum(np.searchsorted(keys, keys, side="right"), keys.shape[0] - 1)
+        lead_u = np.empty_like(owner)
+        lead_u[order] = np.where(key_lane[pos] == key_lane, owner[pos], -1)
+        return keys, owner, key_lane, owner_u, lead_u
 
     @staticmethod
     def _leader(keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Owner index of the first entry strictly ahead of (lane, s), or -1."""
+        """Owner index of the first entry strictly ahead of (lane, s), or -1 (keys end with the +inf sentinel)."""
         pos = np.searchsorted(keys, lane * _BIG + s, side="right")
-        ok = pos < keys.shape[0]
-        pos_c = np.minimum(pos, keys.shape[0] - 1)
-        ok &= key_lane[pos_c] == lane
-        return np.where(ok, owner[pos_c], -1)
+        return np.where(key_lane[pos] == lane, owner[pos], -1)
 
     @staticmethod
     def _follower(keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Owner index of the last entry strictly behind (lane, s), or -1."""
         pos = np.searchsorted(keys, lane * _BIG + s, side="left") - 1
-        ok = pos >= 0
-        pos_c = np.maximum(pos, 0)
-        ok &= key_lane[pos_c] == lane
-        return np.where(ok, owner[pos_c], -1)
+        return np.where(key_lane[pos] == lane, owner[pos], -1)  # pos = -1 reads the sentinel (lane -1): no follower
 
-    def _acc(
-        self, idx: np.ndarray, lead: np.ndarray, s_ext: np.ndarray, v_ext: np.ndarray, l_ext: np.ndarray,
-        v0_ext: np.ndarray, s_self: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """IDM acceleration of entities ``idx`` (into the ego-extended arrays) behind ``lead`` (-1 = none)."""
-        has = lead >= 0
-        lc = np.where(has, lead, 0)
-        s_i = s_ext[idx] if s_self is None else s_self
-        gap = np.where(has, s_ext[lc] - s_i, np.inf)
-        return idm_acceleration(v_ext[idx], v0_ext[idx], gap, v_ext[lc], 0.5 * (l_ext[idx] + l_ext[lc]), *self._idm)
+    def _acc(self, ext: np.ndarray, me: np.ndarray, lead: np.ndarray, v0: np.ndarray | None = None) -> np.ndarray:
+        """IDM acceleration of entities ``me`` (columns of ``ext``) behind ``lead`` (-1 = none: the sentinel's infinite gap).
+
+        One call serves all pairs of a step (own and target lanes, MOBIL's hypotheses): numpy's per-call cost, not the
+        arithmetic, dominates at these sizes. ``v0`` overrides the desired speeds of ``me``.
+        """
+        s, v, length, v0_ext = ext
+        acc_max, decel, time_gap, jam, delta = self._idm
+        vm, vl = v[me], v[lead]
+        free = _idm_free(vm, v0_ext[me] if v0 is None else v0, acc_max, delta)
+        d_star = jam + 0.5 * (length[me] + length[lead]) + vm * time_gap + vm * (vm - vl) / (2.0 * math.sqrt(acc_max * decel))
+        return free - acc_max * (d_star / np.maximum(s[lead] - s[me], 1e-3)) ** 2
 
     # ------------------------------------------------------------------ step
     def step(self, ego: EgoPose, dt: float) -> TrafficState:
@@ -304,28 +342,26 @@ class IDMMobilTraffic(TrafficBackend):
         if n == 0:
             self.time += dt
             return self.state()
-        keys, owner, key_lane, _ = self._sorted_keys(ego)
-        s_ext, v_ext, l_ext = self._ext(ego)
-        v0 = np.minimum(self.v_pref, road.speed_upper[self.lane])
-        v0_ext = np.append(v0, max(ego.speed, 1.0))
-        idx = np.arange(n)
-        lead = self._leader(keys, owner, key_lane, self.lane, self.s)
-        acc = self._acc(idx, lead, s_ext, v_ext, l_ext, v0_ext)
-        if self.changing.any():
-            ci = np.flatnonzero(self.changing)
-            other = np.where(self.lane[ci] == self.target[ci], self.lane_from[ci], self.target[ci])
-            lead_t = self._leader(keys, owner, key_lane, other, self.s[ci])
-            acc[ci] = np.minimum(acc[ci], self._acc(ci, lead_t, s_ext, v_ext, l_ext, v0_ext))
+        ext = self._extended(ego, np.minimum(self.v_pref, road.speed_upper[self.lane]))
+        ci = self.changing.nonzero()[0]
+        keys, owner, key_lane, owner_u, lead_u = self._neighbours(ego, ext, ci)
+        m = n + ci.size
+        # IDM behind the own-lane leader and, while changing lanes, the minimum with the other lane's (as highway-env).
+        acc_all = self._acc(ext, owner_u[:m], lead_u[:m])
+        acc = acc_all[:n]
+        if ci.size:
+            acc[ci] = np.minimum(acc[ci], acc_all[n:])
         acc = np.minimum(np.maximum(acc, -self._acc_limit), self._acc_limit)
+        lead = lead_u[:n]
 
         mob = self.config["mobil"]
         period = max(round(float(mob["decision_period"]) / dt), 1)
         if mob["enabled"] and (self._step_count + self._decision_phase) % period == 0:
-            self._mobil(keys, owner, key_lane, s_ext, v_ext, l_ext, v0_ext, acc, lead, mob)
+            self._mobil(keys, owner, key_lane, ext, acc, lead, mob)
 
         # Lateral motion of ongoing lane changes (quintic profile), then longitudinal integration.
-        if self.changing.any():
-            ai = np.flatnonzero(self.changing)
+        ai = self.changing.nonzero()[0]
+        if ai.size:
             self.lc_time[ai] += dt
             tau = np.minimum(self.lc_time[ai] / self.lc_duration[ai], 1.0)
             delta = road.lane_center(self.target[ai]) - self.d_from[ai]
@@ -345,56 +381,61 @@ class IDMMobilTraffic(TrafficBackend):
         return self.state()
 
     def _mobil(
-        self, keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, s_ext: np.ndarray, v_ext: np.ndarray,
-        l_ext: np.ndarray, v0_ext: np.ndarray, acc_old: np.ndarray, lead_old: np.ndarray, mob: Mapping[str, Any],
+        self, keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, ext: np.ndarray, acc_old: np.ndarray,
+        lead_old: np.ndarray, mob: Mapping[str, Any],
     ) -> None:
-        """MOBIL lane-change decisions for every vehicle that is not changing lanes (vectorised over both sides)."""
+        """MOBIL lane-change decisions for every vehicle that is not changing lanes (vectorised over both sides).
+
+        Rows ``[0, k)`` of the side arrays are the moves to the right (lane - 1), rows ``[k, 2k)`` to the left; the right
+        move wins ties (it is tested first, the left one must be strictly better). All IDM hypotheses go through one
+        :meth:`_acc` call.
+        """
         road = self.road
         assert road is not None and self.rng is not None
-        n = self.n
-        cand = np.flatnonzero(~self.changing & (self.speed > 1.0))
-        if cand.size == 0:
+        cand = (~self.changing & (self.speed > 1.0)).nonzero()[0]
+        k = cand.size
+        if k == 0:
             return
+        s_ext, l_ext = ext[0], ext[2]
+        lane_c, s_c, len_c = self.lane[cand], self.s[cand], self.length[cand]
         allowed = self._allowed(self.kind[cand], self.v_pref[cand])
-        foll_old = self._follower(keys, owner, key_lane, self.lane[cand], self.s[cand])
-        best_gain = np.full(cand.size, -np.inf)
-        best_lane = self.lane[cand].copy()
+        foll_old = self._follower(keys, owner, key_lane, lane_c, s_c)
+        tl = np.concatenate((lane_c - 1, lane_c + 1))
+        tl_c = np.minimum(np.maximum(tl, 0), road.n_lanes - 1)
+        rows = np.concatenate((np.arange(k), np.arange(k)))
+        cand2, s2, len2 = cand[rows], s_c[rows], len_c[rows]
+        valid = (tl >= 0) & (tl < road.n_lanes) & allowed[rows, tl_c]
+        nl = self._leader(keys, owner, key_lane, tl_c, s2)
+        nf = self._follower(keys, owner, key_lane, tl_c, s2)
+        # Physical gaps must be positive (bumper to bumper); no leader: the sentinel at +inf.
+        gap_l = s_ext[nl] - s2 - 0.5 * (l_ext[nl] + len2)
+        gap_f = np.where(nf >= 0, s2 - s_ext[nf] - 0.5 * (l_ext[nf] + len2), np.inf)
+        valid &= (gap_l > 0) & (gap_f > 0)
+        # Hypotheses, one IDM call: new follower behind me / behind its leader (2k each), me behind the new leader with
+        # the target lane's v0 (2k), old follower behind me / behind my old leader (k each, the same for both sides).
+        has_nf, has_fo = nf >= 0, foll_old >= 0
+        nf_c, fo_c = np.maximum(nf, 0), np.maximum(foll_old, 0)
+        me = np.concatenate((nf_c, nf_c, cand2, fo_c, fo_c))
+        lead = np.concatenate((cand2, nl, nl, cand, lead_old[cand]))
+        v0 = ext[3, me]
+        v0[4 * k:6 * k] = np.minimum(self.v_pref[cand2], road.speed_upper[tl_c])
+        a = self._acc(ext, me, lead, v0)
+        a_nf_new = np.where(has_nf, a[:2 * k], 0.0)
+        a_nf_old = np.where(has_nf, a[2 * k:4 * k], 0.0)
+        a_self_new = a[4 * k:6 * k]
+        a_of_old = np.where(has_fo, a[6 * k:7 * k], 0.0)[rows]
+        a_of_new = np.where(has_fo, a[7 * k:], 0.0)[rows]
+        valid &= ~(has_nf & (a_nf_new < -float(mob["max_braking_imposed"])))  # the ego (nf = n) is protected too
         p = float(mob["politeness"])
-        for side, bias in ((-1, float(mob["keep_right_bias"])), (1, 0.0)):  # 2 sides, vectorised over vehicles
-            tl = self.lane[cand] + side
-            valid = (tl >= 0) & (tl < road.n_lanes)
-            tl_c = np.clip(tl, 0, road.n_lanes - 1)
-            valid &= allowed[np.arange(cand.size), tl_c]
-            if not valid.any():
-                continue
-            nl = self._leader(keys, owner, key_lane, tl_c, self.s[cand])
-            nf = self._follower(keys, owner, key_lane, tl_c, self.s[cand])
-            # Physical gaps must be positive (bumper to bumper).
-            gap_l = np.where(nl >= 0, s_ext[np.maximum(nl, 0)] - self.s[cand]
-                             - 0.5 * (l_ext[np.maximum(nl, 0)] + self.length[cand]), np.inf)
-            gap_f = np.where(nf >= 0, self.s[cand] - s_ext[np.maximum(nf, 0)]
-                             - 0.5 * (l_ext[np.maximum(nf, 0)] + self.length[cand]), np.inf)
-            valid &= (gap_l > 0) & (gap_f > 0)
-            # New follower: behind me after the change vs behind its current leader.
-            nf_c = np.maximum(nf, 0)
-            a_nf_new = np.where(nf >= 0, self._acc(nf_c, cand, s_ext, v_ext, l_ext, v0_ext), 0.0)
-            a_nf_old = np.where(nf >= 0, self._acc(nf_c, nl, s_ext, v_ext, l_ext, v0_ext), 0.0)
-            valid &= ~((nf >= 0) & (nf < n) & (a_nf_new < -float(mob["max_braking_imposed"])))
-            valid &= ~((nf == n) & (a_nf_new < -float(mob["max_braking_imposed"])))  # the ego is protected too
-            v0_t = np.minimum(self.v_pref[cand], road.speed_upper[tl_c])
-            v0_tmp = v0_ext.copy()
-            v0_tmp[cand] = v0_t
-            a_self_new = self._acc(cand, nl, s_ext, v_ext, l_ext, v0_tmp)
-            fo_c = np.maximum(foll_old, 0)
-            a_of_old = np.where(foll_old >= 0, self._acc(fo_c, cand, s_ext, v_ext, l_ext, v0_ext), 0.0)
-            a_of_new = np.where(foll_old >= 0, self._acc(fo_c, lead_old[cand], s_ext, v_ext, l_ext, v0_ext), 0.0)
-            gain = a_self_new - acc_old[cand] + p * (a_nf_new - a_nf_old + a_of_new - a_of_old) + bias
-            better = valid & (gain > float(mob["min_acc_gain"])) & (gain > best_gain)
-            best_gain = np.where(better, gain, best_gain)
-            best_lane = np.where(better, tl_c, best_lane)
-        go = cand[best_lane != self.lane[cand]]
+        gain = a_self_new - acc_old[cand2] + p * (a_nf_new - a_nf_old + a_of_new - a_of_old)
+        gain[:k] += float(mob["keep_right_bias"])
+        ok = valid & (gain > float(mob["min_acc_gain"]))
+        right, left = ok[:k], ok[k:] & (gain[k:] > np.where(ok[:k], gain[:k], -np.inf))
+        best_lane = np.where(left, tl_c[k:], np.where(right, tl_c[:k], lane_c))
+        change = best_lane != lane_c
+        go = cand[change]
         if go.size:
-            self.target[go] = best_lane[best_lane != self.lane[cand]]
+            self.target[go] = best_lane[change]
             self.lane_from[go] = self.lane[go]
             self.changing[go] = True
             self.d_from[go] = self.d[go]
@@ -408,38 +449,38 @@ class IDMMobilTraffic(TrafficBackend):
         road, rng = self.road, self.rng
         assert road is not None and rng is not None
         behind, ahead = float(cfg["window_behind"]), float(cfg["window_ahead"])
+        # Cheap test first (most steps nobody left): all inside [s_ego - behind, s_ego + ahead] with a 1 um margin that
+        # covers the rounding of the centred form; only otherwise the exact per-vehicle test below.
+        if np.abs(self.s - (ego.s + 0.5 * (ahead - behind))).max() <= 0.5 * (ahead + behind) - 1e-6:
+            return
         rel = self.s - ego.s
         out_back = rel < -behind
-        out_front = rel > ahead
-        out = np.flatnonzero(out_back | out_front)
+        out = (out_back | (rel > ahead)).nonzero()[0]
         if out.size == 0:
             return
         k = out.size
         kind = self._draw_kind(k)
-        v_pref_probe = road.speed_upper.max() * np.ones(k)
+        v_pref_probe = np.full(k, road.speed_upper.max())
         allowed = self._allowed(kind, v_pref_probe)
         # Random allowed lane: argmax of random keys over allowed lanes.
         lane = np.argmax(np.where(allowed, rng.random((k, road.n_lanes)), -1.0), axis=1)
         s_new = np.where(out_back[out], ego.s + ahead - rng.random(k) * 30.0, ego.s - behind + rng.random(k) * 30.0)
         length, width, v_pref = self._draw(kind, lane)
-        # Free-space check against the current traffic (excluding the vehicles being recycled) and the ego.
-        keep = np.ones(self.n, dtype=bool)
+        # Free-space check against the current traffic (excluding the vehicles being recycled) and the ego (last column).
+        ego_lane = road.lane_index(ego.d)
+        keep = np.ones(self.n + 1, dtype=bool)
         keep[out] = False
-        others = np.flatnonzero(keep)
-        s_o = np.append(self.s[others], ego.s)
-        l_o = np.append(self.length[others], ego.length)
-        lanes_o = np.append(self.lane[others], road.lane_index(ego.d))
-        tg_o = np.append(np.where(self.changing[others], self.target[others], self.lane[others]), road.lane_index(ego.d))
-        v_o = np.append(self.speed[others], ego.speed)
-        same = (lanes_o[None, :] == lane[:, None]) | (tg_o[None, :] == lane[:, None])  # (k, m): k is tiny
+        s_o = np.concatenate((self.s, [ego.s]))
+        l_o = np.concatenate((self.length, [ego.length]))
+        lanes_o = np.concatenate((self.lane, [ego_lane]))
+        tg_o = np.concatenate((np.where(self.changing, self.target, self.lane), [ego_lane]))
+        v_o = np.concatenate((self.speed, [ego.speed]))
+        same = ((lanes_o[None, :] == lane[:, None]) | (tg_o[None, :] == lane[:, None])) & keep  # (k, n + 1): k is tiny
         bumper = np.abs(s_o[None, :] - s_new[:, None]) - 0.5 * (l_o[None, :] + length[:, None])
         ok = ~np.any(same & (bumper < float(cfg["spawn_gap"])), axis=1)
         # Two recycled vehicles landing in the same lane at the same end: keep the first.
         key = lane * 2 + out_back[out]
-        _, first = np.unique(key, return_index=True)
-        uniq = np.zeros(k, dtype=bool)
-        uniq[first] = True
-        ok &= uniq
+        ok &= (key[:, None] == key[None, :]).argmax(axis=1) == np.arange(k)
         if not ok.any():
             return
         sel = out[ok]
