@@ -17,6 +17,8 @@ Interpretations where the paper is silent (documented, see also ``DrivingTask``)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -44,9 +46,10 @@ def r_rule(d_center: float, d_left: float, d_right: float, v_ego: float, v_lower
     """R_rule = -10 D_center^2 - 40 (1 - tanh(4 min(D_left, D_right))) - overspeed^2 - underspeed^2 (only when violated)."""
     over = v_ego - v_upper
     under = v_lower - v_ego
+    # Scalars: plain math (sgn(a) a^2 = a^2 where a >= 0, else 0); numpy's per-call cost dominates otherwise.
     return float(
-        -10.0 * d_center**2 - 40.0 * (1.0 - np.tanh(4.0 * min(d_left, d_right)))
-        - sgn(over) * over**2 - sgn(under) * under**2
+        -10.0 * d_center**2 - 40.0 * (1.0 - math.tanh(4.0 * min(d_left, d_right)))
+        - (over**2 if over >= 0 else 0.0) - (under**2 if under >= 0 else 0.0)
     )
 
 
@@ -66,15 +69,23 @@ def r_safe(
     :param w_ego: ego width (m)
     :param speed_floor: lower bound on the speeds used as divisors (m/s)
     """
-    if d_long.shape[0] == 0:
+    k = d_long.shape[0]
+    if k == 0:
         return 70.0
     lat_gap = np.abs(d_lat) - 0.5 * (w_other + w_ego)
     long_gap = np.abs(d_long) - 0.5 * (l_other + l_ego)
-    same_corridor = sgn(-lat_gap)
-    ahead = same_corridor * sgn(d_long) * (1.0 - np.tanh(long_gap / max(v_ego, speed_floor)))
-    behind = same_corridor * sgn(-d_long) * (1.0 - np.tanh(long_gap / np.maximum(v_other, speed_floor)))
-    beside = sgn(-long_gap) * (1.0 - np.tanh(1.5 * lat_gap))
-    return float(70.0 - 40.0 * ahead.sum() - 25.0 * behind.sum() - 40.0 * beside.sum())
+    # The three tanh arguments in one (3, k) array and the sgn factors as boolean weights: one tanh, one dot product
+    # (a handful of numpy calls instead of ~25 on k <= N_max rows).
+    arg = np.empty((3, k))
+    np.divide(long_gap, max(v_ego, speed_floor), out=arg[0])
+    np.divide(long_gap, np.maximum(v_other, speed_floor), out=arg[1])
+    np.multiply(lat_gap, 1.5, out=arg[2])
+    weight = np.empty((3, k))
+    same_corridor = lat_gap <= 0.0  # sgn(-lat_gap)
+    np.multiply(same_corridor & (d_long >= 0.0), 40.0, out=weight[0])  # sgn(d_long): ahead
+    np.multiply(same_corridor & (d_long <= 0.0), 25.0, out=weight[1])  # sgn(-d_long): behind
+    np.multiply(long_gap <= 0.0, 40.0, out=weight[2])  # sgn(-long_gap): beside
+    return float(70.0 - np.vdot(weight, 1.0 - np.tanh(arg)))
 
 
 FAILURES: tuple[str, ...] = ("collision", "off_road", "lane_change_too_soon")

@@ -179,11 +179,15 @@ class Road:
 
     def lane_center(self, lane: np.ndarray | int) -> np.ndarray | float:
         """Lateral offset d (m) of the centre of lane ``lane`` (0 = rightmost)."""
+        if isinstance(lane, int):  # scalar fast path (per-step ego queries): same arithmetic without numpy overhead
+            return (float(lane) - 0.5 * (self.n_lanes - 1)) * self.lane_width
         c = (np.asarray(lane, dtype=np.float64) - 0.5 * (self.n_lanes - 1)) * self.lane_width
         return float(c) if c.ndim == 0 else c
 
     def lane_index(self, d: np.ndarray | float) -> np.ndarray | int:
         """Lane containing lateral offset ``d`` (m), clipped to [0, n_lanes - 1]."""
+        if isinstance(d, float):  # scalar fast path (also numpy float64): same arithmetic without numpy overhead
+            return min(max(math.floor(d / self.lane_width + 0.5 * self.n_lanes), 0), self.n_lanes - 1)
         idx = np.floor(np.asarray(d) / self.lane_width + 0.5 * self.n_lanes)
         idx = np.minimum(np.maximum(idx, 0), self.n_lanes - 1).astype(np.int64)
         return int(idx) if idx.ndim == 0 else idx

@@ -19,8 +19,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from edsac_envs.core.geometry import box_corners
 
+_LON_SIGN = np.array([1.0, 1.0, -1.0, -1.0])  # box corners: front-left, front-right, rear-right, rear-left
+_LAT_SIGN = np.array([1.0, -1.0, -1.0, 1.0])
 DEFAULT_NOISE_STD: tuple[float, ...] = (
     math.sqrt(0.14), math.sqrt(0.14), math.sqrt(0.15), math.radians(1.0), math.sqrt(0.05), math.sqrt(0.05),
 )
@@ -103,9 +104,12 @@ class SensorModel:
         ox, oy = self.origin(ex, ey, ephi)
         dx, dy = x - ox, y - oy
         dist = np.hypot(dx, dy)
-        near = np.flatnonzero(dist <= cfg.max_range)
+        # One cheap prefilter: everything below only sees the k vehicles within the largest range (k << n).
+        near = (dist <= cfg.max_range).nonzero()[0]
         if near.size == 0:
             return near, dist
+        # Nearest first now: the output order (a stable sort, so ties keep the index order), kept by the masks below.
+        near = near[np.argsort(dist[near], kind="stable")]
         dn = dist[near]
         bearing = np.arctan2(dy[near], dx[near])
         in_range = dn <= cfg.lidar_range
@@ -113,43 +117,44 @@ class SensorModel:
             rel = np.abs(wrap_angle(bearing - ephi))
             in_range |= (dn <= cfg.camera_range) & (rel <= 0.5 * math.radians(cfg.camera_fov_deg))
         if cfg.occlusion and near.size > 1:
-            visible = ~self._occluded(ox, oy, dn, bearing, x[near], y[near], heading[near], length[near], width[near])
-            in_range &= visible
-        obs = near[in_range]
-        return obs[np.argsort(dist[obs], kind="stable")], dist
+            in_range &= ~self._occluded(dn, bearing, heading[near], length[near], width[near])
+        return near[in_range], dist
 
     @staticmethod
     def _occluded(
-        ox: float, oy: float, dist: np.ndarray, bearing: np.ndarray,
-        x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray,
+        dist: np.ndarray, bearing: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray
     ) -> np.ndarray:
-        """For each of k vehicles: is its angular interval covered by the union of nearer vehicles' intervals?"""
-        corners = box_corners(x, y, heading, length, width)  # (k, 4, 2)
-        ang = np.arctan2(corners[..., 1] - oy, corners[..., 0] - ox)
-        rel = wrap_angle(ang - bearing[:, None])
-        lo, hi = rel.min(axis=1), rel.max(axis=1)  # own interval relative to own centre bearing
-        # Row j = target, column i = potential blocker; blocker interval in the target's bearing frame.
+        """For each of k vehicles: is its angular interval covered by the union of nearer vehicles' intervals?
+
+        :param dist: centre distances from the sensor origin (m), shape (k,)
+        :param bearing: centre bearings from the sensor origin (rad, world frame)
+        :param heading: headings (rad); ``length``, ``width``: box sizes (m)
+        """
+        # Own interval [lo, hi] relative to the centre bearing, from the 4 corners in the bearing-aligned frame (the
+        # centre at (dist, 0)): atan2 there is the corner's angle from the centre ray, so no wrapping is needed.
+        alpha = heading - bearing
+        ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
+        lon = (0.5 * length)[:, None] * _LON_SIGN
+        lat = (0.5 * width)[:, None] * _LAT_SIGN
+        rel = np.arctan2(lon * sa + lat * ca, lon * ca - lat * sa + dist[:, None])
+        lo, hi = rel.min(axis=1), rel.max(axis=1)
+        # Row j = target, column i = potential blocker; blocker interval in the target's bearing frame. Non-blockers
+        # (not nearer, no overlap; the diagonal always) get the empty interval [+inf, -inf].
         off = wrap_angle(bearing[None, :] - bearing[:, None])
         blo = off + lo[None, :]
         bhi = off + hi[None, :]
         valid = (dist[None, :] < dist[:, None]) & (bhi > lo[:, None]) & (blo < hi[:, None])
-        occluded = np.zeros(dist.shape[0], dtype=bool)
-        # Fast paths: no nearer overlapping vehicle -> visible; one nearer vehicle covering it all -> hidden.
-        full = (valid & (blo <= lo[:, None]) & (bhi >= hi[:, None])).any(axis=1)
-        occluded |= full
-        rows = np.flatnonzero(~full & (valid.sum(axis=1) > 1))
-        if rows.size == 0:
-            return occluded
-        # Remaining rows: union of several partial shadows (sort the intervals by their start, scan the reach).
-        valid, blo, bhi, lo, hi = valid[rows], blo[rows], bhi[rows], lo[rows], hi[rows]
         blo = np.where(valid, blo, np.inf)
         bhi = np.where(valid, bhi, -np.inf)
-        order = np.argsort(blo, axis=1)
-        blo = np.take_along_axis(blo, order, axis=1)
-        bhi = np.take_along_axis(bhi, order, axis=1)
-        cum = np.maximum.accumulate(bhi, axis=1)
-        prev = np.concatenate([np.full((cum.shape[0], 1), -np.inf), cum[:, :-1]], axis=1)
-        reach = np.maximum(lo[:, None], prev)  # covered up to here before interval k (if no earlier gap)
-        gap = np.isfinite(blo) & (blo > reach) & (reach < hi[:, None])
-        occluded[rows] = ~gap.any(axis=1) & (np.maximum(lo, cum[:, -1]) >= hi)
-        return occluded
+        # Union of the shadows per row: sort by start, scan the covered reach. A gap is an interval starting beyond the
+        # reach while the reach is short of hi; the empty intervals sort last, so a row whose shadows end before hi
+        # always shows a gap there (the diagonal guarantees at least one).
+        k = dist.shape[0]
+        flat = np.argsort(blo, axis=1) + np.arange(0, k * k, k)[:, None]
+        blo = blo.ravel()[flat]
+        cum = np.maximum.accumulate(bhi.ravel()[flat], axis=1)
+        reach = np.empty_like(cum)
+        reach[:, 0] = -np.inf
+        reach[:, 1:] = cum[:, :-1]
+        reach = np.maximum(reach, lo[:, None])  # covered up to here before interval k (if no earlier gap)
+        return ~((blo > reach) & (reach < hi[:, None])).any(axis=1)

@@ -42,6 +42,8 @@ ACTION_LOW = np.array([-math.pi / 9.0, -4.0], dtype=np.float32)
 """Lower action bounds: steering wheel increment (rad per step), expected longitudinal acceleration (m/s^2)."""
 ACTION_HIGH = np.array([math.pi / 9.0, 2.0], dtype=np.float32)
 """Upper action bounds (rad per step, m/s^2)."""
+_BOUNDS = (float(ACTION_LOW[0]), float(ACTION_HIGH[0]), float(ACTION_LOW[1]), float(ACTION_HIGH[1]))
+_TWO_PI = 2.0 * math.pi
 
 
 def default_task_config() -> dict[str, Any]:
@@ -153,7 +155,7 @@ class DrivingTask:
         self.normalize = bool(cfg["normalize_observation"])
         self.mode = str(cfg["observation_mode"])
         self.observation_space = observation_space(self.mode, self.n_max)
-        self._lookahead = np.asarray(LOOKAHEAD_M)
+        self._lookahead = np.asarray((0.0, *LOOKAHEAD_M))  # 0 first: the road heading at the ego, subtracted
         self.set_traffic(TrafficState.empty())
         self.last_action = np.zeros(2)
         self.set_ego(s=0.0, d=float(road.lane_center(0)), speed=0.0)
@@ -260,9 +262,11 @@ class DrivingTask:
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) = [dxi (rad), acc_x_exp (m/s^2)], got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
+        dxi, acc = float(a[0]), float(a[1])  # two scalars: math is cheaper than np.isfinite / np.clip
+        if not (math.isfinite(dxi) and math.isfinite(acc)):
             raise ValueError(f"action must be finite, got {a.tolist()} ([dxi (rad), acc_x_exp (m/s^2)])")
-        return np.clip(a, ACTION_LOW, ACTION_HIGH)
+        lo0, hi0, lo1, hi1 = _BOUNDS
+        return np.array((min(max(dxi, lo0), hi0), min(max(acc, lo1), hi1)))
 
     def step_ego(self, dxi: float, acc_x_exp: float, dt: float) -> None:
         """Advance the ego by one frame of ``dt`` s and update its Frenet pose, lane and t_lanekeep."""
@@ -295,18 +299,20 @@ class DrivingTask:
     def ego_features(self, m: int) -> np.ndarray:
         """x_else in REFERENCE.md order (physical units), given the number ``m`` of observed vehicles."""
         e, road = self.ego, self.road
-        phi_rel = float(wrap_angle(e.phi - self.road_heading))
+        phi_rel = (e.phi - self.road_heading + math.pi) % _TWO_PI - math.pi  # wrap_angle on a Python float
         hl, hw = 0.5 * e.params.length, 0.5 * e.params.width
         reach = hl * abs(math.sin(phi_rel)) + hw * abs(math.cos(phi_rel))  # outermost corner's lateral extent
         d_left = road.half_width - (self.d + reach)
         d_right = (self.d - reach) + road.half_width
         lo, hi = float(road.speed_lower[self.lane]), float(road.speed_upper[self.lane])
-        ahead = road.heading_at(self.s + self._lookahead) - road.heading_at(self.s)
-        return np.concatenate((
-            [e.u, e.v, e.w, phi_rel, e.xi, e.acc_x, e.acc_y, self.d - float(road.lane_center(self.lane)), d_left, d_right,
-             float(self.lane), hi - e.u, e.u - lo, self.t_lanekeep, float(m)],
-            ahead,
-        ))
+        out = np.empty(len(EGO_FEATURES))
+        out[:15] = (e.u, e.v, e.w, phi_rel, e.xi, e.acc_x, e.acc_y, self.d - road.lane_center(self.lane), d_left, d_right,
+                    float(self.lane), hi - e.u, e.u - lo, self.t_lanekeep, float(m))
+        heading = road.heading_at(self.s + self._lookahead)
+        out[15:] = heading[1:] - heading[0]
+        # The scalars the reward and failure checks read, as Python floats (numpy scalar arithmetic is slow).
+        self._scalars = (phi_rel, float(out[7]), d_left, d_right, hi - e.u, e.u - lo)
+        return out
 
     def vehicle_features(self, idx: np.ndarray) -> np.ndarray:
         """True (noise-free) features (k, 6) of the vehicles ``idx``: D_long, D_lat, dv, Phi_other, L, W."""
@@ -335,7 +341,7 @@ class DrivingTask:
         if self.sensors.config.noise and rng is not None and idx.size:
             feats = feats + rng.standard_normal(feats.shape) * self._noise_std
         ego = self.ego_features(idx.size)
-        self._ego_features = ego
+        self._ego_features, self._ego_scalars = ego, self._scalars
         return pack_observation(feats, ego, self.mode, self.n_max, self.normalize)
 
     # ------------------------------------------------------------------ reward / failure
@@ -346,15 +352,16 @@ class DrivingTask:
         """
         e = self.ego
         a = self.last_action if action is None else self.clip_action(action)
-        f = self._ego_features
+        phi_rel, d_center, d_left, d_right, up_minus_u, u_minus_lo = self._ego_scalars
         if self.safe_vehicles == "observed":
             x = self.observed_true
         else:
             x = self.vehicle_features(np.arange(len(self.traffic)))
+        dxi, acc = a.tolist()
         return {
             "speed": r_speed(e.u, self.v_max),
-            "smooth": r_smooth(e.acc_x, float(a[1]), e.xi_exp, float(a[0]), f[3], e.v, e.w, e.acc_y),
-            "rule": r_rule(f[7], f[8], f[9], e.u, e.u - f[12], f[11] + e.u),
+            "smooth": r_smooth(e.acc_x, acc, e.xi_exp, dxi, phi_rel, e.v, e.w, e.acc_y),
+            "rule": r_rule(d_center, d_left, d_right, e.u, e.u - u_minus_lo, up_minus_u + e.u),
             "safe": r_safe(x[:, 0], x[:, 1], x[:, 2] + e.u, x[:, 4], x[:, 5], e.u, e.params.length, e.params.width,
                            self.speed_floor),
         }
@@ -366,7 +373,7 @@ class DrivingTask:
             return np.zeros(0, dtype=np.int64)
         dist = np.hypot(t.x - e.x, t.y - e.y)
         reach = 0.5 * (np.hypot(t.length, t.width) + math.hypot(e.params.length, e.params.width))
-        cand = np.flatnonzero(dist <= reach)
+        cand = (dist <= reach).nonzero()[0]
         if cand.size == 0:
             return cand
         hit = boxes_overlap_one(e.x, e.y, e.phi, e.params.length, e.params.width,
@@ -377,8 +384,12 @@ class DrivingTask:
         """The current failure (priority collision > off_road > lane_change_too_soon) or ``None``."""
         if self.collided().size:
             return "collision"
-        f = self._ego_features if hasattr(self, "_ego_features") else self.ego_features(0)
-        if min(f[8], f[9]) < 0.0:
+        if hasattr(self, "_ego_scalars"):
+            d_left, d_right = self._ego_scalars[2:4]
+        else:
+            self.ego_features(0)
+            d_left, d_right = self._scalars[2:4]
+        if min(d_left, d_right) < 0.0:
             return "off_road"
         if self.lane_change_violation:
             return "lane_change_too_soon"
