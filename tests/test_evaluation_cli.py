@@ -1,0 +1,87 @@
+"""``sb3-edsac evaluate`` on tiny budgets: every policy kind, both envs, tables, figures and videos."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import edsac_envs  # noqa: F401
+import gymnasium as gym
+import imageio.v2 as imageio
+import pytest
+
+from sb3_edsac import EDSAC
+from sb3_edsac.evaluation.cli import main
+from sb3_edsac.evaluation.policies import make_policy
+
+SMALL = {"net_arch": [16], "features_extractor_kwargs": {"net_arch": [16]}}
+
+
+@pytest.fixture(scope="module")
+def model_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    env = gym.make("edsac/Highway-v0")
+    path = tmp_path_factory.mktemp("model") / "edsac_tiny.zip"
+    EDSAC("MultiInputPolicy", env, seed=0, policy_kwargs=SMALL).save(path)
+    env.close()
+    return path
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "eval"
+    rc = main(["--policy", f"edsac={model_zip}", "--policy", "rule", "--policy", "random", "--policy", "zero",
+               "--episodes", "2", "--duration", "2", "--out", str(out), "--disturbance", "--disturbance-angles", "-50",
+               "--disturbance-start", "0.5", "--disturbance-episode", "1.5", "--video", "gif", "--video-seconds", "1"])
+    assert rc == 0
+    assert str(out.resolve()) in capsys.readouterr().out
+    episodes = _rows(out / "episodes.csv")
+    assert [(r["policy"], r["episode"]) for r in episodes] == [(p, str(i)) for p in ("edsac", "idm", "random", "zero")
+                                                               for i in range(2)]
+    for r in episodes:
+        assert 0.0 < float(r["duration_s"]) <= 2.0 and float(r["ego_speed_kmh"]) > 0.0
+        assert r["failure"] in ("none", "collision", "off_road", "lane_change_too_soon")
+    assert {r["policy"] for r in _rows(out / "summary.csv")} == {"edsac", "idm", "random", "zero"}
+    dist = _rows(out / "disturbances.csv")
+    assert [r["policy"] for r in dist] == ["edsac", "idm", "random", "zero"]
+    md = (out / "summary.md").read_text()
+    assert "| metric | edsac | idm | random | zero |" in md and "Steering disturbances" in md
+    for name in ("speeds", "lane_change_before_after", "gap_joint", "trajectory_idm", "state_action_edsac", "disturbances"):
+        assert (out / f"{name}.png").stat().st_size > 1000
+    frames = imageio.mimread(out / "episode_idm.gif")
+    assert len(frames) == 11 and frames[0].shape == (300, 900, 3)  # 1 s at 10 Hz + the reset frame
+    assert frames[0].std() > 1.0  # not a blank image
+
+
+@pytest.mark.xdist_group("sumo")
+def test_evaluate_sumo_env(model_zip: Path, tmp_path: Path) -> None:
+    out = tmp_path / "sumo"
+    rc = main(["--env", "edsac/SumoHighway-v0", "--policy", "rule", "--policy", "idm", "--policy", "random",
+               "--policy", str(model_zip), "--episodes", "1", "--duration", "2", "--out", str(out), "--no-plots",
+               "--video", "mp4", "--video-seconds", "0.5", "--disturbance", "--disturbance-angles", "-35",
+               "--disturbance-start", "0.5", "--disturbance-episode", "1"])
+    assert rc == 0
+    episodes = _rows(out / "episodes.csv")
+    assert [r["policy"] for r in episodes] == ["sumo", "idm", "random", "edsac_tiny"]
+    sumo = episodes[0]
+    assert sumo["failure"] == "none" and float(sumo["duration_s"]) == pytest.approx(2.0)
+    # the SUMO driver ignores actions, so it has no disturbance rows; the others do
+    assert [r["policy"] for r in _rows(out / "disturbances.csv")] == ["idm", "random", "edsac_tiny"]
+    assert (out / "episode_sumo.mp4").stat().st_size > 1000
+
+
+def test_evaluate_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["--policy", "rule", "--env-config", "{not json", "--out", str(tmp_path)]) == 2
+    assert "--env-config" in capsys.readouterr().err
+    with pytest.raises(KeyError, match="vehicles_cont"):
+        main(["--policy", "rule", "--env-config", '{"traffic": {"vehicles_cont": 3}}', "--episodes", "1",
+              "--duration", "0.2", "--out", str(tmp_path)])
+    env = gym.make("edsac/Highway-v0")
+    with pytest.raises(ValueError, match="needs edsac/SumoHighway-v0"):
+        make_policy("sumo", env)
+    with pytest.raises(TypeError, match="no predict"):
+        make_policy(object(), env)
+    env.close()
