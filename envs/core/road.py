@@ -121,6 +121,12 @@ class Road:
         self._c0, self._s0 = math.cos(initial_heading), math.sin(initial_heading)
         self._xi_samples = (self.x_samples - origin[0]) * self._c0 + (self.y_samples - origin[1]) * self._s0
         self._origin = (float(origin[0]), float(origin[1]))
+        # Python-float copies for the scalar per-step projection (frenet_one): list indexing beats numpy scalar access.
+        self._samples_py = (self.x_samples.tolist(), self.y_samples.tolist(), self.heading_samples.tolist(),
+                            self.kappa_samples.tolist())
+        # Largest |kappa ds / 2| of any sample interval: below 1e-3 the chord's sinc is its 2-term Taylor series
+        # (error < half^4 / 120 < 1e-14 relative, far below the rounding of world coordinates), cheaper than np.sinc.
+        self._small_turn = 0.5 * float(np.abs(kappa_int).max()) * self.sample_spacing < 1e-3
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
@@ -219,7 +225,13 @@ class Road:
         i, ds = self._interval(s)
         th0 = self.heading_samples[i]
         k = self.kappa_samples[i]
-        dx, dy = _chord(th0, k, ds)
+        if self._small_turn:
+            half = 0.5 * k * ds
+            chord = ds * (1.0 - half * half / 6.0)  # = ds sinc(half / pi) to rounding, see __init__
+            direction = th0 + half
+            dx, dy = chord * np.cos(direction), chord * np.sin(direction)
+        else:
+            dx, dy = _chord(th0, k, ds)
         th = th0 + k * ds
         x = self.x_samples[i] + dx - d * np.sin(th)
         y = self.y_samples[i] + dy + d * np.cos(th)
@@ -268,16 +280,17 @@ class Road:
         """
         s = s_hint
         sp = self.sample_spacing
-        last = self.s_samples.shape[0] - 1
+        xs, ys, hs, ks = self._samples_py
+        last = len(xs) - 1
         for it in range(iterations + 1):
             i = min(max(int(s / sp), 0), last)
             ds = s - i * sp
-            th0 = float(self.heading_samples[i])
-            k = float(self.kappa_samples[i])
+            th0 = hs[i]
+            k = ks[i]
             half = 0.5 * k * ds
             chord = ds * (math.sin(half) / half if abs(half) > 1e-12 else 1.0)
-            rx = float(self.x_samples[i]) + chord * math.cos(th0 + half)
-            ry = float(self.y_samples[i]) + chord * math.sin(th0 + half)
+            rx = xs[i] + chord * math.cos(th0 + half)
+            ry = ys[i] + chord * math.sin(th0 + half)
             th = th0 + k * ds
             c, sn = math.cos(th), math.sin(th)
             ex, ey = x - rx, y - ry

@@ -136,8 +136,8 @@ class SensorModel:
         ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
         lon = (0.5 * length)[:, None] * _LON_SIGN
         lat = (0.5 * width)[:, None] * _LAT_SIGN
-        rel = np.arctan2(lon * sa + lat * ca, lon * ca - lat * sa + dist[:, None])
-        lo, hi = rel.min(axis=1), rel.max(axis=1)
+        rel = np.sort(np.arctan2(lon * sa + lat * ca, lon * ca - lat * sa + dist[:, None]), axis=1)  # one call for min/max
+        lo, hi = rel[:, 0], rel[:, -1]
         # Row j = target, column i = potential blocker; blocker interval in the target's bearing frame. Non-blockers
         # (not nearer, no overlap; the diagonal always) get the empty interval [+inf, -inf].
         off = wrap_angle(bearing[None, :] - bearing[:, None])

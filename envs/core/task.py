@@ -319,12 +319,13 @@ class DrivingTask:
         t = self.traffic
         s = self.traffic_s[idx]
         out = np.empty((idx.shape[0], 6))
-        out[:, 0] = s - self.s
-        out[:, 1] = self.traffic_d[idx] - self.d
-        out[:, 2] = t.speed[idx] - self.ego.u
+        # Written in place (out=): one numpy call per column instead of a temporary and a copy.
+        np.subtract(s, self.s, out=out[:, 0])
+        np.subtract(self.traffic_d[idx], self.d, out=out[:, 1])
+        np.subtract(t.speed[idx], self.ego.u, out=out[:, 2])
         out[:, 3] = wrap_angle(t.heading[idx] - self.road.heading_at(s))
-        out[:, 4] = t.length[idx]
-        out[:, 5] = t.width[idx]
+        np.take(t.length, idx, out=out[:, 4], mode="clip")  # idx is valid: "clip" only skips take's buffering
+        np.take(t.width, idx, out=out[:, 5], mode="clip")
         return out
 
     def observe(self, rng: np.random.Generator | None) -> dict[str, np.ndarray]:

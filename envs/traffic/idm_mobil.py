@@ -142,6 +142,12 @@ class IDMMobilTraffic(TrafficBackend):
         self._step_count = 0
 
     # ------------------------------------------------------------------ setup
+    def _set_road(self, road: Road) -> None:
+        """Per-episode constants: the lanes trucks may use, the window bounds (m)."""
+        self._truck_ok = np.zeros(road.n_lanes, dtype=bool)
+        self._truck_ok[[int(lane) for lane in self.config["truck_lanes"] if 0 <= int(lane) < road.n_lanes]] = True
+        self._window = (float(self.config["window_behind"]), float(self.config["window_ahead"]))
+
     def vehicle_count(self, road: Road) -> int:
         """Number of simulated vehicles for ``road`` (from the count or the density)."""
         cfg = self.config
@@ -155,9 +161,7 @@ class IDMMobilTraffic(TrafficBackend):
         road = self.road
         assert road is not None
         ok = v_pref[:, None] >= road.speed_lower[None, :] - 1e-9
-        truck_ok = np.zeros(road.n_lanes, dtype=bool)
-        truck_ok[[int(lane) for lane in self.config["truck_lanes"] if 0 <= int(lane) < road.n_lanes]] = True
-        return ok & np.where((kind == TRUCK)[:, None], truck_ok[None, :], True)
+        return ok & np.where((kind == TRUCK)[:, None], self._truck_ok[None, :], True)
 
     def _draw(self, kind: np.ndarray, lane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Length, width and preferred speed (within the lane's range, capped per type) for new vehicles."""
@@ -180,6 +184,7 @@ class IDMMobilTraffic(TrafficBackend):
         """Place the vehicles on a jittered slot grid in the window (none within ``ego_clearance`` of the ego)."""
         self.road, self.rng = road, rng
         cfg = self.config
+        self._set_road(road)
         n = self.vehicle_count(road)
         if n < 0:
             raise ValueError(f"traffic.vehicles_count must be >= 0, got {n}")
@@ -244,6 +249,7 @@ class IDMMobilTraffic(TrafficBackend):
     ) -> TrafficState:
         """Replace the traffic by explicit vehicles (for tests and scripted scenarios); units m, m/s."""
         self.road = road
+        self._set_road(road)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         s = np.asarray(s, dtype=np.float64).copy()
         n = s.shape[0]
@@ -448,7 +454,7 @@ class IDMMobilTraffic(TrafficBackend):
         cfg = self.config
         road, rng = self.road, self.rng
         assert road is not None and rng is not None
-        behind, ahead = float(cfg["window_behind"]), float(cfg["window_ahead"])
+        behind, ahead = self._window
         # Cheap test first (most steps nobody left): all inside [s_ego - behind, s_ego + ahead] with a 1 um margin that
         # covers the rounding of the centred form; only otherwise the exact per-vehicle test below.
         if np.abs(self.s - (ego.s + 0.5 * (ahead - behind))).max() <= 0.5 * (ahead + behind) - 1e-6:
