@@ -91,13 +91,18 @@ def _load_class(spec: str) -> type:
 # ---------------------------------------------------------------------------------------------- configs
 def zoo_configs_dir() -> Path:
     """Folder holding ``<algo>.yml``: ``$SB3_EDSAC_ZOO_CONFIGS``, else ``zoo_configs/`` next to the package source
-    (a checkout or an editable install), else ``./zoo_configs``.
+    (a checkout or an editable install), else ``<prefix>/share/sb3-edsac/zoo_configs`` (a wheel install, see
+    ``[options.data_files]`` in setup.cfg), else ``./zoo_configs``.
 
     :return: the folder (it may not exist when none of the candidates does; :func:`find_config` then finds nothing)
     """
     env = os.environ.get("SB3_EDSAC_ZOO_CONFIGS")
     candidates = [Path(env)] if env else []
-    candidates += [Path(__file__).resolve().parent.parent / "zoo_configs", Path.cwd() / "zoo_configs"]
+    candidates += [
+        Path(__file__).resolve().parent.parent / "zoo_configs",
+        Path(sys.prefix) / "share" / "sb3-edsac" / "zoo_configs",
+        Path.cwd() / "zoo_configs",
+    ]
     for path in candidates:
         if path.is_dir():
             return path
