@@ -210,6 +210,16 @@ class Road:
         i, ds = self._interval(s)
         return self.heading_samples[i] + self.kappa_samples[i] * ds
 
+    def headings_py(self, s_values: Sequence[float]) -> list[float]:
+        """:meth:`heading_at` for a few Python floats (rad), in plain Python: numpy's per-call cost dominates there."""
+        hs, sp = self._samples_py[2], self.sample_spacing
+        ks, last = self._samples_py[3], len(hs) - 1
+        out = []
+        for s in s_values:
+            i = min(max(int(s / sp), 0), last)
+            out.append(hs[i] + ks[i] * (s - i * sp))
+        return out
+
     def curvature_at(self, s: np.ndarray | float) -> np.ndarray:
         """Curvature of the reference line at ``s`` (1/m, positive = turning left)."""
         i, _ = self._interval(np.asarray(s, dtype=np.float64))

@@ -109,7 +109,7 @@ class SensorModel:
         if near.size == 0:
             return near, dist
         # Nearest first now: the output order (a stable sort, so ties keep the index order), kept by the masks below.
-        near = near[np.argsort(dist[near], kind="stable")]
+        near = near[dist[near].argsort(kind="stable")]  # ndarray methods skip the np.* wrappers
         dn = dist[near]
         bearing = np.arctan2(dy[near], dx[near])
         in_range = dn <= cfg.lidar_range
@@ -136,7 +136,8 @@ class SensorModel:
         ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
         lon = (0.5 * length)[:, None] * _LON_SIGN
         lat = (0.5 * width)[:, None] * _LAT_SIGN
-        rel = np.sort(np.arctan2(lon * sa + lat * ca, lon * ca - lat * sa + dist[:, None]), axis=1)  # one call for min/max
+        rel = np.arctan2(lon * sa + lat * ca, lon * ca - lat * sa + dist[:, None])
+        rel.sort(axis=1)  # one call for min and max
         lo, hi = rel[:, 0], rel[:, -1]
         # Row j = target, column i = potential blocker; blocker interval in the target's bearing frame. Non-blockers
         # (not nearer, no overlap; the diagonal always) get the empty interval [+inf, -inf].
@@ -150,7 +151,7 @@ class SensorModel:
         # reach while the reach is short of hi; the empty intervals sort last, so a row whose shadows end before hi
         # always shows a gap there (the diagonal guarantees at least one).
         k = dist.shape[0]
-        flat = np.argsort(blo, axis=1) + np.arange(0, k * k, k)[:, None]
+        flat = blo.argsort(axis=1) + np.arange(0, k * k, k)[:, None]
         blo = blo.ravel()[flat]
         cum = np.maximum.accumulate(bhi.ravel()[flat], axis=1)
         reach = np.empty_like(cum)

@@ -155,7 +155,6 @@ class DrivingTask:
         self.normalize = bool(cfg["normalize_observation"])
         self.mode = str(cfg["observation_mode"])
         self.observation_space = observation_space(self.mode, self.n_max)
-        self._lookahead = np.asarray((0.0, *LOOKAHEAD_M))  # 0 first: the road heading at the ego, subtracted
         self.set_traffic(TrafficState.empty())
         self.last_action = np.zeros(2)
         self.set_ego(s=0.0, d=float(road.lane_center(0)), speed=0.0)
@@ -308,8 +307,8 @@ class DrivingTask:
         out = np.empty(len(EGO_FEATURES))
         out[:15] = (e.u, e.v, e.w, phi_rel, e.xi, e.acc_x, e.acc_y, self.d - road.lane_center(self.lane), d_left, d_right,
                     float(self.lane), hi - e.u, e.u - lo, self.t_lanekeep, float(m))
-        heading = road.heading_at(self.s + self._lookahead)
-        out[15:] = heading[1:] - heading[0]
+        heading = road.headings_py((self.s, *(self.s + ahead for ahead in LOOKAHEAD_M)))
+        out[15:] = [h - heading[0] for h in heading[1:]]
         # The scalars the reward and failure checks read, as Python floats (numpy scalar arithmetic is slow).
         self._scalars = (phi_rel, float(out[7]), d_left, d_right, hi - e.u, e.u - lo)
         return out
@@ -324,8 +323,8 @@ class DrivingTask:
         np.subtract(self.traffic_d[idx], self.d, out=out[:, 1])
         np.subtract(t.speed[idx], self.ego.u, out=out[:, 2])
         out[:, 3] = wrap_angle(t.heading[idx] - self.road.heading_at(s))
-        np.take(t.length, idx, out=out[:, 4], mode="clip")  # idx is valid: "clip" only skips take's buffering
-        np.take(t.width, idx, out=out[:, 5], mode="clip")
+        t.length.take(idx, out=out[:, 4], mode="clip")  # idx is valid: "clip" only skips take's buffering
+        t.width.take(idx, out=out[:, 5], mode="clip")
         return out
 
     def observe(self, rng: np.random.Generator | None) -> dict[str, np.ndarray]:

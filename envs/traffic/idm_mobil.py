@@ -307,7 +307,7 @@ class IDMMobilTraffic(TrafficBackend):
         owner_u = np.concatenate((self._index, ci, [n] * len(ego_lanes), [-1]))
         lane_u = np.concatenate((self.lane, other, ego_lanes, [-1]))
         keys_u = lane_u * _BIG + ext[0, owner_u]
-        order = np.argsort(keys_u, kind="stable")
+        order = keys_u.argsort(kind="stable")
         keys, owner, key_lane = keys_u[order], owner_u[order], lane_u[order]
         pos = np.minimum(np.searchsorted(keys, keys, side="right"), keys.shape[0] - 1)
         lead_u = np.empty_like(owner)
