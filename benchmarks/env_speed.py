@@ -2,9 +2,12 @@
 
 Both: 4 lanes, N vehicles (25, 50, 100), simulation and policy frequency 10 Hz, continuous actions, random actions
 from a seeded generator, resets excluded from the timing (an episode end triggers a reset outside the timer).
-Reports process CPU time (robust to other jobs on shared machines) and wall time.
+Reports process CPU time (robust to other jobs on shared machines) and wall time. Each env is measured ``--repeats``
+times, the two envs interleaved so both see the same load, and the best repeat of each is reported (as ``timeit``
+does: other jobs only ever slow a run down).
 
-    OMP_NUM_THREADS=1 SDL_VIDEODRIVER=dummy .venv/bin/python benchmarks/env_speed.py [--steps 2000] [--hw-steps 200]
+    OMP_NUM_THREADS=1 SDL_VIDEODRIVER=dummy .venv/bin/python benchmarks/env_speed.py [--steps 2000] [--hw-steps 200] \
+        [--repeats 3]
 """
 
 from __future__ import annotations
@@ -52,14 +55,19 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=3000, help="steps per measurement for edsac/Highway-v0")
     p.add_argument("--hw-steps", type=int, default=200, help="steps per measurement for highway-v0")
     p.add_argument("--vehicles", type=int, nargs="+", default=[25, 50, 100])
+    p.add_argument("--repeats", type=int, default=3, help="measurements per env and vehicle count; the best is reported")
     args = p.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
           f"numpy {np.__version__}, highway-env {highway_env.__version__ if hasattr(highway_env, '__version__') else '?'}")
     print("| vehicles | edsac/Highway-v0 CPU steps/s (wall) | highway-v0 CPU steps/s (wall) | ratio (CPU) | ours ms/step |")
     print("|---|---|---|---|---|")
     for n in args.vehicles:
-        o_cpu, o_wall = measure(ours(n), args.steps)
-        h_cpu, h_wall = measure(theirs(n), args.hw_steps)
+        o_env, h_env = ours(n), theirs(n)
+        o_runs, h_runs = [], []
+        for _ in range(max(args.repeats, 1)):  # interleaved: both envs see the same load
+            o_runs.append(measure(o_env, args.steps))
+            h_runs.append(measure(h_env, args.hw_steps))
+        (o_cpu, o_wall), (h_cpu, h_wall) = max(o_runs), max(h_runs)
         print(f"| {n} | {o_cpu:.0f} ({o_wall:.0f}) | {h_cpu:.1f} ({h_wall:.1f}) | {o_cpu / h_cpu:.0f}x | {1e3 / o_cpu:.3f} |",
               flush=True)
 
