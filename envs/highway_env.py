@@ -38,7 +38,7 @@ import numpy as np
 from edsac_envs.config import merge_config
 from edsac_envs.core.road import Road
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
-from edsac_envs.traffic.base import TrafficBackend
+from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -131,10 +131,7 @@ class EDSACHighwayEnv(AbstractEnv):
             self.edsac_road = self._make_road()
             self._road_key = key
         road = self.edsac_road
-        self.task = DrivingTask(road, self.config)
-        if getattr(self, "backend", None) is not None:
-            self.backend.close()
-        self.backend = IDMMobilTraffic(self.config["traffic"])
+        self.task = self._make_task(road)
         rng = self.np_random
         lane = self._start_lane
         if lane is None:
@@ -148,7 +145,25 @@ class EDSACHighwayEnv(AbstractEnv):
         s_hi = max(road.length - 3000.0, behind + 1.0)
         s = float(rng.uniform(behind, s_hi))
         self.task.set_ego(s, float(road.lane_center(int(lane))), speed)
-        self.task.set_traffic(self.backend.reset(road, self.task.ego_pose(), rng))
+        self.backend, traffic = self._start_traffic(road, self.task.ego_pose(), rng)
+        self.task.set_traffic(traffic)
+
+    def _make_task(self, road: Road) -> DrivingTask:
+        """The episode's task core (hook: another backend may drive the ego differently)."""
+        return DrivingTask(road, self.config)
+
+    def _start_traffic(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> tuple[TrafficBackend, TrafficState]:
+        """The episode's traffic backend and its initial traffic around ``ego`` (hook for other backends).
+
+        :param road: the episode's road
+        :param ego: the ego's initial pose
+        :param rng: the env's generator; every draw of the traffic comes from it
+        :return: ``(backend, initial traffic)``
+        """
+        if getattr(self, "backend", None) is not None:
+            self.backend.close()
+        backend = IDMMobilTraffic(self.config["traffic"])
+        return backend, backend.reset(road, ego, rng)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Reset; ``options`` may hold ``"config"`` (merged first) and ``"start_lane"`` (this episode only)."""

@@ -50,7 +50,8 @@ from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import wrap_angle
 from edsac_envs.core.task import DrivingTask
 from edsac_envs.highway_env import EDSACHighwayEnv
-from edsac_envs.traffic.idm_mobil import TYPE_LENGTH, IDMMobilTraffic
+from edsac_envs.traffic.base import EgoPose, TrafficState
+from edsac_envs.traffic.idm_mobil import TYPE_LENGTH
 from edsac_envs.traffic.sumo import EgoReading, SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, EgoTypeSpec, NetworkSpec, SumoNetwork, build_network
 from edsac_envs.traffic.sumo_session import SumoSession, find_sumo
@@ -195,31 +196,31 @@ class SumoHighwayEnv(EDSACHighwayEnv):
                            extra_args=[str(a) for a in sc["extra_args"]])
 
     def _reset(self) -> None:
-        """The highway env's reset (road, task, ego, traffic draws), then the same traffic inserted into SUMO."""
-        driver = self.config["sumo"]["ego_driver"]
-        if driver not in EGO_DRIVERS:
-            raise ValueError(f"sumo.ego_driver must be one of {EGO_DRIVERS}, got {driver!r}")
+        """The highway env's reset (road, task, ego, traffic draws) with the traffic inserted into SUMO."""
+        if self.config["sumo"]["ego_driver"] not in EGO_DRIVERS:
+            raise ValueError(f"sumo.ego_driver must be one of {EGO_DRIVERS}, got {self.config['sumo']['ego_driver']!r}")
         if int(self.config["simulation_frequency"]) % int(self.config["policy_frequency"]):
             raise ValueError("simulation_frequency must be a multiple of policy_frequency")
-        self.backend = None  # type: ignore[assignment]  # keep the parent from closing SUMO: it is reused
-        super()._reset()  # builds road + task, places the ego and draws the traffic with IDMMobilTraffic
-        placed: IDMMobilTraffic = self.backend  # type: ignore[assignment]
-        road = self.edsac_road
+        super()._reset()
+
+    def _make_task(self, road: Road) -> DrivingTask:
+        """In SUMO-driver mode the ego's step reads SUMO's driver instead of integrating the action."""
+        task_class = _SumoDrivenTask if self.config["sumo"]["ego_driver"] == "sumo" else DrivingTask
+        return task_class(road, self.config)
+
+    def _start_traffic(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> tuple[SumoTraffic, TrafficState]:
+        """Reuse the running simulation (reload), drawing the traffic with the numpy backend's code and seeds."""
         if self._sumo_backend is None or self._net_road is not road:
             self._sumo_backend = self._build_backend(road)
             self._net_road = road
         be = self._sumo_backend
-        be.ego_mode = "sumo" if driver == "sumo" else "external"
-        self.backend = be
-        if driver == "sumo":
-            self.task.__class__ = _SumoDrivenTask  # same state, SUMO-driven step (see _SumoDrivenTask)
-        pose = self.task.ego_pose()
+        be.ego_mode = "sumo" if self.config["sumo"]["ego_driver"] == "sumo" else "external"
         try:
-            traffic = be.reset(road, pose, self.np_random, placed=placed)
+            traffic = be.reset(road, ego, rng)
         except SumoSimulationError:  # SUMO died in an earlier episode or during this reset: one clean restart
             be.mark_broken()
-            traffic = be.reset(road, pose, self.np_random, placed=placed)
-        self.task.set_traffic(traffic)
+            traffic = be.reset(road, ego, rng)
+        return be, traffic
 
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
