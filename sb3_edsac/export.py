@@ -18,7 +18,11 @@ Why the encoders are re-expressed: the training ESC runs h on the real rows only
 nearest-k / fixed-permutation selection uses stable sorts, which the ONNX exporter does not support. The deployable
 encoders compute the same function with export-friendly dense ops: h on every row, masked pooling, and the canonical
 nearest-first order (:func:`sb3_edsac.encoders.sets.canonical_order`) as pairwise lexicographic ranks (ties by row
-index, as the stable sorts), one-hot gathers for U_FP. Numerically equal up to float summation order (parity-checked).
+index, as the stable sorts), one-hot gathers for U_FP; the ESC sum is accumulated row by row in index order, as
+``index_add`` does. The TorchScript module therefore reproduces ``model.predict`` bit for bit (max diff 0.0 in the tests
+and the main job). ONNX Runtime computes with its own float32 kernels, so its difference sits at the model's own
+float32 rounding error (:func:`float32_noise`, reported alongside; ~1e-6 for freshly initialised nets, ~1e-5 measured for
+the main job's trained E-DSAC), and can exceed the 1e-5 bound for models with large weights.
 
 CLI: ``sb3-edsac export MODEL.zip --out DIR [--format torchscript onnx] [--algo NAME] [--env ID]``.
 """
@@ -48,6 +52,7 @@ __all__ = [
     "export_model",
     "export_onnx",
     "export_torchscript",
+    "float32_noise",
     "main",
     "parity_check",
 ]
@@ -367,6 +372,24 @@ def parity_check(model: Any, exported: str | Path | nn.Module, observations: dic
     return float(np.max(np.abs(np.asarray(got, dtype=np.float64) - np.asarray(expected, dtype=np.float64))))
 
 
+def float32_noise(model: Any, observations: dict[str, np.ndarray]) -> float:
+    """Max |model.predict(obs) - the deployable network evaluated in float64| (physical action units).
+
+    The float32 model's own rounding error: an exported float32 module computed by another library (different GEMM
+    blocking, erf implementation) can be expected to differ from ``model.predict`` by about this much.
+
+    :param model: the SB3 model
+    :param observations: a batch of observations
+    :return: the max abs difference
+    """
+    obs = {k: np.asarray(observations[k], dtype=np.float32) for k in OBS_KEYS}
+    expected, _ = model.predict(obs, deterministic=True)
+    module = build_deployable(model).double()
+    with th.no_grad():
+        exact = module(*(th.as_tensor(obs[k]).double() for k in OBS_KEYS)).numpy()
+    return float(np.max(np.abs(exact - np.asarray(expected, dtype=np.float64))))
+
+
 @dataclass
 class ExportReport:
     """What :func:`export_model` wrote and measured.
@@ -375,17 +398,24 @@ class ExportReport:
     :param max_abs_diff: parity result by format (physical action units)
     :param n_observations: observations used for the parity check
     :param tol: the required bound
+    :param float32_noise: max |model.predict - the same network evaluated in float64| (physical units): the model's own
+        float32 rounding error, i.e. what an independent float32 runtime (ONNX Runtime) can differ by at best
     """
 
     files: dict[str, str] = field(default_factory=dict)
     max_abs_diff: dict[str, float] = field(default_factory=dict)
     n_observations: int = 0
     tol: float = DEFAULT_TOL
+    float32_noise: float = float("nan")
 
     @property
     def ok(self) -> bool:
         """True when every format is within ``tol``."""
         return all(v <= self.tol for v in self.max_abs_diff.values())
+
+    def format_ok(self, fmt: str) -> bool:
+        """True when ``fmt`` was exported and is within ``tol``."""
+        return fmt in self.max_abs_diff and self.max_abs_diff[fmt] <= self.tol
 
 
 def export_model(model: Any, out_dir: str | Path, name: str = "policy", formats: Sequence[str] = ("torchscript", "onnx"),
@@ -410,7 +440,8 @@ def export_model(model: Any, out_dir: str | Path, name: str = "policy", formats:
     out_dir = Path(out_dir)
     if observations is None:
         observations = collect_observations(env_id, n_check, seed)
-    report = ExportReport(n_observations=int(observations["ego"].shape[0]), tol=tol)
+    report = ExportReport(n_observations=int(observations["ego"].shape[0]), tol=tol,
+                          float32_noise=float32_noise(model, observations))
     for fmt in formats:
         path = out_dir / f"{name}.{'pt' if fmt == 'torchscript' else 'onnx'}"
         (export_torchscript if fmt == "torchscript" else export_onnx)(model, path)
@@ -444,6 +475,7 @@ def main(argv: list[str] | None = None) -> int:
                           seed=args.seed, tol=args.tol)
     for fmt, path in report.files.items():
         print(f"{fmt}: {path}  max|a_export - a_predict| = {report.max_abs_diff[fmt]:.3g} (tol {report.tol:g})")
+    print(f"float32 noise of the model itself (predict vs float64 evaluation): {report.float32_noise:.3g}")
     if not report.ok:
         print("parity check FAILED", file=sys.stderr)
         return 1

@@ -58,6 +58,7 @@ def _scramble(model: object, scale: float = 1.0, seed: int = 0) -> None:
 def _check(model: object, observations: dict[str, np.ndarray], tmp_path: Path) -> dict[str, float]:
     report = export_model(model, tmp_path, observations=observations)
     assert report.ok, report.max_abs_diff
+    assert 0.0 <= report.float32_noise < 1e-4  # the model's own float32 error, reported next to the parity
     actions, _ = model.predict(observations, deterministic=True)
     assert np.std(actions, axis=0).min() > 1e-3  # the check compares varied, non-trivial actions
     saved = json.loads((tmp_path / "policy.export.json").read_text())

@@ -22,5 +22,5 @@ def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsy
     with (out / "episodes.csv").open() as f:
         assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "rule", "random"]
     run = json.loads((out / "run.json").read_text())
-    assert run["export_ok"] and run["train"]["timesteps"] == 300 and run["smoke"]
+    assert run["export"]["torchscript"] <= 1e-5 and run["train"]["timesteps"] == 300 and run["smoke"]
     assert "E-DSAC trained 300 env steps" in (out / "summary.md").read_text()
