@@ -1,7 +1,9 @@
 """Gradient updates per second: E-DSAC (ESC over N_max = 20 rows) vs DSAC + FixedPermutationExtractor (k = 6) vs DSAC
-with a plain MLP on the same flattened input, same batch, same 5 x 128 GELU nets, measured in one run.
+with a plain MLP on the same flattened input, same batch, same 5 x 128 GELU nets, measured in one run; E-DSAC (M = 6)
+(ESC over the 6 nearest rows) for reference.
 
-The observation is the paper's shape (20 x 6 rows, mask, 20-d ego) from ``sb3_edsac.toy_envs.SetToyEnv``; the replay
+The observation is the paper's shape (20 x 6 rows, mask, 20-d ego) from ``sb3_edsac.toy_envs.SetToyEnv`` with 4 to 20
+real rows per observation (mean 12; ``edsac/Highway-v0`` at its default density observes 11 on average); the replay
 buffer is filled with the same random transitions for every model and ``model.train`` is timed directly, in
 interleaved rounds (median reported, ratios to DSAC-FP).
 
@@ -30,6 +32,8 @@ def build(name: str, batch_size: int):
     common = dict(batch_size=batch_size, learning_starts=0, seed=0, variant="v1")
     if name == "E-DSAC":
         return EDSAC("MultiInputPolicy", env, **common)
+    if name == "E-DSAC (M=6)":
+        return EDSAC("MultiInputPolicy", env, policy_kwargs=dict(features_extractor_kwargs=dict(nearest_k=6)), **common)
     kwargs = dict(net_arch=NET, activation_fn=th.nn.GELU, share_features_extractor=True)
     if name == "DSAC-FP":
         kwargs["features_extractor_class"] = FixedPermutationExtractor
@@ -46,7 +50,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
-    names = ["DSAC-FP", "E-DSAC", "DSAC-MLP"]
+    names = ["DSAC-FP", "E-DSAC", "E-DSAC (M=6)", "DSAC-MLP"]
     models = {name: build(name, args.batch_size) for name in names}
     for model in models.values():
         fill_buffer(model, 2000, lambda rng: rng.uniform(-1, 1, (1, 2)).astype(np.float32))
