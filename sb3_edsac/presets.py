@@ -74,7 +74,21 @@ def _merge(policy_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     return esc_policy_kwargs(user.pop("features_extractor_kwargs", None), **user)
 
 
-class ESAC(SAC):
+class _ESCDefaults:
+    """Mixin placed before an SB3 algorithm class: only merges the user's ``policy_kwargs`` over the ESC preset."""
+
+    def __init__(
+        self,
+        policy: str | type = "MultiInputPolicy",
+        env: GymEnv | str | None = None,
+        *,
+        policy_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(policy, env, policy_kwargs=_merge(policy_kwargs), **kwargs)  # type: ignore[call-arg]
+
+
+class ESAC(_ESCDefaults, SAC):
     """E-SAC: SB3's :class:`~stable_baselines3.SAC` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
 
     Adds no algorithm logic. User ``policy_kwargs`` are merged over the preset (``features_extractor_kwargs`` key
@@ -87,18 +101,8 @@ class ESAC(SAC):
     :param kwargs: every other :class:`~stable_baselines3.SAC` argument, unchanged
     """
 
-    def __init__(
-        self,
-        policy: str | type = "MultiInputPolicy",
-        env: GymEnv | str | None = None,
-        *,
-        policy_kwargs: dict[str, Any] | None = None,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(policy, env, policy_kwargs=_merge(policy_kwargs), **kwargs)  # type: ignore[arg-type]
 
-
-class ETD3(TD3):
+class ETD3(_ESCDefaults, TD3):
     """E-TD3: SB3's :class:`~stable_baselines3.TD3` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
 
     Adds no algorithm logic. With ``share_features_extractor=True``, SB3's TD3 trains the shared encoder with the
@@ -110,18 +114,8 @@ class ETD3(TD3):
     :param kwargs: every other :class:`~stable_baselines3.TD3` argument, unchanged
     """
 
-    def __init__(
-        self,
-        policy: str | type = "MultiInputPolicy",
-        env: GymEnv | str | None = None,
-        *,
-        policy_kwargs: dict[str, Any] | None = None,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(policy, env, policy_kwargs=_merge(policy_kwargs), **kwargs)  # type: ignore[arg-type]
 
-
-class EDDPG(DDPG):
+class EDDPG(_ESCDefaults, DDPG):
     """E-DDPG: SB3's :class:`~stable_baselines3.DDPG` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
 
     Adds no algorithm logic (SB3's DDPG is TD3 with one critic and no delay/smoothing; the sharing caveats of
@@ -132,13 +126,3 @@ class EDDPG(DDPG):
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`
     :param kwargs: every other :class:`~stable_baselines3.DDPG` argument, unchanged
     """
-
-    def __init__(
-        self,
-        policy: str | type = "MultiInputPolicy",
-        env: GymEnv | str | None = None,
-        *,
-        policy_kwargs: dict[str, Any] | None = None,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(policy, env, policy_kwargs=_merge(policy_kwargs), **kwargs)  # type: ignore[arg-type]
