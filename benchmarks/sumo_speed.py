@@ -10,10 +10,18 @@ One run measures, per vehicle count, with the same road, window and traffic draw
    subscription, without env or task core: the ego moves along its lane centre at constant speed
    (``moveToXY`` + ``simulationStep`` + ``setPreviousSpeed``), the subscription is read into numpy arrays and the
    backend's recycling runs every ``recycle_every`` steps. This is the SUMO floor.
-3. **highway_env**: ``gym.make("edsac/Highway-v0")`` with the same config, random actions.
+3. **bare_replay**: the same bare libsumo loop, but replaying run 1 exactly: each episode starts from the env's own
+   RNG state (same traffic, same SUMO ``--seed``), the ego poses the env pushed are pushed again and every recycling
+   pass starts from the RNG state the env's pass saw (the env also draws sensor noise from that generator), so SUMO
+   simulates the very same states as in run 1 (checked: ``context_count_match``, the fraction of steps whose context
+   holds as many vehicles as in the env run). Run 2's lane-centre ego at constant speed makes SUMO's own step
+   cheaper than the env's weaving, braking ego does; the replay removes that difference, so env minus replay is the
+   env's own code.
+4. **highway_env**: ``gym.make("edsac/Highway-v0")`` with the same config, random actions.
 
 Reported: ``env_overhead_vs_bare`` = env ms/step / bare ms/step - 1 (the issue's target is <= 30 %), and its split:
-``backend_overhead_vs_bare`` = backend ms/step / bare ms/step - 1 (the SUMO coupling's own cost); the rest is the
+``backend_overhead_vs_bare`` = backend ms/step / bare ms/step - 1 (the SUMO coupling's own cost), and the same two
+against the replay (``env_overhead_vs_replay``, ``backend_overhead_vs_replay``); the rest is the
 task core (bicycle model, Frenet projection, sensors, observation, reward, failure checks) and the gymnasium
 wrappers, i.e. the same code ``edsac/Highway-v0`` runs. Usage::
 
@@ -23,6 +31,7 @@ wrappers, i.e. the same code ``edsac/Highway-v0`` runs. Usage::
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
 import os
@@ -100,6 +109,53 @@ def bare_loop(env: Any, steps: int, seed: int, episode_len: int) -> dict[str, fl
             "episode_len": episode_len, "vehicles_at_end": n_veh}
 
 
+def replay_loop(env: Any, episodes: list[dict[str, Any]]) -> dict[str, float]:
+    """The bare libsumo loop replaying the SUMO env run ``episodes`` (see :func:`env_loop`) on the same backend.
+
+    Untimed: each episode's ``backend.reset`` from the env's RNG state, and restoring the RNG state before each
+    recycling pass. Timed: ``moveToXY`` + ``simulationStep`` + ``setPreviousSpeed`` of the recorded ego poses, the
+    context subscription read into arrays, and the recycling passes at the env's cadence.
+
+    :param env: the unwrapped ``SumoHighwayEnv`` whose run recorded ``episodes``
+    :param episodes: per episode ``{"ego": EgoPose, "rng": state, "poses": [...], "recycle_rng": [...], "counts": [...]}``
+    """
+    be = env.backend
+    road = env.task.road
+    lib = be.session.libsumo
+    half = 0.5 * env.task.ego.params.length
+    every = be.recycle_every
+    steps = match = 0
+    cpu = 0.0
+    for ep in episodes:
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = ep["rng"]
+        be.reset(road, ep["ego"], rng)
+        recycle_rng = iter(ep["recycle_rng"])
+        counts = ep["counts"]
+        sets = 0.0
+        c0 = time.process_time()
+        for i, (x, y, h, v, s_ego) in enumerate(ep["poses"]):
+            lib.vehicle.moveToXY("ego", "", -1, x + half * math.cos(h), y + half * math.sin(h),
+                                 (90.0 - math.degrees(h)) % 360.0, keepRoute=2)
+            lib.simulationStep()
+            lib.vehicle.setPreviousSpeed("ego", max(v, 0.0))
+            if (i + 1) % every == 0:
+                t0 = time.process_time()
+                rng.bit_generator.state = next(recycle_rng)
+                sets += time.process_time() - t0
+                be._recycle(s_ego)
+            res = lib.vehicle.getContextSubscriptionResults("ego")
+            rows = np.array([(*r[0x42], r[0x43], r[0x40]) for k, r in res.items() if k != "ego"], dtype=np.float64)
+            if rows.size:
+                _ = np.deg2rad(90.0 - rows[:, 2])
+            match += int(rows.shape[0] == counts[i])
+        cpu += time.process_time() - c0 - sets
+        steps += len(ep["poses"])
+    be.close()
+    return {"steps": steps, "cpu_s": cpu, "cpu_steps_per_s": steps / cpu, "ms_per_step": 1e3 * cpu / steps,
+            "context_count_match": match / max(steps, 1)}
+
+
 def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str, float], Any]:
     """Random-action env steps per second; resets are timed apart (the bare loop has none).
 
@@ -115,17 +171,37 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
     import gymnasium as gym
 
     env = gym.make(env_id, config=config)
+    base = env.unwrapped
+    sumo = hasattr(base.backend, "session")
+    episodes: list[dict[str, Any]] = []  # SUMO env: what the replay needs (see replay_loop)
+    if sumo:
+        be = base.backend
+        inner_reset, inner_recycle = be.reset, be._recycle
+
+        def rec_reset(road: Any, ego: Any, rng: Any, placed: Any = None) -> Any:
+            state = copy.deepcopy(rng.bit_generator.state)
+            out = inner_reset(road, ego, rng, placed)
+            episodes.append({"ego": copy.copy(ego), "rng": state, "poses": [], "recycle_rng": [], "counts": []})
+            return out
+
+        def rec_recycle(s_ego: float) -> None:
+            episodes[-1]["recycle_rng"].append(copy.deepcopy(be._rng.bit_generator.state))
+            inner_recycle(s_ego)
+
+        be.reset, be._recycle = rec_reset, rec_recycle  # instance attributes shadow the methods
     env.reset(seed=seed)
     env.action_space.seed(seed)
     actions = [env.action_space.sample() * np.array([0.02, 0.5], dtype=np.float32) for _ in range(steps)]
     acc = {"resets": 0, "reset_s": 0.0, "backend_s": 0.0}
-    base = env.unwrapped
-    inner = base.backend.step if hasattr(base.backend, "session") else None
+    inner = base.backend.step if sumo else None
     if inner is not None:
         def timed_step(ego: Any, dt: float) -> Any:
             t0 = time.process_time()
             out = inner(ego, dt)
             acc["backend_s"] += time.process_time() - t0
+            ep = episodes[-1]  # recorded outside the timed span (the env's step time includes it: < 1 us)
+            ep["poses"].append((ego.x, ego.y, ego.heading, ego.speed, ego.s))
+            ep["counts"].append(len(out))
             return out
 
         base.backend.step = timed_step  # instance attribute: the task calls backend.step(...)
@@ -147,6 +223,9 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
     if inner is not None:
         res["backend_ms_per_step"] = 1e3 * acc["backend_s"] / steps
         base.backend.step = inner
+        del base.backend.reset, base.backend._recycle
+        # The episode cut at the end of the run (and the one started by a final reset) is replayed as far as it ran.
+        res["episodes"] = [ep for ep in episodes if ep["poses"]]
     return res, env
 
 
@@ -172,15 +251,19 @@ def main() -> None:
         shared.setdefault("traffic", {})["vehicles_count"] = n
         sumo_cfg = {**shared, "sumo": json.loads(args.sumo_config)}
         sumo_res, env = env_loop("edsac/SumoHighway-v0", sumo_cfg, args.steps, args.seed)
+        episodes = sumo_res.pop("episodes")
         bare = bare_loop(env.unwrapped, args.steps, args.seed, max(1, round(args.steps / (sumo_res["resets"] + 1))))
+        replay = replay_loop(env.unwrapped, episodes)
         env.close()
         hw, henv = env_loop("edsac/Highway-v0", shared, args.steps, args.seed)
         henv.close()
         bare_ms = 1e3 * bare["cpu_s"] / bare["steps"]
         out["runs"].append({
-            "vehicles": n, "sumo_env": sumo_res, "bare": bare, "highway_env": hw,
+            "vehicles": n, "sumo_env": sumo_res, "bare": bare, "bare_replay": replay, "highway_env": hw,
             "env_overhead_vs_bare": sumo_res["ms_per_step"] / bare_ms - 1.0,
             "backend_overhead_vs_bare": sumo_res["backend_ms_per_step"] / bare_ms - 1.0,
+            "env_overhead_vs_replay": sumo_res["ms_per_step"] / replay["ms_per_step"] - 1.0,
+            "backend_overhead_vs_replay": sumo_res["backend_ms_per_step"] / replay["ms_per_step"] - 1.0,
             "sumo_env_vs_highway_env": sumo_res["cpu_steps_per_s"] / hw["cpu_steps_per_s"],
         })
     print(json.dumps(out, indent=2))
