@@ -21,7 +21,12 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
 - ``--vec-env subproc`` for ``edsac/SumoHighway-v0`` (libsumo allows one simulation per process and the zoo builds a
   train and an eval env) unless ``--vec-env`` is given;
 - on the ``edsac/`` envs, the paper's evaluation protocol by default (every 20000 steps, 5 episodes) unless
-  ``--eval-freq`` / ``--eval-episodes`` is given.
+  ``--eval-freq`` / ``--eval-episodes`` is given;
+- checkpoints that can be resumed: on the ``edsac/`` envs a checkpoint every :data:`DEFAULT_SAVE_FREQ` steps unless
+  ``--save-freq`` is given, each with its replay buffer (``rl_model_<N>_steps.zip`` +
+  ``rl_model_replay_buffer_<N>_steps.pkl``); ``--resume RUN_DIR`` continues the latest checkpoint of a run (model,
+  replay buffer, step counter and learning-rate schedules) up to ``-n`` total steps, in a new run folder whose record
+  names the one it resumed.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ __all__ = [
     "convert_dsac_params",
     "enjoy",
     "find_config",
+    "latest_checkpoint",
     "prepare_argv",
     "preprocess_schedules",
     "register",
@@ -80,6 +86,8 @@ RUN_RECORD = "sb3_edsac_run.json"
 #: The paper's evaluation protocol (Sec. V-D): every 20000 iterations, mean return of 5 episodes.
 PAPER_EVAL_FREQ = 20000
 PAPER_EVAL_EPISODES = 5
+#: Checkpoint period (env steps) on the ``edsac/`` envs when ``--save-freq`` is not given.
+DEFAULT_SAVE_FREQ = 100_000
 _ZOO_SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
 
 
@@ -256,6 +264,29 @@ def _write_record(path: str | Path, **fields: Any) -> None:
 _RUN_STATE: dict[str, Any] = {}
 
 
+@contextlib.contextmanager
+def _continue_counting(cls: type) -> Iterator[None]:
+    """Make ``cls.learn`` keep ``num_timesteps`` (``reset_num_timesteps=False``) while the zoo trains a resumed model.
+
+    Patched on the class, not the instance: the instance's ``__dict__`` is what ``save`` (and every checkpoint) pickles.
+    """
+    had_own = "learn" in cls.__dict__
+    original = cls.learn
+
+    def learn(self: Any, total_timesteps: int, **kwargs: Any) -> Any:
+        kwargs["reset_num_timesteps"] = False
+        return original(self, total_timesteps, **kwargs)
+
+    cls.learn = learn  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        if had_own:
+            cls.learn = original  # type: ignore[method-assign]
+        else:
+            del cls.learn
+
+
 def _experiment_manager_class() -> type:
     from rl_zoo3.exp_manager import ExperimentManager
 
@@ -281,19 +312,48 @@ def _experiment_manager_class() -> type:
                 started=time.time(),
                 pid=os.getpid(),
                 argv=_RUN_STATE.get("argv", []),
+                resumed_from=_RUN_STATE.get("resumed_from"),
             )
 
+        def create_callbacks(self) -> None:
+            super().create_callbacks()
+            from stable_baselines3.common.callbacks import CheckpointCallback
+
+            for callback in self.callbacks:
+                if isinstance(callback, CheckpointCallback):
+                    callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
+
+        def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: Any) -> Any:
+            model = super()._load_pretrained_agent(hyperparams, env)
+            buffer = _RUN_STATE.get("resume_buffer")
+            if buffer and hasattr(model, "load_replay_buffer"):
+                model.load_replay_buffer(buffer)
+            return model
+
         def learn(self, model: Any) -> None:
-            super().learn(model)  # the zoo swallows KeyboardInterrupt: check that the budget was reached
+            target = int(self.n_timesteps)
+            _RUN_STATE["target_timesteps"] = target
+            if _RUN_STATE.get("resumed_from"):
+                # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
+                self.n_timesteps = max(target - int(model.num_timesteps), 0)
+                with _continue_counting(type(model)):
+                    super().learn(model)
+            else:
+                super().learn(model)  # the zoo swallows KeyboardInterrupt: check that the budget was reached
             _RUN_STATE["num_timesteps"] = int(model.num_timesteps)
-            _RUN_STATE["completed"] = model.num_timesteps >= self.n_timesteps
+            _RUN_STATE["completed"] = model.num_timesteps >= target
 
         def save_trained_model(self, model: Any) -> None:
             super().save_trained_model(model)
             if not self.optimize_hyperparameters:
                 status = "done" if _RUN_STATE.get("completed") else "interrupted"
-                _write_record(self.save_path, status=status, n_timesteps=int(self.n_timesteps),
-                              num_timesteps=_RUN_STATE.get("num_timesteps"), finished=time.time())
+                _write_record(
+                    self.save_path,
+                    status=status,
+                    n_timesteps=int(self.n_timesteps),
+                    num_timesteps=_RUN_STATE.get("num_timesteps"),
+                    finished=time.time(),
+                )
 
     return _UniqueRun
 
@@ -382,6 +442,8 @@ def prepare_argv(command: str, argv: Sequence[str]) -> list[str]:
                 args += ["--eval-freq", str(PAPER_EVAL_FREQ)]
             if not _has(args, "--eval-episodes"):
                 args += ["--eval-episodes", str(PAPER_EVAL_EPISODES)]
+            if not _has(args, "--save-freq"):
+                args += ["--save-freq", str(DEFAULT_SAVE_FREQ)]
     return args
 
 
@@ -406,12 +468,33 @@ def _pop_option(argv: list[str], flag: str) -> str | None:
     return None
 
 
+def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
+    """The newest ``rl_model_<N>_steps.zip`` of a run folder and its replay buffer.
+
+    :param run_dir: a zoo run folder (``logs/<algo>/<env>_<N>``)
+    :return: ``(model zip, replay buffer pkl or None, N)``
+    :raises FileNotFoundError: when the folder has no checkpoint, naming the folder
+    """
+    run_dir = Path(run_dir)
+    found = []
+    for path in run_dir.glob("rl_model_*_steps.zip"):
+        middle = path.name[len("rl_model_") : -len("_steps.zip")]
+        if middle.isdigit():
+            found.append((int(middle), path))
+    if not found:
+        raise FileNotFoundError(f"--resume {run_dir}: no rl_model_<N>_steps.zip checkpoint in that folder")
+    steps, path = max(found)
+    buffer = run_dir / f"rl_model_replay_buffer_{steps}_steps.pkl"
+    return path, buffer if buffer.is_file() else None, steps
+
+
 def train(argv: Sequence[str]) -> int:
     """``sb3-edsac train``: rl_zoo3's train with our algorithms, configs, envs, schedules and unique run folders.
 
     Every zoo option works (``--algo --env -n --seed -f -params --eval-freq -optimize --storage ...``). Ours, stored
     in the run record: ``--run-key KEY`` (the grid runner finds finished runs by it) and ``--run-tag TAG`` (a label
-    for a hyper-parameter override; analysis groups runs by algo and tag).
+    for a hyper-parameter override; analysis groups runs by algo and tag). ``--resume RUN_DIR`` continues the latest
+    checkpoint of ``RUN_DIR`` (see the module docstring).
 
     :param argv: command-line arguments after ``train``
     :return: 0 on success
@@ -419,12 +502,20 @@ def train(argv: Sequence[str]) -> int:
     args = list(argv)
     run_key = _pop_option(args, "--run-key")
     run_tag = _pop_option(args, "--run-tag")
+    resume = _pop_option(args, "--resume")
+    state: dict[str, Any] = {}
+    if resume is not None:
+        if _has(args, "-i", "--trained-agent"):
+            raise SystemExit("--resume and -i/--trained-agent are exclusive")
+        checkpoint, buffer, _ = latest_checkpoint(resume)
+        args += ["-i", str(checkpoint)]
+        state = {"resumed_from": str(checkpoint), "resume_buffer": str(buffer) if buffer else None}
     register()
     import rl_zoo3.train
 
     zoo_args = prepare_argv("train", args)
     _RUN_STATE.clear()
-    _RUN_STATE.update(run_key=run_key, tag=run_tag or "", argv=zoo_args)
+    _RUN_STATE.update(run_key=run_key, tag=run_tag or "", argv=zoo_args, **state)
     saved = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = UniqueRunExperimentManager.get()
     try:

@@ -119,6 +119,28 @@ def test_cos_schedule_reaches_end_value(tmp_path: Path) -> None:
     assert dict(saved)["learning_rate"] == "cos_1e-3_1e-5"
 
 
+def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path) -> None:
+    import rl_zoo3
+
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--save-freq", "100"))
+    assert zoo.latest_checkpoint(first)[2] == 300
+    for steps in (100, 200, 300):
+        assert (first / f"rl_model_{steps}_steps.zip").is_file()
+        assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
+    (first / "rl_model_300_steps.zip").unlink()  # as if the run had died between the 200th and the 300th step
+    resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=400, extra=("--save-freq", "100", "--resume", str(first)))
+    assert resumed != first
+    record = json.loads((resumed / zoo.RUN_RECORD).read_text())
+    assert record["status"] == "done" and record["resumed_from"] == str(first / "rl_model_200_steps.zip")
+    model = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    assert model.num_timesteps == 400  # continued from 200 to the -n total, not 200 + 400
+    assert (resumed / "rl_model_400_steps.zip").is_file() and not (resumed / "rl_model_200_steps.zip").exists()
+    # the schedules continued too: the last update ran at progress 0 (end of the cosine), as in an uninterrupted run
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(model.lr_schedules["actor"](0.0))
+    with pytest.raises(FileNotFoundError, match="no rl_model"):
+        zoo.latest_checkpoint(tmp_path)
+
+
 def test_malformed_schedule_names_the_key(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="actor_learning_rate"):
         tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=("actor_learning_rate:'cos_1e-3'",))
@@ -174,6 +196,7 @@ def test_prepare_argv() -> None:
     assert args[args.index("--conf-file") + 1] == str(REPO / "zoo_configs" / "edsac.yml")
     assert args[args.index("--vec-env") + 1] == "subproc"  # libsumo: one simulation per process
     assert args[args.index("--eval-freq") + 1] == "20000" and args[args.index("--eval-episodes") + 1] == "5"
+    assert args[args.index("--save-freq") + 1] == str(zoo.DEFAULT_SAVE_FREQ)  # long runs checkpoint by default
     mine = zoo.prepare_argv("train", ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", "x.yml",
                                       "--gym-packages", "foo"])
     assert mine.count("--conf-file") == 1 and "--eval-freq" not in mine
