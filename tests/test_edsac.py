@@ -53,38 +53,18 @@ def test_mlp_policy_is_refused():
         EDSAC("MlpPolicy", _env())
 
 
-def test_actor_only_update_leaves_the_encoder_unchanged():
-    # critic (and so encoder) rate 0, actor rate > 0: the actor changes, the encoder must not.
+@pytest.mark.parametrize("updated", ["actor", "critic"])
+def test_only_the_critic_loss_trains_the_encoder(updated):
+    """Rate 0 for the other network: an actor-only update leaves the encoder unchanged, a critic update moves it."""
+    frozen = {"actor": "critic_learning_rate", "critic": "actor_learning_rate"}[updated]
     model = EDSAC(
-        "MultiInputPolicy",
-        _env(),
-        learning_rate=1e-3,
-        critic_learning_rate=0.0,
-        learning_starts=20,
-        policy_kwargs=SMALL,
-        seed=0,
+        "MultiInputPolicy", _env(), learning_rate=1e-3, learning_starts=20, policy_kwargs=SMALL, seed=0, **{frozen: 0.0}
     )
     model.learn(20)
     encoder, actor = _encoder(model), [p.detach().clone() for p in model.actor.latent_pi.parameters()]
     model.learn(20, reset_num_timesteps=False)
-    assert _same(encoder, _encoder(model))
-    assert not _same(actor, [p.detach() for p in model.actor.latent_pi.parameters()])
-
-
-def test_critic_update_changes_the_encoder():
-    model = EDSAC(
-        "MultiInputPolicy",
-        _env(),
-        learning_rate=1e-3,
-        actor_learning_rate=0.0,
-        learning_starts=20,
-        policy_kwargs=SMALL,
-        seed=0,
-    )
-    model.learn(20)
-    encoder = _encoder(model)
-    model.learn(20, reset_num_timesteps=False)
-    assert not _same(encoder, _encoder(model))
+    assert _same(encoder, _encoder(model)) == (updated == "actor")
+    assert _same(actor, [p.detach() for p in model.actor.latent_pi.parameters()]) == (updated == "critic")
 
 
 def test_target_encoder_moves_by_tau_once():
