@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -97,3 +98,13 @@ def report_rates(name: str, command: str, rates: dict[str, list[float]], referen
     for n, v in med.items():
         print(f"| {n} | {v:.1f} | {v / med[reference]:.2f}x |")
     print(f"written {path}")
+
+
+def timing_parser(description: str | None, steps: int) -> argparse.ArgumentParser:
+    """Command-line options shared by the update-speed benchmarks (steps per round, rounds, batch, torch threads)."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=steps, help="gradient steps per timed round")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--batch-size", type=int, default=256)
+    parser.add_argument("--threads", type=int, default=1)
+    return parser

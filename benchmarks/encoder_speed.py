@@ -12,12 +12,11 @@ interleaved rounds (median reported, ratios to DSAC-FP).
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
 import torch as th
-from _common import fill_buffer, report_rates, time_updates
+from _common import fill_buffer, report_rates, time_updates, timing_parser
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.torch_layers import CombinedExtractor
 
@@ -43,11 +42,7 @@ def build(name: str, batch_size: int):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--threads", type=int, default=1)
+    parser = timing_parser(__doc__, steps=200)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
     names = ["DSAC-FP", "E-DSAC", "E-DSAC (M=6)", "DSAC-MLP"]

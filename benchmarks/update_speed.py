@@ -10,12 +10,11 @@ ratio to SAC measured in the same run.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
 import torch as th
-from _common import fill_buffer, report_rates, time_updates
+from _common import fill_buffer, report_rates, time_updates, timing_parser
 from sb3_contrib import TQC
 from stable_baselines3 import SAC
 
@@ -37,12 +36,8 @@ def build(name: str, net: list[int], batch_size: int, seed: int):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--steps", type=int, default=300, help="gradient steps per timed round")
-    parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--batch-size", type=int, default=256)
+    parser = timing_parser(__doc__, steps=300)
     parser.add_argument("--net", type=int, nargs="+", default=[256, 256])
-    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 

@@ -350,3 +350,22 @@ def test_action_clipping_and_non_finite_actions():
         DrivingTask.clip_action([np.nan, 0.0])
     with pytest.raises(ValueError, match="shape"):
         DrivingTask.clip_action([0.0, 0.0, 0.0])
+
+
+def test_arc_projector_matches_road_to_frenet_across_curvature_changes():
+    """The hinted closed-form projection equals the core's Frenet projection (curves, joins, far hints)."""
+    from edsac_envs.core.frenet import ArcProjector
+    from edsac_envs.core.road import Road
+
+    road = Road([(400.0, 0.0), (300.0, 1 / 1500.0), (250.0, -1 / 2000.0), (500.0, 0.0), (300.0, 1 / 1600.0)])
+    rng = np.random.default_rng(0)
+    s_true = rng.uniform(20.0, road.length - 20.0, 400)
+    d_true = rng.uniform(-7.5, 7.5, 400)
+    x, y, _ = road.to_world(s_true, d_true)
+    ref_s, ref_d = road.to_frenet(x, y)
+    projector = ArcProjector(road)
+    for offset in (0.0, 5.0, -30.0):  # exact hints, near hints, hints on another curvature run
+        s, d = projector.project(x, y, np.clip(s_true + offset, 0.0, road.length))
+        np.testing.assert_allclose(s, ref_s, atol=1e-7)
+        np.testing.assert_allclose(d, ref_d, atol=1e-7)
+    np.testing.assert_allclose(ref_s, s_true, atol=1e-6)

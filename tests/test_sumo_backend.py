@@ -203,21 +203,3 @@ def test_forced_simulator_error_then_recovery(road: Road, network) -> None:
     finally:
         be.close()
 
-
-def test_arc_projector_matches_road_to_frenet_across_curvature_changes():
-    """The SUMO backend's hinted closed-form projection equals the core's Frenet projection (curves, joins, far hints)."""
-    from edsac_envs.core.road import Road
-    from edsac_envs.traffic.sumo import ArcProjector
-
-    road = Road([(400.0, 0.0), (300.0, 1 / 1500.0), (250.0, -1 / 2000.0), (500.0, 0.0), (300.0, 1 / 1600.0)])
-    rng = np.random.default_rng(0)
-    s_true = rng.uniform(20.0, road.length - 20.0, 400)
-    d_true = rng.uniform(-7.5, 7.5, 400)
-    x, y, _ = road.to_world(s_true, d_true)
-    ref_s, ref_d = road.to_frenet(x, y)
-    projector = ArcProjector(road)
-    for offset in (0.0, 5.0, -30.0):  # exact hints, near hints, hints on another curvature run
-        s, d = projector.project(x, y, np.clip(s_true + offset, 0.0, road.length))
-        np.testing.assert_allclose(s, ref_s, atol=1e-7)
-        np.testing.assert_allclose(d, ref_d, atol=1e-7)
-    np.testing.assert_allclose(ref_s, s_true, atol=1e-6)
