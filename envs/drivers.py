@@ -5,7 +5,9 @@ episode_start=None, deterministic=True)``. It reads the **true scene from the en
 information: ``env.unwrapped.task``, a :class:`~edsac_envs.core.task.DrivingTask`), not the observation, so it is a
 reference for what a sensible rule-based ego achieves, comparable to the paper's SUMO rule-based ego. Any env exposing
 ``unwrapped.task`` works (``edsac/Highway-v0``, and the SUMO env if it does the same). For an SB3 ``DummyVecEnv`` pass
-the VecEnv: one driver per sub-env, batched actions.
+the VecEnv: one driver per sub-env, batched actions. The per-episode state (the lane target) is forgotten on
+``episode_start`` and whenever a sub-env starts a new episode on its own (a new ``task`` object, which every reset
+builds, or the env's step counter going back), so one driver can be reused over any number of episodes.
 
 Policy (every step, after the env stepped):
 
@@ -60,17 +62,62 @@ class IDMMobilDriver:
                            min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
         idm = default_traffic_config()["idm"]
         self._idm_params = (idm["acc_max"], idm["decel_comfort"], idm["time_gap"], idm["jam_distance"], idm["delta"])
+        # Per-episode state, keyed by sub-env index: the lane target and the episode it belongs to (task, env steps).
         self._target: dict[int, int] = {}
-        self._last_decision: dict[int, float] = {}
+        self._episode: dict[int, tuple[DrivingTask, int | None]] = {}
+
+    def reset(self, key: int | None = None) -> None:
+        """Forget the per-episode state (lane target) of sub-env ``key``, or of all sub-envs if ``None``.
+
+        :param key: sub-env index, or ``None`` for all
+        """
+        if key is None:
+            self._target.clear()
+            self._episode.clear()
+        else:
+            self._target.pop(key, None)
+            self._episode.pop(key, None)
+
+    def _sync_episode(self, task: DrivingTask, key: int, steps: int | None = None) -> None:
+        """Reset ``key``'s per-episode state when ``task`` belongs to a new episode.
+
+        A new episode is a different task object (every env reset builds a new :class:`DrivingTask`) or, when the
+        env's step counter ``steps`` is known, a counter that went back (a reset that kept the task object).
+
+        :param task: the sub-env's current task core
+        :param key: sub-env index
+        :param steps: the env's step counter (``env.unwrapped.steps``), or ``None`` if unknown
+        """
+        last = self._episode.get(key)
+        if last is None or last[0] is not task or (steps is not None and last[1] is not None and steps < last[1]):
+            self.reset(key)
+        self._episode[key] = (task, steps)
 
     # ------------------------------------------------------------------ SB3 interface
     def predict(
         self, observation: Any, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
     ) -> tuple[np.ndarray, Any]:
-        """Actions [dxi, acc_x_exp] for the env's current scene(s); ``observation`` is only used for batching."""
-        if self.sub is None:
-            return self.act(self.env.unwrapped.task, 0), state
-        return np.stack([self.act(e.unwrapped.task, i) for i, e in enumerate(self.sub)]), state
+        """Actions [dxi, acc_x_exp] for the env's current scene(s).
+
+        :param observation: ignored (the driver reads the task core)
+        :param state: passed through
+        :param episode_start: per sub-env flags (bool or array of shape (n_envs,)); a true flag resets that sub-env's
+            per-episode state (a new episode is also detected without it, see :meth:`_sync_episode`)
+        :param deterministic: ignored (the driver is deterministic)
+        :return: ``(actions, state)``; actions of shape (2,) for a gymnasium env, (n_envs, 2) for a VecEnv
+        """
+        envs = [self.env] if self.sub is None else self.sub
+        starts = np.zeros(len(envs), dtype=bool) if episode_start is None else np.broadcast_to(
+            np.asarray(episode_start, dtype=bool).reshape(-1), (len(envs),))
+        actions = []
+        for i, e in enumerate(envs):
+            base = e.unwrapped
+            if starts[i]:
+                self.reset(i)
+            steps = getattr(base, "steps", None)
+            self._sync_episode(base.task, i, int(steps) if isinstance(steps, (int, np.integer)) else None)
+            actions.append(self.act(base.task, i))
+        return (actions[0] if self.sub is None else np.stack(actions)), state
 
     # ------------------------------------------------------------------ policy
     def _idm(self, task: DrivingTask, lane: int) -> tuple[float, int]:
@@ -113,7 +160,14 @@ class IDMMobilDriver:
                                       np.array([0.5 * (t.length[f] + e.params.length)]), *self._idm_params)[0])
 
     def act(self, task: DrivingTask, key: int = 0) -> np.ndarray:
-        """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets)."""
+        """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets).
+
+        :param task: the sub-env's task core; a task other than the last one seen for ``key`` starts a new episode
+        :param key: sub-env index
+        :return: ``[dxi (rad), acc_x_exp (m/s^2)]`` within the action bounds
+        """
+        if key not in self._episode or self._episode[key][0] is not task:
+            self._sync_episode(task, key)
         p = self.params
         road, e = task.road, task.ego
         target = self._target.get(key, task.lane)
