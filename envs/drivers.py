@@ -11,8 +11,9 @@ builds, or the env's step counter going back), so one driver can be reused over 
 
 Policy (every step, after the env stepped):
 
-* longitudinal: IDM (the traffic's parameters, v0 = the current lane's upper limit) towards the leader in the target
-  lane (and the current one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
+* longitudinal: IDM with the traffic's parameters (the env's ``traffic.idm`` config, or the IDM backend's defaults
+  where the env has none, as on SUMO) and v0 = the current lane's upper limit, towards the leader in the target lane
+  (and the current one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
 * lane choice: MOBIL every ``decision_period`` s once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never
   crossed less than 3 s after the previous crossing): the incentive a_new - a_old (+ ``keep_right_bias`` to the right)
   must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``;
@@ -24,6 +25,7 @@ Policy (every step, after the env stepped):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -60,23 +62,42 @@ class IDMMobilDriver:
         self.params = dict(min_acc_gain=min_acc_gain, max_braking_imposed=max_braking_imposed,
                            keep_right_bias=keep_right_bias, decision_period=decision_period,
                            min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
-        idm = default_traffic_config()["idm"]
-        self._idm_params = (idm["acc_max"], idm["decel_comfort"], idm["time_gap"], idm["jam_distance"], idm["delta"])
-        # Per-episode state, keyed by sub-env index: the lane target and the episode it belongs to (task, env steps).
+        self._idm_params = self.idm_parameters(None)
+        # Per-episode state, keyed by sub-env index: the lane target, the episode it belongs to (task, env steps) and
+        # the IDM parameters read from the sub-env's config at the episode's start.
         self._target: dict[int, int] = {}
         self._episode: dict[int, tuple[DrivingTask, int | None]] = {}
+        self._idm_by_key: dict[int, tuple[float, ...]] = {}
+
+    @staticmethod
+    def idm_parameters(env: Any) -> tuple[float, ...]:
+        """The IDM parameters the driver uses on ``env``: those of its traffic.
+
+        :param env: a gymnasium env (wrapped or not) or ``None``; its ``config["traffic"]["idm"]`` section is used
+            where it has one (``edsac/Highway-v0``), else the IDM backend's defaults (the SUMO env's traffic has no IDM
+            section)
+        :return: ``(acc_max (m/s^2), decel_comfort (m/s^2), time_gap (s), jam_distance (m), delta (-))``
+        """
+        idm = dict(default_traffic_config()["idm"])
+        cfg = getattr(getattr(env, "unwrapped", env), "config", None)
+        traffic = cfg.get("traffic") if isinstance(cfg, Mapping) else None
+        if isinstance(traffic, Mapping) and isinstance(traffic.get("idm"), Mapping):
+            idm.update(traffic["idm"])
+        return tuple(float(idm[k]) for k in ("acc_max", "decel_comfort", "time_gap", "jam_distance", "delta"))
 
     def reset(self, key: int | None = None) -> None:
-        """Forget the per-episode state (lane target) of sub-env ``key``, or of all sub-envs if ``None``.
+        """Forget the per-episode state (lane target, IDM parameters) of sub-env ``key``, or of all sub-envs if ``None``.
 
         :param key: sub-env index, or ``None`` for all
         """
         if key is None:
             self._target.clear()
             self._episode.clear()
+            self._idm_by_key.clear()
         else:
             self._target.pop(key, None)
             self._episode.pop(key, None)
+            self._idm_by_key.pop(key, None)
 
     def _sync_episode(self, task: DrivingTask, key: int, steps: int | None = None) -> None:
         """Reset ``key``'s per-episode state when ``task`` belongs to a new episode.
@@ -168,6 +189,10 @@ class IDMMobilDriver:
         """
         if key not in self._episode or self._episode[key][0] is not task:
             self._sync_episode(task, key)
+        if key not in self._idm_by_key:  # read once per episode: the traffic's config of this episode
+            envs = [self.env] if self.sub is None else self.sub
+            self._idm_by_key[key] = self.idm_parameters(envs[key] if 0 <= key < len(envs) else None)
+        self._idm_params = self._idm_by_key[key]
         p = self.params
         road, e = task.road, task.ego
         target = self._target.get(key, task.lane)

@@ -109,3 +109,82 @@ def test_driver_episode_start_per_sub_env_of_a_vec_env():
     actions, _ = driver.predict(obs, episode_start=np.array([True, False]))
     assert actions[0, 0] == pytest.approx(0.0, abs=1e-3)  # forgot lane 2: keeps lane 1
     assert actions[1, 0] > 1e-3  # not flagged, same task: still changing to lane 2
+
+
+# ---------------------------------------------------------------- driver: the env's IDM parameters
+def _following_acc(env: gym.Env, driver: IDMMobilDriver, gap: float = 60.0) -> float:
+    """acc_x_exp (m/s^2) the driver commands right after a reset in lane 1 behind a leader ``gap`` m ahead at its speed.
+
+    :param env: an env on :data:`EMPTY`
+    :param driver: the driver under test
+    :param gap: centre distance to the leader (m)
+    """
+    obs, _ = env.reset(seed=0, options={"start_lane": 1})
+    task = env.unwrapped.task
+    task.set_traffic(task.make_traffic(s=[task.s + gap], d=[task.d], speed=[task.ego.u]))
+    return float(driver.predict(obs)[0][1])
+
+
+def _idm_expected(task, time_gap: float, gap: float = 60.0) -> float:
+    """IDM acceleration (m/s^2) of the ego behind an equal-speed 4.8 m leader ``gap`` m ahead, default IDM otherwise.
+
+    :param task: the env's task core (ego speed, lane limit)
+    :param time_gap: IDM time gap (s)
+    :param gap: centre distance (m)
+    """
+    from edsac_envs.traffic.idm_mobil import default_traffic_config, idm_acceleration
+
+    idm = default_traffic_config()["idm"]
+    u = np.array([task.ego.u])
+    a = idm_acceleration(u, np.array([task.road.speed_upper[task.lane]]), np.array([gap]), u, np.array([4.8]),
+                         idm["acc_max"], idm["decel_comfort"], time_gap, idm["jam_distance"], idm["delta"])
+    return float(np.clip(a[0], -4.0, 2.0))
+
+
+def test_driver_follows_with_the_env_configured_idm_time_gap():
+    accs = {}
+    for time_gap in (1.0, 2.5):
+        env = gym.make("edsac/Highway-v0", config={**EMPTY, "traffic": {"vehicles_count": 0, "idm": {"time_gap": time_gap}}})
+        accs[time_gap] = _following_acc(env, IDMMobilDriver(env))
+        assert accs[time_gap] == pytest.approx(_idm_expected(env.unwrapped.task, time_gap), abs=1e-4)
+    assert accs[2.5] < accs[1.0] - 1.0  # the longer wanted gap brakes where the short one still accelerates
+    assert accs[2.5] < 0.0 < accs[1.0]
+
+
+def test_driver_uses_each_sub_env_idm_parameters_in_a_vec_env():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    def make(time_gap: float):
+        return lambda: gym.make("edsac/Highway-v0",
+                                config={**EMPTY, "traffic": {"vehicles_count": 0, "idm": {"time_gap": time_gap}}})
+
+    venv = DummyVecEnv([make(1.0), make(2.5)])
+    driver = IDMMobilDriver(venv)
+    for e in venv.envs:
+        e.reset(seed=0, options={"start_lane": 1})
+        task = e.unwrapped.task
+        task.set_traffic(task.make_traffic(s=[task.s + 60.0], d=[task.d], speed=[task.ego.u]))
+    actions, _ = driver.predict(None)
+    for e, a, time_gap in zip(venv.envs, actions, (1.0, 2.5)):
+        assert float(a[1]) == pytest.approx(_idm_expected(e.unwrapped.task, time_gap), abs=1e-4)
+
+
+def test_driver_falls_back_to_the_default_idm_on_the_sumo_env():
+    """The SUMO env's traffic has no IDM section: the driver uses the IDM backend's defaults and still drives."""
+    from edsac_envs.traffic.idm_mobil import default_traffic_config
+
+    env = gym.make("edsac/SumoHighway-v0", config={"road": {"length": 6000.0}, "traffic": {"vehicles_count": 5}})
+    try:
+        assert "idm" not in env.unwrapped.config["traffic"]
+        idm = default_traffic_config()["idm"]
+        expected = tuple(float(idm[k]) for k in ("acc_max", "decel_comfort", "time_gap", "jam_distance", "delta"))
+        assert IDMMobilDriver.idm_parameters(env) == expected
+        driver = IDMMobilDriver(env)
+        obs, _ = env.reset(seed=0, options={"start_lane": 1})
+        for _ in range(5):
+            action, _ = driver.predict(obs)
+            assert env.action_space.contains(action)
+            obs, _, term, trunc, info = env.step(action)
+            assert not (term or trunc), info["failure"]
+    finally:
+        env.close()
