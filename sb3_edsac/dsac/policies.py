@@ -44,15 +44,16 @@ CRITIC_STD_TYPES = ("softplus", "smooth_log_std")
 def smooth_bound(x: th.Tensor, low: float, high: float) -> th.Tensor:
     """Squash ``x`` smoothly into ``(low, high)`` with ``low < 0 < high``, as DSAC-v1's authors bound log-stds.
 
-    ``high * tanh(x / high)`` for ``x >= 0`` and ``|low| * tanh(x / high)`` for ``x < 0`` (the authors' critic uses
-    ``clamp_min(4 tanh(x/4), 0) + clamp_max(0.1 tanh(x/4), 0)`` for the bounds ``(-0.1, 4)``).
+    With ``d = max(|low|, high)``: ``high * tanh(x / d)`` for ``x >= 0`` and ``|low| * tanh(x / d)`` for ``x < 0``,
+    i.e. the authors' ``clamp_min(high tanh(x/d), 0) + clamp_max(-low tanh(x/d), 0)``. The critic's ``(-0.1, 4)``
+    gives ``d = 4``; the actor's ``(-5, 1)`` gives ``d = 5`` (slope 1 below zero, 0.2 above).
 
     :param x: unconstrained values
-    :param low: lower bound (negative)
-    :param high: upper bound (positive)
+    :param low: lower bound (negative), same units as ``x``
+    :param high: upper bound (positive), same units as ``x``
     :return: bounded values, same shape as ``x``
     """
-    t = th.tanh(x / high)
+    t = th.tanh(x / max(-low, high))
     return th.clamp_min(high * t, 0.0) + th.clamp_max(-low * t, 0.0)
 
 
