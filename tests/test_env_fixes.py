@@ -188,3 +188,47 @@ def test_driver_falls_back_to_the_default_idm_on_the_sumo_env():
             assert not (term or trunc), info["failure"]
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------- steering increment per policy step
+@pytest.mark.parametrize("sim_hz", [10, 20, 40])
+def test_one_step_moves_the_wheel_by_dxi_whatever_the_simulation_frequency(sim_hz):
+    env = _empty_env(simulation_frequency=sim_hz, policy_frequency=10)
+    env.reset(seed=0, options={"start_lane": 1})
+    ego = env.unwrapped.task.ego
+    for dxi in (0.1, -0.05, 0.0):
+        xi0 = ego.xi
+        env.step(np.array([dxi, 0.0], dtype=np.float32))
+        assert ego.xi - xi0 == pytest.approx(float(np.float32(dxi)), abs=1e-9)
+
+
+def _integrate(frames: int, actions: list[tuple[float, float]]) -> list[float]:
+    """Ego state after :meth:`DrivingTask.step` at 10 Hz policy / ``10 * frames`` Hz simulation on an empty straight.
+
+    :param frames: frames per policy step
+    :param actions: ``[(dxi (rad), acc_x_exp (m/s^2)), ...]``
+    :return: x (m), y (m), phi (rad), u (m/s), v (m/s), w (rad/s), xi (rad), acc_x (m/s^2)
+    """
+    from edsac_envs.core import DrivingTask, Road
+
+    task = DrivingTask(Road([(3000.0, 0.0)]))
+    task.set_ego(s=100.0, d=-1.875, speed=20.0)
+    for a in actions:
+        task.step(np.array(a), None, 0.1 / frames, frames)
+    e = task.ego
+    return [e.x, e.y, e.phi, e.u, e.v, e.w, e.xi, e.acc_x]
+
+
+def test_steering_increment_is_spread_over_the_frames():
+    """At 20/10 Hz each of the 2 frames turns the wheel by dxi / 2; at 10/10 Hz the single frame by dxi (unchanged)."""
+    from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
+
+    actions = [(0.1, 1.0), (0.05, -2.0), (-0.2, 0.5), (0.0, 0.0)]
+    for frames in (1, 2):
+        ref = EgoVehicle(VehicleParams())
+        ref.set_state(100.0, -1.875, 0.0, 20.0)
+        for dxi, acc in actions:
+            for _ in range(frames):
+                ref.step(dxi / frames, acc, 0.1 / frames)
+        assert _integrate(frames, actions) == [ref.x, ref.y, ref.phi, ref.u, ref.v, ref.w, ref.xi, ref.acc_x]
+    assert _integrate(2, actions)[6] == pytest.approx(sum(a[0] for a in actions), abs=1e-12)

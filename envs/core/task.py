@@ -6,7 +6,9 @@ for the same scene. Scenes can be built directly (``set_ego`` + ``set_traffic``/
 
 Per env step (:meth:`DrivingTask.step`): validate + clip the action, then for each simulation frame advance the ego
 (dynamic bicycle model, dt), update its Frenet pose, lane and t_lanekeep, and let the backend advance the traffic
-given the new ego pose; finally :meth:`evaluate` builds the observation, the reward terms and the failure.
+given the new ego pose; finally :meth:`evaluate` builds the observation, the reward terms and the failure. The
+action's steering increment dxi is per *policy* step: with several frames per step it is spread evenly over them
+(dxi / frames each), acc_x_exp is held.
 
 Interpretations where the paper is silent (documented choices, configurable where it makes sense):
 
@@ -39,9 +41,9 @@ from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
 from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
 
 ACTION_LOW = np.array([-math.pi / 9.0, -4.0], dtype=np.float32)
-"""Lower action bounds: steering wheel increment (rad per step), expected longitudinal acceleration (m/s^2)."""
+"""Lower action bounds: steering wheel increment (rad per policy step), expected longitudinal acceleration (m/s^2)."""
 ACTION_HIGH = np.array([math.pi / 9.0, 2.0], dtype=np.float32)
-"""Upper action bounds (rad per step, m/s^2)."""
+"""Upper action bounds (rad per policy step, m/s^2)."""
 _BOUNDS = (float(ACTION_LOW[0]), float(ACTION_HIGH[0]), float(ACTION_LOW[1]), float(ACTION_HIGH[1]))
 _TWO_PI = 2.0 * math.pi
 
@@ -283,13 +285,22 @@ class DrivingTask:
     def step(self, action: Any, backend: TrafficBackend | None, dt: float, frames: int = 1) -> np.ndarray:
         """Apply one (clipped) action for ``frames`` frames of ``dt`` s; the backend (if any) advances the traffic.
 
+        The steering wheel increment dxi is the change over the whole policy step: it is spread evenly over the
+        frames (dxi / ``frames`` per frame, a constant wheel rate; the ``xi_max`` bound applies per frame), so the wheel
+        ends the step at xi + dxi whatever the simulation frequency. acc_x_exp is held for all frames.
+
+        :param action: ``[dxi (rad per policy step), acc_x_exp (m/s^2)]``, clipped to the bounds
+        :param backend: the traffic backend, or ``None`` to keep the traffic as it is
+        :param dt: frame length (s)
+        :param frames: simulation frames per policy step
         :return: the applied (clipped) action
         """
         a = self.clip_action(action)
         self.last_action = a
         self.lane_change_violation = False
+        dxi = float(a[0]) / frames if frames > 1 else float(a[0])
         for _ in range(frames):
-            self.step_ego(float(a[0]), float(a[1]), dt)
+            self.step_ego(dxi, float(a[1]), dt)
             if backend is not None:
                 self.set_traffic(backend.step(self.ego_pose(), dt))
         return a
