@@ -71,6 +71,8 @@ class EDSACHighwayEnv(AbstractEnv):
         cfg = super().default_config()
         for key in ("observation", "action", "other_vehicles_type", "neighbour_vehicles_connected_lanes"):
             cfg.pop(key, None)  # highway-env's factories are not used (custom spaces below)
+        for key in ("manual_control", "real_time_rendering", "show_trajectories", "render_agent", "offscreen_rendering"):
+            cfg.pop(key, None)  # highway-env's viewer and manual control are not used (own renderer and step)
         cfg.update(
             {
                 "simulation_frequency": 10,  # Hz, dt of the ego model and the traffic

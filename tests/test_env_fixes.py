@@ -232,3 +232,28 @@ def test_steering_increment_is_spread_over_the_frames():
                 ref.step(dxi / frames, acc, 0.1 / frames)
         assert _integrate(frames, actions) == [ref.x, ref.y, ref.phi, ref.u, ref.v, ref.w, ref.xi, ref.acc_x]
     assert _integrate(2, actions)[6] == pytest.approx(sum(a[0] for a in actions), abs=1e-12)
+
+
+# ---------------------------------------------------------------- no leftover highway-env keys
+HIGHWAY_ENV_LEFTOVERS = {"manual_control": True, "real_time_rendering": True, "show_trajectories": True,
+                         "render_agent": False, "offscreen_rendering": True}
+"""highway-env ``AbstractEnv`` keys (with non-default values) that the E-DSAC envs do not implement."""
+
+
+@pytest.mark.parametrize("env_id", ["edsac/Highway-v0", "edsac/SumoHighway-v0"])
+@pytest.mark.parametrize("key", sorted(HIGHWAY_ENV_LEFTOVERS))
+def test_unimplemented_highway_env_keys_are_rejected(env_id, key):
+    from edsac_envs.highway_env import EDSACHighwayEnv
+
+    assert key not in EDSACHighwayEnv.default_config()
+    with pytest.raises(KeyError, match=f"'{key}'"):  # raised by the config merge, before any simulation starts
+        gym.make(env_id, config={key: HIGHWAY_ENV_LEFTOVERS[key]})
+
+
+def test_rendering_works_without_the_highway_env_keys():
+    env = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 5}, "road": {"length": 6000.0},
+                                               "screen_width": 200, "screen_height": 80}, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(2, dtype=np.float32))
+    assert env.render().shape == (80, 200, 3)
+    env.close()
