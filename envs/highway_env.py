@@ -22,9 +22,14 @@ Decisions where the paper is silent (also see ``edsac_envs.core.task``):
 * the road is generated once from ``road.seed`` (default 0: the same 32 km highway every episode, like the paper's
   single road section); ``road.seed=None`` draws a new road from the env's RNG at every reset; a given
   ``road.curvature_profile`` ([[length_m, curvature_1_per_m], ...]) overrides generation;
-* the ego starts at a random arc length in [window_behind + 100 m, length - 3 km], in a random lane (``start_lane``
-  config key or ``reset(options={"start_lane": k})``), at a uniform speed within the lane's range (or
-  ``start_speed_kmh``), on the lane centre in steady-state cornering;
+* the traffic is warmed up for ``traffic.warmup_time`` s (20 s) before the episode starts, calibrated to the paper's
+  observed traffic (~100 km/h): 10 veh/km/lane, IDM time gap 1.0 s, preferred speeds like SUMO's (the lane's upper
+  limit x N(1, 0.1), clipped to the lane's range; trucks at most 90 km/h), see ``edsac_envs.traffic.idm_mobil``;
+* the ego starts in a random lane (``start_lane`` config key or ``reset(options={"start_lane": k})``) near a random
+  arc length, on the lane centre in steady-state cornering, with a wanted speed uniform within the lane's range (or
+  ``start_speed_kmh``); the backend fits it into a gap of its lane with the traffic's safe-gap rule (its leader and
+  its follower at least IDM's desired gap ``s0 + v T + v dv / (2 sqrt(a b))`` away, the speed lowered in 0.5 m/s
+  steps until that holds), so no start is an unavoidable failure;
 * ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): the action is held for the frames in between, the
   observation and reward are evaluated at policy steps only.
 """
@@ -144,10 +149,16 @@ class EDSACHighwayEnv(AbstractEnv):
         v_kmh = self.config["start_speed_kmh"]
         speed = float(rng.uniform(lo, hi)) if v_kmh is None else float(v_kmh) / 3.6
         behind = float(self.config["traffic"]["window_behind"]) + 100.0
-        s_hi = max(road.length - 3000.0, behind + 1.0)
+        # Room for the traffic warm-up (at most ~40 m/s) and 3 km of episode ahead.
+        warmup = 40.0 * float(self.config["traffic"]["warmup_time"])
+        s_hi = max(road.length - 3000.0 - warmup, behind + 1.0)
         s = float(rng.uniform(behind, s_hi))
-        self.task.set_ego(s, float(road.lane_center(int(lane))), speed)
+        d = float(road.lane_center(int(lane)))
+        self.task.set_ego(s, d, speed)
         self.backend, traffic = self._start_traffic(road, self.task.ego_pose(), rng)
+        start = getattr(self.backend, "ego_start", None)
+        if start is not None:  # the backend fitted the ego into its lane with the traffic's safe-gap rule
+            self.task.set_ego(float(start[0]), d, float(start[1]))
         self.task.set_traffic(traffic)
 
     def _make_task(self, road: Road) -> DrivingTask:

@@ -51,7 +51,7 @@ from edsac_envs.core.sensors import wrap_angle
 from edsac_envs.core.task import DrivingTask
 from edsac_envs.highway_env import EDSACHighwayEnv
 from edsac_envs.traffic.base import EgoPose, TrafficState
-from edsac_envs.traffic.idm_mobil import TYPE_LENGTH
+from edsac_envs.traffic.population import TYPE_LENGTH
 from edsac_envs.traffic.sumo import EgoReading, SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, EgoTypeSpec, NetworkSpec, SumoNetwork, build_network
 from edsac_envs.traffic.sumo_session import SumoSession, find_sumo

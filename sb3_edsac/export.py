@@ -62,7 +62,8 @@ OBS_KEYS: tuple[str, str, str] = ("vehicles", "mask", "ego")
 DEFAULT_TOL = 1e-5
 
 
-def canonical_ranks(rows: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int]) -> th.Tensor:
+def canonical_ranks(rows: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int],
+                    distance_scale: tuple[float, float] = (1.0, 1.0)) -> th.Tensor:
     """Position of every row in the canonical order, via pairwise lexicographic comparison (no sort, ONNX-friendly).
 
     Same order as :func:`sb3_edsac.encoders.sets.canonical_order`: real rows first, then squared distance over the
@@ -70,12 +71,14 @@ def canonical_ranks(rows: th.Tensor, real: th.Tensor, distance_columns: tuple[in
 
     :param rows: ``(B, N, d1)`` rows with padded rows already zeroed
     :param real: ``(B, N)`` bool
-    :param distance_columns: the two distance columns (m)
+    :param distance_columns: the two distance columns
+    :param distance_scale: factors turning the two columns into metres (as in ``canonical_order``)
     :return: ``(B, N)`` long ranks (a permutation of 0..N-1 per batch row)
     """
     n = rows.shape[1]
     c0, c1 = distance_columns
-    dist2 = rows[..., c0].square() + rows[..., c1].square()
+    w0, w1 = distance_scale
+    dist2 = (rows[..., c0] * w0).square() + (rows[..., c1] * w1).square()
     keys = [(~real).to(rows.dtype), dist2] + [rows[..., c] for c in range(rows.shape[2])]  # most significant first
     idx = th.arange(n, device=rows.device)
     before = (idx.unsqueeze(1) < idx.unsqueeze(0)).unsqueeze(0)  # before[b, j, i]: j precedes i; ties -> index
@@ -97,12 +100,13 @@ class DenseESC(nn.Module):
         self.pooling = str(extractor.pooling)
         self.nearest_k = -1 if extractor.nearest_k is None else int(extractor.nearest_k)
         self.distance_columns = tuple(int(c) for c in extractor.distance_columns)
+        self.distance_scale = tuple(float(w) for w in getattr(extractor, "distance_scale", (1.0, 1.0)))
 
     def forward(self, vehicles: th.Tensor, mask: th.Tensor, ego: th.Tensor) -> th.Tensor:
         real = mask > 0.5
         rows = th.where(real.unsqueeze(-1), vehicles, th.zeros_like(vehicles))
         if self.nearest_k > 0:  # E-DSAC (M = k): pooling is order-free, so only the set of the k nearest matters
-            real = real & (canonical_ranks(rows, real, self.distance_columns) < self.nearest_k)
+            real = real & (canonical_ranks(rows, real, self.distance_columns, self.distance_scale) < self.nearest_k)
         enc = self.h(rows)  # (B, N, d3)
         keep = real.unsqueeze(-1)
         if self.pooling == "max":
@@ -130,12 +134,13 @@ class DenseFixedPermutation(nn.Module):
         super().__init__()
         self.k = int(extractor.k)
         self.distance_columns = tuple(int(c) for c in extractor.distance_columns)
+        self.distance_scale = tuple(float(w) for w in extractor.distance_scale)
         self.register_buffer("virtual_vehicle", extractor.virtual_vehicle.detach().clone())
 
     def forward(self, vehicles: th.Tensor, mask: th.Tensor, ego: th.Tensor) -> th.Tensor:
         real = mask > 0.5
         rows = th.where(real.unsqueeze(-1), vehicles, th.zeros_like(vehicles))
-        ranks = canonical_ranks(rows, real, self.distance_columns)  # (B, N)
+        ranks = canonical_ranks(rows, real, self.distance_columns, self.distance_scale)  # (B, N)
         slots = th.arange(self.k, device=rows.device)
         onehot = (ranks.unsqueeze(1) == slots.view(1, -1, 1)) & real.unsqueeze(1)  # (B, k, N)
         taken = onehot.any(dim=2, keepdim=True)  # (B, k, 1): slot filled by a real row

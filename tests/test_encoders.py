@@ -194,6 +194,43 @@ def test_fixed_permutation_virtual_rows():
     assert th.equal(custom, th.tensor([[0.0, 2.0, 1.0, 1.0, 2.0, 3.0, -1.0]]))
 
 
+def test_fixed_permutation_on_scaled_rows_sorts_in_metres_and_fills_in_observation_units():
+    """With the env's divisors (D_long / 50 m, D_lat / 3.75 m) the order is the physical one and the filler sits at
+    100 m ahead (2.0 in observation units), not 100 observation units = 5 km away."""
+    from edsac_envs.core import VEHICLE_SCALE
+
+    space = set_space(n_max=3, d1=6, d2=1)
+    scale = th.as_tensor(VEHICLE_SCALE)
+    # Physical rows: a car 30 m ahead in the ego lane and one 5 m ahead in the lane to the left (6.2 m away, nearer);
+    # in observation units the second row's D_lat (1.0) exceeds the first's D_long (0.6), so sorting the raw rows would
+    # put the far car first.
+    phys = th.tensor([[[30.0, 0.0, 0.0, 0.0, 4.5, 1.8], [5.0, 3.75, 0.0, 0.0, 4.5, 1.8], [0.0] * 6]])
+    obs = {"vehicles": phys / scale, "mask": th.tensor([[1.0, 1.0, 0.0]]), "ego": th.zeros(1, 1)}
+    fp = FixedPermutationExtractor(space, k=3, row_scale=VEHICLE_SCALE)
+    out = fp(obs)[0, :18].view(3, 6) * scale
+    th.testing.assert_close(out[0], phys[0, 1])  # nearest in metres first
+    th.testing.assert_close(out[1], phys[0, 0])
+    th.testing.assert_close(out[2], th.tensor([DEFAULT_VIRTUAL_DISTANCE, 0.0, 0.0, 0.0, 0.0, 0.0]))  # 100 m ahead
+    assert fp(obs)[0, 12].item() == pytest.approx(DEFAULT_VIRTUAL_DISTANCE / float(VEHICLE_SCALE[0]))
+    unscaled = FixedPermutationExtractor(space, k=3)(obs)[0, :6]  # the raw-unit order differs: the test can fail
+    assert not th.equal(unscaled, fp(obs)[0, :6])
+    with pytest.raises(ValueError, match="row_scale"):
+        FixedPermutationExtractor(space, row_scale=[1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def test_zoo_dsac_config_uses_the_envs_observation_divisors():
+    """The paper's DSAC baseline must read the rows with the env's own scales (the fact lives in edsac_envs)."""
+    import pathlib
+
+    import yaml
+    from edsac_envs.core import VEHICLE_SCALE
+
+    text = (pathlib.Path(__file__).parents[1] / "zoo_configs" / "dsac.yml").read_text()
+    cfg = yaml.safe_load(text)["edsac/Highway-v0"]
+    kwargs = eval(cfg["policy_kwargs"], {"nn": nn, "get_class_by_name": lambda name: name})  # noqa: S307 - our own file
+    np.testing.assert_allclose(kwargs["features_extractor_kwargs"]["row_scale"], VEHICLE_SCALE)
+
+
 def test_injectivity_warning_fires_once_per_configuration():
     space = set_space(n_max=7, d1=5, d2=2)  # a shape no other test uses: the warning registry is per process
     with warnings.catch_warnings(record=True) as caught:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from edsac_envs.core import DrivingTask, Road, VehicleParams
+from edsac_envs.core import EGO_FEATURES, DrivingTask, Road, VehicleParams
 from edsac_envs.core.geometry import boxes_overlap_one
 from edsac_envs.core.vehicle import EgoVehicle
 
@@ -227,7 +227,20 @@ def test_normalised_observation_divides_by_the_documented_scales():
     a, b = raw.observe(None), scaled.observe(None)
     np.testing.assert_allclose(b["vehicles"][0], a["vehicles"][0] / VEHICLE_SCALE, rtol=1e-6)
     np.testing.assert_allclose(b["ego"], a["ego"] / EGO_SCALE, rtol=1e-6)
-    assert VEHICLE_SCALE[0] == VEHICLE_SCALE[1]
+    # The decision-relevant features keep an order-one resolution: one lane of lateral offset is 1.0 (not 0.075).
+    assert b["vehicles"][0][1] == pytest.approx(1.0)
+
+
+def test_t_lanekeep_is_scaled_by_the_lane_keeping_rule_and_clipped_only_when_normalised():
+    from edsac_envs.core.observation import T_LANEKEEP_CLIP, T_LANEKEEP_SCALE
+
+    i = EGO_FEATURES.index("t_lanekeep")
+    raw, scaled = quiet_task(), quiet_task(normalize_observation=True)
+    for t_keep, want in ((T_LANEKEEP_SCALE, 1.0), (1.5, 0.5), (4.0 * T_LANEKEEP_CLIP, T_LANEKEEP_CLIP / T_LANEKEEP_SCALE)):
+        for t in (raw, scaled):
+            t.set_ego(1000.0, -1.875, 30.0, t_lanekeep=t_keep)
+        assert raw.observe(None)["ego"][i] == pytest.approx(t_keep)  # physical view: unclipped seconds
+        assert scaled.observe(None)["ego"][i] == pytest.approx(want)
 
 
 # ---------------------------------------------------------------- reward terms (one at a time)

@@ -144,7 +144,8 @@ def test_idm_matches_highway_env_idm_vehicle():
     hw.vehicles = [follower, leader]
 
     road = Road([(10000.0, 0.0)], n_lanes=1, speed_ranges_kmh=((0.0, 180.0),))
-    traffic = IDMMobilTraffic({"mobil": {**IDMMobilTraffic().config["mobil"], "enabled": False},
+    idm = {**IDMMobilTraffic().config["idm"], "time_gap": IDMVehicle.TIME_WANTED}  # highway-env's 1.5 s, not our 1.0 s
+    traffic = IDMMobilTraffic({"mobil": {**IDMMobilTraffic().config["mobil"], "enabled": False}, "idm": idm,
                                "window_behind": 1e5, "window_ahead": 1e5})
     traffic.set_vehicles(road, s=np.array([0.0, 40.0]), d=0.0, speed=np.array([30.0, 25.0]),
                          v_pref=np.array([30.0, 20.0]), length=5.0, width=2.0)

@@ -1,6 +1,7 @@
 """The SUMO traffic backend on real libsumo: session guard, binary discovery, network cache, ego coupling, faults.
 
-Tiny scenes (a 4 km road, <= 40 vehicles, <= 300 steps). Every test closes its simulation (libsumo: one per process).
+Tiny scenes (a 4 km road, <= 40 vehicles, <= 300 steps). Every test closes its simulation (libsumo: one per process;
+further sessions run on TraCI).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from edsac_envs.traffic.base import EgoPose
 from edsac_envs.traffic.idm_mobil import TYPE_LENGTH
 from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, NetworkSpec, build_network
-from edsac_envs.traffic.sumo_session import SumoInstanceError, SumoNotFoundError, SumoSession, find_sumo
+from edsac_envs.traffic.sumo_session import SumoNotFoundError, SumoSession, find_sumo
 
 
 @pytest.fixture(scope="module")
@@ -76,19 +77,37 @@ def test_network_cache_and_lane_centres(road: Road, network, cache_dir: str) -> 
         session.close()
 
 
-def test_second_instance_in_one_process_is_refused(network) -> None:
-    first, second = SumoSession(find_sumo()), SumoSession(find_sumo())
+def test_second_session_in_one_process_runs_on_traci(network) -> None:
+    first, second, third = SumoSession(find_sumo()), SumoSession(find_sumo()), SumoSession(find_sumo())
     args = ["-n", network.net_file, "--no-step-log", "true"]
     try:
         first.start(args)
-        with pytest.raises(SumoInstanceError, match="one simulation per process"):
-            second.start(args)
+        assert second.api == "traci" and second.libsumo is second.libsumo  # the handle the next start uses
+        second.start(args)  # libsumo is taken: a sumo subprocess through TraCI
+        assert first.owns_simulation() and not second.owns_simulation() and second.api == "traci"
+        for _ in range(3):
+            first.libsumo.simulationStep()
+        second.libsumo.simulationStep()
+        assert first.libsumo.simulation.getTime() == 3.0  # two simulations (1 s steps), not one
+        assert second.libsumo.simulation.getTime() == 1.0
+        with pytest.raises(second.libsumo.TraCIException):  # traci's exception classes under libsumo's names
+            second.libsumo.vehicle.getSpeed("nobody")
+        second.start([*args, "--seed", "3"])  # a reload, no new process
+        assert second.running and second.libsumo.simulation.getTime() == 0.0
         first.close()
-        second.start(args)  # allowed once the first is closed
-        assert second.owns_simulation()
+        assert third.api == "libsumo"  # free again: the next session takes it
+        third.start(args)
+        assert third.owns_simulation() and second.api == "traci"  # a running TraCI session keeps its route
+        handle = second.libsumo
+        proc = handle.process
+        second.close()
+        assert proc.returncode is not None and handle.process is None and not second.running
+        with pytest.raises(handle.FatalTraCIError, match="not connected"):
+            handle.simulationStep()
     finally:
         first.close()
         second.close()
+        third.close()
     assert not SumoSession.active_in_process()
 
 
@@ -169,6 +188,7 @@ def test_recycling_keeps_the_window_populated(road: Road, network) -> None:
     try:
         s, d, v = 500.0, road.lane_center(3), 33.0
         be.reset(road, pose(road, s, d, v), np.random.default_rng(5))
+        s = be.ego_start[0]  # the ego was fitted in after the traffic warm-up, ahead of the requested s
         veh = be.session.libsumo.vehicle
         n0 = veh.getIDCount()
         for _ in range(300):  # 1 km: more than the 400 m behind-window

@@ -1,6 +1,7 @@
 # DSAC (arXiv 2109.05540, Sec. V): on the highway envs this is the paper's baseline "DSAC", i.e. DSAC-v1 on the
 # fixed-permutation state U_FP (the 6 nearest vehicles sorted by increasing distance, flattened, then x_else),
-# with Table II values (see edsac.yml). FixedPermutationExtractor has no parameters.
+# with Table II values (see edsac.yml). row_scale = edsac_envs.core.VEHICLE_SCALE (the env's divisors; a test checks
+# they agree) so U_FP sorts by metres and its virtual vehicle sits 100 m ahead.
 # Plain DSAC on the padded set (all 20 slots + mask + ego flattened, order as the env emits it) is the override
 #   -params policy_kwargs:"dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU)"
 # Pendulum-v1: plain DSAC-T with the zoo's SAC settings (20k steps, lr 1e-3), as benchmarks/pendulum.py.
@@ -22,7 +23,7 @@ edsac/Highway-v0: &highway
   target_entropy: -2.0
   policy_kwargs: "dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU,
     features_extractor_class=get_class_by_name('sb3_edsac.encoders.FixedPermutationExtractor'),
-    features_extractor_kwargs=dict(k=6))"
+    features_extractor_kwargs=dict(k=6, row_scale=[50.0, 3.75, 10.0, 0.1, 10.0, 2.5]))"
 
 edsac/SumoHighway-v0: *highway
 

@@ -9,8 +9,13 @@ origin); padded rows are all zeros with mask 0.
 Ego / road vector (``EGO_FEATURES``, d2 = 20) in exactly REFERENCE.md's order.
 
 Scaling (``normalize_observation=True``, the default): each feature is divided by the constant in
-``VEHICLE_SCALE`` / ``EGO_SCALE``; D_long and D_lat share ``DISTANCE_SCALE``. ``normalize_observation=False`` returns
-physical units. Modes: ``"dict"`` gives ``Dict(vehicles=(N_max, 6), mask=(N_max,), ego=(20,))`` (float32), and
+``VEHICLE_SCALE`` / ``EGO_SCALE``, chosen so the decision-relevant differences are of order one: D_long by 50 m
+(``DISTANCE_SCALE``), D_lat by the lane width 3.75 m (``LATERAL_SCALE``: one lane of offset = 1.0, so same-lane cars and
+neighbours are far apart in the input), t_lanekeep by the 3 s lane-keeping rule and clipped at ``T_LANEKEEP_CLIP`` (6 s
+-> 2.0; the decision point 3 s -> 1.0, and the feature stays bounded). Consumers that need physical rows (distances,
+a virtual vehicle) multiply by ``VEHICLE_SCALE``. ``normalize_observation=False`` returns physical units, unclipped.
+
+Modes: ``"dict"`` gives ``Dict(vehicles=(N_max, 6), mask=(N_max,), ego=(20,))`` (float32), and
 ``"sequence"`` gives ``Dict(vehicles=Sequence(Box(6,), stack=True), ego=Box(20,))``: the vehicles entry is then an
 ``(M, 6)`` float32 array with M = the number of observed vehicles (may be 0).
 """
@@ -28,13 +33,17 @@ EGO_FEATURES: tuple[str, ...] = (
     "v_upper_minus_v_ego", "v_ego_minus_v_lower", "t_lanekeep", "M", "Phi_10", "Phi_20", "Phi_30", "Phi_40", "Phi_50",
 )
 LOOKAHEAD_M: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0, 50.0)
+_T_LANEKEEP = EGO_FEATURES.index("t_lanekeep")
 
-DISTANCE_SCALE = 50.0  # m; shared by D_long and D_lat so the (D_long, D_lat) geometry is not distorted
+DISTANCE_SCALE = 50.0  # m, divisor of D_long
+LATERAL_SCALE = 3.75  # m, divisor of D_lat: the lane width (one lane of offset = 1.0)
 SPEED_SCALE = 120.0 / 3.6  # m/s (v_max)
-VEHICLE_SCALE = np.array([DISTANCE_SCALE, DISTANCE_SCALE, 10.0, 0.1, 10.0, 2.5], dtype=np.float32)
+T_LANEKEEP_SCALE = 3.0  # s, divisor of t_lanekeep: the paper's lane-keeping rule (3 s -> 1.0)
+T_LANEKEEP_CLIP = 6.0  # s, t_lanekeep is clipped here before scaling (the observation saturates at 2.0)
+VEHICLE_SCALE = np.array([DISTANCE_SCALE, LATERAL_SCALE, 10.0, 0.1, 10.0, 2.5], dtype=np.float32)
 """Divisors of the vehicle features: m, m, m/s, rad, m, m."""
 EGO_SCALE = np.array(
-    [SPEED_SCALE, 1.0, 0.1, 0.1, math.pi, 2.0, 2.0, 1.875, 7.5, 7.5, 3.0, 10.0, 10.0, 10.0, 20.0]
+    [SPEED_SCALE, 1.0, 0.1, 0.1, math.pi, 2.0, 2.0, 1.875, 7.5, 7.5, 3.0, 10.0, 10.0, T_LANEKEEP_SCALE, 20.0]
     + [0.05] * 5,
     dtype=np.float32,
 )
@@ -69,6 +78,7 @@ def pack_observation(
     if normalize:
         vehicles = vehicles / VEHICLE_SCALE
         ego = ego / EGO_SCALE
+        ego[_T_LANEKEEP] = min(float(ego[_T_LANEKEEP]), T_LANEKEEP_CLIP / T_LANEKEEP_SCALE)
     ego32 = ego.astype(np.float32)
     if mode == "sequence":
         return {"vehicles": vehicles.astype(np.float32).reshape(m, len(VEHICLE_FEATURES)), "ego": ego32}

@@ -36,16 +36,15 @@ from typing import Any
 import numpy as np
 from edsac_envs.core.road import Road
 from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
+from edsac_envs.traffic.population import TRUCK, TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, Population
 
-VEHICLE_TYPES: tuple[str, ...] = ("car_small", "car_medium", "car_large", "truck", "motorcycle")
-"""Vehicle type names; ``TrafficState.kind`` indexes this tuple."""
-TYPE_LENGTH = np.array([[3.6, 4.2], [4.3, 4.9], [4.9, 5.5], [10.0, 16.0], [2.0, 2.3]])
-"""Uniform length range per type (m)."""
-TYPE_WIDTH = np.array([[1.6, 1.75], [1.75, 1.9], [1.9, 2.05], [2.4, 2.55], [0.7, 0.9]])
-"""Uniform width range per type (m)."""
-TYPE_MAX_SPEED = np.array([np.inf, np.inf, np.inf, 90.0 / 3.6, np.inf])
-"""Cap on the preferred speed per type (m/s): trucks 90 km/h."""
-TRUCK = VEHICLE_TYPES.index("truck")
+__all__ = [
+    "TRUCK", "TYPE_LENGTH", "TYPE_MAX_SPEED", "TYPE_WIDTH", "VEHICLE_TYPES", "IDMMobilTraffic", "default_traffic_config",
+    "idm_acceleration",
+]
+
+WARMUP_DT = 0.1
+"""Step of the traffic warm-up before an episode (s)."""
 _BIG = 1.0e6  # lane stride of the sort keys (m), > any road length
 _NOBODY = (np.inf, 0.0, 0.0, 1.0)
 """Sentinel column (s, speed, length, v0) of the extended arrays, indexed by -1 = "no leader": at s = +inf the IDM gap
@@ -55,19 +54,21 @@ is infinite and the interaction term exactly 0, so lookups need no masking."""
 def default_traffic_config() -> dict[str, Any]:
     """The ``traffic`` config section (units in comments)."""
     return {
-        "vehicles_count": 50,
-        "vehicles_density": None,  # veh/km/lane; when set, overrides vehicles_count
+        "vehicles_count": None,  # vehicles in the window; when set, overrides vehicles_density
+        "vehicles_density": 10.0,  # veh/km/lane (used when vehicles_count is None)
         "window_behind": 250.0,  # m
         "window_ahead": 450.0,  # m
         "vehicle_mix": {"car_small": 0.3, "car_medium": 0.35, "car_large": 0.1, "truck": 0.15, "motorcycle": 0.1},
         "truck_lanes": [0, 1],
         "spawn_gap": 20.0,  # m of free space (bumper to bumper) required at spawn
-        "ego_clearance": 25.0,  # m kept free around the ego at reset (centre distance, ego lane)
+        "speed_factor_mean": 1.0,  # preferred speed = lane upper limit x N(mean, std), clipped to the lane's range
+        "speed_factor_std": 0.1,
+        "warmup_time": 20.0,  # s of traffic simulated before the episode starts (no start-up transient)
         "lane_change_duration": [3.0, 5.0],  # s, uniform
         "idm": {
             "acc_max": 3.0,  # m/s^2 (highway-env COMFORT_ACC_MAX)
             "decel_comfort": 5.0,  # m/s^2 (-COMFORT_ACC_MIN)
-            "time_gap": 1.5,  # s
+            "time_gap": 1.0,  # s
             "jam_distance": 5.0,  # m bumper to bumper
             "delta": 4.0,
             "acc_limit": 6.0,  # m/s^2 (highway-env ACC_MAX)
@@ -123,38 +124,31 @@ class IDMMobilTraffic(TrafficBackend):
         self._idm = (float(idm["acc_max"]), float(idm["decel_comfort"]), float(idm["time_gap"]),
                      float(idm["jam_distance"]), float(idm["delta"]))
         self._acc_limit = float(idm["acc_limit"])
-        mix = cfg["vehicle_mix"]
-        unknown = set(mix) - set(VEHICLE_TYPES)
-        if unknown:
-            raise KeyError(f"unknown vehicle type(s) in traffic.vehicle_mix: {sorted(unknown)} (known: {VEHICLE_TYPES})")
-        p = np.array([float(mix.get(t, 0.0)) for t in VEHICLE_TYPES])
-        if np.any(p < 0) or p.sum() <= 0:
-            raise ValueError(f"traffic.vehicle_mix weights must be >= 0 with a positive sum, got {dict(mix)}")
-        self._mix = p / p.sum()
-        # rng.choice(p=...) draws one uniform per vehicle and searches this CDF (side="right"); doing it directly gives
-        # the same random stream without choice()'s per-call validation overhead.
-        self._mix_cdf = np.cumsum(self._mix)
-        self._mix_cdf /= self._mix_cdf[-1]
+        self.population = Population(cfg)
         self.road: Road | None = None
         self.rng: np.random.Generator | None = None
         self.n = 0
         self.time = 0.0
         self._step_count = 0
+        self._ghost = False
+        self.ego_start: tuple[float, float] | None = None
+        """``(s, speed)`` (m, m/s) at which :meth:`reset` fitted the ego in; ``None`` before a reset."""
 
     # ------------------------------------------------------------------ setup
     def _set_road(self, road: Road) -> None:
         """Per-episode constants: the lanes trucks may use, the window bounds (m)."""
-        self._truck_ok = np.zeros(road.n_lanes, dtype=bool)
-        self._truck_ok[[int(lane) for lane in self.config["truck_lanes"] if 0 <= int(lane) < road.n_lanes]] = True
+        self._truck_ok = self.population.truck_lane_mask(road.n_lanes)
         self._window = (float(self.config["window_behind"]), float(self.config["window_ahead"]))
 
     def vehicle_count(self, road: Road) -> int:
         """Number of simulated vehicles for ``road`` (from the count or the density)."""
         cfg = self.config
-        if cfg["vehicles_density"] is not None:
-            window_km = (float(cfg["window_behind"]) + float(cfg["window_ahead"])) / 1000.0
-            return round(float(cfg["vehicles_density"]) * window_km * road.n_lanes)
-        return int(cfg["vehicles_count"])
+        if cfg["vehicles_count"] is not None:
+            return int(cfg["vehicles_count"])
+        if cfg["vehicles_density"] is None:
+            raise ValueError("traffic.vehicles_count and traffic.vehicles_density are both None: set one of them")
+        window_km = (float(cfg["window_behind"]) + float(cfg["window_ahead"])) / 1000.0
+        return round(float(cfg["vehicles_density"]) * window_km * road.n_lanes)
 
     def _allowed(self, kind: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
         """(n, n_lanes) bool: lanes each vehicle may use (truck lanes; preferred speed >= the lane's lower limit)."""
@@ -164,24 +158,29 @@ class IDMMobilTraffic(TrafficBackend):
         return ok & np.where((kind == TRUCK)[:, None], self._truck_ok[None, :], True)
 
     def _draw(self, kind: np.ndarray, lane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Length, width and preferred speed (within the lane's range, capped per type) for new vehicles."""
-        rng, road = self.rng, self.road
-        assert rng is not None and road is not None
-        k = kind.shape[0]
-        u = rng.random((3, k))
-        length = TYPE_LENGTH[kind, 0] + u[0] * (TYPE_LENGTH[kind, 1] - TYPE_LENGTH[kind, 0])
-        width = TYPE_WIDTH[kind, 0] + u[1] * (TYPE_WIDTH[kind, 1] - TYPE_WIDTH[kind, 0])
-        lo, hi = road.speed_lower[lane], np.minimum(road.speed_upper[lane], TYPE_MAX_SPEED[kind])
-        hi = np.maximum(hi, lo)
-        return length, width, lo + u[2] * (hi - lo)
+        """Length, width and preferred speed (m, m, m/s) of new vehicles (see :class:`Population`)."""
+        assert self.rng is not None and self.road is not None
+        return self.population.draw(self.rng, kind, lane, self.road.speed_lower, self.road.speed_upper)
 
     def _draw_kind(self, k: int) -> np.ndarray:
-        """Vehicle types of ``k`` new vehicles, drawn from ``vehicle_mix`` (same draws as ``rng.choice(p=mix)``)."""
+        """Vehicle types of ``k`` new vehicles, drawn from ``vehicle_mix``."""
         assert self.rng is not None
-        return self._mix_cdf.searchsorted(self.rng.random(k), side="right").astype(np.int64)
+        return self.population.draw_kind(self.rng, k)
 
     def reset(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
-        """Place the vehicles on a jittered slot grid in the window (none within ``ego_clearance`` of the ego)."""
+        """Start an episode: populate the window, warm the traffic up, fit the ego into its lane.
+
+        1. ``vehicles_count`` vehicles (or ``vehicles_density`` veh/km/lane) on a jittered slot grid in
+           ``[s_ego - window_behind, s_ego + window_ahead]``, each no faster than its gap allows (``(gap - s0) / T``);
+        2. ``warmup_time`` s of IDM + MOBIL in steps of :data:`WARMUP_DT` around a *ghost* ego that occupies no lane
+           and moves with the traffic's mean speed, so the episode starts from settled traffic, not from the grid;
+        3. the ego is fitted into its lane next to the ghost's final position with the traffic's safe-gap rule
+           (:meth:`fit_ego`); :attr:`ego_start` holds the resulting ``(s, speed)`` for the env to place the ego.
+
+        :param road: the episode's road
+        :param ego: the requested ego pose (its lane ``d``, its wanted speed, its size; ``s`` is the window centre hint)
+        :param rng: the env's generator; every draw of the traffic comes from it
+        """
         self.road, self.rng = road, rng
         cfg = self.config
         self._set_road(road)
@@ -194,9 +193,7 @@ class IDMMobilTraffic(TrafficBackend):
         slot_s = ego.s - behind + (np.arange(n_slots) + 0.5) * spacing
         lanes = np.repeat(np.arange(road.n_lanes), n_slots)
         s_all = np.tile(slot_s, road.n_lanes)
-        ego_lanes = road.lane_index(np.array([ego.d - 0.5 * ego.width, ego.d + 0.5 * ego.width]))
-        blocked = np.isin(lanes, ego_lanes) & (np.abs(s_all - ego.s) < float(cfg["ego_clearance"]))
-        free = np.flatnonzero(~blocked & (s_all > 0.0) & (s_all < road.length))
+        free = np.flatnonzero((s_all > 0.0) & (s_all < road.length))
         kind = self._draw_kind(n)
         order = rng.permutation(free)
         truck_lanes = np.isin(lanes[order], np.asarray(cfg["truck_lanes"], dtype=np.int64))
@@ -233,14 +230,91 @@ class IDMMobilTraffic(TrafficBackend):
         self._step_count = 0
         self._decision_steps = 1
         self._decision_phase = int(rng.integers(0, 1 << 30))
-        # Start near the IDM equilibrium: no vehicle faster than its gap allows.
-        ext = self._extended(ego, self.speed)
-        *_, lead_u = self._neighbours(ego, ext, self.changing.nonzero()[0])
-        lead = lead_u[:n]
-        gap = ext[0, lead] - self.s - 0.5 * (self.length + ext[2, lead])  # +inf without leader (sentinel)
-        jam, tg = self._idm[3], self._idm[2]
-        self.speed = np.clip(np.minimum(self.speed, (gap - jam) / tg), 0.0, None)
+        self._ghost = True  # the ego occupies no lane until it is fitted in
+        try:
+            # Start near the IDM equilibrium: no vehicle faster than its gap allows.
+            ext = self._extended(ego, self.speed)
+            *_, lead_u = self._neighbours(ego, ext, self.changing.nonzero()[0])
+            lead = lead_u[:n]
+            gap = ext[0, lead] - self.s - 0.5 * (self.length + ext[2, lead])  # +inf without leader (sentinel)
+            jam, tg = self._idm[3], self._idm[2]
+            self.speed = np.clip(np.minimum(self.speed, (gap - jam) / tg), 0.0, None)
+            ghost = EgoPose(ego.x, ego.y, ego.heading, ego.speed, ego.length, ego.width, ego.s, ego.d)
+            for _ in range(round(float(cfg["warmup_time"]) / WARMUP_DT)):
+                if n:
+                    ghost.s += float(self.speed.mean()) * WARMUP_DT
+                self.step(ghost, WARMUP_DT)
+        finally:
+            self._ghost = False
+        self.ego_start = self.fit_ego(int(road.lane_index(ego.d)), ghost.s, ego.speed, ego.length)
+        self.time = 0.0
+        self._step_count = 0
         return self.state()
+
+    def _lane_occupants(self, lane: int) -> np.ndarray:
+        """Indices of the vehicles in ``lane``: centred in it, or changing into or out of it."""
+        occ = (self.lane == lane) | (self.changing & ((self.target == lane) | (self.lane_from == lane)))
+        return occ.nonzero()[0]
+
+    def fit_ego(self, lane: int, s_hint: float, v_wanted: float, ego_length: float,
+                search: float = 100.0) -> tuple[float, float]:
+        """A safe start ``(s, speed)`` (m, m/s) for an ego of ``ego_length`` m in ``lane`` near ``s_hint``.
+
+        The traffic's safe-gap rule (IDM's desired gap ``d*(v, dv) = s0 + v T + v max(dv, 0) / (2 sqrt(a b))``, so
+        neither the ego nor its new follower starts in IDM's braking regime): the ego's bumper gap to its leader is at
+        least ``d*(v, v - v_leader)`` and the follower's gap to the ego at least ``d*(v_f, v_f - v)``. Among the gaps of
+        the lane within ``search`` m of ``s_hint``, the start maximises ``v - |s - s_hint| / 20 m`` with ``v`` at most
+        ``v_wanted`` (in 0.5 m/s steps), keeping up to 10 m of margin on both sides. If no gap fits (a jammed lane),
+        the lane's vehicles within 60 m of ``s_hint`` are removed and the fit is repeated.
+
+        :param lane: the ego's lane (0 = rightmost)
+        :param s_hint: preferred centre arc length (m)
+        :param v_wanted: the largest start speed wanted (m/s)
+        :param ego_length: the ego's body length (m)
+        :param search: half width of the searched stretch of road (m)
+        """
+        acc_max, decel, time_gap, jam, _ = self._idm
+        brake = 2.0 * math.sqrt(acc_max * decel)
+        v_grid = np.arange(max(float(v_wanted), 0.0), -1e-9, -0.5)  # (K,) wanted speed first
+        for attempt in range(2):
+            occ = self._lane_occupants(lane)
+            occ = occ[np.abs(self.s[occ] - s_hint) < search + 200.0]
+            occ = occ[np.argsort(self.s[occ])]
+            s_o, v_o, l_o = self.s[occ], self.speed[occ], self.length[occ]
+            # Gap j lies between vehicle j - 1 (follower) and vehicle j (leader); the ends are open.
+            fs = np.concatenate(([-np.inf], s_o + 0.5 * l_o))  # follower front bumpers
+            fv = np.concatenate(([0.0], v_o))
+            ls = np.concatenate((s_o - 0.5 * l_o, [np.inf]))  # leader rear bumpers
+            lv = np.concatenate((v_o, [0.0]))
+            v = v_grid[:, None]
+            req_f = jam + v * time_gap + v * np.maximum(v - lv[None, :], 0.0) / brake  # (K, gaps)
+            req_b = jam + fv * time_gap + fv * np.maximum(fv[None, :] - v, 0.0) / brake
+            lo = fs[None, :] + req_b + 0.5 * ego_length
+            hi = ls[None, :] - req_f - 0.5 * ego_length
+            lo_w, hi_w = np.maximum(lo, s_hint - search), np.minimum(hi, s_hint + search)
+            ok = hi_w >= lo_w
+            if ok.any():
+                margin = np.minimum(10.0, 0.5 * (hi_w - lo_w))
+                with np.errstate(invalid="ignore"):
+                    pos = np.clip(s_hint, lo_w + margin, hi_w - margin)
+                score = np.where(ok, v - np.abs(pos - s_hint) / 20.0, -np.inf)
+                k, j = np.unravel_index(int(np.argmax(score)), score.shape)
+                return float(pos[k, j]), float(v_grid[k])
+            if attempt == 0:
+                self._remove(occ[np.abs(s_o - s_hint) < 60.0])
+        return float(s_hint), 0.0
+
+    def _remove(self, idx: np.ndarray) -> None:
+        """Delete vehicles ``idx`` from the simulation (arrays compacted)."""
+        if idx.size == 0:
+            return
+        keep = np.ones(self.n, dtype=bool)
+        keep[idx] = False
+        for name in ("s", "d", "lane", "length", "width", "kind", "v_pref", "speed", "target", "lane_from", "changing",
+                     "d_from", "lc_time", "lc_duration", "d_dot", "ids"):
+            setattr(self, name, getattr(self, name)[keep])
+        self.n = int(keep.sum())
+        self._index = np.arange(self.n, dtype=np.int64)
 
     def set_vehicles(
         self, road: Road, s: np.ndarray, d: np.ndarray, speed: np.ndarray, v_pref: np.ndarray,
@@ -264,6 +338,7 @@ class IDMMobilTraffic(TrafficBackend):
         self._index = np.arange(n, dtype=np.int64)
         self._next_id, self.n, self.time, self._step_count = n, n, 0.0, 0
         self._decision_steps, self._decision_phase = 1, 0
+        self._ghost, self.ego_start = False, None
         return self.state()
 
     # ------------------------------------------------------------------ neighbours
@@ -281,6 +356,8 @@ class IDMMobilTraffic(TrafficBackend):
 
     def _ego_lanes(self, ego: EgoPose) -> list[int]:
         """Lanes the ego's body overlaps (scalar math: one vehicle)."""
+        if self._ghost:
+            return []
         road = self.road
         assert road is not None
         lo = road.lane_index(ego.d - 0.5 * ego.width)
@@ -304,8 +381,9 @@ class IDMMobilTraffic(TrafficBackend):
         n = self.n
         other = np.where(self.lane[ci] == self.target[ci], self.lane_from[ci], self.target[ci])
         ego_lanes = self._ego_lanes(ego)
-        owner_u = np.concatenate((self._index, ci, [n] * len(ego_lanes), [-1]))
-        lane_u = np.concatenate((self.lane, other, ego_lanes, [-1]))
+        owner_u = np.concatenate((self._index, ci, np.full(len(ego_lanes) + 1, n, dtype=np.int64)))
+        owner_u[-1] = -1
+        lane_u = np.concatenate((self.lane, other, np.array([*ego_lanes, -1], dtype=np.int64)))
         keys_u = lane_u * _BIG + ext[0, owner_u]
         order = keys_u.argsort(kind="stable")
         keys, owner, key_lane = keys_u[order], owner_u[order], lane_u[order]
@@ -476,6 +554,7 @@ class IDMMobilTraffic(TrafficBackend):
         ego_lane = road.lane_index(ego.d)
         keep = np.ones(self.n + 1, dtype=bool)
         keep[out] = False
+        keep[self.n] = not self._ghost
         s_o = np.concatenate((self.s, [ego.s]))
         l_o = np.concatenate((self.length, [ego.length]))
         lanes_o = np.concatenate((self.lane, [ego_lane]))

@@ -43,7 +43,8 @@ import numpy as np
 from edsac_envs.core.frenet import ArcProjector
 
 from .base import EgoPose, TrafficBackend, TrafficState
-from .idm_mobil import TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, IDMMobilTraffic
+from .idm_mobil import IDMMobilTraffic
+from .population import VEHICLE_TYPES
 from .sumo_network import SLOW_CLASSES, SumoNetwork
 from .sumo_session import SumoSession
 
@@ -91,7 +92,7 @@ class SumoTraffic(TrafficBackend):
     :param session: the libsumo session (one per process)
     :param network: the built network, types (``VEHICLE_TYPES`` order) and routes
     :param traffic_config: the env's ``traffic`` section (``vehicles_count`` / ``vehicles_density``, ``window_behind``,
-        ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``ego_clearance``, ...), as for the numpy backend
+        ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``warmup_time``, ...), as for the numpy backend
     :param step_length: SUMO step (s); must equal the env's dt
     :param context_radius: radius of the context subscription around the ego's front bumper (m); cover the sensors
     :param lateral_resolution: SL2015 sublane width (m); ``None`` = no sublane model (instantaneous lane changes)
@@ -160,6 +161,8 @@ class SumoTraffic(TrafficBackend):
         self.sumo_collision = False
         self.ego_length = 4.8
         self.last_seed = -1
+        self.ego_start: tuple[float, float] | None = None
+        """``(s, speed)`` (m, m/s) of the ego's fitted start in the last reset (see ``IDMMobilTraffic.fit_ego``)."""
 
     # ------------------------------------------------------------------ lifecycle
     def sumo_args(self, seed: int) -> list[str]:
@@ -193,8 +196,13 @@ class SumoTraffic(TrafficBackend):
             self._proj = ArcProjector(road)
         self.ego_length = float(ego.length)
         if placed is None:
-            self.placer.reset(road, ego, rng)  # the same draws as the numpy backend
+            self.placer.reset(road, ego, rng)  # the same draws, warm-up and ego fit as the numpy backend
             placed = self.placer
+        self.ego_start = placed.ego_start
+        if self.ego_start is not None:  # insert the ego where the placer fitted it in (the env places it there too)
+            s_e, v_e = self.ego_start
+            x, y, th = road.to_world(s_e, ego.d)
+            ego = EgoPose(float(x), float(y), float(th), float(v_e), ego.length, ego.width, float(s_e), ego.d)
         self.last_seed = int(rng.integers(0, 2**31 - 1))
         args = self.sumo_args(self.last_seed)
         lib = self.session.libsumo
@@ -322,15 +330,12 @@ class SumoTraffic(TrafficBackend):
         """
         rng, road = self._rng, self._road
         assert rng is not None
-        kind = rng.choice(len(VEHICLE_TYPES), size=k, p=self.placer._mix).astype(np.int64)
+        pop = self.placer.population
+        kind = pop.draw_kind(rng, k)
         top = np.where(kind == _TRUCK, self._truck_top(), road.n_lanes - 1)
         lane = np.minimum(np.floor(rng.random(k) * (top + 1)).astype(np.int64), top)
-        u = rng.random((3, k))
-        length = TYPE_LENGTH[kind, 0] + u[0] * (TYPE_LENGTH[kind, 1] - TYPE_LENGTH[kind, 0])
-        width = TYPE_WIDTH[kind, 0] + u[1] * (TYPE_WIDTH[kind, 1] - TYPE_WIDTH[kind, 0])
-        lo = road.speed_lower[lane]
-        hi = np.maximum(np.minimum(road.speed_upper[lane], TYPE_MAX_SPEED[kind]), lo)
-        return lane, kind, length, width, lo + u[2] * (hi - lo)
+        length, width, v_pref = pop.draw(rng, kind, lane, road.speed_lower, road.speed_upper)
+        return lane, kind, length, width, v_pref
 
     def insert(self, s: np.ndarray, lane: np.ndarray, kind: np.ndarray, length: np.ndarray, width: np.ndarray,
                v_pref: np.ndarray) -> None:

@@ -14,7 +14,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_edsac.encoders.sets import canonical_order, check_distance_columns, check_set_space, gather_rows, real_mask
 
-__all__ = ["DEFAULT_VIRTUAL_DISTANCE", "FixedPermutationExtractor", "default_virtual_vehicle"]
+__all__ = ["DEFAULT_VIRTUAL_DISTANCE", "FixedPermutationExtractor", "check_row_scale", "default_virtual_vehicle"]
 
 # Where the default virtual vehicle sits (m, along distance_columns[0] = D_long): the paper's farthest perception
 # range (camera, 100 m ahead), so it is never closer than a real, observed vehicle.
@@ -39,6 +39,21 @@ def default_virtual_vehicle(d1: int, distance_columns: Sequence[int] = (0, 1)) -
     return row
 
 
+def check_row_scale(row_scale: Sequence[float] | np.ndarray | None, d1: int) -> np.ndarray:
+    """The per-column divisors an env applied to the rows (``None`` = physical rows: all ones), validated.
+
+    :param row_scale: ``d1`` positive finite divisors (units of each column, e.g. m, m, m/s, rad, m, m)
+    :param d1: features per row
+    :raises ValueError: wrong length, non-finite or non-positive entries
+    """
+    if row_scale is None:
+        return np.ones(d1, dtype=np.float32)
+    scale = np.asarray(row_scale, dtype=np.float32)
+    if scale.shape != (d1,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise ValueError(f"row_scale must be {d1} positive finite divisors (one per row column), got {row_scale!r}")
+    return scale
+
+
 class FixedPermutationExtractor(BaseFeaturesExtractor):
     """U_FP: the k nearest real rows sorted by increasing distance, flattened, then ``ego``.
 
@@ -48,12 +63,18 @@ class FixedPermutationExtractor(BaseFeaturesExtractor):
     the row order, to where the padding sits and to the contents of padded rows. Slots beyond the number of real
     rows are filled with ``virtual_vehicle`` (default :func:`default_virtual_vehicle`).
 
+    Observations that divide the row features by constants (``edsac_envs``: ``VEHICLE_SCALE``, D_long by 50 m and
+    D_lat by 3.75 m) pass those divisors as ``row_scale``: the distance is then computed in metres and the virtual
+    vehicle (given in physical units) is divided by them, so it sits 100 m ahead and not 5 km away.
+
     Output: ``(B, k * d1 + d2)`` = ``[x_o(1), ..., x_o(k), x_else]``.
 
     :param observation_space: flat ``Dict`` set observation space
     :param k: number of vehicles in the state (paper: 6); may exceed N_max (the extra slots are virtual)
     :param distance_columns: the two row columns (m) the distance is computed over (paper: D_long, D_lat)
-    :param virtual_vehicle: ``d1`` values of the fill row; None for :func:`default_virtual_vehicle`
+    :param virtual_vehicle: ``d1`` values of the fill row in physical units (rows times ``row_scale``); None for
+        :func:`default_virtual_vehicle`
+    :param row_scale: the ``d1`` divisors the observation applied to each row column (None: the rows are physical)
     :param vehicles_key: observation key of the rows
     :param mask_key: observation key of the mask
     :param ego_key: observation key of the ego/road vector
@@ -68,6 +89,7 @@ class FixedPermutationExtractor(BaseFeaturesExtractor):
     mask_key: str
     ego_key: str
     virtual_vehicle: th.Tensor
+    distance_scale: tuple[float, float]
 
     def __init__(
         self,
@@ -75,6 +97,7 @@ class FixedPermutationExtractor(BaseFeaturesExtractor):
         k: int = 6,
         distance_columns: Sequence[int] = (0, 1),
         virtual_vehicle: Sequence[float] | np.ndarray | None = None,
+        row_scale: Sequence[float] | np.ndarray | None = None,
         vehicles_key: str = "vehicles",
         mask_key: str = "mask",
         ego_key: str = "ego",
@@ -93,8 +116,10 @@ class FixedPermutationExtractor(BaseFeaturesExtractor):
             row = np.asarray(virtual_vehicle, dtype=np.float32)
             if row.shape != (info.d1,) or not np.all(np.isfinite(row)):
                 raise ValueError(f"virtual_vehicle must be {info.d1} finite values (one row), got {virtual_vehicle!r}")
-        # A buffer, so it follows .to(device) and is saved with the policy.
-        self.register_buffer("virtual_vehicle", th.as_tensor(row))
+        scale = check_row_scale(row_scale, info.d1)
+        self.distance_scale = (float(scale[self.distance_columns[0]]), float(scale[self.distance_columns[1]]))
+        # A buffer (in observation units), so it follows .to(device) and is saved with the policy.
+        self.register_buffer("virtual_vehicle", th.as_tensor(row / scale))
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         """Compute U_FP.
@@ -105,7 +130,8 @@ class FixedPermutationExtractor(BaseFeaturesExtractor):
         real = real_mask(observations[self.mask_key])
         rows = th.where(real.unsqueeze(-1), observations[self.vehicles_key], 0.0)
         take = min(self.k, self.n_max)
-        idx = canonical_order(rows, real, self.distance_columns)[:, :take]  # sorting rule o: nearest first
+        # Sorting rule o: nearest first (in metres).
+        idx = canonical_order(rows, real, self.distance_columns, self.distance_scale)[:, :take]
         rows, real = gather_rows(rows, idx), real.gather(1, idx)
         rows = th.where(real.unsqueeze(-1), rows, self.virtual_vehicle.to(rows.dtype))
         if take < self.k:  # more slots than rows: the rest are virtual

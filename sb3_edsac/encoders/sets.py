@@ -127,7 +127,8 @@ def real_mask(mask: th.Tensor) -> th.Tensor:
     return mask > 0.5
 
 
-def canonical_order(vehicles: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int]) -> th.Tensor:
+def canonical_order(vehicles: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int],
+                    distance_scale: tuple[float, float] = (1.0, 1.0)) -> th.Tensor:
     """Row permutation into the canonical nearest-first order (see the module docstring).
 
     Implemented as stable sorts from the least to the most significant key (one ``argsort`` per key, on the whole
@@ -136,13 +137,16 @@ def canonical_order(vehicles: th.Tensor, real: th.Tensor, distance_columns: tupl
     :param vehicles: ``(B, N, d1)`` rows; padded rows must already be replaced by a fixed value (e.g. zeros)
     :param real: ``(B, N)`` bool, True for real rows
     :param distance_columns: the two columns the Euclidean distance is computed over
+    :param distance_scale: factors that turn the two columns into metres (the env's divisors), so the distance is
+        physical even when the observation scales D_long and D_lat differently
     :return: ``(B, N)`` long indices: ``vehicles.gather(1, idx)`` is sorted, real rows first
     """
     batch, n, d1 = vehicles.shape
     order = th.arange(n, device=vehicles.device).expand(batch, n)
     c0, c1 = distance_columns
     # Squared Euclidean distance over (D_long, D_lat): same order as the distance, no sqrt needed.
-    dist2 = vehicles[..., c0].square() + vehicles[..., c1].square()
+    w0, w1 = (float(w) for w in distance_scale)
+    dist2 = (vehicles[..., c0] * w0).square() + (vehicles[..., c1] * w1).square()
     keys = [vehicles[..., c] for c in range(d1 - 1, -1, -1)] + [dist2, (~real).to(vehicles.dtype)]
     for key in keys:  # least significant first; stable sorts make the result lexicographic
         idx = th.argsort(key.gather(1, order), dim=1, stable=True)
