@@ -5,8 +5,14 @@ dict replace a whole default (REFERENCE.md sec. 5). Here every override is merge
 defaults, and any key that the defaults do not define raises ``KeyError`` naming its full dotted path
 (``"traffic.vehicles_cont"``). A dict given where the default is not a dict (or the reverse) raises ``ValueError``.
 
-Keys whose default value is ``None`` accept anything. A default that is a dict marked *open* with
-:func:`open_dict` accepts new keys (used for free-form mappings); all other dicts are closed.
+Values are type-checked against the defaults' types where that is unambiguous, raising :class:`ConfigTypeError`
+(both a ``TypeError`` and a ``ValueError``) naming the dotted path and the bad value: a bool default takes bools; an
+int default takes ints (not bools, not floats); a float default takes ints or floats (not bools; stored as float, so
+the merged config keeps the defaults' types); a str default takes strs; a list or tuple default takes lists, tuples or
+numpy arrays (elements are not checked). Keys whose default value is ``None`` accept anything, and ``None`` is
+accepted for any non-dict key (several keys use it for "automatic" or "off", e.g. ``road.seed``); the code reading a
+key checks what its value must mean. A default that is a dict marked *open* with :func:`open_dict` accepts new keys
+(used for free-form mappings, their values unchecked); all other dicts are closed.
 
 The SUMO env reuses this module: ``extend_config(EDSACHighwayEnv.default_config(), {...its own keys...})`` adds keys
 (raising ``KeyError`` if one already exists, so extensions never shadow the core's keys silently).
@@ -16,9 +22,16 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
+from numbers import Integral, Real
 from typing import Any
 
+import numpy as np
+
 _OPEN = "__open__"
+
+
+class ConfigTypeError(TypeError, ValueError):
+    """A config value of the wrong type (a ``TypeError`` and, for callers that catch bad input as such, a ``ValueError``)."""
 
 
 def open_dict(d: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -32,6 +45,39 @@ def _is_open(d: Mapping[str, Any]) -> bool:
     return bool(d.get(_OPEN, False))
 
 
+def _checked(name: str, default: Any, value: Any) -> Any:
+    """``value`` for the non-dict key ``name`` if its type fits ``default``'s (floats: converted to ``float``).
+
+    :param name: dotted key path (for the message)
+    :param default: the current or default value, which sets the expected type
+    :param value: the override
+    :raises ConfigTypeError: the value's type does not fit
+    """
+    if default is None or value is None:
+        return value
+    is_bool = isinstance(value, bool | np.bool_)
+    if isinstance(default, bool):
+        ok, want = is_bool, "a bool"
+        value = bool(value) if ok else value
+    elif isinstance(default, Integral):
+        ok, want = isinstance(value, Integral) and not is_bool, "an int"
+        value = int(value) if ok else value
+    elif isinstance(default, float):
+        ok, want = isinstance(value, Real) and not is_bool, "a number (int or float)"
+        value = float(value) if ok else value
+    elif isinstance(default, str):
+        ok, want = isinstance(value, str), "a str"
+    elif isinstance(default, list | tuple):
+        ok, want = isinstance(value, list | tuple | np.ndarray), "a list"
+    else:
+        return value
+    if not ok:
+        raise ConfigTypeError(
+            f"config key '{name}' must be {want} (default {default!r}), got {type(value).__name__}: {value!r}"
+        )
+    return value
+
+
 def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, path: str = "") -> dict[str, Any]:
     """Return a deep copy of ``base`` with ``override`` merged in recursively.
 
@@ -40,6 +86,7 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, pa
     :param path: dotted prefix for error messages (internal)
     :raises KeyError: an override key that ``base`` does not define (message names the dotted path)
     :raises ValueError: a dict given for a non-dict default or a non-dict for a dict default
+    :raises ConfigTypeError: a value whose type does not fit its default's (see the module docstring)
     """
     out = copy.deepcopy(dict(base))
     if override is None:
@@ -64,7 +111,7 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, pa
         elif isinstance(value, Mapping) and default is not None:
             raise ValueError(f"config key '{name}' must not be a dict (default {default!r}), got {value!r}")
         else:
-            out[key] = copy.deepcopy(value)
+            out[key] = copy.deepcopy(_checked(name, default, value))
     return out
 
 

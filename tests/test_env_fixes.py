@@ -257,3 +257,112 @@ def test_rendering_works_without_the_highway_env_keys():
     env.step(np.zeros(2, dtype=np.float32))
     assert env.render().shape == (80, 200, 3)
     env.close()
+
+
+# ---------------------------------------------------------------- config value types
+@pytest.mark.parametrize(
+    ("config", "path", "value"),
+    [
+        ({"traffic": {"window_ahead": "far"}}, "traffic.window_ahead", "far"),
+        ({"traffic": {"idm": {"time_gap": "1s"}}}, "traffic.idm.time_gap", "1s"),
+        ({"traffic": {"vehicle_mix": {"truck": "lots"}}}, "traffic.vehicle_mix.truck", "lots"),
+        ({"traffic": {"truck_lanes": 0}}, "traffic.truck_lanes", 0),
+        ({"road": {"lanes_count": 4.5}}, "road.lanes_count", 4.5),
+        ({"road": {"speed_ranges_kmh": "fast"}}, "road.speed_ranges_kmh", "fast"),
+        ({"sensors": {"noise": "yes"}}, "sensors.noise", "yes"),
+        ({"sensors": {"noise": 1}}, "sensors.noise", 1),
+        ({"max_observed_vehicles": True}, "max_observed_vehicles", True),  # bools are not ints
+        ({"reward": {"failure_reward": False}}, "reward.failure_reward", False),  # nor floats
+        ({"observation_mode": 3}, "observation_mode", 3),
+        ({"simulation_frequency": 20.5}, "simulation_frequency", 20.5),
+    ],
+)
+def test_ill_typed_config_values_name_the_key_and_the_value(config, path, value):
+    with pytest.raises(TypeError, match=rf"'{path}'.*{value!r}"):
+        gym.make("edsac/Highway-v0", config=config)
+    with pytest.raises(ValueError, match=rf"'{path}'"):  # also a ValueError, for callers that catch bad input so
+        gym.make("edsac/Highway-v0", config=config)
+
+
+def test_ill_typed_reset_config_and_sumo_config_are_rejected():
+    from edsac_envs.config import merge_config
+    from edsac_envs.sumo_env import SumoHighwayEnv
+
+    env = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 5}, "road": {"length": 6000}})
+    with pytest.raises(TypeError, match=r"'traffic\.spawn_gap'"):
+        env.reset(seed=0, options={"config": {"traffic": {"spawn_gap": "wide"}}})
+    with pytest.raises(TypeError, match=r"'sumo\.recycle_every'.*'often'"):
+        merge_config(SumoHighwayEnv.default_config(), {"sumo": {"recycle_every": "often"}})
+
+
+def test_type_rules_of_merge_config():
+    from edsac_envs.config import merge_config, open_dict
+
+    base = {"f": 1.0, "i": 2, "b": True, "s": "x", "l": [1.0, 2.0], "n": None, "o": open_dict({"k": 1})}
+    out = merge_config(base, {"f": 3, "i": np.int64(4), "b": np.bool_(False), "s": "y", "l": (5.0,), "n": "anything"})
+    assert out["f"] == 3.0 and type(out["f"]) is float  # ints where floats are, stored as float
+    assert out["i"] == 4 and type(out["i"]) is int and out["b"] is False and out["l"] == (5.0,)
+    assert merge_config(base, {"n": {"a": 1}})["n"] == {"a": 1} and merge_config(base, {"n": 2.5})["n"] == 2.5
+    assert merge_config(base, {"f": np.float32(0.5), "l": np.zeros(2)})["f"] == 0.5
+    assert merge_config(base, {"f": None, "i": None, "s": None})["i"] is None  # None means "automatic"/"off"
+    assert merge_config(base, {"o": {"new": "free-form", "k": 3}})["o"]["new"] == "free-form"
+    for bad in ({"f": "1.0"}, {"f": True}, {"i": 2.0}, {"i": False}, {"b": 0}, {"s": b"x"}, {"l": 1.0}, {"o": {"k": "1"}}):
+        with pytest.raises(TypeError, match=f"'{next(iter(bad))}"):
+            merge_config(base, bad)
+    # Merging into an already merged config keeps working (the stored types are the defaults').
+    assert merge_config(merge_config(base, {"f": 2}), {"f": 2.5})["f"] == 2.5
+
+
+REPO_CONFIGS = [
+    {"traffic": {"vehicles_count": 20}, "road": {"length": 6000.0}},
+    {"observation_mode": "sequence"},
+    {"max_episode_steps": 5},
+    {"traffic": {"vehicles_count": 0}, "start_speed_kmh": 70.0},
+    {"traffic": {"idm": {"time_gap": 2.0}}},
+    {"screen_width": 400, "screen_height": 160},
+    {"traffic": {"vehicles_count": 0}, "start_speed_kmh": 20.0, "max_episode_steps": 40},
+    {"traffic": {"vehicles_count": 50}, "sensors": {"noise": False}},
+    {"max_episode_steps": 1000, "road": {"length": 8000.0}},
+    {"simulation_frequency": 20, "policy_frequency": 10},
+    {"road": {"seed": None, "length": 6000}, "start_lane": 2, "start_speed_kmh": 100},
+    {"traffic": {"vehicles_count": 30, "vehicles_density": None}},
+    {"traffic": {"vehicles_count": None, "vehicles_density": 12}},
+    {"traffic": {"vehicles_count": None, "vehicles_density": 12.5}},
+    {"road": {"curvature_profile": [[3000.0, 0.0], [1000, 1 / 2000]]}},
+    {"sensors": {"noise_std": [0.3, 0.3, 0.3, 0.02, 0.2, 0.2]}, "reward": {"v_max_kmh": 100}},
+]
+"""Valid configs of the kinds used in the tests, README, notebooks, benchmarks and evaluation code."""
+
+SUMO_CONFIGS = [
+    {"road": {"length": 6000.0}, "traffic": {"vehicles_count": 30}},
+    {"traffic": {"vehicles_count": 30}, "sumo": {"lateral_resolution": 0.8}},
+    {"sumo": {"lateral_resolution": None, "ego_driver": "sumo", "context_radius": 150}},
+    {"sumo": {"sumo_home": "/nonexistent/sumo", "extra_args": ["--no-warnings"], "recycle_every": 10}},
+]
+
+
+@pytest.mark.parametrize("config", REPO_CONFIGS)
+def test_valid_repo_configs_still_pass(config):
+    from edsac_envs.config import merge_config
+    from edsac_envs.highway_env import EDSACHighwayEnv
+    from edsac_envs.sumo_env import SumoHighwayEnv
+
+    merged = merge_config(EDSACHighwayEnv.default_config(), config)
+    merge_config(SumoHighwayEnv.default_config(), {k: v for k, v in config.items() if k != "traffic"})
+    assert merge_config(merged, config) == merged  # re-merging (reset options) accepts the merged types
+
+
+@pytest.mark.parametrize("config", SUMO_CONFIGS)
+def test_valid_sumo_configs_still_pass(config):
+    from edsac_envs.config import merge_config
+    from edsac_envs.sumo_env import SumoHighwayEnv
+
+    merge_config(SumoHighwayEnv.default_config(), config)
+
+
+def test_valid_configs_build_and_step_the_env():
+    env = gym.make("edsac/Highway-v0", config={"road": {"length": 6000, "seed": None}, "traffic": {"vehicles_count": 5},
+                                               "start_speed_kmh": 90, "reward": {"v_max_kmh": 100}})
+    env.reset(seed=0, options={"config": {"road": {"length": 6500.5}}})
+    _, r, _, _, _ = env.step(np.zeros(2, dtype=np.float32))
+    assert np.isfinite(r) and env.unwrapped.config["road"]["length"] == 6500.5
