@@ -1,7 +1,8 @@
 """``edsac/SumoHighway-v0`` on real libsumo: API parity with ``edsac/Highway-v0``, coupling, determinism, vector envs,
 faults, the SUMO driver and clear errors. Tiny budgets: 6 km road, <= 30 vehicles, <= 1000 steps.
 
-libsumo holds one simulation per process: every test closes its env (the ``make`` fixture does it).
+libsumo holds one simulation per process (further envs run on TraCI, see ``test_sumo_traci.py``): every test closes
+its env (the ``make`` fixture does it).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from edsac_envs.sumo_driver import SumoDriver
-from edsac_envs.traffic.sumo_session import SumoInstanceError, SumoNotFoundError
+from edsac_envs.traffic.sumo_session import SumoNotFoundError
 
 SMALL = {"road": {"length": 6000.0}, "traffic": {"vehicles_count": 30}}
 
@@ -54,9 +55,8 @@ def test_check_env_gymnasium_and_sb3(make) -> None:
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
     env = make()
-    # The close check makes a second env while this one is open: one libsumo simulation per process forbids that
-    # (tested below as a clear error); closing twice is checked here instead.
-    gym_check(env.unwrapped, skip_render_check=True, skip_close_check=True)
+    # The close check makes (and closes twice) a second env while this one is open: it runs on TraCI.
+    gym_check(env.unwrapped, skip_render_check=True)
     sb3_check(env, warn=True)
     env.close()
     env.close()
@@ -226,10 +226,8 @@ def test_sumo_driver_runs_100_s_without_failure(make) -> None:
     np.testing.assert_array_equal(driver.predict({"ego": np.zeros((3, 20))})[0], np.zeros((3, 2)))
 
 
-def test_second_instance_and_missing_binary_errors(make) -> None:
-    make()
-    with pytest.raises(SumoInstanceError, match="one simulation per process"):
-        gym.make("edsac/SumoHighway-v0", config=SMALL)
+def test_missing_binary_error(make) -> None:
+    make()  # a second instance runs on TraCI (tests/test_sumo_traci.py); a missing SUMO is a clear error either way
     with pytest.raises(SumoNotFoundError, match="sumo_home"):
         gym.make("edsac/SumoHighway-v0", config={"sumo": {"sumo_home": "/nonexistent/sumo"}})
 
