@@ -30,8 +30,9 @@ Decisions where the paper is silent (also see ``edsac_envs.core.task``):
   ``start_speed_kmh``); the backend fits it into a gap of its lane with the traffic's safe-gap rule (its leader and
   its follower at least IDM's desired gap ``s0 + v T + v dv / (2 sqrt(a b))`` away, the speed lowered in 0.5 m/s
   steps until that holds), so no start is an unavoidable failure;
-* ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): the action is held for the frames in between, the
-  observation and reward are evaluated at policy steps only.
+* ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): ``acc_x_exp`` is held for the frames in between and the
+  steering increment ``dxi`` (rad per policy step) is spread evenly over them; observation and reward are evaluated at
+  policy steps only.
 """
 
 from __future__ import annotations

@@ -134,3 +134,9 @@ def test_warm_up_settles_the_traffic_before_the_episode() -> None:
         env.close()
     assert speeds[20.0] > speeds[0.0] - 1.0  # the slot-grid start is capped by (gap - s0)/T and only speeds up later
     assert speeds[20.0] >= SHORT_RUN_BAND_KMH[0]
+
+
+@pytest.mark.parametrize("key,value", [("vehicles_count", "many"), ("vehicles_count", 2.5), ("vehicles_density", "dense")])
+def test_ill_typed_traffic_amounts_name_the_key(key: str, value: object) -> None:
+    with pytest.raises(ValueError, match=f"traffic.{key}"):
+        gym.make("edsac/Highway-v0", config={"traffic": {key: value}})

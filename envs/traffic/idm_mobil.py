@@ -30,6 +30,7 @@ All randomness comes from the generator given to :meth:`IDMMobilTraffic.reset`.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
@@ -143,9 +144,14 @@ class IDMMobilTraffic(TrafficBackend):
     def vehicle_count(self, road: Road) -> int:
         """Number of simulated vehicles for ``road`` (from the count or the density)."""
         cfg = self.config
-        if cfg["vehicles_count"] is not None:
-            return int(cfg["vehicles_count"])
-        if cfg["vehicles_density"] is None:
+        count, density = cfg["vehicles_count"], cfg["vehicles_density"]
+        if count is not None:
+            if isinstance(count, bool) or not isinstance(count, numbers.Integral):
+                raise ValueError(f"traffic.vehicles_count must be an int or None, got {count!r}")
+            return int(count)
+        if density is not None and (isinstance(density, bool) or not isinstance(density, numbers.Real)):
+            raise ValueError(f"traffic.vehicles_density must be a number (veh/km/lane) or None, got {density!r}")
+        if density is None:
             raise ValueError("traffic.vehicles_count and traffic.vehicles_density are both None: set one of them")
         window_km = (float(cfg["window_behind"]) + float(cfg["window_ahead"])) / 1000.0
         return round(float(cfg["vehicles_density"]) * window_km * road.n_lanes)

@@ -1,0 +1,270 @@
+"""Learning benchmark: does E-DSAC learn to drive on the calibrated ``edsac/Highway-v0``, and how fast?
+
+One process per seed (``run``), evaluated every ``--eval-every`` env steps on ``--eval-episodes`` fixed-seed 500-step
+episodes (deterministic policy, seeds ``EVAL_SEEDS``), next to the IDM + MOBIL reference driver on the same seeds.
+A seed is **competent** at the first evaluation with no failure in all episodes and a mean return at least the
+reference driver's. ``summarize`` turns the run folders into a table (markdown) and a figure.
+
+    python benchmarks/learning.py run --out benchmarks/results/learning/edsac_v1 --seed 0 --steps 100000
+    python benchmarks/learning.py summarize benchmarks/results/learning/edsac_v1
+
+Each run folder ``<out>/seed_<k>/`` holds ``config.json`` (every setting and the command), ``evaluations.jsonl`` (one
+line per evaluation: env steps, wall time, returns, failures, speeds, the critic's traces), ``monitor.csv`` (training
+episodes), ``model.zip`` (latest policy) and ``replay_buffer.pkl`` (for ``--resume``). Rewards are scaled by
+``--reward-scale`` for the critic only; every logged return is in the paper's units.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import edsac_envs  # noqa: F401  (registers the env ids)
+import gymnasium as gym
+import numpy as np
+from edsac_envs.core import VEHICLE_SCALE
+from edsac_envs.drivers import IDMMobilDriver
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_edsac import DSAC, EDSAC
+
+ENV_ID = "edsac/Highway-v0"
+EVAL_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
+EPISODE_STEPS = 500
+
+
+def evaluate(policy: Any, seeds: tuple[int, ...], driver: bool = False) -> dict[str, Any]:
+    """Deterministic 500-step episodes on ``seeds``: return, failure, mean speed (km/h) and length of each.
+
+    :param policy: an SB3 model, or ``None`` with ``driver=True`` for the IDM + MOBIL reference driver
+    :param seeds: env reset seeds
+    :param driver: evaluate the reference driver instead of ``policy``
+    """
+    env = gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS})
+    out: dict[str, list] = {"returns": [], "failures": [], "speed_kmh": [], "lengths": []}
+    try:
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            actor = IDMMobilDriver(env) if driver else policy
+            ret, speeds, failure, steps = 0.0, [], None, 0
+            for steps in range(1, EPISODE_STEPS + 1):  # noqa: B007
+                action, _ = actor.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, info = env.step(action)
+                ret += float(reward)
+                speeds.append(info["speed"])
+                if terminated or truncated:
+                    failure = info["failure"]
+                    break
+            out["returns"].append(ret)
+            out["failures"].append(failure)
+            out["speed_kmh"].append(3.6 * float(np.mean(speeds)))
+            out["lengths"].append(steps)
+    finally:
+        env.close()
+    return out
+
+
+class FixedSeedEval(BaseCallback):
+    """Evaluate every ``every`` env steps on fixed seeds, save the model, log one JSON line, print progress.
+
+    :param out: the run folder
+    :param every: evaluation period (env steps)
+    :param seeds: evaluation seeds
+    :param total: the run's total env steps (for the ETA)
+    :param buffer_every: save the replay buffer every this many env steps (for ``--resume``)
+    """
+
+    def __init__(self, out: Path, every: int, seeds: tuple[int, ...], total: int, buffer_every: int = 25_000) -> None:
+        super().__init__()
+        self.out, self.every, self.seeds, self.total, self.buffer_every = out, every, seeds, total, buffer_every
+        self.t0 = time.time()
+        self.wall0 = 0.0
+
+    def _on_training_start(self) -> None:
+        self.start_steps = self.model.num_timesteps
+        log = self.out / "evaluations.jsonl"
+        if log.exists():  # resumed: keep counting wall time from the last record
+            lines = log.read_text().splitlines()
+            if lines:
+                self.wall0 = float(json.loads(lines[-1])["wall_s"])
+
+    def _on_step(self) -> bool:
+        n = self.model.num_timesteps
+        if n % self.every == 0:
+            self.record(n)
+        if n % self.buffer_every == 0:
+            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
+        return True
+
+    def record(self, n: int) -> None:
+        """Evaluate now and append the record (env steps ``n``)."""
+        res = evaluate(self.model, self.seeds)
+        logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
+        rec = {"steps": n, "wall_s": self.wall0 + time.time() - self.t0, **res, "train": logged,
+               "updates": int(getattr(self.model, "_n_updates", 0))}
+        with open(self.out / "evaluations.jsonl", "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+        self.model.save(self.out / "model.zip")
+        done = (n - self.start_steps) / max(self.total - self.start_steps, 1)
+        eta = (time.time() - self.t0) * (1.0 - done) / max(done, 1e-9)
+        fails = sum(f is not None for f in res["failures"])
+        print(f"[{self.out.name}] {n} steps  eval return {np.mean(res['returns']):9.0f}  failures {fails}/{len(self.seeds)}  "
+              f"speed {np.mean(res['speed_kmh']):5.1f} km/h  wall {rec['wall_s'] / 60:5.1f} min  ETA {eta / 60:5.1f} min",
+              flush=True)
+
+
+def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
+    """The learner of this run (E-DSAC, E-DSAC (M = 6) or DSAC on the fixed-permutation state)."""
+    common = dict(
+        variant=args.variant, seed=args.seed, verbose=0, reward_scale=args.reward_scale, learning_starts=args.learning_starts,
+        batch_size=args.batch_size, train_freq=args.train_freq, gradient_steps=args.gradient_steps, tau=args.tau,
+        buffer_size=args.steps + 1,
+    )
+    if args.lr == "table2":
+        rates = dict(learning_rate="cos_8e-5_4e-5", critic_learning_rate="cos_8e-5_4e-5", actor_learning_rate="cos_5e-5_4e-5",
+                     ent_coef_learning_rate="cos_1e-4_4e-5")
+    else:
+        lr = float(args.lr)
+        rates = dict(learning_rate=lr, critic_learning_rate=lr, actor_learning_rate=lr, ent_coef_learning_rate=lr)
+    if args.algo == "edsac":
+        return EDSAC("MultiInputPolicy", env, **common, **rates)
+    if args.algo == "edsac_m6":
+        m6 = dict(features_extractor_kwargs=dict(nearest_k=6, row_scale=VEHICLE_SCALE.tolist()))
+        return EDSAC("MultiInputPolicy", env, policy_kwargs=m6, **common, **rates)
+    from torch import nn
+
+    from sb3_edsac.encoders import FixedPermutationExtractor
+
+    kwargs = dict(net_arch=[128] * 5, activation_fn=nn.GELU, features_extractor_class=FixedPermutationExtractor,
+                  features_extractor_kwargs=dict(k=6, row_scale=VEHICLE_SCALE.tolist()))
+    return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common, **rates)
+
+
+def run(args: argparse.Namespace) -> None:
+    out = Path(args.out) / f"seed_{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = {k: v for k, v in vars(args).items() if k != "func"}
+    cfg["command"] = shlex.join([sys.executable.split("/")[-1], *sys.argv])
+    cfg["torch_threads"] = int(__import__("torch").get_num_threads())
+    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    ref = Path(args.out) / "reference.json"
+    if not ref.exists():
+        ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))
+    env = Monitor(gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS}), str(out / "monitor.csv"),
+                  override_existing=not args.resume)
+    if args.resume and (out / "model.zip").exists():
+        cls = DSAC if args.algo == "dsac" else EDSAC
+        model = cls.load(out / "model.zip", env=env)
+        if (out / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(out / "replay_buffer.pkl")
+        reset = False
+    else:
+        (out / "evaluations.jsonl").unlink(missing_ok=True)
+        model = make_model(args, env)
+        reset = True
+    callback = FixedSeedEval(out, args.eval_every, EVAL_SEEDS, args.steps)
+    model.learn(total_timesteps=args.steps - (0 if reset else model.num_timesteps), callback=callback,
+                reset_num_timesteps=reset)
+    model.save(out / "model.zip")
+    model.save_replay_buffer(out / "replay_buffer.pkl")
+
+
+# ---------------------------------------------------------------------------------------------------- summary
+def load_runs(folder: Path) -> tuple[dict[str, Any], dict[int, list[dict[str, Any]]]]:
+    """The reference driver's evaluation and each seed's evaluation records."""
+    ref = json.loads((folder / "reference.json").read_text())
+    runs = {}
+    for d in sorted(folder.glob("seed_*")):
+        log = d / "evaluations.jsonl"
+        if log.exists():
+            runs[int(d.name.split("_")[1])] = [json.loads(line) for line in log.read_text().splitlines() if line]
+    return ref, runs
+
+
+def competence(records: list[dict[str, Any]], ref_return: float) -> dict[str, Any] | None:
+    """The first record with no failure and a mean return >= the reference driver's (or ``None``)."""
+    for rec in records:
+        if all(f is None for f in rec["failures"]) and float(np.mean(rec["returns"])) >= ref_return:
+            return rec
+    return None
+
+
+def summarize(args: argparse.Namespace) -> None:
+    folder = Path(args.folder)
+    ref, runs = load_runs(folder)
+    ref_ret = float(np.mean(ref["returns"]))
+    lines = [f"Reference IDM + MOBIL driver on seeds {list(EVAL_SEEDS)}: return {ref_ret:.0f} "
+             f"+- {np.std(ref['returns']):.0f}, "
+             f"speed {np.mean(ref['speed_kmh']):.1f} km/h, failures {sum(f is not None for f in ref['failures'])}/5", "",
+             "| seed | env steps | competent at (env steps / wall min) | final return | final failures | final speed km/h | "
+             "best return (steps) |", "|---|---|---|---|---|---|---|"]
+    for seed, recs in runs.items():
+        last = recs[-1]
+        comp = competence(recs, ref_ret)
+        best = max(recs, key=lambda r: np.mean(r["returns"]))
+        comp_s = f"{comp['steps']} / {comp['wall_s'] / 60:.0f}" if comp else "not reached"
+        lines.append(f"| {seed} | {last['steps']} | {comp_s} | {np.mean(last['returns']):.0f} | "
+                     f"{sum(f is not None for f in last['failures'])}/5 | {np.mean(last['speed_kmh']):.1f} | "
+                     f"{np.mean(best['returns']):.0f} ({best['steps']}) |")
+    text = "\n".join(lines)
+    print(text)
+    (folder / "summary.md").write_text(text + "\n")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for seed, recs in runs.items():
+        steps = [r["steps"] for r in recs]
+        axes[0].plot(steps, [np.mean(r["returns"]) for r in recs], marker=".", label=f"seed {seed}")
+        axes[1].plot(steps, [sum(f is not None for f in r["failures"]) for r in recs], marker=".")
+        axes[2].plot(steps, [np.mean(r["speed_kmh"]) for r in recs], marker=".")
+    axes[0].axhline(ref_ret, color="k", ls="--", label="IDM + MOBIL")
+    axes[2].axhline(np.mean(ref["speed_kmh"]), color="k", ls="--")
+    for ax, title in zip(axes, ("eval return (5 x 500 steps, mean)", "failures (of 5)", "mean speed (km/h)"), strict=True):
+        ax.set_title(title)
+        ax.set_xlabel("env steps")
+    axes[0].legend()
+    fig.suptitle(folder.name)
+    fig.tight_layout()
+    fig.savefig(folder / "learning_curves.png", dpi=90)
+    print(f"wrote {folder / 'summary.md'} and {folder / 'learning_curves.png'}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(required=True)
+    r = sub.add_parser("run", help="train one seed with periodic fixed-seed evaluation")
+    r.add_argument("--out", required=True, help="study folder (one seed_<k>/ per seed)")
+    r.add_argument("--algo", choices=["edsac", "edsac_m6", "dsac"], default="edsac")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--steps", type=int, default=100_000, help="env steps")
+    r.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
+    r.add_argument("--variant", choices=["v1", "t"], default="v1")
+    r.add_argument("--reward-scale", type=float, default=0.01)
+    r.add_argument("--learning-starts", type=int, default=2_000)
+    r.add_argument("--train-freq", type=int, default=4, help="env steps per training round")
+    r.add_argument("--gradient-steps", type=int, default=1, help="gradient steps per training round")
+    r.add_argument("--batch-size", type=int, default=256)
+    r.add_argument("--tau", type=float, default=0.005)
+    r.add_argument("--lr", default="3e-4", help="constant rate of every optimizer, or 'table2' (cosine, the paper's)")
+    r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
+    r.set_defaults(func=run)
+    s = sub.add_parser("summarize", help="table + figure of a study folder")
+    s.add_argument("folder")
+    s.set_defaults(func=summarize)
+    args = ap.parse_args(argv)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
