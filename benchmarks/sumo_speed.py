@@ -26,6 +26,13 @@ task core (bicycle model, Frenet projection, sensors, observation, reward, failu
 wrappers, i.e. the same code ``edsac/Highway-v0`` runs. Usage::
 
     OMP_NUM_THREADS=1 python benchmarks/sumo_speed.py --steps 2000 --vehicles 50 100 --json out.json
+
+With ``--traci`` the script measures only the in-process fallback instead: two ``edsac/SumoHighway-v0`` envs in one
+process, the first on libsumo, the second on TraCI (a ``sumo`` subprocess), same config, seeds and actions, stepped in
+interleaved blocks of ``--steps`` (libsumo, TraCI, libsumo, ...; ``--repeats`` each, best block reported). Wall-clock
+time here: the TraCI env's SUMO runs in another process, which process CPU time would miss. Resets are timed apart::
+
+    OMP_NUM_THREADS=1 python benchmarks/sumo_speed.py --traci --steps 1000 --repeats 3 --vehicles 50
 """
 
 from __future__ import annotations
@@ -229,6 +236,55 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
     return res, env
 
 
+def traci_vs_libsumo(config: dict, steps: int, seed: int, repeats: int) -> dict[str, Any]:
+    """Env steps/s of the libsumo env and of the TraCI env of one process, interleaved blocks, best of ``repeats``.
+
+    Both envs get the same seeds and the same small random actions, so they simulate the same episodes (a block's
+    first observation is compared as a check, ``same_episodes``); episodes reset on failure, resets timed apart.
+
+    :param config: env config of both envs
+    :param steps: env steps per block
+    :param seed: seed of the first block's reset and of the actions (block ``k`` resets with ``seed + k``)
+    :param repeats: blocks per env
+    """
+    import edsac_envs  # noqa: F401  (registers the ids)
+    import gymnasium as gym
+
+    envs = {"libsumo": gym.make("edsac/SumoHighway-v0", config=config)}
+    envs["traci"] = gym.make("edsac/SumoHighway-v0", config=config)
+    try:
+        apis = {name: env.unwrapped.session.api for name, env in envs.items()}
+        assert apis == {"libsumo": "libsumo", "traci": "traci"}, apis
+        rng = np.random.default_rng(seed)
+        scale = np.array([0.02, 0.5], dtype=np.float32)
+        blocks: dict[str, list[dict[str, float]]] = {name: [] for name in envs}
+        same = True
+        for k in range(repeats):
+            actions = [(rng.uniform(-1.0, 1.0, size=2) * scale).astype(np.float32) for _ in range(steps)]
+            first: dict[str, Any] = {}
+            for name, env in envs.items():
+                first[name], _ = env.reset(seed=seed + k)
+                resets, reset_s = 0, 0.0
+                w0 = time.perf_counter()
+                for a in actions:
+                    _, _, term, trunc, _ = env.step(a)
+                    if term or trunc:
+                        t0 = time.perf_counter()
+                        env.reset()
+                        reset_s += time.perf_counter() - t0
+                        resets += 1
+                step_s = time.perf_counter() - w0 - reset_s
+                blocks[name].append({"steps_per_s": steps / step_s, "ms_per_step": 1e3 * step_s / steps,
+                                     "resets": resets, "reset_ms": 1e3 * reset_s / max(resets, 1)})
+            same &= all(np.array_equal(first["libsumo"][key], first["traci"][key]) for key in first["libsumo"])
+    finally:
+        for env in envs.values():
+            env.close()
+    best = {name: max(b, key=lambda r: r["steps_per_s"]) for name, b in blocks.items()}
+    return {"steps_per_block": steps, "repeats": repeats, "blocks": blocks, "best": best, "same_episodes": bool(same),
+            "traci_vs_libsumo": best["traci"]["steps_per_s"] / best["libsumo"]["steps_per_s"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
@@ -237,11 +293,13 @@ def main() -> None:
     ap.add_argument("--config", type=str, default="{}", help="JSON config overrides shared by both envs")
     ap.add_argument("--sumo-config", type=str, default="{}", help="JSON overrides of the SUMO env's sumo section")
     ap.add_argument("--json", type=str, default=None, help="write the results here")
+    ap.add_argument("--traci", action="store_true", help="only measure the libsumo env vs the TraCI env of one process")
+    ap.add_argument("--repeats", type=int, default=3, help="--traci: interleaved blocks per env (best reported)")
     args = ap.parse_args()
     out: dict[str, Any] = {
         "command": "python benchmarks/sumo_speed.py " + " ".join(
-            f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
-            for k, v in vars(args).items() if v is not None and k != "json"),
+            f"--{k.replace('_', '-')}" + ("" if v is True else f" {' '.join(map(str, v)) if isinstance(v, list) else v}")
+            for k, v in vars(args).items() if v is not None and v is not False and k != "json"),
         "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}, "
                    f"load avg at start {os.getloadavg()[0]:.2f}",
         "runs": [],
@@ -250,6 +308,9 @@ def main() -> None:
         shared = json.loads(args.config)
         shared.setdefault("traffic", {})["vehicles_count"] = n
         sumo_cfg = {**shared, "sumo": json.loads(args.sumo_config)}
+        if args.traci:
+            out["runs"].append({"vehicles": n, **traci_vs_libsumo(sumo_cfg, args.steps, args.seed, args.repeats)})
+            continue
         sumo_res, env = env_loop("edsac/SumoHighway-v0", sumo_cfg, args.steps, args.seed)
         episodes = sumo_res.pop("episodes")
         bare = bare_loop(env.unwrapped, args.steps, args.seed, max(1, round(args.steps / (sumo_res["resets"] + 1))))
