@@ -28,10 +28,15 @@ Traffic: drawn at reset exactly as the numpy backend draws it (same RNG stream, 
 vehicles, ego and road as ``edsac/Highway-v0``), then simulated by SUMO in the same window, recycled; SUMO's
 ``--seed`` comes from the env's RNG, so a seed fixes the whole episode.
 
-libsumo runs **one simulation per process**: a second ``SumoHighwayEnv`` in a process raises
-:class:`~edsac_envs.traffic.sumo_session.SumoInstanceError` (close the first, or use ``AsyncVectorEnv`` /
-``SubprocVecEnv``; ``SyncVectorEnv`` / ``DummyVecEnv`` with several SUMO envs cannot work). The simulation starts in
-the constructor (highway-env's ``AbstractEnv`` resets there) and is reloaded, not restarted, at every reset.
+libsumo runs **one simulation per process**: the first ``SumoHighwayEnv`` of a process takes it, every further one
+opened while it is held runs its own ``sumo`` subprocess through TraCI (``env.unwrapped.session.api`` says which),
+with the same network, options and seed, so the same episode. A training env plus an ``EvalCallback`` env, a
+notebook's second env or ``SyncVectorEnv`` / ``DummyVecEnv`` with several SUMO envs therefore work in one process;
+TraCI's socket round trips cost speed (0.76x libsumo's env steps/s at 50 vehicles, 0.58x at 100, BENCHMARKS.md), so
+for several envs that all train ``AsyncVectorEnv`` / ``SubprocVecEnv`` (libsumo in each worker) stay faster. Once
+the libsumo env is closed, the next env opened takes libsumo; closing a TraCI env (or dropping it) ends its ``sumo``.
+The simulation starts in the constructor (highway-env's ``AbstractEnv`` resets there) and is reloaded, not
+restarted, at every reset.
 
 Faults: a SUMO error (libsumo exception, teleport, lost ego) ends the episode with ``truncated=True``, reward 0,
 the last valid observation and ``info["failure"] = "simulator_error"``; the next ``reset`` restarts SUMO. Collisions
@@ -245,7 +250,7 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         return obs, reward, terminated, truncated, info
 
     def close(self) -> None:
-        """Close SUMO (the libsumo simulation of this process) and the renderer."""
+        """Close SUMO (this process's libsumo simulation, or this env's TraCI ``sumo`` process) and the renderer."""
         if self._sumo_backend is not None:
             self._sumo_backend.close()
         if self.session is not None:

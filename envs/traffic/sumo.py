@@ -89,7 +89,7 @@ def _nav_angle(heading: float) -> float:
 class SumoTraffic(TrafficBackend):
     """Traffic simulated by SUMO in a window around the ego (see the module docstring).
 
-    :param session: the libsumo session (one per process)
+    :param session: the SUMO session (libsumo, or TraCI for further simulations of the process)
     :param network: the built network, types (``VEHICLE_TYPES`` order) and routes
     :param traffic_config: the env's ``traffic`` section (``vehicles_count`` / ``vehicles_density``, ``window_behind``,
         ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``warmup_time``, ...), as for the numpy backend
