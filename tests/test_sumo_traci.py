@@ -81,7 +81,7 @@ def _lockstep(a: gym.Env, b: gym.Env, seed: int, n: int, policy: Callable[[dict,
 
 
 def test_second_env_runs_on_traci_and_gives_the_same_episode(make) -> None:
-    a, b = make(), make()  # the old code raised SumoInstanceError here
+    a, b = make(), make()  # libsumo holds one simulation per process: the second env runs on TraCI
     assert (_api(a), _api(b)) == ("libsumo", "traci")
     _sumo_process(b)
 
@@ -139,6 +139,20 @@ def test_closing_hands_libsumo_on_and_reaps_sumo(make) -> None:
     del e
     gc.collect()
     assert _gone(pid)
+
+
+def test_sync_vector_env_of_two_sumo_envs() -> None:
+    venv = gym.vector.SyncVectorEnv([lambda: gym.make("edsac/SumoHighway-v0", config=SMALL)] * 2)
+    try:
+        assert [env.unwrapped.session.api for env in venv.envs] == ["libsumo", "traci"]
+        obs, _ = venv.reset(seed=[5, 5])
+        for _ in range(5):
+            np.testing.assert_allclose(obs["vehicles"][0], obs["vehicles"][1], rtol=0.0, atol=1e-5)
+            obs, _, _, _, info = venv.step(np.zeros((2, 2), dtype=np.float32))
+            assert list(info["failure"]) == [None, None]
+    finally:
+        venv.close()
+    assert not SumoSession.active_in_process()
 
 
 def test_train_env_and_eval_callback_env_in_one_process(tmp_path) -> None:
