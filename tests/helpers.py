@@ -38,3 +38,28 @@ class TargetDictEnv(gym.Env):
         self._t += 1
         self._obs = self._draw()
         return self._obs, reward, False, self._t >= 20, {}
+
+
+class ConstantRewardBandit(gym.Env):
+    """One-step episodes with a known value: every step pays ``reward`` and terminates.
+
+    Observations are U(-1, 1)^3 from the env's seeded generator, actions lie in [-1, 1]^2. The soft return of any
+    state-action pair is therefore exactly ``reward`` (no bootstrapping after a terminal step).
+
+    :param reward: the constant reward of every step (reward units)
+    """
+
+    def __init__(self, reward: float = 2.0) -> None:
+        self.observation_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.reward = float(reward)
+
+    def _draw(self) -> np.ndarray:
+        return self.np_random.uniform(-1, 1, 3).astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        return self._draw(), {}
+
+    def step(self, action):
+        return self._draw(), self.reward, True, False, {}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
-from helpers import TargetDictEnv
+from helpers import ConstantRewardBandit, TargetDictEnv
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_edsac import DSAC
@@ -56,6 +56,21 @@ def test_model_round_trip_is_exact(tmp_path, variant, ent_coef):
         assert float(loaded.ent_coef_tensor) == pytest.approx(0.05)
     # the aliases point into the loaded policy (no stale copies)
     assert loaded.actor is loaded.policy.actor and loaded.critic_target is loaded.policy.critic_target
+
+
+def test_reward_scale_survives_save_load(tmp_path):
+    """The loaded model keeps scaling what it stores (its buffer starts empty: rewards added after loading)."""
+    reward, scale = 2.0, 0.1
+    env = ConstantRewardBandit(reward)
+    model = DSAC("MlpPolicy", env, reward_scale=scale, learning_starts=10, policy_kwargs=SMALL, seed=0)
+    model.learn(20)
+    model.save(tmp_path / "model.zip")
+    loaded = DSAC.load(tmp_path / "model.zip", env=ConstantRewardBandit(reward))
+    assert loaded.reward_scale == scale
+    loaded.learn(15)
+    assert loaded.replay_buffer.size() == 15
+    np.testing.assert_array_equal(loaded.replay_buffer.rewards[:15], np.float32(scale) * np.float32(reward))
+    assert [ep["r"] for ep in loaded.ep_info_buffer] == [reward] * 15
 
 
 def test_policy_only_save(tmp_path):

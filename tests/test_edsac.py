@@ -30,6 +30,7 @@ def test_defaults_follow_table_ii():
     model = EDSAC("MultiInputPolicy", _env())
     assert model.variant == "v1" and model.batch_size == 256 and model.gamma == 0.99
     assert model.tau == 0.001 and model.policy_delay == 2 and model.target_entropy == -2.0
+    assert model.reward_scale == 1.0  # Table II has none; the zoo configs set the driving task's
     assert isinstance(model.policy, EDSACPolicy) and model.policy.share_features_extractor
     assert isinstance(model.critic.features_extractor, ESCExtractor)
     assert model.critic.features_extractor is model.actor.features_extractor
@@ -46,6 +47,17 @@ def test_defaults_follow_table_ii():
     actor_ids = {id(p) for g in model.actor.optimizer.param_groups for p in g["params"]}
     critic_groups = {g["name"]: {id(p) for p in g["params"]} for g in model.critic.optimizer.param_groups}
     assert not encoder_ids & actor_ids and critic_groups["encoder"] == encoder_ids
+
+
+def test_reward_scale_scales_the_stored_rewards_not_the_returns():
+    """Each 10-step episode's stored rewards sum to reward_scale times its Monitor return."""
+    scale = 0.05
+    model = EDSAC("MultiInputPolicy", _env(), reward_scale=scale, learning_starts=50, policy_kwargs=SMALL, seed=0)
+    model.learn(50)
+    stored = model.replay_buffer.rewards[:50, 0].reshape(5, 10).sum(axis=1)
+    returns = np.array([ep["r"] for ep in model.ep_info_buffer])
+    assert len(returns) == 5 and np.all(returns < 0)
+    np.testing.assert_allclose(stored, scale * returns, rtol=1e-5, atol=1e-6)
 
 
 def test_mlp_policy_is_refused():

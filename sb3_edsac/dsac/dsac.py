@@ -29,6 +29,7 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
+from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
 
 SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
@@ -90,7 +91,7 @@ def _parse_auto_ent_coef(value: str) -> float:
     return init
 
 
-class DSAC(OffPolicyAlgorithm):
+class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
     """Distributional Soft Actor-Critic, variants DSAC-v1 (``variant="v1"``) and DSAC-T (``variant="t"``).
 
     The critic learns a Gaussian soft-return distribution ``N(mu, sigma^2)`` (DSAC eq. 8). Each gradient step:
@@ -108,6 +109,10 @@ class DSAC(OffPolicyAlgorithm):
        ``dL/dsigma = -(sigma_bar^2 + eps)((mu - y_b)^2 - sigma^2) / (sigma^3 + eps)``.
     4. Every ``policy_delay`` critic updates: actor loss ``mean[alpha log pi(a|s) - min_i mu_i(s, a)]``, entropy
        coefficient loss ``-log alpha (sg(log pi) + target_entropy)``, Polyak update of the target critic and actor.
+
+    ``r`` is the reward as stored in the replay buffer, ``reward_scale`` times the env's reward, so ``mu``, ``sigma``,
+    ``b`` and the logged ``train/`` values are in scaled reward units, while the episode returns (``Monitor``,
+    ``rollout/ep_rew_mean``, evaluations) stay in the env's units.
 
     ``train/critic_loss`` is always the true Gaussian NLL of the sampled target under the current critic (the DSAC-T
     surrogate's value is not an NLL); the optimised objective is ``train/critic_objective``.
@@ -147,6 +152,8 @@ class DSAC(OffPolicyAlgorithm):
     :param sample_clip: clip of the standard-normal draw of the sampled target (v1: 2, DSAC-T: 3)
     :param grad_scaling: DSAC-T's variance-based critic gradient adjustment (else the v1 NLL loss)
     :param grad_eps: epsilon of the gradient adjustment (0.1)
+    :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer, so the
+        critic learns ``reward_scale * r`` (the DSAC authors use 0.2 with b = 10); the returns logged stay unscaled
     :param use_sde: not supported (raises): gSDE noise would have to be shared with the target policy
     :param stats_window_size: window size of the rollout logging (episodes)
     :param tensorboard_log: tensorboard log folder (None: no tensorboard)
@@ -177,6 +184,7 @@ class DSAC(OffPolicyAlgorithm):
     grad_eps: float
     policy_delay: int
     tau_b: float
+    reward_scale: float
 
     def __init__(
         self,
@@ -210,6 +218,7 @@ class DSAC(OffPolicyAlgorithm):
         sample_clip: float | None = None,
         grad_scaling: bool | None = None,
         grad_eps: float | None = None,
+        reward_scale: float = 1.0,
         use_sde: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -226,6 +235,7 @@ class DSAC(OffPolicyAlgorithm):
                 "use_sde=True: DSAC does not support gSDE (the target policy would need the online policy's noise "
                 "matrix); use action_noise or the default Gaussian exploration"
             )
+        reward_scale = check_reward_scale(reward_scale)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -259,6 +269,7 @@ class DSAC(OffPolicyAlgorithm):
             support_multi_env=True,
         )
         self.variant = variant
+        self.reward_scale = reward_scale
 
         def pick(name: str, value: Any) -> Any:
             return preset[name] if value is None else value

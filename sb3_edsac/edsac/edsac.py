@@ -31,8 +31,8 @@ class EDSAC(DSAC):
     ``DSAC("MultiInputPolicy", env, variant="v1", policy_kwargs=dict(features_extractor_class=FixedPermutationExtractor))``.
 
     Only the defaults that differ from :class:`~sb3_edsac.dsac.DSAC` are listed; every other DSAC keyword
-    (``buffer_size``, ``train_freq``, ``ent_coef``, ``td_bound``, ``policy_kwargs``, ``seed``, ...) is accepted
-    unchanged and documented there.
+    (``buffer_size``, ``train_freq``, ``ent_coef``, ``td_bound``, ``reward_scale``, ``policy_kwargs``, ``seed``, ...) is
+    accepted unchanged and documented there.
 
     :param policy: ``"MultiInputPolicy"`` (:class:`~sb3_edsac.edsac.policies.EDSACPolicy`) or a policy class
     :param env: the environment to learn from (if registered in Gym, can be str)
