@@ -395,6 +395,16 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
             return self.td_bound_coef * self.critic.sigma_bar  # (n_critics,), DSAC-T: b_i = 3 sigma_bar_i
         return float(self.td_bound)
 
+    def _target_noise(self, like: th.Tensor) -> th.Tensor:
+        """The unclipped standard-normal draw ``z`` of the sampled target (dimensionless), shaped like ``like``.
+
+        A method of its own so that tests can substitute a known draw.
+
+        :param like: tensor whose shape, dtype and device the draw takes, ``(batch, 1)``
+        :return: ``N(0, 1)`` samples
+        """
+        return th.randn_like(like)
+
     @th.no_grad()
     def _targets(
         self, data: ReplayBufferSamples | DictReplayBufferSamples, ent_coef: th.Tensor
@@ -410,7 +420,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         idx = th.argmin(mu_next, dim=1, keepdim=True)  # the critic with the smaller mean, per sample (DSAC-T)
         mu_sel = mu_next.gather(1, idx)
         sigma_sel = sigma_next.gather(1, idx)
-        z = th.randn_like(mu_sel).clamp_(-self.sample_clip, self.sample_clip)
+        z = self._target_noise(mu_sel).clamp(-self.sample_clip, self.sample_clip)  # clipped N(0, 1) draw
         soft = -ent_coef * next_log_prob.reshape(-1, 1)
         not_done = (1.0 - data.dones) * discounts
         y_z = data.rewards + not_done * (mu_sel + z * sigma_sel + soft)
