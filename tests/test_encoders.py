@@ -218,17 +218,36 @@ def test_fixed_permutation_on_scaled_rows_sorts_in_metres_and_fills_in_observati
         FixedPermutationExtractor(space, row_scale=[1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
 
 
-def test_zoo_dsac_config_uses_the_envs_observation_divisors():
-    """The paper's DSAC baseline must read the rows with the env's own scales (the fact lives in edsac_envs)."""
+@pytest.mark.parametrize("algo", ["dsac", "edsac_m6"])
+def test_zoo_nearest_k_configs_use_the_envs_observation_divisors(algo: str):
+    """The DSAC baseline and E-DSAC (M = 6) rank rows with the env's own scales (the fact lives in edsac_envs)."""
     import pathlib
 
     import yaml
     from edsac_envs.core import VEHICLE_SCALE
 
-    text = (pathlib.Path(__file__).parents[1] / "zoo_configs" / "dsac.yml").read_text()
+    text = (pathlib.Path(__file__).parents[1] / "zoo_configs" / f"{algo}.yml").read_text()
     cfg = yaml.safe_load(text)["edsac/Highway-v0"]
     kwargs = eval(cfg["policy_kwargs"], {"nn": nn, "get_class_by_name": lambda name: name})  # noqa: S307 - our own file
     np.testing.assert_allclose(kwargs["features_extractor_kwargs"]["row_scale"], VEHICLE_SCALE)
+
+
+def test_esc_nearest_k_ranks_scaled_rows_in_metres():
+    """E-DSAC (M = 1) on scaled rows keeps the car nearest in metres, not the one nearest in observation units."""
+    from edsac_envs.core import VEHICLE_SCALE
+
+    space = set_space(n_max=3, d1=6, d2=1)
+    scale = th.as_tensor(VEHICLE_SCALE)
+    phys = th.tensor([[[30.0, 0.0, 0.0, 0.0, 4.5, 1.8], [5.0, 3.75, 0.0, 0.0, 4.5, 1.8], [0.0] * 6]])
+    obs = {"vehicles": phys / scale, "mask": th.tensor([[1.0, 1.0, 0.0]]), "ego": th.zeros(1, 1)}
+    th.manual_seed(0)
+    esc = ESCExtractor(space, nearest_k=1, row_scale=VEHICLE_SCALE)
+    with th.no_grad():
+        out = esc(obs)[0, :-1]
+        assert th.allclose(out, esc.h(obs["vehicles"][0, 1]))  # the 6.2 m neighbour, not the 30 m leader
+        th.manual_seed(0)
+        raw = ESCExtractor(space, nearest_k=1)(obs)[0, :-1]
+    assert th.allclose(raw, esc.h(obs["vehicles"][0, 0]))  # without the divisors the raw-unit order wins
 
 
 def test_injectivity_warning_fires_once_per_configuration():

@@ -1,5 +1,6 @@
 # E-DSAC (M = 6): the paper's six nearest vehicles through the ESC encoder (arXiv 2109.05540, Sec. V).
-# Identical to zoo_configs/edsac.yml except features_extractor_kwargs.nearest_k = 6; a separate zoo key so runs
+# Identical to zoo_configs/edsac.yml except features_extractor_kwargs.nearest_k = 6 (ranked in metres: row_scale =
+# edsac_envs.core.VEHICLE_SCALE, checked by a test); a separate zoo key so runs
 # land in logs/edsac_m6/ and get their own curve. Table II values as in edsac.yml.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
@@ -20,6 +21,6 @@ edsac/Highway-v0: &highway
   target_entropy: -2.0
   policy_kwargs: "dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU,
     features_extractor_kwargs=dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, pooling='sum',
-    nearest_k=6))"
+    nearest_k=6, row_scale=[50.0, 3.75, 10.0, 0.1, 10.0, 2.5]))"
 
 edsac/SumoHighway-v0: *highway

@@ -13,7 +13,14 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_edsac.encoders.sets import canonical_order, check_distance_columns, check_set_space, gather_rows, real_mask
+from sb3_edsac.encoders.sets import (
+    canonical_order,
+    check_distance_columns,
+    check_row_scale,
+    check_set_space,
+    gather_rows,
+    real_mask,
+)
 
 __all__ = ["ESCExtractor", "InjectivityWarning", "feature_net"]
 
@@ -76,7 +83,9 @@ class ESCExtractor(BaseFeaturesExtractor):
     :param activation_fn: hidden activation of h (paper: GELU)
     :param pooling: ``"sum"`` (paper), ``"mean"`` or ``"max"``
     :param nearest_k: encode only the k nearest real rows (None: all rows)
-    :param distance_columns: the two row columns (m) the distance for ``nearest_k`` is computed over
+    :param distance_columns: the two row columns the distance for ``nearest_k`` is computed over
+    :param row_scale: the ``d1`` divisors the observation applied to each row column (``edsac_envs``:
+        ``VEHICLE_SCALE``), so ``nearest_k`` ranks by metres; None: the rows are physical
     :param vehicles_key: observation key of the rows
     :param mask_key: observation key of the mask
     :param ego_key: observation key of the ego/road vector
@@ -89,6 +98,7 @@ class ESCExtractor(BaseFeaturesExtractor):
     pooling: str
     nearest_k: int | None
     distance_columns: tuple[int, int]
+    distance_scale: tuple[float, float]
     vehicles_key: str
     mask_key: str
     ego_key: str
@@ -103,6 +113,7 @@ class ESCExtractor(BaseFeaturesExtractor):
         pooling: str = "sum",
         nearest_k: int | None = None,
         distance_columns: Sequence[int] = (0, 1),
+        row_scale: Sequence[float] | None = None,
         vehicles_key: str = "vehicles",
         mask_key: str = "mask",
         ego_key: str = "ego",
@@ -124,6 +135,9 @@ class ESCExtractor(BaseFeaturesExtractor):
         self.pooling = pooling
         self.nearest_k = None if nearest_k is None else int(nearest_k)
         self.distance_columns = check_distance_columns(distance_columns, info.d1)
+        scale = check_row_scale(row_scale, info.d1)
+        # nearest_k ranks by metres: the env may scale D_long and D_lat differently (edsac_envs: 50 m and 3.75 m).
+        self.distance_scale = (float(scale[self.distance_columns[0]]), float(scale[self.distance_columns[1]]))
         self.vehicles_key, self.mask_key, self.ego_key = vehicles_key, mask_key, ego_key
         self.h = feature_net(info.d1, encoding_dim, net_arch, activation_fn)
 
@@ -151,7 +165,7 @@ class ESCExtractor(BaseFeaturesExtractor):
         rows = th.where(real.unsqueeze(-1), observations[self.vehicles_key], 0.0)
         if self.nearest_k is not None:
             k = min(self.nearest_k, self.n_max)
-            idx = canonical_order(rows, real, self.distance_columns)[:, :k]  # E-DSAC (M = k): the k nearest
+            idx = canonical_order(rows, real, self.distance_columns, self.distance_scale)[:, :k]  # E-DSAC (M = k)
             rows, real = gather_rows(rows, idx), real.gather(1, idx)
         # h(x; phi) on the real rows only, all of them in one batched call: padded rows cost nothing, so the
         # encoder's cost follows the number of observed vehicles, not N_max.

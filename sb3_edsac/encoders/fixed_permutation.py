@@ -12,9 +12,16 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from sb3_edsac.encoders.sets import canonical_order, check_distance_columns, check_set_space, gather_rows, real_mask
+from sb3_edsac.encoders.sets import (
+    canonical_order,
+    check_distance_columns,
+    check_row_scale,
+    check_set_space,
+    gather_rows,
+    real_mask,
+)
 
-__all__ = ["DEFAULT_VIRTUAL_DISTANCE", "FixedPermutationExtractor", "check_row_scale", "default_virtual_vehicle"]
+__all__ = ["DEFAULT_VIRTUAL_DISTANCE", "FixedPermutationExtractor", "default_virtual_vehicle"]
 
 # Where the default virtual vehicle sits (m, along distance_columns[0] = D_long): the paper's farthest perception
 # range (camera, 100 m ahead), so it is never closer than a real, observed vehicle.
@@ -37,21 +44,6 @@ def default_virtual_vehicle(d1: int, distance_columns: Sequence[int] = (0, 1)) -
     row = np.zeros(d1, dtype=np.float32)
     row[int(distance_columns[0])] = DEFAULT_VIRTUAL_DISTANCE
     return row
-
-
-def check_row_scale(row_scale: Sequence[float] | np.ndarray | None, d1: int) -> np.ndarray:
-    """The per-column divisors an env applied to the rows (``None`` = physical rows: all ones), validated.
-
-    :param row_scale: ``d1`` positive finite divisors (units of each column, e.g. m, m, m/s, rad, m, m)
-    :param d1: features per row
-    :raises ValueError: wrong length, non-finite or non-positive entries
-    """
-    if row_scale is None:
-        return np.ones(d1, dtype=np.float32)
-    scale = np.asarray(row_scale, dtype=np.float32)
-    if scale.shape != (d1,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-        raise ValueError(f"row_scale must be {d1} positive finite divisors (one per row column), got {row_scale!r}")
-    return scale
 
 
 class FixedPermutationExtractor(BaseFeaturesExtractor):

@@ -127,6 +127,21 @@ def real_mask(mask: th.Tensor) -> th.Tensor:
     return mask > 0.5
 
 
+def check_row_scale(row_scale: Sequence[float] | np.ndarray | None, d1: int) -> np.ndarray:
+    """The per-column divisors an env applied to the rows (``None`` = physical rows: all ones), validated.
+
+    :param row_scale: ``d1`` positive finite divisors (units of each column, e.g. m, m, m/s, rad, m, m)
+    :param d1: features per row
+    :raises ValueError: wrong length, non-finite or non-positive entries
+    """
+    if row_scale is None:
+        return np.ones(d1, dtype=np.float32)
+    scale = np.asarray(row_scale, dtype=np.float32)
+    if scale.shape != (d1,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise ValueError(f"row_scale must be {d1} positive finite divisors (one per row column), got {row_scale!r}")
+    return scale
+
+
 def canonical_order(vehicles: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int],
                     distance_scale: tuple[float, float] = (1.0, 1.0)) -> th.Tensor:
     """Row permutation into the canonical nearest-first order (see the module docstring).
