@@ -26,17 +26,29 @@ def _adam_steps(optimizer: th.optim.Optimizer) -> int:
 @pytest.mark.parametrize("variant", ["v1", "t"])
 @pytest.mark.parametrize("ent_coef", ["auto", 0.01, "auto_0.1"])
 def test_pendulum_runs(variant, ent_coef):
+    """A fixed alpha stays put; a learned one starts at its init (1 or <init>) and moves by Adam steps on log alpha."""
+    lr = 3e-4
     model = DSAC(
-        "MlpPolicy", "Pendulum-v1", variant=variant, ent_coef=ent_coef, learning_starts=50, policy_kwargs=SMALL, seed=0
+        "MlpPolicy",
+        "Pendulum-v1",
+        variant=variant,
+        ent_coef=ent_coef,
+        learning_rate=lr,
+        learning_starts=50,
+        policy_kwargs=SMALL,
+        seed=0,
     )
     model.learn(120)
     assert model._n_updates == 70
     assert model.critic.n_critics == VARIANTS[variant]["policy"]["n_critics"]
     assert th.all(model.critic.sigma_bar > 0)
     if ent_coef == 0.01:
-        assert model.ent_coef_optimizer is None
+        assert model.ent_coef_optimizer is None and float(model.ent_coef_tensor) == pytest.approx(0.01)
     else:
-        assert model.log_ent_coef is not None and model.log_ent_coef.grad is not None
+        init = 1.0 if ent_coef == "auto" else 0.1
+        moved = abs(model.log_ent_coef.item() - np.log(init))
+        # 35 alpha steps (policy delay 2); an Adam step on log alpha is at most ~lr (3.2 lr in the worst case)
+        assert 0.0 < moved <= 35 * 3.2 * lr
 
 
 def test_logs_the_promised_keys():
@@ -91,9 +103,16 @@ def test_target_networks_move_by_tau_only_on_delayed_steps():
 
 
 def test_multi_env_and_dict_observations():
+    """Two envs fill their own buffer columns; train_freq counts vec-env steps (2 transitions each)."""
     env = make_vec_env(TargetDictEnv, n_envs=2, seed=0)
     model = DSAC("MultiInputPolicy", env, learning_starts=40, train_freq=2, policy_kwargs=SMALL, seed=0)
     model.learn(100)
+    buffer = model.replay_buffer
+    assert buffer.size() == 50 and model.num_timesteps == 100  # 50 vec-env steps x 2 envs
+    for key in ("pos", "vel"):
+        assert not np.array_equal(buffer.observations[key][:50, 0], buffer.observations[key][:50, 1])
+    # one gradient step per 2 vec-env steps once num_timesteps > learning_starts
+    assert model._n_updates == sum(1 for step in range(1, 51) if step % 2 == 0 and 2 * step > 40)
     obs = env.reset()
     actions, _ = model.predict(obs, deterministic=True)
     assert actions.shape == (2, 2)
@@ -181,10 +200,24 @@ def test_deterministic_seeding_gives_identical_runs():
     assert all(th.equal(x, y) for x, y in zip(p1, p2))
 
 
-def test_train_mode_only_during_updates():
+def test_train_mode_only_during_updates(monkeypatch):
+    """Online nets train during updates and are in eval mode while collecting; the targets never train."""
     model = DSAC("MlpPolicy", "Pendulum-v1", learning_starts=10, policy_kwargs=SMALL, seed=0)
+    updating: list[tuple[bool, bool, bool, bool]] = []
+    acting: list[tuple[bool, bool, bool, bool]] = []
+
+    def record(into, fn):
+        def wrapped(*args, **kwargs):
+            into.append(tuple(net.training for net in (model.actor, model.critic, model.actor_target, model.critic_target)))
+            return fn(*args, **kwargs)
+
+        return wrapped
+
+    monkeypatch.setattr(model.critic, "from_features", record(updating, model.critic.from_features))
+    monkeypatch.setattr(model.policy, "_predict", record(acting, model.policy._predict))
     model.learn(20)
-    assert not model.critic_target.training and not model.actor_target.training
+    assert updating and set(updating) == {(True, True, False, False)}
+    assert acting and set(acting) == {(False, False, False, False)}
 
 
 def test_cnn_policy_on_images():
@@ -192,6 +225,11 @@ def test_cnn_policy_on_images():
 
     env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False)
     model = DSAC("CnnPolicy", env, learning_starts=10, buffer_size=100, policy_kwargs=dict(net_arch=[16]), seed=0)
+    cnns = [[p.detach().clone() for p in net.features_extractor.parameters()] for net in (model.actor, model.critic)]
     model.learn(20)
     assert model.actor.features_extractor.__class__.__name__ == "NatureCNN"
+    assert model.actor.features_extractor is not model.critic.features_extractor
+    # each CNN is trained by its own network's loss (5 actor and 10 critic steps)
+    for net, before in zip((model.actor, model.critic), cnns, strict=True):
+        assert any(not th.equal(a, p) for a, p in zip(before, net.features_extractor.parameters(), strict=True))
     assert model.predict(env.observation_space.sample(), deterministic=True)[0].shape == env.action_space.shape

@@ -65,12 +65,20 @@ def test_mlp_policy_is_refused():
         EDSAC("MlpPolicy", _env())
 
 
+@pytest.mark.parametrize("variant", ["v1", "t"])
 @pytest.mark.parametrize("updated", ["actor", "critic"])
-def test_only_the_critic_loss_trains_the_encoder(updated):
+def test_only_the_critic_loss_trains_the_encoder(updated, variant):
     """Rate 0 for the other network: an actor-only update leaves the encoder unchanged, a critic update moves it."""
     frozen = {"actor": "critic_learning_rate", "critic": "actor_learning_rate"}[updated]
     model = EDSAC(
-        "MultiInputPolicy", _env(), learning_rate=1e-3, learning_starts=20, policy_kwargs=SMALL, seed=0, **{frozen: 0.0}
+        "MultiInputPolicy",
+        _env(),
+        variant=variant,
+        learning_rate=1e-3,
+        learning_starts=20,
+        policy_kwargs=SMALL,
+        seed=0,
+        **{frozen: 0.0},
     )
     model.learn(20)
     encoder, actor = _encoder(model), [p.detach().clone() for p in model.actor.latent_pi.parameters()]
@@ -92,11 +100,26 @@ def test_target_encoder_moves_by_tau_once():
     assert not _same(target_before, [t.clone() for t in target_after])
 
 
-def test_variant_t_and_nearest_k_run():
+def test_variant_t_and_nearest_k_policy_reads_only_the_k_nearest_rows():
+    """E-DSAC (M = 3) on DSAC-T, trained: moving a vehicle outside the 3 nearest leaves the action unchanged."""
     kwargs = dict(SMALL, features_extractor_kwargs=dict(net_arch=[16], nearest_k=3))
     model = EDSAC("MultiInputPolicy", _env(2), variant="t", learning_starts=20, policy_kwargs=kwargs, seed=0)
     model.learn(60)
-    assert model.critic.n_critics == 2 and model.critic.features_extractor.nearest_k == 3
+    assert model.critic.n_critics == 2
+    near = [[0.1, -0.2, 0.3], [-0.4, 0.1, -0.5], [0.2, 0.4, 0.9]]
+    far = [[5.0, 5.0, 0.1], [-6.0, 4.0, -0.3], [7.0, -7.0, 0.5]]
+
+    def act(rows: list[list[float]]) -> np.ndarray:
+        obs = {
+            "vehicles": np.array([rows], np.float32),
+            "mask": np.ones((1, 6), np.float32),
+            "ego": np.array([[0.3, -0.1]], np.float32),
+        }
+        return model.predict(obs, deterministic=True)[0]
+
+    base = act(near + far)
+    np.testing.assert_array_equal(act(near + far[:2] + [[9.0, 9.0, -0.8]]), base)
+    assert not np.array_equal(act([[0.1, -0.2, -0.9], *near[1:], *far]), base)  # a near row does count
 
 
 @pytest.mark.parametrize("extractor", [ESCExtractor, FixedPermutationExtractor])
