@@ -1,56 +1,67 @@
-"""E-SAC, E-TD3 and E-DDPG (E-DSAC paper, Appendix "extension"): SB3's own SAC, TD3 and DDPG with the ESC encoder.
+"""E-SAC, E-TD3 and E-DDPG (E-DSAC paper, Appendix "extension"): SB3's SAC, TD3 and DDPG with the ESC encoder.
 
-Nothing here changes an algorithm: the ESC extractor (:class:`sb3_edsac.encoders.ESCExtractor`) is plugged in
-through ``policy_kwargs`` only, with the paper's networks (feature net, actor and critics: 5 hidden x 128, GELU).
-One-line usage, either way::
+The algorithms are SB3's, unchanged (``train`` is SB3's); the presets bring the ESC extractor
+(:class:`sb3_edsac.encoders.ESCExtractor`) with the paper's networks (feature net, actor and critics: 5 hidden x 128,
+GELU), the policies of :mod:`sb3_edsac.preset_policies` and ``reward_scale``. One-line usage::
 
-    model = SAC("MultiInputPolicy", env, policy_kwargs=esc_policy_kwargs())   # plain SB3 class + preset
-    model = ESAC("MultiInputPolicy", env)                                      # same thing, defaults only
-    model = ESAC.load("esac.zip", env=env)                                     # SAC.load works as well
+    model = ESAC("MultiInputPolicy", env)                  # paper rule: critic-trained encoder, defaults only
+    model = SAC(ESACPolicy, env, policy_kwargs=esc_policy_kwargs())   # the same networks with plain SB3's SAC
+    model = ESAC.load("esac.zip", env=env)                 # SAC.load works as well (it drops reward_scale)
 
-How the encoder is trained differs from E-DSAC (paper eq. of the encoder gradient: phi is updated by the value
-loss; the policy update treats s = U_ESC(O; phi) as fixed):
+Who trains the encoder (``policy_kwargs["encoder_training"]``, see :mod:`sb3_edsac.preset_policies`):
 
-- ``share_features_extractor=False`` (SB3's default for SAC/TD3/DDPG, and the default here): actor and critic each
-  own an ESC encoder, each trained by its own loss (the actor's by the policy loss, the critic's by the critic
-  loss); the target critic (and, for TD3/DDPG, the target actor) holds a Polyak-averaged copy.
-- ``share_features_extractor=True`` in SB3: one encoder shared by actor and critic, but trained by the ACTOR loss
-  only: the critic computes its features under ``torch.set_grad_enabled(False)`` (SAC also leaves the encoder out
-  of the critic optimizer). For TD3/DDPG the target actor and target critic also share one target encoder that is
-  Polyak-updated twice per target update, i.e. with an effective rate of about 2 * tau.
-- E-DSAC (:class:`sb3_edsac.edsac.EDSAC`, and DSAC with its critic-trained shared encoder) is neither: one
-  shared encoder updated by the critic loss only, the actor reading detached features.
+- ``"critic"`` (default): the paper builds E-SAC/E-TD3/E-DDPG "on similar ideas" as E-DSAC: one encoder, owned by
+  the critic optimizer and trained by the value loss only (paper eq. of the encoder gradient); the policy update treats
+  s = U_ESC(O; phi) as fixed (the actor reads it detached); the target critic (and, for TD3/DDPG, the target actor)
+  reads one target encoder, Polyak-averaged once per target update.
+- ``"actor"``: SB3's ``share_features_extractor=True``: one encoder trained by the actor loss only; for TD3/DDPG its
+  target copy moves at about 2 * tau (SB3 averages it with the actor and again with the critic).
+- ``"separate"``: SB3's default ``share_features_extractor=False``: one encoder per network, each trained by its own
+  network's loss.
 
-So E-SAC/E-TD3/E-DDPG here are the paper's "encoding versions" in the sense of the ESC state representation on
-an unchanged algorithm; with SB3 they train the encoder per network (default) or with the actor loss (shared).
+:func:`esc_policy_kwargs` holds no ``encoder_training`` key, so it also fits SB3's own policies
+(``SAC("MultiInputPolicy", env, policy_kwargs=esc_policy_kwargs())`` is ``"separate"``).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 from stable_baselines3 import DDPG, SAC, TD3
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv
 from torch import nn
 
 from sb3_edsac.encoders.esc import ESCExtractor
+from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
+from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 
-__all__ = ["EDDPG", "ESAC", "ETD3", "PAPER_NET_ARCH", "esc_policy_kwargs"]
+__all__ = [
+    "EDDPG",
+    "ENCODER_TRAINING",
+    "ESAC",
+    "ETD3",
+    "PAPER_NET_ARCH",
+    "ESACPolicy",
+    "ETD3Policy",
+    "esc_policy_kwargs",
+]
 
 # Paper Sec. V-C: value, policy and feature NNs have 5 hidden layers x 128 units with GELU.
 PAPER_NET_ARCH: tuple[int, ...] = (128, 128, 128, 128, 128)
 
 
 def esc_policy_kwargs(features_extractor_kwargs: dict[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
-    """``policy_kwargs`` for SB3's SAC/TD3/DDPG ``"MultiInputPolicy"`` with the ESC encoder and the paper's nets.
+    """``policy_kwargs`` for a SAC/TD3/DDPG ``"MultiInputPolicy"`` with the ESC encoder and the paper's nets.
 
     Defaults: ``features_extractor_class=ESCExtractor`` with a 5 x 128 GELU feature net (encoding size
-    ``N_max * d1 + 1``), actor and critic nets ``net_arch=[128] * 5`` with ``activation_fn=nn.GELU``, and
-    ``share_features_extractor=False`` (see the module docstring for what sharing means in SB3).
+    ``N_max * d1 + 1``), actor and critic nets ``net_arch=[128] * 5`` with ``activation_fn=nn.GELU``. No
+    ``encoder_training`` key (the presets add ``"critic"``; SB3's own policies do not take it).
 
     :param features_extractor_kwargs: keys merged over the ESC defaults (e.g. ``{"nearest_k": 6}``); when
         ``overrides`` names another ``features_extractor_class``, these kwargs are used alone
-    :param overrides: any other SB3 policy keyword, replacing the default (e.g. ``net_arch=[64, 64]``)
+    :param overrides: any other policy keyword, replacing the default (e.g. ``net_arch=[64, 64]``,
+        ``encoder_training="actor"`` for the preset policies)
     :return: a new dict, ready for ``policy_kwargs``
     """
     extractor_class = overrides.get("features_extractor_class", ESCExtractor)
@@ -62,67 +73,114 @@ def esc_policy_kwargs(features_extractor_kwargs: dict[str, Any] | None = None, *
         "features_extractor_class": ESCExtractor,
         "net_arch": list(PAPER_NET_ARCH),
         "activation_fn": nn.GELU,
-        "share_features_extractor": False,
     }
     kwargs.update(overrides)
     kwargs["features_extractor_kwargs"] = extractor_kwargs
     return kwargs
 
 
-def _merge(policy_kwargs: dict[str, Any] | None) -> dict[str, Any]:
-    user = dict(policy_kwargs or {})
-    return esc_policy_kwargs(user.pop("features_extractor_kwargs", None), **user)
+class _ESCDefaults(RewardScaleMixin):
+    """Mixin placed before an SB3 algorithm class: ESC ``policy_kwargs`` (paper's encoder rule) and ``reward_scale``.
 
+    :param policy: policy class or alias (``"MultiInputPolicy"``)
+    :param env: environment
+    :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer
+    :param policy_kwargs: merged over :func:`esc_policy_kwargs`
+    :param kwargs: every other argument of the SB3 algorithm
+    """
 
-class _ESCDefaults:
-    """Mixin placed before an SB3 algorithm class: only merges the user's ``policy_kwargs`` over the ESC preset."""
+    reward_scale: float
 
     def __init__(
         self,
-        policy: str | type = "MultiInputPolicy",
+        policy: str | type[BasePolicy] = "MultiInputPolicy",
         env: GymEnv | str | None = None,
         *,
+        reward_scale: float = 1.0,
         policy_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(policy, env, policy_kwargs=_merge(policy_kwargs), **kwargs)  # type: ignore[call-arg]
+        self.reward_scale = check_reward_scale(reward_scale)  # read when transitions are stored
+        aliases: dict[str, type[BasePolicy]] = getattr(self, "policy_aliases", {})
+        policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
+        merged = _merge(policy_kwargs, isinstance(policy_class, type) and issubclass(policy_class, (ESACPolicy, ETD3Policy)))
+        super().__init__(policy, env, policy_kwargs=merged, **kwargs)  # type: ignore[call-arg]
+
+
+def _merge(policy_kwargs: dict[str, Any] | None, takes_encoder_training: bool) -> dict[str, Any]:
+    user = dict(policy_kwargs or {})
+    kwargs = esc_policy_kwargs(user.pop("features_extractor_kwargs", None), **user)
+    if takes_encoder_training and "share_features_extractor" not in kwargs:
+        # Written out, so a saved model keeps its rule whatever the default becomes (paper: critic-trained encoder).
+        kwargs.setdefault("encoder_training", "critic")
+    return kwargs
 
 
 class ESAC(_ESCDefaults, SAC):
-    """E-SAC: SB3's :class:`~stable_baselines3.SAC` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
+    """E-SAC: SB3's :class:`~stable_baselines3.SAC` with :class:`ESACPolicy` and :func:`esc_policy_kwargs`.
 
-    Adds no algorithm logic. User ``policy_kwargs`` are merged over the preset (``features_extractor_kwargs`` key
-    by key). See the module docstring for how SB3's ``share_features_extractor`` trains the encoder (actor loss
-    when shared, own loss per network otherwise), unlike E-DSAC's critic-trained encoder.
+    The encoder is trained by the critic loss only (``encoder_training="critic"``, the paper's rule; ``"actor"`` and
+    ``"separate"`` give SB3's behaviours, see the module docstring). User ``policy_kwargs`` are merged over the preset
+    (``features_extractor_kwargs`` key by key). ``"MlpPolicy"`` and ``"MultiInputPolicy"`` both name
+    :class:`ESACPolicy` (the preset always sets the extractor).
 
     :param policy: policy class or alias (``"MultiInputPolicy"`` for set observations)
     :param env: environment with a set observation space
-    :param policy_kwargs: merged over :func:`esc_policy_kwargs`
+    :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer, so the
+        critics learn ``reward_scale * r``; ``Monitor`` returns, ``rollout/ep_rew_mean`` and evaluations stay in the
+        env's units (:mod:`sb3_edsac.reward_scaling`)
+    :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
+        ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.SAC` argument, unchanged
     """
 
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        **SAC.policy_aliases,
+        "MlpPolicy": ESACPolicy,
+        "MultiInputPolicy": ESACPolicy,
+    }
+
 
 class ETD3(_ESCDefaults, TD3):
-    """E-TD3: SB3's :class:`~stable_baselines3.TD3` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
+    """E-TD3: SB3's :class:`~stable_baselines3.TD3` with :class:`ETD3Policy` and :func:`esc_policy_kwargs`.
 
-    Adds no algorithm logic. With ``share_features_extractor=True``, SB3's TD3 trains the shared encoder with the
-    actor loss and Polyak-updates the shared target encoder twice (effective rate ~2 * tau).
+    The encoder is trained by the critic loss only and the target actor and target critic share one target encoder,
+    Polyak-averaged once per (delayed) target update (``encoder_training="critic"``); ``"actor"`` is SB3's shared
+    extractor (actor loss, target at ~2 * tau), ``"separate"`` SB3's default.
 
     :param policy: policy class or alias (``"MultiInputPolicy"`` for set observations)
     :param env: environment with a set observation space
-    :param policy_kwargs: merged over :func:`esc_policy_kwargs`
+    :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer
+        (:mod:`sb3_edsac.reward_scaling`); logged returns stay in the env's units
+    :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
+        ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.TD3` argument, unchanged
     """
 
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        **TD3.policy_aliases,
+        "MlpPolicy": ETD3Policy,
+        "MultiInputPolicy": ETD3Policy,
+    }
+
 
 class EDDPG(_ESCDefaults, DDPG):
-    """E-DDPG: SB3's :class:`~stable_baselines3.DDPG` whose default ``policy_kwargs`` are :func:`esc_policy_kwargs`.
+    """E-DDPG: SB3's :class:`~stable_baselines3.DDPG` with :class:`ETD3Policy` and :func:`esc_policy_kwargs`.
 
-    Adds no algorithm logic (SB3's DDPG is TD3 with one critic and no delay/smoothing; the sharing caveats of
-    :class:`ETD3` apply).
+    SB3's DDPG is TD3 with one critic, no delay and no target smoothing; the encoder options are those of
+    :class:`ETD3`.
 
     :param policy: policy class or alias (``"MultiInputPolicy"`` for set observations)
     :param env: environment with a set observation space
-    :param policy_kwargs: merged over :func:`esc_policy_kwargs`
+    :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer
+        (:mod:`sb3_edsac.reward_scaling`); logged returns stay in the env's units
+    :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
+        ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.DDPG` argument, unchanged
     """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        **DDPG.policy_aliases,
+        "MlpPolicy": ETD3Policy,
+        "MultiInputPolicy": ETD3Policy,
+    }
