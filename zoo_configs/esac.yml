@@ -1,5 +1,6 @@
 # E-SAC (arXiv 2109.05540, Appendix "Extension"): SB3's SAC with the ESC encoder through policy_kwargs
-# (sb3_edsac.presets.ESAC: feature, actor and critic nets 5 x 128 GELU, one encoder per network).
+# (sb3_edsac.presets.ESAC: feature, actor and critic nets 5 x 128 GELU). The preset's default encoder rule is the
+# paper's: one encoder trained by the critic loss only, read detached by the actor (policy_kwargs encoder_training).
 # Table II values where they apply; SB3's SAC has one learning_rate for every optimizer (value/feature rate used).
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6

@@ -1,5 +1,7 @@
 # E-TD3 (arXiv 2109.05540, Appendix "Extension"): SB3's TD3 with the ESC encoder through policy_kwargs
 # (sb3_edsac.presets.ETD3, nets 5 x 128 GELU). Table II values where they apply (batch, rate, gamma, tau, delay 2).
+# The preset's default encoder rule is the paper's: one encoder trained by the critic loss only, read detached by the
+# actor, one target encoder for target actor and target critic averaged once per target update (encoder_training).
 # Exploration noise is not given in the paper: Gaussian, std 0.1 in action units (our choice).
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
