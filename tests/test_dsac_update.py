@@ -169,7 +169,7 @@ def test_targets_match_closed_form(variant, monkeypatch):
 
 
 def _critic_step(model: DSAC, batch: ReplayBufferSamples, variant: str, sigma_bar_before, tau_b: float):
-    """Run one critic-only gradient step on ``batch`` and check it against the closed forms; return sigma_bar."""
+    """Run one critic-only gradient step on ``batch``, check it against the closed forms; return (sigma_bar, clipped)."""
     online = _critic_params(model.critic)
     mu, sigma = _critic(online, batch.observations, batch.actions, variant)
     (eps_next,) = _policy_draws(1)
