@@ -2,7 +2,8 @@
 
 - :class:`DSAC`: DSAC-v1 and DSAC-T; :class:`EDSAC`: DSAC over the critic-trained ESC set encoder.
 - :class:`ESCExtractor`, :class:`FixedPermutationExtractor`: the paper's two state representations.
-- :class:`ESAC`, :class:`ETD3`, :class:`EDDPG`: SB3's SAC, TD3, DDPG with the ESC encoder (policy_kwargs only).
+- :class:`ESAC`, :class:`ETD3`, :class:`EDDPG`: SB3's SAC, TD3, DDPG with the ESC encoder, trained by the critic loss
+  as in E-DSAC by default (``encoder_training``; :mod:`sb3_edsac.preset_policies`).
 """
 
 from sb3_edsac.dsac import DSAC

@@ -162,10 +162,20 @@ def test_runner_subprocess_without_stable_baselines3(env: gym.Env, observations:
 def test_export_cli_on_a_saved_zip(env: gym.Env, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     model = EDDPG("MultiInputPolicy", env, seed=6, policy_kwargs=SMALL)
     model.save(tmp_path / "eddpg.zip")
-    assert detect_algo(tmp_path / "eddpg.zip") == "ddpg"
+    assert detect_algo(tmp_path / "eddpg.zip") == "eddpg"
     rc = main([str(tmp_path / "eddpg.zip"), "--out", str(tmp_path / "exp"), "--n-check", "32", "--format", "torchscript"])
     assert rc == 0
     assert (tmp_path / "exp" / "policy.pt").exists() and not (tmp_path / "exp" / "policy.onnx").exists()
     assert "max|a_export - a_predict|" in capsys.readouterr().out
     with pytest.raises(FileNotFoundError, match="model file not found"):
         main([str(tmp_path / "missing.zip")])
+
+
+@pytest.mark.parametrize("name", ["esac", "etd3", "eddpg"])
+def test_detect_algo_tells_the_presets_apart(env: gym.Env, tmp_path: Path, name: str) -> None:
+    """The presets share one policy module: the saved settings (policy delay, target smoothing) tell them apart."""
+    from sb3_edsac.evaluation.loading import algo_class
+
+    model = algo_class(name)("MultiInputPolicy", env, seed=1, policy_kwargs=SMALL)
+    model.save(tmp_path / f"{name}.zip")
+    assert detect_algo(tmp_path / f"{name}.zip") == name

@@ -66,6 +66,11 @@ def detect_algo(path: str | Path) -> str:
         return "edsac"
     if module.startswith("sb3_edsac.dsac"):
         return "dsac"
+    if module.startswith("sb3_edsac.preset_policies"):
+        # E-SAC has no policy delay; E-DDPG is E-TD3 with policy_delay=1 and no target smoothing (as in SB3).
+        if "policy_delay" not in data:
+            return "esac"
+        return "eddpg" if data.get("policy_delay") == 1 and data.get("target_noise_clip") == 0.0 else "etd3"
     if module.startswith("stable_baselines3.sac"):
         return "sac"
     if module.startswith("stable_baselines3.td3"):
