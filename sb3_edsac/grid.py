@@ -14,6 +14,10 @@ key and status.
 - **Results**: ``<folder>/grid_status.csv`` (one row per point: status, run folder, exit code, log file) and
   ``<folder>/grid_results.csv``, the tidy table (algo, env, seed, tag, run, step, eval_return, eval_return_std,
   episode_length, n_episodes) of the grid's finished runs. Each run's output is in ``<folder>/grid_logs/``.
+- **Progress**: while runs execute, ``[grid] runs done <d> / running <r> / failed <f> of <n>, elapsed <t> s`` on
+  stderr every ``--progress-every`` seconds (default 5), one at the start and one at the end (``--quiet``: none; the
+  per-run results and the summary still print). ``running`` counts the runs whose log file was written since this
+  grid submitted them (Ray queues the rest until CPUs are free).
 
 Usage::
 
@@ -36,12 +40,12 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["GridPoint", "build_points", "main", "point_command", "run_grid", "scan_records"]
+__all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
 
 _RECORD = "sb3_edsac_run.json"  # = sb3_edsac.zoo.RUN_RECORD (not imported: the zoo module needs nothing here)
 _PARAMS_FLAGS = ("-params", "--hyperparams")
@@ -181,6 +185,26 @@ def _run_subprocess(cmd: list[str], log_file: str, cwd: str, threads: int) -> di
     return {"rc": rc, "seconds": time.time() - start}
 
 
+def grid_progress_line(done: int, running: int, failed: int, total: int, elapsed_s: float) -> str:
+    """Format one progress line of the grid (a pure function of its arguments).
+
+    :param done: runs finished successfully
+    :param running: runs started and not yet finished
+    :param failed: runs that failed
+    :param total: runs this grid executes (points already done or not retried are not counted)
+    :param elapsed_s: time since the runs were submitted (s)
+    :return: ``"[grid] runs done 3 / running 2 / failed 1 of 8, elapsed 125 s"``
+    """
+    return f"[grid] runs done {done} / running {running} / failed {failed} of {total}, elapsed {elapsed_s:.0f} s"
+
+
+def _mtime_ns(path: str) -> int | None:
+    try:
+        return os.stat(path).st_mtime_ns
+    except OSError:
+        return None
+
+
 def _tail(path: str, n: int = 5) -> str:
     try:
         return " | ".join(Path(path).read_text().strip().splitlines()[-n:])
@@ -198,6 +222,8 @@ def run_grid(
     retry_failed: bool = True,
     python: str | None = None,
     verbose: bool = True,
+    progress: bool | Callable[[str], None] = True,
+    progress_every_s: float = 5.0,
 ) -> tuple[Any, Any]:
     """Run the points that have not finished, on Ray, then gather the status and the tidy table.
 
@@ -209,12 +235,19 @@ def run_grid(
     :param cpus_per_run: Ray CPUs reserved per run (also its torch thread count, rounded up)
     :param retry_failed: run failed / interrupted points again (else report them as failed)
     :param python: interpreter for the runs (default: this one; set it when cluster nodes differ)
-    :param verbose: print progress
+    :param verbose: print each run's result and the summary
+    :param progress: :func:`grid_progress_line` lines while runs execute (``True``: stderr, a callable: receives each
+        line, ``False``: none)
+    :param progress_every_s: seconds between two progress lines (s; also the period at which Ray is polled)
     :return: ``(status, results)`` pandas frames, also written to ``grid_status.csv`` / ``grid_results.csv``
     """
     import pandas as pd
 
     from sb3_edsac.analysis.loading import TIDY_COLUMNS, load_run
+
+    if not progress_every_s > 0:
+        raise ValueError(f"progress_every_s must be > 0, got {progress_every_s}")
+    emit = progress if callable(progress) else (lambda text: print(text, file=sys.stderr, flush=True)) if progress else None
 
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)
@@ -246,26 +279,45 @@ def run_grid(
             ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
         try:
             task = ray.remote(num_cpus=cpus_per_run, max_retries=0)(_run_subprocess)
+            stale = {p.key: _mtime_ns(status[p.key]["log"]) for p in todo}  # a started run rewrites its log
+            n_done = n_failed = 0
+            if emit is not None:
+                emit(grid_progress_line(0, 0, 0, len(todo), 0.0))
+            t0 = time.perf_counter()
+            next_line = t0 + progress_every_s
             pending = {
                 task.remote(point_command(p, folder, extra, python, threads), status[p.key]["log"], os.getcwd(),
                             threads): p
                 for p in todo
             }
+
+            def line() -> str:
+                running = sum(_mtime_ns(status[p.key]["log"]) not in (None, stale[p.key]) for p in pending.values())
+                return grid_progress_line(n_done, running, n_failed, len(todo), time.perf_counter() - t0)
+
             while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                point = pending.pop(ready[0])
-                try:
-                    result = ray.get(ready[0])
-                    rc = int(result["rc"])
-                except Exception as exc:  # a worker died: report it as a failure of this point
-                    rc, result = -1, {"error": repr(exc)}
-                latest = scan_records(folder).get(point.key, [])
-                ok = rc == 0 and bool(latest) and latest[-1].get("status") == "done"
-                status[point.key].update(rc=rc, attempts=len(latest), run=latest[-1]["path"] if latest else None,
-                                         status="done" if ok else "failed")
-                if verbose:
-                    msg = "done" if ok else f"FAILED (exit {rc}; {_tail(status[point.key]['log'])})"
-                    print(f"grid: {point.key}: {msg}", flush=True)
+                timeout = max(0.0, next_line - time.perf_counter()) if emit is not None else None
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=timeout)
+                if ready:
+                    point = pending.pop(ready[0])
+                    try:
+                        result = ray.get(ready[0])
+                        rc = int(result["rc"])
+                    except Exception as exc:  # a worker died: report it as a failure of this point
+                        rc, result = -1, {"error": repr(exc)}
+                    latest = scan_records(folder).get(point.key, [])
+                    ok = rc == 0 and bool(latest) and latest[-1].get("status") == "done"
+                    status[point.key].update(rc=rc, attempts=len(latest), run=latest[-1]["path"] if latest else None,
+                                             status="done" if ok else "failed")
+                    n_done, n_failed = n_done + ok, n_failed + (not ok)
+                    if verbose:
+                        msg = "done" if ok else f"FAILED (exit {rc}; {_tail(status[point.key]['log'])})"
+                        print(f"grid: {point.key}: {msg}", flush=True)
+                if emit is not None and pending and time.perf_counter() >= next_line:
+                    emit(line())
+                    next_line = time.perf_counter() + progress_every_s
+            if emit is not None:
+                emit(line())
         finally:
             ray.shutdown()
     status_frame = pd.DataFrame(list(status.values()),
@@ -310,6 +362,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--skip-failed", action="store_true", help="do not retry points that failed before")
     parser.add_argument("--python", default=None, help="interpreter for the runs (default: this one)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands and exit")
+    parser.add_argument("--quiet", action="store_true", help="no [grid] progress lines (results and summary still print)")
+    parser.add_argument("--progress-every", type=float, default=5.0, metavar="SECONDS",
+                        help="seconds between two [grid] progress lines (> 0)")
     args = parser.parse_args(args_list)
     try:
         points = build_points(args.algos, args.envs, args.seeds, args.override)
@@ -319,6 +374,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for p in points:
             print(" ".join(point_command(p, Path(args.folder).resolve(), extra, args.python)))
         return 0
+    if not args.progress_every > 0:
+        parser.error(f"--progress-every must be > 0, got {args.progress_every}")
     status, _ = run_grid(points, args.folder, extra, args.num_cpus, args.address, args.cpus_per_run,
-                         retry_failed=not args.skip_failed, python=args.python)
+                         retry_failed=not args.skip_failed, python=args.python, progress=not args.quiet,
+                         progress_every_s=args.progress_every)
     return 1 if status["status"].str.startswith("failed").any() else 0

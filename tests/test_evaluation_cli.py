@@ -13,6 +13,7 @@ import pytest
 from sb3_edsac import EDSAC
 from sb3_edsac.evaluation.cli import main
 from sb3_edsac.evaluation.policies import make_policy
+from sb3_edsac.evaluation.protocol import EvalConfig, evaluate_policy_protocol, evaluate_progress_line
 
 SMALL = {"net_arch": [16], "features_extractor_kwargs": {"net_arch": [16]}}
 
@@ -37,7 +38,13 @@ def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, cap
                "--episodes", "2", "--duration", "2", "--out", str(out), "--disturbance", "--disturbance-angles", "-50",
                "--disturbance-start", "0.5", "--disturbance-episode", "1.5", "--video", "gif", "--video-seconds", "1"])
     assert rc == 0
-    assert str(out.resolve()) in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert str(out.resolve()) in captured.out
+    # progress on stderr: each policy's first and last episode always report (2 episodes: both)
+    progress = [line for line in captured.err.splitlines() if line.startswith("[evaluate]")]
+    assert [line.split(",")[0] for line in progress] == [f"[evaluate] {p}: {i}/2 episodes"
+                                                         for p in ("edsac", "idm", "random", "zero") for i in (1, 2)]
+    assert all(line.endswith(", ETA 0.0 s") for line in progress[1::2])
     episodes = _rows(out / "episodes.csv")
     assert [(r["policy"], r["episode"]) for r in episodes] == [(p, str(i)) for p in ("edsac", "idm", "random", "zero")
                                                                for i in range(2)]
@@ -71,6 +78,33 @@ def test_evaluate_sumo_env(model_zip: Path, tmp_path: Path) -> None:
     # the SUMO driver ignores actions, so it has no disturbance rows; the others do
     assert [r["policy"] for r in _rows(out / "disturbances.csv")] == ["idm", "random", "edsac_tiny"]
     assert (out / "episode_sumo.mp4").stat().st_size > 1000
+
+
+def test_evaluate_progress_line_format() -> None:
+    assert evaluate_progress_line("idm", 3, 10, 12.0) == "[evaluate] idm: 3/10 episodes, 12.0 s, ETA 28.0 s"
+    assert evaluate_progress_line("edsac", 1, 100, 2.5) == "[evaluate] edsac: 1/100 episodes, 2.5 s, ETA 247.5 s"
+    assert evaluate_progress_line("zero", 4, 4, 7.3) == "[evaluate] zero: 4/4 episodes, 7.3 s, ETA 0.0 s"
+    assert evaluate_progress_line("zero", 0, 4, 0.0) == "[evaluate] zero: 0/4 episodes, 0.0 s, ETA n/a"
+
+
+def test_evaluate_progress_throttle_and_quiet(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    cfg = EvalConfig(n_episodes=3, duration_s=0.3)
+    every: list[str] = []
+    evaluate_policy_protocol("zero", cfg, progress=every.append, progress_every_s=0.0)
+    assert [line.split(",")[0] for line in every] == [f"[evaluate] zero: {i}/3 episodes" for i in (1, 2, 3)]
+    elapsed = [float(line.split(", ")[1].removesuffix(" s")) for line in every]
+    assert elapsed == sorted(elapsed)
+    throttled: list[str] = []
+    evaluate_policy_protocol("zero", cfg, progress=throttled.append, progress_every_s=1e9)
+    assert [line.split(",")[0] for line in throttled] == ["[evaluate] zero: 1/3 episodes", "[evaluate] zero: 3/3 episodes"]
+    evaluate_policy_protocol("zero", cfg)  # the library default is silent
+    assert "[evaluate]" not in capsys.readouterr().err
+
+    out = tmp_path / "quiet"
+    assert main(["--policy", "zero", "--episodes", "2", "--duration", "0.3", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "[evaluate]" not in captured.err and str(out.resolve()) in captured.out
+    assert len(_rows(out / "episodes.csv")) == 2
 
 
 def test_evaluate_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -17,19 +18,38 @@ TINY = ["-n", "300", "--eval-freq", "150", "--eval-episodes", "1", "--device", "
         "policy_kwargs:dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16]))"]
 
 
+PROGRESS = re.compile(r"\[grid\] runs done (\d+) / running (\d+) / failed (\d+) of (\d+), elapsed (\d+) s")
+
+
 def _ray_stopped() -> bool:
     import ray
 
     return not ray.is_initialized()
 
 
+def _progress(err: str) -> list[tuple[int, ...]]:
+    """(done, running, failed, total, elapsed) of every ``[grid]`` line; each must be a whole progress line."""
+    lines = [line for line in err.splitlines() if line.startswith("[grid]")]
+    matches = [PROGRESS.fullmatch(line) for line in lines]
+    assert all(matches), lines
+    return [tuple(int(g) for g in m.groups()) for m in matches]
+
+
 @pytest.mark.xdist_group("ray")
-def test_grid_runs_resumes_and_plots(tmp_path: Path) -> None:
+def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     logs = tmp_path / "logs"
     argv = ["grid", "--algos", "edsac", "esac", "--envs", ENV, "--seeds", "0", "1", "-f", str(logs), "--num-cpus", "2",
-            "--", *TINY]
+            "--progress-every", "0.2", "--", *TINY]
     assert cli.main(argv) == 0
     assert _ray_stopped()
+    progress = _progress(capsys.readouterr().err)
+    assert progress[0] == (0, 0, 0, 4, 0) and progress[-1][:4] == (4, 0, 0, 4)
+    assert all(total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
+               for done, running, failed, total, _ in progress)
+    for column in (0, 4):  # done and elapsed never go back
+        assert [p[column] for p in progress] == sorted(p[column] for p in progress)
+    # each run is a process importing torch and rl_zoo3, far longer than one 0.2 s poll: some line sees it running
+    assert any(running > 0 for _, running, *_ in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
     records = [json.loads((r / "sb3_edsac_run.json").read_text()) for r in runs]
@@ -43,8 +63,9 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path) -> None:
     assert sorted(table["step"].unique()) == [150, 300] and table["eval_return"].notna().all()
     assert (table["env"] == ENV).all() and (table["episode_length"] >= 1).all()
 
-    # a rerun skips every finished point: no new folder, no Ray start
+    # a rerun skips every finished point: no new folder, no Ray start, no progress lines
     assert cli.main(argv) == 0
+    assert _progress(capsys.readouterr().err) == []
     assert sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs") == runs
     status = pd.read_csv(logs / "grid_status.csv")
     assert (status["status"] == "skipped (done)").all() and len(status) == 4
@@ -60,11 +81,13 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path) -> None:
 
 
 @pytest.mark.xdist_group("ray")
-def test_grid_failure_is_reported_and_retried(tmp_path: Path) -> None:
+def test_grid_failure_is_reported_and_retried(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     logs = tmp_path / "logs"
     base = ["grid", "--algos", "edsac", "--envs", ENV, "--seeds", "7", "-f", str(logs), "--num-cpus", "1", "--"]
     assert cli.main([*base, *TINY, "no_such_keyword:1"]) == 1  # the constructor rejects the unknown keyword
     assert _ray_stopped()
+    progress = _progress(capsys.readouterr().err)
+    assert progress[0] == (0, 0, 0, 1, 0) and progress[-1][:4] == (0, 0, 1, 1)
     status = pd.read_csv(logs / "grid_status.csv")
     assert status["status"].tolist() == ["failed"] and status["rc"].iloc[0] != 0
     assert "no_such_keyword" in Path(status["log"].iloc[0]).read_text()
@@ -73,8 +96,11 @@ def test_grid_failure_is_reported_and_retried(tmp_path: Path) -> None:
     # --skip-failed reports it without running it
     assert cli.main([*base[:-1], "--skip-failed", "--", *TINY]) == 1
     assert pd.read_csv(logs / "grid_status.csv")["status"].iloc[0].startswith("failed")
-    # a plain rerun retries it, in a new folder
-    assert cli.main([*base, *TINY]) == 0
+    # a plain rerun retries it, in a new folder (--quiet: the result lines print, the progress lines do not)
+    capsys.readouterr()
+    assert cli.main([*base[:-1], "--quiet", "--", *TINY]) == 0
+    captured = capsys.readouterr()
+    assert "[grid]" not in captured.err and f"grid: edsac|{ENV}|7|: done" in captured.out
     status = pd.read_csv(logs / "grid_status.csv")
     assert status["status"].tolist() == ["done"] and status["attempts"].iloc[0] == 2
     assert len(pd.read_csv(logs / "grid_results.csv")) == 2  # only the finished attempt
@@ -92,3 +118,11 @@ def test_build_points_and_commands(tmp_path: Path) -> None:
         grid.build_points(["edsac"], [ENV], [0], [["tag", "oops"]])
     with pytest.raises(ValueError, match="seeds"):
         grid.build_points(["edsac"], [ENV], [])
+
+
+def test_grid_progress_line_format(capsys: pytest.CaptureFixture) -> None:
+    assert grid.grid_progress_line(3, 2, 1, 8, 125.4) == "[grid] runs done 3 / running 2 / failed 1 of 8, elapsed 125 s"
+    assert grid.grid_progress_line(0, 0, 0, 1, 0.0) == "[grid] runs done 0 / running 0 / failed 0 of 1, elapsed 0 s"
+    with pytest.raises(SystemExit):
+        grid.main(["--algos", "edsac", "--envs", ENV, "--progress-every", "0"])
+    assert "--progress-every must be > 0" in capsys.readouterr().err

@@ -8,6 +8,8 @@ Examples::
 Each ``--policy`` is ``[NAME=]SPEC`` with SPEC a saved ``.zip`` or one of ``rule`` (the env's rule-based driver:
 IDM+MOBIL on ``edsac/Highway-v0``, SUMO's Krauss+SL2015 on ``edsac/SumoHighway-v0``), ``idm``, ``sumo``, ``random``,
 ``zero``. Writes the CSV tables, ``summary.md``, the figures and optionally a video into ``--out`` and prints the paths.
+While it runs, each policy reports ``[evaluate] <name>: <done>/<total> episodes, <elapsed> s, ETA <eta> s`` on stderr
+(at most one line per 5 s, plus its first and last episode); ``--quiet`` turns these lines off.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--out", default="results/eval", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr (the result paths still print)")
     return p
 
 
@@ -75,7 +79,8 @@ def _env_config(text: str | None) -> dict[str, Any]:
 
 def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, config: Any, disturbance: Any = None,
                    video: str = "none", video_seconds: float = 20.0, plots: bool = True, algo: str | None = None,
-                   notes: list[str] | None = None) -> dict[str, Path]:
+                   notes: list[str] | None = None, progress: bool | Callable[[str], None] = True,
+                   progress_every_s: float | None = None) -> dict[str, Path]:
     """Evaluate every policy with the same protocol and write tables, figures and videos into ``out``.
 
     :param policies: ``(name or None, spec)`` pairs
@@ -87,9 +92,13 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
     :param plots: write the figures
     :param algo: algorithm of zips
     :param notes: extra lines for ``summary.md``
+    :param progress: per-policy progress lines (``True``: stderr, a callable: receives each line, ``False``: none;
+        see :func:`~sb3_edsac.evaluation.protocol.evaluate_progress_line`)
+    :param progress_every_s: at most one progress line per this many seconds and policy (s; default
+        :data:`~sb3_edsac.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
     :return: written files by name
     """
-    from sb3_edsac.evaluation.protocol import evaluate_policy_protocol
+    from sb3_edsac.evaluation.protocol import PROGRESS_EVERY_S, evaluate_policy_protocol
     from sb3_edsac.evaluation.report import write_tables
 
     out = Path(out)
@@ -97,7 +106,8 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
     results = []
     names: set[str] = set()
     for name, spec in policies:
-        res = evaluate_policy_protocol(spec, config, name=name, disturbance=disturbance, algo=algo)
+        res = evaluate_policy_protocol(spec, config, name=name, disturbance=disturbance, algo=algo, progress=progress,
+                                       progress_every_s=PROGRESS_EVERY_S if progress_every_s is None else progress_every_s)
         if res.name in names:
             raise ValueError(f"two policies are named {res.name!r}; name them with --policy NAME=SPEC")
         names.add(res.name)
@@ -149,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
                                  duration_s=args.disturbance_duration, episode_s=args.disturbance_episode,
                                  start_lane=args.disturbance_lane)
     t0 = time.perf_counter()
-    files = run_evaluation(policies, args.out, config, dist, args.video, args.video_seconds, not args.no_plots, args.algo)
+    files = run_evaluation(policies, args.out, config, dist, args.video, args.video_seconds, not args.no_plots, args.algo,
+                           progress=not args.quiet)
     print(f"evaluation done in {time.perf_counter() - t0:.1f} s; results in {Path(args.out).resolve()}")
     for key, path in files.items():
         print(f"  {key}: {path}")

@@ -6,12 +6,16 @@ last ``duration_s`` (``max_episode_steps`` is set to ``duration_s * policy_frequ
 (or the road ends). Per-step quantities come from the task core (:mod:`sb3_edsac.evaluation.metrics`); the result
 holds the traces, a per-episode table, a per-lane-change table and optional disturbance results.
 
-One env per call, closed at the end (libsumo allows one SUMO simulation per process).
+One env per call, closed at the end (libsumo allows one SUMO simulation per process). With ``progress`` it reports
+``[evaluate] <name>: <done>/<total> episodes, <elapsed> s, ETA <eta> s`` lines (see :func:`evaluate_progress_line`).
 """
 
 from __future__ import annotations
 
 import copy
+import sys
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -28,7 +32,11 @@ from sb3_edsac.evaluation.metrics import (
 )
 from sb3_edsac.evaluation.policies import PolicyAdapter, make_policy
 
-__all__ = ["DisturbanceConfig", "EvalConfig", "EvaluationResult", "evaluate_policy_protocol", "make_env", "run_episode"]
+__all__ = ["DisturbanceConfig", "EvalConfig", "EvaluationResult", "evaluate_policy_protocol", "evaluate_progress_line",
+           "make_env", "run_episode"]
+
+#: default seconds between two progress lines of one policy (the first and the last episode always report)
+PROGRESS_EVERY_S = 5.0
 
 
 @dataclass
@@ -109,6 +117,29 @@ class EvaluationResult:
     disturbances: list[dict[str, Any]] = field(default_factory=list)
 
 
+def evaluate_progress_line(name: str, done: int, total: int, elapsed_s: float) -> str:
+    """Format one progress line of the protocol (a pure function of its arguments).
+
+    ``"[evaluate] idm: 3/10 episodes, 12.0 s, ETA 28.0 s"``: the ETA assumes the remaining episodes take the mean
+    time of the done ones; it reads ``n/a`` before the first episode.
+
+    :param name: policy label
+    :param done: episodes finished
+    :param total: episodes of the protocol
+    :param elapsed_s: time since the first episode started (s)
+    :return: the line, without a newline
+    """
+    eta = f"{elapsed_s / done * max(total - done, 0):.1f} s" if done > 0 else "n/a"
+    return f"[evaluate] {name}: {done}/{total} episodes, {elapsed_s:.1f} s, ETA {eta}"
+
+
+def _progress_sink(progress: bool | Callable[[str], None]) -> Callable[[str], None] | None:
+    """``True``: print to stderr (flushed); ``False``: None; a callable: itself."""
+    if callable(progress):
+        return progress
+    return (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
+
+
 def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None = None,
              render_mode: str | None = None) -> Any:
     """Create an evaluation env whose episodes last ``duration_s`` seconds.
@@ -184,7 +215,8 @@ def run_episode(env: Any, policy: PolicyAdapter, seed: int, start_lane: int | No
 
 def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name: str | None = None,
                              disturbance: DisturbanceConfig | None = None, algo: str | None = None,
-                             keep_traces: bool = True) -> EvaluationResult:
+                             keep_traces: bool = True, progress: bool | Callable[[str], None] = False,
+                             progress_every_s: float = PROGRESS_EVERY_S) -> EvaluationResult:
     """Run the protocol (and optionally the disturbance experiment) for one policy.
 
     :param policy: SB3 model, policy-like object, ``.zip`` path or a builtin name (see
@@ -194,15 +226,21 @@ def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name
     :param disturbance: also run steering disturbances (skipped for the SUMO driver, which ignores actions)
     :param algo: algorithm of a zip (default detected)
     :param keep_traces: keep all traces (False keeps only the snapshot episodes, to save memory)
+    :param progress: report progress after protocol episodes (not the disturbance ones): ``True`` prints
+        :func:`evaluate_progress_line` lines to stderr, a callable receives each line, ``False`` is silent
+    :param progress_every_s: at most one line per this many seconds (s), plus the first and the last episode's
+        (0 = a line after every episode)
     :return: the result
     """
     cfg = config or EvalConfig()
+    emit = _progress_sink(progress)
     result: EvaluationResult | None = None
     env = make_env(cfg.env_id, cfg.duration_s, cfg.env_config)
     try:
         adapter = make_policy(policy, env, name=name, algo=algo)
         result = EvaluationResult(adapter.name)
         n_lanes = int(env.unwrapped.config["road"]["lanes_count"])
+        t0 = last = time.perf_counter()
         for i in range(cfg.n_episodes):
             snap = cfg.snapshot_every_s if i < cfg.snapshot_episodes else 0.0
             tr = run_episode(env, adapter, cfg.seed + i, cfg.start_lane, i, cfg.gap_range, snap)
@@ -212,6 +250,10 @@ def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name
                 result.lane_changes.append({"policy": adapter.name, "episode": i, **ev})
             if keep_traces or i < cfg.snapshot_episodes:
                 result.traces.append(tr)
+            now = time.perf_counter()
+            if emit is not None and (i == 0 or i == cfg.n_episodes - 1 or now - last >= progress_every_s):
+                emit(evaluate_progress_line(adapter.name, i + 1, cfg.n_episodes, now - t0))
+                last = now
     finally:
         env.close()
     sumo_driven = type(adapter.policy).__name__ == "SumoDriver"
