@@ -29,6 +29,7 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
+from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
 
@@ -154,6 +155,9 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
     :param grad_eps: epsilon of the gradient adjustment (0.1)
     :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer, so the
         critic learns ``reward_scale * r`` (the DSAC authors use 0.2 with b = 10); the returns logged stay unscaled
+    :param torch_threads: torch threads during each gradient update (restored afterwards): None (the
+        ``SB3_EDSAC_TORCH_THREADS`` environment variable, else the process's setting), ``"auto"`` (the CPUs in the
+        process's affinity mask) or an int >= 1; see :mod:`sb3_edsac.fast_path`
     :param use_sde: not supported (raises): gSDE noise would have to be shared with the target policy
     :param stats_window_size: window size of the rollout logging (episodes)
     :param tensorboard_log: tensorboard log folder (None: no tensorboard)
@@ -185,6 +189,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
     policy_delay: int
     tau_b: float
     reward_scale: float
+    torch_threads: int | str | None
 
     def __init__(
         self,
@@ -219,6 +224,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         grad_scaling: bool | None = None,
         grad_eps: float | None = None,
         reward_scale: float = 1.0,
+        torch_threads: int | str | None = None,
         use_sde: bool = False,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -270,6 +276,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         )
         self.variant = variant
         self.reward_scale = reward_scale
+        self.torch_threads = check_threads(torch_threads)
 
         def pick(name: str, value: Any) -> Any:
             return preset[name] if value is None else value
@@ -428,6 +435,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
             return y_z, data.rewards + not_done * (mu_sel + soft)
         return y_z, y_z
 
+    @learner_update  # the update scope: bf16 feature nets where enabled, the learner's torch threads
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(self._optimizers())

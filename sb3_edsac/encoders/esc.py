@@ -13,6 +13,7 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from sb3_edsac import fast_path
 from sb3_edsac.encoders.sets import (
     canonical_order,
     check_distance_columns,
@@ -77,6 +78,13 @@ class ESCExtractor(BaseFeaturesExtractor):
     :class:`InjectivityWarning` is raised once per configuration when ``encoding_dim`` is smaller
     (N = ``min(nearest_k, N_max)`` with ``nearest_k``, else N_max).
 
+    Precision (:mod:`sb3_edsac.fast_path`): with ``precision="auto"`` (default) or ``"bf16"``, h runs under bf16
+    autocast inside a training update (``DSAC.train`` / ``EDSAC.train``, or any code in
+    :func:`sb3_edsac.fast_path.update_scope`) where the device computes bf16 natively (AMX / AVX512-BF16 CPUs,
+    CUDA); its weights stay float32 and its output is cast to float32 before the pooling, so the pooled state, the
+    heads and the losses are float32. Inference (``predict``, export) always runs float32. bf16 rounds h's activations
+    to 8 significant bits (relative error ~4e-3 per value); ``precision="fp32"`` is the reference path.
+
     :param observation_space: flat ``Dict`` set observation space
     :param encoding_dim: output size d3 of h; default ``N_max * d1 + 1`` (121 for the paper's N = 20, d1 = 6)
     :param net_arch: hidden layer sizes of h (paper: 5 x 128)
@@ -89,6 +97,8 @@ class ESCExtractor(BaseFeaturesExtractor):
     :param vehicles_key: observation key of the rows
     :param mask_key: observation key of the mask
     :param ego_key: observation key of the ego/road vector
+    :param precision: ``"auto"`` (bf16 where native, else float32), ``"bf16"`` (float32 with a
+        :class:`~sb3_edsac.fast_path.FastPathWarning` where bf16 is not native) or ``"fp32"``
     """
 
     n_max: int
@@ -102,6 +112,7 @@ class ESCExtractor(BaseFeaturesExtractor):
     vehicles_key: str
     mask_key: str
     ego_key: str
+    precision: str
     h: nn.Sequential
 
     def __init__(
@@ -117,8 +128,10 @@ class ESCExtractor(BaseFeaturesExtractor):
         vehicles_key: str = "vehicles",
         mask_key: str = "mask",
         ego_key: str = "ego",
+        precision: str = "auto",
     ) -> None:
         info = check_set_space(observation_space, vehicles_key, mask_key, ego_key)
+        fast_path.check_precision(precision)
         if pooling not in POOLINGS:
             raise ValueError(f"pooling must be one of {POOLINGS}, got {pooling!r}")
         if nearest_k is not None and (isinstance(nearest_k, bool) or int(nearest_k) != nearest_k or nearest_k < 1):
@@ -140,6 +153,8 @@ class ESCExtractor(BaseFeaturesExtractor):
         self.distance_scale = (float(scale[self.distance_columns[0]]), float(scale[self.distance_columns[1]]))
         self.vehicles_key, self.mask_key, self.ego_key = vehicles_key, mask_key, ego_key
         self.h = feature_net(info.d1, encoding_dim, net_arch, activation_fn)
+        self.precision = precision
+        self._resolved: dict[str, str] = {}  # device type -> "bf16" / "fp32", resolved on first use
 
         bound = set_size * info.d1 + 1
         config = (encoding_dim, set_size, info.d1)
@@ -170,7 +185,7 @@ class ESCExtractor(BaseFeaturesExtractor):
         # h(x; phi) on the real rows only, all of them in one batched call: padded rows cost nothing, so the
         # encoder's cost follows the number of observed vehicles, not N_max.
         batch_idx, row_idx = real.nonzero(as_tuple=True)
-        enc = self.h(rows[batch_idx, row_idx])  # (R, d3)
+        enc = self.encode_rows(rows[batch_idx, row_idx])  # (R, d3) float32
         batch = rows.shape[0]
         if self.pooling == "max":
             index = batch_idx.unsqueeze(-1).expand(-1, self.encoding_dim)
@@ -182,3 +197,42 @@ class ESCExtractor(BaseFeaturesExtractor):
             if self.pooling == "mean":
                 x_set = x_set / real.sum(dim=1, keepdim=True).clamp(min=1).to(x_set.dtype)
         return th.cat([x_set, observations[self.ego_key]], dim=1)  # s = [x_set^T, x_else^T]^T
+
+    def resolved_precision(self, device_type: str) -> str:
+        """The precision h runs in during training updates on ``device_type`` (see :mod:`sb3_edsac.fast_path`).
+
+        :param device_type: torch device type (``"cpu"``, ``"cuda"``)
+        :return: ``"bf16"`` or ``"fp32"``
+        """
+        if device_type not in self._resolved:
+            self._resolved[device_type] = fast_path.resolve_precision(self.precision, device_type)
+        return self._resolved[device_type]
+
+    def use_bf16(self, device_type: str) -> bool:
+        """Whether the next pass of h runs in bf16: inside a training update (:func:`sb3_edsac.fast_path.update_scope`)
+        with bf16 resolved for ``device_type``.
+
+        :param device_type: torch device type of the rows
+        :return: True for bf16 autocast
+        """
+        return self.precision != "fp32" and fast_path.in_update() and self.resolved_precision(device_type) == "bf16"
+
+    def encode_rows(self, x: th.Tensor) -> th.Tensor:
+        """h on a flat batch of rows, in bf16 autocast inside training updates where it is native (see :meth:`use_bf16`).
+
+        :param x: ``(R, d1)`` float32 rows
+        :return: ``(R, d3)`` float32 encodings
+        """
+        device_type = x.device.type
+        if not self.use_bf16(device_type):
+            return self.h(x)
+        n = x.shape[0]
+        if device_type == "cpu":
+            # oneDNN builds a bf16 kernel per shape: a few row counts instead of a new one every batch. The zero rows'
+            # outputs are dropped below, so they get no gradient and change nothing.
+            padded = fast_path.bucket_rows(n)
+            if padded > n:
+                x = th.cat([x, x.new_zeros(padded - n, x.shape[1])])
+        with fast_path.autocast(device_type):
+            enc = self.h(x)
+        return enc[:n].float()
