@@ -21,7 +21,6 @@ import json
 import os
 import shlex
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -29,95 +28,17 @@ import edsac_envs  # noqa: F401  (registers the env ids)
 import gymnasium as gym
 import numpy as np
 from edsac_envs.core import VEHICLE_SCALE
-from edsac_envs.drivers import IDMMobilDriver
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_edsac import DSAC, EDSAC
+from sb3_edsac.evaluation.fixed_seed import EPISODE_STEPS, EVAL_SEEDS, FixedSeedEvalCallback, competence, evaluate_fixed_seeds
 
 ENV_ID = "edsac/Highway-v0"
-EVAL_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
-EPISODE_STEPS = 500
 
 
 def evaluate(policy: Any, seeds: tuple[int, ...], driver: bool = False) -> dict[str, Any]:
-    """Deterministic 500-step episodes on ``seeds``: return, failure, mean speed (km/h) and length of each.
-
-    :param policy: an SB3 model, or ``None`` with ``driver=True`` for the IDM + MOBIL reference driver
-    :param seeds: env reset seeds
-    :param driver: evaluate the reference driver instead of ``policy``
-    """
-    env = gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS})
-    out: dict[str, list] = {"returns": [], "failures": [], "speed_kmh": [], "lengths": []}
-    try:
-        for seed in seeds:
-            obs, _ = env.reset(seed=seed)
-            actor = IDMMobilDriver(env) if driver else policy
-            ret, speeds, failure, steps = 0.0, [], None, 0
-            for steps in range(1, EPISODE_STEPS + 1):  # noqa: B007
-                action, _ = actor.predict(obs, deterministic=True)
-                obs, reward, terminated, truncated, info = env.step(action)
-                ret += float(reward)
-                speeds.append(info["speed"])
-                if terminated or truncated:
-                    failure = info["failure"]
-                    break
-            out["returns"].append(ret)
-            out["failures"].append(failure)
-            out["speed_kmh"].append(3.6 * float(np.mean(speeds)))
-            out["lengths"].append(steps)
-    finally:
-        env.close()
-    return out
-
-
-class FixedSeedEval(BaseCallback):
-    """Evaluate every ``every`` env steps on fixed seeds, save the model, log one JSON line, print progress.
-
-    :param out: the run folder
-    :param every: evaluation period (env steps)
-    :param seeds: evaluation seeds
-    :param total: the run's total env steps (for the ETA)
-    :param buffer_every: save the replay buffer every this many env steps (for ``--resume``)
-    """
-
-    def __init__(self, out: Path, every: int, seeds: tuple[int, ...], total: int, buffer_every: int = 25_000) -> None:
-        super().__init__()
-        self.out, self.every, self.seeds, self.total, self.buffer_every = out, every, seeds, total, buffer_every
-        self.t0 = time.time()
-        self.wall0 = 0.0
-
-    def _on_training_start(self) -> None:
-        self.start_steps = self.model.num_timesteps
-        log = self.out / "evaluations.jsonl"
-        if log.exists():  # resumed: keep counting wall time from the last record
-            lines = log.read_text().splitlines()
-            if lines:
-                self.wall0 = float(json.loads(lines[-1])["wall_s"])
-
-    def _on_step(self) -> bool:
-        n = self.model.num_timesteps
-        if n % self.every == 0:
-            self.record(n)
-        if n % self.buffer_every == 0:
-            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
-        return True
-
-    def record(self, n: int) -> None:
-        """Evaluate now and append the record (env steps ``n``)."""
-        res = evaluate(self.model, self.seeds)
-        logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
-        rec = {"steps": n, "wall_s": self.wall0 + time.time() - self.t0, **res, "train": logged,
-               "updates": int(getattr(self.model, "_n_updates", 0))}
-        with open(self.out / "evaluations.jsonl", "a") as fh:
-            fh.write(json.dumps(rec) + "\n")
-        self.model.save(self.out / "model.zip")
-        done = (n - self.start_steps) / max(self.total - self.start_steps, 1)
-        eta = (time.time() - self.t0) * (1.0 - done) / max(done, 1e-9)
-        fails = sum(f is not None for f in res["failures"])
-        print(f"[{self.out.name}] {n} steps  eval return {np.mean(res['returns']):9.0f}  failures {fails}/{len(self.seeds)}  "
-              f"speed {np.mean(res['speed_kmh']):5.1f} km/h  wall {rec['wall_s'] / 60:5.1f} min  ETA {eta / 60:5.1f} min",
-              flush=True)
+    """Fixed-seed evaluation of ``policy`` (or of the IDM + MOBIL driver with ``driver=True``)."""
+    return evaluate_fixed_seeds("idm" if driver else policy, seeds)
 
 
 def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
@@ -169,7 +90,7 @@ def run(args: argparse.Namespace) -> None:
         (out / "evaluations.jsonl").unlink(missing_ok=True)
         model = make_model(args, env)
         reset = True
-    callback = FixedSeedEval(out, args.eval_every, EVAL_SEEDS, args.steps)
+    callback = FixedSeedEvalCallback(out, args.eval_every, args.steps, EVAL_SEEDS, buffer_every=25_000)
     model.learn(total_timesteps=args.steps - (0 if reset else model.num_timesteps), callback=callback,
                 reset_num_timesteps=reset)
     model.save(out / "model.zip")
@@ -186,14 +107,6 @@ def load_runs(folder: Path) -> tuple[dict[str, Any], dict[int, list[dict[str, An
         if log.exists():
             runs[int(d.name.split("_")[1])] = [json.loads(line) for line in log.read_text().splitlines() if line]
     return ref, runs
-
-
-def competence(records: list[dict[str, Any]], ref_return: float) -> dict[str, Any] | None:
-    """The first record with no failure and a mean return >= the reference driver's (or ``None``)."""
-    for rec in records:
-        if all(f is None for f in rec["failures"]) and float(np.mean(rec["returns"])) >= ref_return:
-            return rec
-    return None
 
 
 def summarize(args: argparse.Namespace) -> None:

@@ -1,0 +1,138 @@
+"""Fixed-seed evaluation of driving policies: the learning benchmark's and the model card's yardstick.
+
+``evaluate_fixed_seeds(policy, seeds)`` runs one deterministic episode of at most ``EPISODE_STEPS`` (500, the paper's
+training/evaluation episode) per seed on ``edsac/Highway-v0`` and returns per-episode return (paper units), failure,
+mean speed (km/h) and length. :class:`FixedSeedEvalCallback` does it every ``every`` env steps during ``learn``, appends
+one JSON line per evaluation (with the critic's ``train/`` traces), saves the model and prints a progress line.
+
+The seeds, the env and the episode length are fixed, so every number is reproducible from the command that made it;
+the reference driver (``policy="idm"``) is evaluated on the same seeds.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import edsac_envs  # noqa: F401  (registers the env ids)
+import gymnasium as gym
+import numpy as np
+from edsac_envs.drivers import IDMMobilDriver
+from stable_baselines3.common.callbacks import BaseCallback
+
+__all__ = ["EPISODE_STEPS", "EVAL_SEEDS", "FixedSeedEvalCallback", "competence", "evaluate_fixed_seeds"]
+
+ENV_ID = "edsac/Highway-v0"
+EVAL_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
+"""Reset seeds of the fixed evaluation episodes."""
+EPISODE_STEPS = 500
+"""Steps of an evaluation episode (0.1 s each: the paper's 500-step episodes)."""
+
+
+def evaluate_fixed_seeds(policy: Any, seeds: tuple[int, ...] = EVAL_SEEDS, env_id: str = ENV_ID,
+                         steps: int = EPISODE_STEPS) -> dict[str, list]:
+    """One deterministic episode per seed.
+
+    :param policy: an SB3 model (anything with ``predict``), or ``"idm"`` for the IDM + MOBIL reference driver
+    :param seeds: env reset seeds
+    :param env_id: the env
+    :param steps: episode length cap (steps of 0.1 s)
+    :return: lists ``returns`` (paper units), ``failures`` (``None`` or the failure name), ``speed_kmh``, ``lengths``
+    """
+    env = gym.make(env_id, config={"max_episode_steps": int(steps)})
+    out: dict[str, list] = {"returns": [], "failures": [], "speed_kmh": [], "lengths": []}
+    try:
+        for seed in seeds:
+            obs, _ = env.reset(seed=int(seed))
+            actor = IDMMobilDriver(env) if isinstance(policy, str) and policy == "idm" else policy
+            ret, speeds, failure, n = 0.0, [], None, 0
+            while n < steps:
+                action, _ = actor.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, info = env.step(action)
+                n += 1
+                ret += float(reward)
+                speeds.append(info["speed"])
+                if terminated or truncated:
+                    failure = info["failure"]
+                    break
+            out["returns"].append(ret)
+            out["failures"].append(failure)
+            out["speed_kmh"].append(3.6 * float(np.mean(speeds)))
+            out["lengths"].append(n)
+    finally:
+        env.close()
+    return out
+
+
+def competence(records: list[dict[str, Any]], reference_return: float) -> dict[str, Any] | None:
+    """The first evaluation record with no failure and a mean return >= ``reference_return`` (or ``None``).
+
+    :param records: evaluation records in order (``returns`` and ``failures`` lists each)
+    :param reference_return: the reference driver's mean return on the same seeds
+    """
+    for rec in records:
+        if all(f is None for f in rec["failures"]) and float(np.mean(rec["returns"])) >= reference_return:
+            return rec
+    return None
+
+
+class FixedSeedEvalCallback(BaseCallback):
+    """Evaluate every ``every`` env steps on fixed seeds, save the model, log one JSON line, print a progress line.
+
+    :param out: folder of ``evaluations.jsonl`` and ``model.zip``
+    :param every: evaluation period (env steps)
+    :param total: the run's total env steps (for the ETA)
+    :param seeds: evaluation seeds
+    :param buffer_every: also save ``replay_buffer.pkl`` every this many env steps (0 = never; for resuming)
+    :param label: prefix of the progress lines
+    :param verbose: print the progress lines
+    """
+
+    def __init__(self, out: str | Path, every: int, total: int, seeds: tuple[int, ...] = EVAL_SEEDS,
+                 buffer_every: int = 0, label: str | None = None, verbose: int = 1) -> None:
+        super().__init__(verbose=verbose)
+        self.out = Path(out)
+        self.every, self.total, self.seeds, self.buffer_every = int(every), int(total), tuple(seeds), int(buffer_every)
+        self.label = label or self.out.name
+        self.t0 = time.time()
+        self.wall0 = 0.0
+        self.start_steps = 0
+
+    def _on_training_start(self) -> None:
+        self.t0 = time.time()
+        self.start_steps = self.model.num_timesteps
+        log = self.out / "evaluations.jsonl"
+        if log.exists():  # resumed: keep counting wall time from the last record
+            lines = [line for line in log.read_text().splitlines() if line]
+            if lines:
+                self.wall0 = float(json.loads(lines[-1])["wall_s"])
+
+    def _on_step(self) -> bool:
+        n = self.model.num_timesteps
+        if n % self.every == 0:
+            self.record(n)
+        if self.buffer_every and n % self.buffer_every == 0:
+            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
+        return True
+
+    def record(self, n: int) -> dict[str, Any]:
+        """Evaluate now, append the record and save the model (env steps ``n``)."""
+        res = evaluate_fixed_seeds(self.model, self.seeds)
+        logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
+        rec = {"steps": int(n), "wall_s": self.wall0 + time.time() - self.t0, **res, "train": logged,
+               "updates": int(getattr(self.model, "_n_updates", 0))}
+        self.out.mkdir(parents=True, exist_ok=True)
+        with open(self.out / "evaluations.jsonl", "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+        self.model.save(self.out / "model.zip")
+        if self.verbose:
+            done = (n - self.start_steps) / max(self.total - self.start_steps, 1)
+            eta = (time.time() - self.t0) * (1.0 - done) / max(done, 1e-9)
+            fails = sum(f is not None for f in res["failures"])
+            print(f"[{self.label}] {n} steps  eval return {np.mean(res['returns']):9.0f}  "
+                  f"failures {fails}/{len(self.seeds)}  speed {np.mean(res['speed_kmh']):5.1f} km/h  "
+                  f"wall {rec['wall_s'] / 60:5.1f} min  ETA {eta / 60:5.1f} min",
+                  flush=True)
+        return rec
