@@ -1,135 +1,187 @@
-"""The project's main job (``make run``): train E-DSAC on ``edsac/Highway-v0`` on a small budget, export it, and evaluate
-it against the rule-based driver with the paper's behaviour protocol; everything lands in one results folder.
+"""The project's main job (``make run``): the bundled E-DSAC driving policy against the rule-based drivers, exported,
+next to a short from-scratch training run; everything lands in one results folder.
 
 Usage::
 
     python -m sb3_edsac.main_job --out results/main            # what `make run` calls (< 15 min on 2 cores)
-    python -m sb3_edsac.main_job --out /tmp/smoke --smoke      # seconds: the pipeline end to end on a toy budget
+    python -m sb3_edsac.main_job --out /tmp/smoke --smoke      # about a minute: the pipeline end to end on toy budgets
 
 Steps:
 
-1. train :class:`~sb3_edsac.EDSAC` (the paper's networks: 5 x 128 GELU, ESC over all observed vehicles, DSAC-v1) for
-   ``--timesteps`` env steps or until ``--train-minutes`` have passed, whichever comes first (so the job's wall time
-   is bounded on any machine; the summary says which one ended training; the rest of the job takes ~0.5-2 min, so the
-   default 10 min cap keeps ``make run`` under 15 min on 2 shared cores). The budget is ~10^-2 of the paper's, so
-   the job uses faster constant learning rates (3e-4) and tau = 0.005 instead of Table II's annealed 8e-5 / 0.001:
-   Table II's rates barely move the networks in a few thousand updates. Training episodes start in a random lane;
-2. export the trained decision module to TorchScript and ONNX and parity-check both (``sb3_edsac.export``);
-3. evaluate E-DSAC, the IDM + MOBIL rule-based driver and a random policy on the same ``--episodes`` seeds of
-   ``--duration`` s from the rightmost lane, plus steering disturbances (-50 and -35 deg held for 1 s);
-4. write the tables (CSV, ``summary.md``), the figures, a video of one E-DSAC episode, the training curve, the model
-   and the exported files into ``--out`` and print where they are.
+1. load the bundled checkpoint (``models/edsac_highway/model.zip``, trained by this project, see its
+   ``MODEL_CARD.md``) and replay the first evaluation episode of its model card (same seed, deterministic): the return
+   must match the card;
+2. evaluate it with the paper's behaviour protocol (``--episodes`` x ``--duration`` s from the rightmost lane) against
+   the IDM + MOBIL reference driver and a random policy on ``edsac/Highway-v0``, with the steering disturbances of the
+   paper's Experiment 2 (-50 and -35 deg held for 1 s), and against SUMO's own driver and the IDM + MOBIL driver on
+   ``edsac/SumoHighway-v0`` (the same policy on the other simulator);
+3. export it to TorchScript and ONNX and parity-check both (``sb3_edsac.export``);
+4. train E-DSAC from scratch with the checkpoint's settings for ``--train-minutes`` (or ``--train-steps``), evaluated
+   on the model card's fixed seeds every ``--eval-every`` env steps, and plot that curve next to the checkpoint's own;
+5. write the tables, figures, a video of one checkpoint episode, the model and the exported files into ``--out`` and
+   print where they are.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
+import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["main"]
+import edsac_envs  # noqa: F401  (registers the env ids)
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_edsac.callbacks import ProgressLine
+from sb3_edsac.edsac import EDSAC
+from sb3_edsac.evaluation.cli import run_evaluation
+from sb3_edsac.evaluation.fixed_seed import EVAL_SEEDS, FixedSeedEvalCallback, evaluate_fixed_seeds
+from sb3_edsac.evaluation.protocol import DisturbanceConfig, EvalConfig
+from sb3_edsac.evaluation.video import record_video
+from sb3_edsac.export import collect_observations, export_model
+
+__all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
+
+MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "edsac_highway"
+"""The bundled checkpoint: ``model.zip``, ``card.json`` (machine-readable model card), ``MODEL_CARD.md`` and
+``evaluations.jsonl`` (its learning curve)."""
+MODEL_FILE, CARD_FILE, CURVE_FILE = "model.zip", "card.json", "evaluations.jsonl"
+CARD_RTOL = 1e-3
+"""Relative tolerance of the replayed card episode's return: bit-exact on the machine type that made the card (float32
+inference); the slack covers another CPU's float32 kernels rounding differently over a 500-step closed loop."""
+
+
+class _Deadline(BaseCallback):
+    """Stop training once ``seconds`` have passed (checked every step).
+
+    :param seconds: wall-clock budget (s)
+    """
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__()
+        self.seconds = float(seconds)
+        self.start = time.perf_counter()
+        self.hit = False
+
+    def _on_training_start(self) -> None:
+        self.start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if time.perf_counter() - self.start > self.seconds:
+            self.hit = True
+            return False
+        return True
+
+
+def load_card(model_dir: str | Path = MODEL_DIR) -> dict[str, Any]:
+    """The bundled checkpoint's model card (``card.json``).
+
+    :param model_dir: the checkpoint folder
+    :raises FileNotFoundError: naming the missing file
+    """
+    path = Path(model_dir) / CARD_FILE
+    if not path.exists():
+        raise FileNotFoundError(f"model card not found: {path} (the checkpoint folder needs {MODEL_FILE} and {CARD_FILE})")
+    return json.loads(path.read_text())
+
+
+def replay_card_episode(model: Any, card: dict[str, Any], index: int = 0) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Replay evaluation episode ``index`` of the card: ``(replayed, recorded)`` with ``return``, ``failure``,
+    ``length``, ``speed_kmh``.
+
+    :param model: the loaded checkpoint
+    :param card: its model card
+    :param index: which evaluation episode (its seed is ``card["evaluation"]["seeds"][index]``)
+    """
+    ev = card["evaluation"]
+    res = evaluate_fixed_seeds(model, (int(ev["seeds"][index]),), steps=int(ev["episode_steps"]))
+    keys = (("return", "returns"), ("failure", "failures"), ("length", "lengths"), ("speed_kmh", "speed_kmh"))
+    return {k: res[v][0] for k, v in keys}, {k: ev[v][index] for k, v in keys}
 
 
 def _budget(args: argparse.Namespace) -> dict[str, Any]:
     if args.smoke:
-        return {"timesteps": 300, "learning_starts": 100, "batch_size": 32, "episodes": 1, "duration": 10.0,
-                "video_seconds": 3.0, "disturbance_episode": 8.0, "net": [32, 32], "n_check": 16}
-    return {"timesteps": args.timesteps, "learning_starts": 1000, "batch_size": 256, "episodes": args.episodes,
-            "duration": args.duration, "video_seconds": 30.0, "disturbance_episode": 20.0, "net": None, "n_check": 256}
+        return {"episodes": 1, "duration": 10.0, "train_steps": 300, "train_minutes": 5.0, "eval_every": 150,
+                "learning_starts": 100, "batch_size": 32, "net": [32, 32], "video_seconds": 3.0, "disturbance_episode": 8.0,
+                "n_check": 16, "eval_seeds": EVAL_SEEDS[:1], "sumo": args.sumo}
+    return {"episodes": args.episodes, "duration": args.duration, "train_steps": args.train_steps,
+            "train_minutes": args.train_minutes, "eval_every": args.eval_every, "learning_starts": None, "batch_size": None,
+            "net": None, "video_seconds": 30.0, "disturbance_episode": 20.0, "n_check": 256, "eval_seeds": EVAL_SEEDS,
+            "sumo": args.sumo}
 
 
-class _Deadline:
-    """SB3 callback factory: stop training once ``seconds`` have passed (checked every step)."""
+def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], seed: int) -> tuple[Any, dict[str, Any]]:
+    """E-DSAC from scratch with the checkpoint's settings, evaluated on the card's seeds; returns the model and a record.
 
-    @staticmethod
-    def make(seconds: float) -> Any:
-        from stable_baselines3.common.callbacks import BaseCallback
-
-        class Deadline(BaseCallback):
-            def __init__(self) -> None:
-                super().__init__()
-                self.start = time.perf_counter()
-                self.hit = False
-
-            def _on_step(self) -> bool:
-                if time.perf_counter() - self.start > seconds:
-                    self.hit = True
-                    return False
-                return True
-
-        return Deadline()
-
-
-def train(out: Path, budget: dict[str, Any], seed: int, train_minutes: float) -> tuple[Any, dict[str, Any]]:
-    """Train E-DSAC; returns the model and a record of the run (steps, seconds, what stopped it).
-
-    :param out: results folder (``model.zip``, ``train_monitor.csv``)
-    :param budget: the budget dict
+    :param out: folder of ``evaluations.jsonl``, ``model.zip`` and ``train.monitor.csv``
+    :param card: the checkpoint's model card (its ``settings`` are reused)
+    :param budget: the job's budget
     :param seed: training seed
-    :param train_minutes: wall-clock cap of the training (min)
     """
-    import edsac_envs  # noqa: F401
-    import gymnasium as gym
-    from stable_baselines3.common.monitor import Monitor
-
-    from sb3_edsac import EDSAC
-
-    env = Monitor(gym.make("edsac/Highway-v0"), str(out / "train"))
+    settings = dict(card["settings"])
+    if budget["learning_starts"] is not None:
+        settings["learning_starts"] = budget["learning_starts"]
+    if budget["batch_size"] is not None:
+        settings["batch_size"] = budget["batch_size"]
     kwargs: dict[str, Any] = {}
     if budget["net"] is not None:
         kwargs["policy_kwargs"] = {"net_arch": budget["net"], "features_extractor_kwargs": {"net_arch": budget["net"]}}
-    model = EDSAC("MultiInputPolicy", env, seed=seed, learning_starts=budget["learning_starts"],
-                  batch_size=budget["batch_size"], learning_rate=3e-4, actor_learning_rate=3e-4,
-                  critic_learning_rate=3e-4, ent_coef_learning_rate=3e-4, tau=0.005, verbose=0, **kwargs)
-    deadline = _Deadline.make(train_minutes * 60.0)
+    env = Monitor(gym.make("edsac/Highway-v0", config={"max_episode_steps": 500}), str(out / "train"))
+    model = EDSAC("MultiInputPolicy", env, seed=seed, verbose=0, buffer_size=int(budget["train_steps"]) + 1, **settings,
+                  **kwargs)
+    deadline = _Deadline(budget["train_minutes"] * 60.0)
+    evals = FixedSeedEvalCallback(out, budget["eval_every"], budget["train_steps"], budget["eval_seeds"], label="scratch")
     t0 = time.perf_counter()
-    model.learn(total_timesteps=budget["timesteps"], callback=deadline)
+    model.learn(total_timesteps=budget["train_steps"],
+                callback=CallbackList([deadline, evals, ProgressLine(every_s=30.0, label="train")]))
     seconds = time.perf_counter() - t0
     model.save(out / "model.zip")
     env.close()
-    record = {"timesteps": int(model.num_timesteps), "requested_timesteps": int(budget["timesteps"]),
-              "seconds": round(seconds, 1), "stopped_by": "time cap" if deadline.hit else "timesteps",
-              "episodes": len(env.get_episode_rewards())}
-    return model, record
+    return model, {"timesteps": int(model.num_timesteps), "requested_timesteps": int(budget["train_steps"]),
+                   "seconds": round(seconds, 1), "stopped_by": "time cap" if deadline.hit else "timesteps",
+                   "episodes": len(env.get_episode_rewards()), "settings": settings}
 
 
-def plot_training(out: Path) -> Path | None:
-    """Training episode returns and lengths from the Monitor file (``train.monitor.csv``)."""
-    path = out / "train.monitor.csv"
-    if not path.exists():
-        return None
-    with path.open() as f:
-        next(f)  # the Monitor's JSON header line
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return None
+def _records(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line] if path.exists() else []
+
+
+def plot_curves(out: Path, bundled: list[dict[str, Any]], scratch: list[dict[str, Any]], reference: float) -> Path:
+    """The checkpoint's learning curve and the from-scratch run's, on the same fixed seeds (``learning_curve.png``).
+
+    :param out: results folder
+    :param bundled: the checkpoint's evaluation records
+    :param scratch: the from-scratch run's evaluation records
+    :param reference: the IDM + MOBIL driver's mean return on the same seeds
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps, ret, length = [], [], []
-    total = 0
-    for r in rows:
-        total += int(r["l"])
-        steps.append(total)
-        ret.append(float(r["r"]))
-        length.append(int(r["l"]))
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    axes[0].plot(steps, ret, ".-")
-    axes[0].set_ylabel("episode return")
-    axes[1].plot(steps, length, ".-")
-    axes[1].set_ylabel("episode length (steps)")
-    axes[1].set_xlabel("env steps")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    curves = ((bundled, "bundled checkpoint (its training run)", "o-"), (scratch, "this job, from scratch", "s-"))
+    for recs, label, style in curves:
+        if recs:
+            steps = [r["steps"] for r in recs]
+            axes[0].plot(steps, [np.mean(r["returns"]) for r in recs], style, ms=3, label=label)
+            axes[1].plot(steps, [sum(f is not None for f in r["failures"]) for r in recs], style, ms=3, label=label)
+    axes[0].axhline(reference, color="k", ls="--", lw=1, label="IDM + MOBIL driver")
+    axes[0].set_ylabel("mean return of the fixed evaluation episodes")
+    axes[1].set_ylabel("failures (of the evaluation episodes)")
     for ax in axes:
+        ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-    fig.suptitle("E-DSAC training on edsac/Highway-v0 (main job budget)", fontsize=10)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("E-DSAC on edsac/Highway-v0: deterministic 500-step episodes on fixed seeds", fontsize=10)
     fig.tight_layout()
-    target = out / "training_curve.png"
+    target = out / "learning_curve.png"
     fig.savefig(target, dpi=110)
     plt.close(fig)
     return target
@@ -139,66 +191,95 @@ def main(argv: list[str] | None = None) -> int:
     """Run the main job (see the module docstring).
 
     :param argv: command-line arguments
-    :return: exit status (0 ok, 1 TorchScript parity failure; an ONNX difference above the bound is a warning)
+    :return: exit status (0 ok, 1 TorchScript parity failure or a card episode that does not replay; an ONNX
+        difference above the bound is a warning)
     """
     p = argparse.ArgumentParser(prog="python -m sb3_edsac.main_job", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="results/main", help="results folder")
-    p.add_argument("--timesteps", type=int, default=30000, help="training env steps (upper bound)")
-    p.add_argument("--train-minutes", type=float, default=10.0, help="wall-clock cap of the training (min)")
-    p.add_argument("--episodes", type=int, default=5, help="evaluation episodes (seeds) per policy")
-    p.add_argument("--duration", type=float, default=100.0, help="evaluation episode length (s)")
-    p.add_argument("--seed", type=int, default=0, help="training seed; evaluation seeds are 1000 + i")
-    p.add_argument("--smoke", action="store_true", help="toy budget (seconds): checks the pipeline only")
+    p.add_argument("--model-dir", default=str(MODEL_DIR), help="checkpoint folder (model.zip + card.json)")
+    p.add_argument("--episodes", type=int, default=5, help="behaviour-protocol episodes (seeds) per policy and backend")
+    p.add_argument("--duration", type=float, default=100.0, help="behaviour-protocol episode length (s)")
+    p.add_argument("--train-minutes", type=float, default=5.0, help="wall-clock cap of the from-scratch training (min)")
+    p.add_argument("--train-steps", type=int, default=30000, help="env steps of the from-scratch training (upper bound)")
+    p.add_argument("--eval-every", type=int, default=5000, help="env steps between fixed-seed evaluations of that run")
+    p.add_argument("--seed", type=int, default=0, help="seed of the from-scratch training; protocol seeds are 1000 + i")
+    p.add_argument("--no-sumo", dest="sumo", action="store_false", help="skip the SUMO backend")
+    p.add_argument("--smoke", action="store_true", help="toy budgets (about a minute): checks the pipeline only")
     args = p.parse_args(argv)
-
-    from sb3_edsac.evaluation.cli import run_evaluation
-    from sb3_edsac.evaluation.protocol import DisturbanceConfig, EvalConfig
-    from sb3_edsac.export import collect_observations, export_model
 
     t_start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     budget = _budget(args)
-    print(f"[main job] training E-DSAC (<= {budget['timesteps']} steps, <= {args.train_minutes:g} min) ...", flush=True)
-    model, train_record = train(out, budget, args.seed, args.train_minutes)
-    print(f"[main job] trained {train_record['timesteps']} steps in {train_record['seconds']} s "
-          f"({train_record['stopped_by']})", flush=True)
-    curve = plot_training(out)
+    model_dir = Path(args.model_dir)
+    card = load_card(model_dir)
+    model = EDSAC.load(model_dir / MODEL_FILE, device="cpu")
+    model.save(out / "model.zip")
+    ev = card["evaluation"]
+    print(f"[main job] bundled E-DSAC: {card['env_steps']} env steps, seed {card['seed']}, card return "
+          f"{np.mean(ev['returns']):.0f} on {len(ev['seeds'])} fixed seeds ({sum(f is not None for f in ev['failures'])} "
+          f"failures); replaying the card's first episode ...", flush=True)
+    replayed, recorded = replay_card_episode(model, card)
+    card_ok = math.isclose(replayed["return"], recorded["return"], rel_tol=CARD_RTOL, abs_tol=1e-6) and (
+        replayed["failure"] == recorded["failure"])
+    print(f"[main job] card episode seed {ev['seeds'][0]}: return {replayed['return']:.2f} (card {recorded['return']:.2f}), "
+          f"failure {replayed['failure']} -> {'reproduced' if card_ok else 'NOT reproduced'}", flush=True)
+
+    notes = [
+        f"bundled E-DSAC checkpoint ({model_dir.name}): {card['env_steps']} env steps, seed {card['seed']}, made by "
+        f"`{card['command']}` in {card['wall_minutes']:.0f} min ({card['machine']}); see its MODEL_CARD.md",
+        f"card episode (seed {ev['seeds'][0]}) replayed: return {replayed['return']:.1f} vs card {recorded['return']:.1f} "
+        f"({'reproduced' if card_ok else 'NOT reproduced'})",
+        "rule = IDM + MOBIL reference driver on edsac/Highway-v0 (privileged true state), SUMO's own driver "
+        "(Krauss + SL2015) on edsac/SumoHighway-v0; random = uniform actions",
+        "speeds, gaps and comfort are averages over the time actually driven: an episode that ends in a failure after "
+        "1 s contributes 1 s (see the episode duration and failure rows)",
+    ]
+    files: dict[str, Path] = {}
+    dist = DisturbanceConfig(episode_s=budget["disturbance_episode"], start_s=min(5.0, budget["disturbance_episode"] / 2))
+    config = EvalConfig(env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"],
+                        start_lane=0, seed=1000)
+    print("[main job] behaviour protocol on edsac/Highway-v0: edsac, rule (IDM + MOBIL), random ...", flush=True)
+    files.update(run_evaluation([("edsac", model), ("rule", "rule"), ("random", "random")], out, config, dist,
+                                video="none", notes=notes))
+    if budget["sumo"]:
+        sumo_config = EvalConfig(env_id="edsac/SumoHighway-v0", n_episodes=budget["episodes"],
+                                 duration_s=budget["duration"], start_lane=0, seed=1000)
+        print("[main job] behaviour protocol on edsac/SumoHighway-v0: edsac, sumo (SUMO's driver), idm ...", flush=True)
+        sumo_files = run_evaluation([("edsac", model), ("sumo", "sumo"), ("idm", "idm")], out / "sumo", sumo_config,
+                                    None, video="none", notes=notes)
+        files["sumo_summary"] = sumo_files.get("summary", out / "sumo" / "summary.md")
 
     obs = collect_observations("edsac/Highway-v0", budget["n_check"], seed=args.seed + 500)
     report = export_model(model, out / "exported", observations=obs)
     print(f"[main job] exported: {report.files}; parity max|diff| = {report.max_abs_diff}", flush=True)
 
-    config = EvalConfig(env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"],
-                        start_lane=0, seed=1000)
-    dist = DisturbanceConfig(episode_s=budget["disturbance_episode"], start_s=min(5.0, budget["disturbance_episode"] / 2))
-    notes = [
-        f"E-DSAC trained {train_record['timesteps']} env steps in {train_record['seconds']} s "
-        f"(stopped by {train_record['stopped_by']}; {train_record['episodes']} training episodes); rates 3e-4, tau 0.005 "
-        "(small-budget settings, not Table II)",
-        "rule = IDM + MOBIL reference driver (edsac_envs.drivers.IDMMobilDriver, privileged true state); "
-        "random = uniform actions",
-        f"export parity (max |a_export - a_predict|, tol {report.tol:g}): {json.dumps(report.max_abs_diff)}; the model's "
-        f"own float32 noise (predict vs float64): {report.float32_noise:.3g}",
-        "speeds, gaps and comfort are averages over the time actually driven: an episode that ends in a failure after "
-        "1 s contributes 1 s (see the episode duration and failure rows)",
-    ]
-    print("[main job] evaluating edsac, rule, random ...", flush=True)
-    files = run_evaluation([("edsac", model), ("rule", "rule"), ("random", "random")], out, config, dist, video="none",
-                           notes=notes)
-    from sb3_edsac.evaluation.video import record_video
+    print(f"[main job] training E-DSAC from scratch (<= {budget['train_steps']} steps, <= {budget['train_minutes']:g} "
+          "min) with the checkpoint's settings ...", flush=True)
+    scratch_dir = out / "from_scratch"
+    scratch_dir.mkdir(exist_ok=True)
+    (scratch_dir / "evaluations.jsonl").unlink(missing_ok=True)
+    _, train_record = train_from_scratch(scratch_dir, card, budget, args.seed)
+    print(f"[main job] trained {train_record['timesteps']} steps in {train_record['seconds']} s "
+          f"({train_record['stopped_by']})", flush=True)
+    reference = float(np.mean(card["reference_idm"]["returns"]))
+    files["learning_curve"] = plot_curves(out, _records(model_dir / CURVE_FILE), _records(scratch_dir / "evaluations.jsonl"),
+                                          reference)
 
     video, _ = record_video(model, out / "episode_edsac.mp4", seed=1000, start_lane=0,
                             duration_s=budget["video_seconds"], name="edsac")
     files["video_edsac"] = video
-    if curve is not None:
-        files["training_curve"] = curve
     files["model"] = out / "model.zip"
     files.update({f"export_{k}": Path(v) for k, v in report.files.items()})
     wall = time.perf_counter() - t_start
-    (out / "run.json").write_text(json.dumps({"train": train_record, "export": report.max_abs_diff, "export_ok": report.ok,
-                                              "float32_noise": report.float32_noise, "wall_seconds": round(wall, 1),
-                                              "smoke": args.smoke}, indent=2))
+    with (out / "summary.md").open("a") as fh:
+        fh.write(f"\n## From-scratch training of this job\n\n{train_record['timesteps']} env steps in "
+                 f"{train_record['seconds']} s (stopped by {train_record['stopped_by']}); its fixed-seed evaluations are "
+                 f"in from_scratch/evaluations.jsonl and learning_curve.png, next to the bundled checkpoint's curve.\n")
+    (out / "run.json").write_text(json.dumps({
+        "train": {k: v for k, v in train_record.items() if k != "settings"}, "card_episode": {"replayed": replayed,
+        "recorded": recorded, "ok": card_ok}, "export": report.max_abs_diff, "export_ok": report.ok,
+        "float32_noise": report.float32_noise, "wall_seconds": round(wall, 1), "smoke": args.smoke}, indent=2))
     print(f"[main job] done in {wall:.0f} s. Results in {out.resolve()}:")
     for key, path in files.items():
         print(f"  {key}: {path}")
@@ -207,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         # ONNX Runtime's own float32 kernels: a difference at the model's float32 noise is not an export bug.
         print(f"[main job] warning: ONNX parity {report.max_abs_diff['onnx']:.3g} > {report.tol:g} (the model's own float32 "
               f"noise is {report.float32_noise:.3g}); the TorchScript export is the reference deployable", file=sys.stderr)
-    return 0 if report.format_ok("torchscript") else 1
+    return 0 if report.format_ok("torchscript") and card_ok else 1
 
 
 if __name__ == "__main__":

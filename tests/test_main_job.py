@@ -1,4 +1,4 @@
-"""The main job (``make run``) end to end on its ``--smoke`` budget."""
+"""The main job (``make run``) end to end on its ``--smoke`` budget, with the bundled checkpoint."""
 
 from __future__ import annotations
 
@@ -12,15 +12,21 @@ from sb3_edsac.main_job import main
 def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsys) -> None:
     out = tmp_path / "main"
     assert main(["--out", str(out), "--smoke"]) == 0
-    printed = capsys.readouterr().out
-    assert str(out.resolve()) in printed
+    printed = capsys.readouterr()
+    assert str(out.resolve()) in printed.out
+    assert "reproduced" in printed.out and "NOT reproduced" not in printed.out
+    assert "[evaluate] edsac: 1/1 episodes" in printed.err  # progress lines of the protocol
     for name in ("summary.md", "summary.csv", "episodes.csv", "lane_changes.csv", "disturbances.csv", "speeds.png",
                  "gap_joint.png", "lane_change_before_after.png", "trajectory_edsac.png", "state_action_edsac.png",
-                 "disturbances.png", "episode_edsac.mp4", "training_curve.png", "model.zip", "exported/policy.pt",
-                 "exported/policy.onnx"):
+                 "disturbances.png", "episode_edsac.mp4", "learning_curve.png", "model.zip", "exported/policy.pt",
+                 "exported/policy.onnx", "sumo/summary.md", "sumo/episodes.csv", "from_scratch/evaluations.jsonl"):
         assert (out / name).stat().st_size > 0, name
     with (out / "episodes.csv").open() as f:
         assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "rule", "random"]
+    with (out / "sumo" / "episodes.csv").open() as f:
+        assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "sumo", "idm"]
     run = json.loads((out / "run.json").read_text())
     assert run["export"]["torchscript"] <= 1e-5 and run["train"]["timesteps"] == 300 and run["smoke"]
-    assert "E-DSAC trained 300 env steps" in (out / "summary.md").read_text()
+    assert run["card_episode"]["ok"]
+    assert len((out / "from_scratch" / "evaluations.jsonl").read_text().splitlines()) == 2  # every 150 of 300 steps
+    assert "bundled E-DSAC checkpoint" in (out / "summary.md").read_text()

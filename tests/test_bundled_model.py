@@ -1,0 +1,47 @@
+"""The bundled E-DSAC checkpoint: loadable, complete model card, and one card episode replays."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sb3_edsac.edsac import EDSAC
+from sb3_edsac.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
+
+
+@pytest.fixture(scope="module")
+def card() -> dict:
+    return load_card(MODEL_DIR)
+
+
+def test_card_is_complete_and_traceable(card: dict) -> None:
+    for key in ("algo", "env", "seed", "env_steps", "wall_minutes", "command", "machine", "settings", "evaluation",
+                "reference_idm"):
+        assert key in card, key
+    ev = card["evaluation"]
+    assert len(ev["seeds"]) == len(ev["returns"]) == len(ev["failures"]) == len(ev["speed_kmh"]) > 0
+    assert "benchmarks/learning.py" in card["command"] and str(card["seed"]) in card["command"]
+    assert (MODEL_DIR / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
+
+
+def test_bundled_model_replays_its_card_episode(card: dict) -> None:
+    """Load the zip with the plain class and rerun the card's first evaluation episode (same seed, deterministic)."""
+    model = EDSAC.load(MODEL_DIR / "model.zip", device="cpu")
+    assert model.reward_scale == card["settings"]["reward_scale"]
+    replayed, recorded = replay_card_episode(model, card, index=0)
+    assert replayed["failure"] == recorded["failure"]
+    assert replayed["length"] == recorded["length"]
+    assert math.isclose(replayed["return"], recorded["return"], rel_tol=CARD_RTOL, abs_tol=1e-6), (replayed, recorded)
+
+
+def test_card_settings_build_a_learner(card: dict) -> None:
+    """The from-scratch run of the main job reuses the card's settings: they must be valid EDSAC keywords."""
+    import gymnasium as gym
+
+    import edsac_envs  # noqa: F401
+
+    env = gym.make("edsac/Highway-v0")
+    model = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])
+    assert model.reward_scale == card["settings"]["reward_scale"]
+    env.close()
