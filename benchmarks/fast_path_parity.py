@@ -30,6 +30,7 @@ from sb3_edsac import EDSAC, fast_path
 
 KEYS = ("train/critic_loss", "train/q_mean", "train/sigma_mean", "train/actor_loss")
 PRECISIONS = ("auto", "fp32")
+LEARNING_STARTS = 1000  # env steps before the first update
 
 
 class TrainTrace(BaseCallback):
@@ -63,7 +64,7 @@ def run(precision: str, seed: int, steps: int) -> dict[str, Any]:
     import edsac_envs  # noqa: F401  (registers edsac/Highway-v0)
 
     env = make_vec_env("edsac/Highway-v0", n_envs=1, seed=seed)
-    model = EDSAC("MultiInputPolicy", env, seed=seed, learning_starts=1000, batch_size=256, learning_rate=3e-4,
+    model = EDSAC("MultiInputPolicy", env, seed=seed, learning_starts=LEARNING_STARTS, batch_size=256, learning_rate=3e-4,
                   actor_learning_rate=3e-4, critic_learning_rate=3e-4, ent_coef_learning_rate=3e-4, tau=0.005,
                   policy_kwargs=dict(features_extractor_kwargs=dict(precision=precision)))
     trace = TrainTrace()
@@ -78,7 +79,8 @@ def run(precision: str, seed: int, steps: int) -> dict[str, Any]:
 
 
 def windows(trace: list[tuple[int, dict[str, float]]], key: str, window: int, steps: int) -> list[float]:
-    """Means of ``key`` over consecutive windows of ``window`` env steps (NaN where a window has no update).
+    """Means of ``key`` over consecutive windows of ``window`` env steps from the first update on (NaN where a window
+    has no update).
 
     :param trace: (timestep, values) pairs
     :param key: logger key
@@ -87,7 +89,7 @@ def windows(trace: list[tuple[int, dict[str, float]]], key: str, window: int, st
     :return: one mean per window
     """
     out = []
-    for start in range(0, steps, window):
+    for start in range(LEARNING_STARTS, steps, window):
         vals = [v[key] for t, v in trace if start < t <= start + window and key in v]
         out.append(float(np.mean(vals)) if vals else float("nan"))
     return out
@@ -127,8 +129,8 @@ def main() -> None:
     for r in runs:
         ret = statistics.mean(r["last_episode_returns"]) if r["last_episode_returns"] else float("nan")
         print(f"| {r['precision']} seed {r['seed']} | {r['resolved']} | {r['steps_per_s']:.1f} | {ret:.1f} |")
-    ends = [f"{(i + 1) * args.window}" for i in range(len(table[KEYS[0]]["fast_mean"]))]
-    print("\n| value | " + " | ".join(f"steps <= {e}" for e in ends) + " |\n|---|" + "---|" * len(ends))
+    ends = [LEARNING_STARTS + (i + 1) * args.window for i in range(len(table[KEYS[0]]["fast_mean"]))]
+    print("\n| value | " + " | ".join(f"steps {e - args.window}-{e}" for e in ends) + " |\n|---|" + "---|" * len(ends))
     for key, row in table.items():
         for label, values in (("fast", row["fast_mean"]), ("fp32", row["fp32_mean"]),
                               ("fast - fp32", row["fast_minus_fp32"]), ("fp32 seed spread", row["fp32_seed_spread"])):
