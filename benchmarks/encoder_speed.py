@@ -22,8 +22,8 @@ Phases, each interleaved over the models (A, B, C, A, B, C, ...; medians reporte
 
 ``--profile N`` adds a torch.profiler breakdown of N updates of each E-DSAC model (h = the feature net: ops on more
 than 2 x batch rows; heads = everything on batch rows) and the replay buffer's share. ``--feature-net`` times the
-feature net alone (forward + backward on ~3000 rows) in float32 / bf16, eager and ``torch.compile``, with the
-compile time.
+feature net alone (forward + backward on ~3000 rows) in float32 / bf16 (row counts bucketed or not), eager and
+``torch.compile``, with the compile time.
 
     python benchmarks/encoder_speed.py                     # ~4 min on 2 shared vCPUs
     python benchmarks/encoder_speed.py --profile 50 --steps 0 --learn-steps 0
@@ -202,9 +202,10 @@ def profile_updates(model: BaseAlgorithm, updates: int, batch_size: int) -> dict
 
 
 def feature_net_speed(rounds: int, rows: int = 3000) -> dict[str, Any]:
-    """The feature net alone: forward + backward on ~``rows`` rows (row count drawn per call, bucketed as the fast path
-    does), float32 / bf16, eager / ``torch.compile`` (inductor, ``dynamic=True``); ms per call (median of rounds) and
-    the cold compile seconds (inductor's caches disabled), forward and backward graphs of the first call.
+    """The feature net alone: forward + backward on ~``rows`` rows (row count drawn per call), float32 / bf16 (bucketed
+    as the fast path does, and unbucketed: a new row count every call), eager / ``torch.compile`` (inductor,
+    ``dynamic=True``); ms per call (median of rounds) and the cold compile seconds (inductor's caches disabled) of the
+    first call's forward and backward graphs.
 
     :param rounds: timed rounds of 20 calls
     :param rows: mean row count
@@ -213,14 +214,14 @@ def feature_net_speed(rounds: int, rows: int = 3000) -> dict[str, Any]:
     h = feature_net(6, 121, NET, th.nn.GELU)
     gen = th.Generator().manual_seed(0)
 
-    def call(f: Any, bf16: bool) -> None:
+    def call(f: Any, bf16: bool, bucket: bool = True) -> None:
         n = rows - 150 + int(th.randint(0, 300, (1,), generator=gen))
-        x = th.randn(fast_path.bucket_rows(n) if bf16 else n, 6, generator=gen)
+        x = th.randn(fast_path.bucket_rows(n) if bf16 and bucket else n, 6, generator=gen)
         with th.autocast("cpu", dtype=th.bfloat16, enabled=bf16):
             y = f(x)
         y[:n].float().sum().backward()
 
-    variants: dict[str, tuple[Any, bool]] = {"fp32": (h, False), "bf16": (h, True)}
+    variants: dict[str, tuple[Any, ...]] = {"fp32": (h, False), "bf16": (h, True), "bf16 unbucketed": (h, True, False)}
     compile_s: dict[str, Any] = {}
     for name, bf16 in (("fp32 compile", False), ("bf16 compile", True)):
         try:
@@ -237,10 +238,10 @@ def feature_net_speed(rounds: int, rows: int = 3000) -> dict[str, Any]:
             print(f"torch.compile unavailable ({name}): {err}")
     ms: dict[str, list[float]] = {name: [] for name in variants}
     for _ in range(rounds):
-        for name, (f, bf16) in variants.items():
+        for name, variant in variants.items():
             t0 = time.perf_counter()
             for _ in range(20):
-                call(f, bf16)
+                call(*variant)
             ms[name].append((time.perf_counter() - t0) * 1000 / 20)
     return {"ms_per_call_median": {n: statistics.median(v) for n, v in ms.items()}, "ms_rounds": ms,
             "compile_seconds": compile_s}
