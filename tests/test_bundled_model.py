@@ -37,9 +37,8 @@ def test_bundled_model_replays_its_card_episode(card: dict) -> None:
 
 def test_card_settings_build_a_learner(card: dict) -> None:
     """The from-scratch run of the main job reuses the card's settings: they must be valid EDSAC keywords."""
-    import gymnasium as gym
-
     import edsac_envs  # noqa: F401
+    import gymnasium as gym
 
     env = gym.make("edsac/Highway-v0")
     model = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])

@@ -228,7 +228,7 @@ def test_zoo_nearest_k_configs_use_the_envs_observation_divisors(algo: str):
 
     text = (pathlib.Path(__file__).parents[1] / "zoo_configs" / f"{algo}.yml").read_text()
     cfg = yaml.safe_load(text)["edsac/Highway-v0"]
-    kwargs = eval(cfg["policy_kwargs"], {"nn": nn, "get_class_by_name": lambda name: name})  # noqa: S307 - our own file
+    kwargs = eval(cfg["policy_kwargs"], {"nn": nn, "get_class_by_name": lambda name: name})
     np.testing.assert_allclose(kwargs["features_extractor_kwargs"]["row_scale"], VEHICLE_SCALE)
 
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import math
 
+import edsac_envs  # noqa: F401  (registers the ids)
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import edsac_envs  # noqa: F401  (registers the ids)
 from edsac_envs.core.road import Road
 from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
@@ -86,7 +85,8 @@ def test_vehicles_count_overrides_the_default_density() -> None:
 
 def _idm_gap(v: float, dv: float, idm: dict) -> float:
     """IDM's desired bumper gap (m) at speed v (m/s) closing at dv = v - v_leader (m/s), braking term only if closing."""
-    return idm["jam_distance"] + v * idm["time_gap"] + v * max(dv, 0.0) / (2.0 * math.sqrt(idm["acc_max"] * idm["decel_comfort"]))
+    brake = 2.0 * math.sqrt(idm["acc_max"] * idm["decel_comfort"])
+    return idm["jam_distance"] + v * idm["time_gap"] + v * max(dv, 0.0) / brake
 
 
 @pytest.mark.parametrize("env_id,resets", [("edsac/Highway-v0", 150), ("edsac/SumoHighway-v0", 25)])

@@ -356,3 +356,22 @@ def test_bad_thread_settings_are_clear_errors(value, monkeypatch: pytest.MonkeyP
 def test_bad_torch_threads_keyword_fails_at_construction():
     with pytest.raises(ValueError, match="torch_threads must be None, 'auto' or an int >= 1, got 0"):
         make_edsac("fp32", torch_threads=0)
+
+
+@pytest.mark.parametrize("name", ["ESAC", "ETD3", "EDDPG"])
+def test_presets_run_their_feature_net_in_bf16_inside_sb3_updates(native, name: str):
+    """E-SAC/E-TD3/E-DDPG use SB3's own train(): the fast path must reach their ESC encoder too (and only in updates)."""
+    import sb3_edsac
+
+    native(True)
+    env = make_vec_env(SetToyEnv, n_envs=1, seed=0, env_kwargs=ENV_KWARGS)
+    model = getattr(sb3_edsac, name)("MultiInputPolicy", env, learning_starts=0, batch_size=32, seed=0, policy_kwargs=SMALL)
+    model.learn(64)  # fills the buffer (and trains); the checked update follows
+    seen, _ = record_dtypes(model)
+    model.train(gradient_steps=1, batch_size=32)
+    h = model.critic.features_extractor.h
+    assert seen[id(h[0])] == {th.bfloat16}
+    assert seen[id(model.critic.q_networks[0])] == {th.float32}
+    seen.clear()
+    model.predict(numpy_obs(model, 4), deterministic=True)
+    assert all(d == {th.float32} for d in seen.values())

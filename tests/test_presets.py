@@ -18,8 +18,10 @@ from sb3_edsac.presets import EDDPG, ESAC, ETD3, PAPER_NET_ARCH, esc_policy_kwar
 from sb3_edsac.toy_envs import SetToyEnv
 
 ALGOS = [(ESAC, SAC), (ETD3, TD3), (EDDPG, DDPG)]
-# Small nets keep the learning tests fast; the paper's defaults are checked without training below.
-SMALL = {"net_arch": [16, 16], "features_extractor_kwargs": {"net_arch": (16,)}}
+# Small nets keep the learning tests fast; the paper's defaults are checked without training below. precision fp32:
+# these tests compare exact float32 updates (SB3 itself, closed-form gradients); the bf16 fast path inside the
+# presets' updates is tested in tests/test_fast_path.py.
+SMALL = {"net_arch": [16, 16], "features_extractor_kwargs": {"net_arch": (16,), "precision": "fp32"}}
 
 
 def _env(**kwargs) -> SetToyEnv:
