@@ -33,6 +33,7 @@ from stable_baselines3.common.type_aliases import GymEnv
 from torch import nn
 
 from sb3_edsac.encoders.esc import ESCExtractor
+from sb3_edsac.fast_path import learner_update
 from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 
@@ -105,6 +106,11 @@ class _ESCDefaults(RewardScaleMixin):
         policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
         merged = _merge(policy_kwargs, isinstance(policy_class, type) and issubclass(policy_class, (ESACPolicy, ETD3Policy)))
         super().__init__(policy, env, policy_kwargs=merged, **kwargs)  # type: ignore[call-arg]
+
+    @learner_update  # the fast path inside SB3's own update: bf16 feature net where native, the learner's threads
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """SB3's ``train`` in :func:`sb3_edsac.fast_path.update_scope` (``gradient_steps`` updates of ``batch_size``)."""
+        super().train(gradient_steps, batch_size)  # type: ignore[misc]
 
 
 def _merge(policy_kwargs: dict[str, Any] | None, takes_encoder_training: bool) -> dict[str, Any]:

@@ -5,9 +5,12 @@
 # Plain DSAC on the padded set (all 20 slots + mask + ego flattened, order as the env emits it) is the override
 #   -params policy_kwargs:"dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU)"
 # Pendulum-v1: plain DSAC-T with the zoo's SAC settings (20k steps, lr 1e-3), as benchmarks/pendulum.py.
+# reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
+# failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
+  reward_scale: 0.01
   variant: v1
   learning_rate: cos_8e-5_4e-5
   critic_learning_rate: cos_8e-5_4e-5

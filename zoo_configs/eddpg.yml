@@ -3,9 +3,12 @@
 # The preset's default encoder rule is the paper's: one encoder trained by the critic loss only, read detached by the
 # actor, one target encoder for target actor and target critic averaged once per target update (encoder_training).
 # Exploration noise is not given in the paper: Gaussian, std 0.1 in action units (our choice).
+# reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
+# failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
+  reward_scale: 0.01
   learning_rate: cos_8e-5_4e-5
   batch_size: 256
   buffer_size: 1000000

@@ -8,9 +8,12 @@
 # E-DSAC (M = 6) is the `edsac_m6` key (zoo_configs/edsac_m6.yml); the same as this entry with the override
 #   -params policy_kwargs:"dict(features_extractor_kwargs=dict(nearest_k=6))"
 # Floats are written with a dot (YAML 1.1 reads 1e-3 as a string); schedules are strings cos_<start>_<end>.
+# reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
+# failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
+  reward_scale: 0.01
   variant: v1
   learning_rate: cos_8e-5_4e-5
   critic_learning_rate: cos_8e-5_4e-5

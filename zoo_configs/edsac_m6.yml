@@ -2,9 +2,12 @@
 # Identical to zoo_configs/edsac.yml except features_extractor_kwargs.nearest_k = 6 (ranked in metres: row_scale =
 # edsac_envs.core.VEHICLE_SCALE, checked by a test); a separate zoo key so runs
 # land in logs/edsac_m6/ and get their own curve. Table II values as in edsac.yml.
+# reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
+# failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
+  reward_scale: 0.01
   variant: v1
   learning_rate: cos_8e-5_4e-5
   critic_learning_rate: cos_8e-5_4e-5

@@ -2,9 +2,12 @@
 # (sb3_edsac.presets.ESAC: feature, actor and critic nets 5 x 128 GELU). The preset's default encoder rule is the
 # paper's: one encoder trained by the critic loss only, read detached by the actor (policy_kwargs encoder_training).
 # Table II values where they apply; SB3's SAC has one learning_rate for every optimizer (value/feature rate used).
+# reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
+# failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
+  reward_scale: 0.01
   learning_rate: cos_8e-5_4e-5
   batch_size: 256
   buffer_size: 1000000
