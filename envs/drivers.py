@@ -16,7 +16,9 @@ Policy (every step, after the env stepped):
   (and the current one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
 * lane choice: MOBIL every ``decision_period`` s once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never
   crossed less than 3 s after the previous crossing): the incentive a_new - a_old (+ ``keep_right_bias`` to the right)
-  must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``;
+  must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; a change is
+  aborted while the ego's centre is still in its lane if a vehicle moves in beside it (bumper gap < 2 m) or the new
+  follower would brake harder than that bound;
 * lateral: a heading-and-offset controller to the target lane's centre, converted to a steering wheel angle through the
   linear bicycle model (yaw rate -> front wheel angle, times the steering ratio), sent as dxi = xi_des - xi clipped to
   the action bound.
@@ -162,6 +164,15 @@ class IDMMobilDriver:
                              *self._idm_params)
         return float(a[0]), lead
 
+    def _alongside(self, task: DrivingTask, lane: int, margin: float = 2.0) -> bool:
+        """Whether a vehicle in ``lane`` overlaps the ego longitudinally (bumper gap below ``margin`` m, either side)."""
+        road, e, t = task.road, task.ego, task.traffic
+        if len(t) == 0:
+            return False
+        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
+        gap = np.abs(task.traffic_s - task.s) - 0.5 * (t.length + e.params.length)
+        return bool(np.any(in_lane & (gap < margin)))
+
     def _follower_braking(self, task: DrivingTask, lane: int) -> float:
         """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none)."""
         road, e, t = task.road, task.ego, task.traffic
@@ -201,6 +212,9 @@ class IDMMobilDriver:
         t_now = task.t_lanekeep
         acc_cur, _ = self._idm(task, task.lane)
         acc = acc_cur
+        if target != task.lane and (self._alongside(task, target)
+                                    or self._follower_braking(task, target) < -p["max_braking_imposed"]):
+            target = task.lane  # still in the old lane and the gap closed (someone moved in beside): abort the change
         if target != task.lane:
             acc = min(acc, self._idm(task, target)[0])
         elif t_now >= p["min_lanekeep_time"] and e.u > 1.0:

@@ -140,3 +140,20 @@ def test_warm_up_settles_the_traffic_before_the_episode() -> None:
 def test_ill_typed_traffic_amounts_name_the_key(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=f"traffic.{key}"):
         gym.make("edsac/Highway-v0", config={"traffic": {key: value}})
+
+
+def test_reference_driver_aborts_a_lane_change_when_a_vehicle_moves_in_beside() -> None:
+    """Seed 5570 (one of the 1000 start-safety resets): a vehicle entered the target lane beside the ego mid-change;
+    the driver kept going and collided at 6.1 s. It now aborts while its centre is still in its own lane."""
+    env = gym.make("edsac/Highway-v0", config={"max_episode_steps": 100})
+    try:
+        obs, _ = env.reset(seed=5570)
+        driver = IDMMobilDriver(env)
+        for _ in range(100):
+            action, _ = driver.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            assert info["failure"] is None
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
