@@ -220,19 +220,21 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--resets", type=int, default=1000, help="resets of the start-safety check (0 = skip)")
     ap.add_argument("--policies", nargs="+", default=["idm_mobil", "lane_keeper", "zero", "random", "sumo_driver"])
     ap.add_argument("--tag", default="after", help="result file suffix")
+    ap.add_argument("--starts-only", action="store_true", help="only the start-safety check")
     args = ap.parse_args(argv)
     t0 = time.time()
     results: dict[str, Any] = {"command": " ".join(["python", "benchmarks/task_reference.py", *(argv or [])]), "backends": {}}
     for backend in args.backends:
         policies = [p for p in args.policies if p != "sumo_driver" or backend == "sumo"]
-        results["backends"][backend] = run_policies(backend, policies, args.episodes)
+        results["backends"][backend] = {} if args.starts_only else run_policies(backend, policies, args.episodes)
         if args.resets:
             results["backends"][backend]["starts"] = run_starts(backend, args.resets)
     results["seconds"] = time.time() - t0
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"task_reference_{args.tag}.json"
     path.write_text(json.dumps(results, indent=1, default=str))
-    print(markdown(results))
+    if not args.starts_only:
+        print(markdown(results))
     print(f"wrote {path}")
 
 
