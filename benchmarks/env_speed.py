@@ -1,4 +1,4 @@
-"""Env steps per second: edsac/Highway-v0 vs highway-env's highway-v0 configured alike (issue 4).
+"""Env steps per second: edsac/Highway-v0 vs highway-env's highway-v0 configured alike.
 
 Both: 4 lanes, N vehicles (25, 50, 100), simulation and policy frequency 10 Hz, continuous actions, random actions
 from a seeded generator, resets excluded from the timing (an episode end triggers a reset outside the timer).

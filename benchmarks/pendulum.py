@@ -22,8 +22,8 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_edsac import DSAC
 
-# RL-Zoo benchmark.md, one run each, deterministic evaluation (REFERENCE.md section 2).
-ZOO_REFERENCE = {"SAC": "-157.0 +- 88.7", "TQC": "-151.3 +- 87.9"}
+# RL-Zoo benchmark.md, one run each, deterministic evaluation (docs/dsac.md).
+ZOO_RESULTS = {"SAC": "-157.0 +- 88.7", "TQC": "-151.3 +- 87.9"}
 
 
 def make(name: str, seed: int):
@@ -80,7 +80,7 @@ def main() -> None:
         if not vals:
             continue
         rel = f" ({np.mean(vals) / np.mean(sac):.2f}x SAC's mean)" if sac and algo != "SAC" else ""
-        print(f"| {algo} | {np.mean(vals):.1f} +- {np.std(vals):.1f}{rel} | {len(vals)} | {ZOO_REFERENCE.get(algo, '-')} |")
+        print(f"| {algo} | {np.mean(vals):.1f} +- {np.std(vals):.1f}{rel} | {len(vals)} | {ZOO_RESULTS.get(algo, '-')} |")
 
 
 if __name__ == "__main__":

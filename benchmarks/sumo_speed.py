@@ -1,4 +1,4 @@
-"""Env steps per second: ``edsac/SumoHighway-v0`` vs a bare libsumo loop vs ``edsac/Highway-v0`` (issue 5).
+"""Env steps per second: ``edsac/SumoHighway-v0`` vs a bare libsumo loop vs ``edsac/Highway-v0``.
 
 One run measures, per vehicle count, with the same road, window and traffic draws:
 

@@ -1,7 +1,7 @@
 """Deep-merged, validated highway-env-style configs.
 
 highway-env's ``configure`` is a shallow ``dict.update`` that silently accepts unknown keys and lets a partial nested
-dict replace a whole default (REFERENCE.md sec. 5). Here every override is merged recursively into a copy of the
+dict replace a whole default (docs/library_facts.md). Here every override is merged recursively into a copy of the
 defaults, and any key that the defaults do not define raises ``KeyError`` naming its full dotted path
 (``"traffic.vehicles_cont"``). A dict given where the default is not a dict (or the reverse) raises ``ValueError``.
 

@@ -1,4 +1,4 @@
-"""``edsac/Highway-v0``: the E-DSAC paper's four-lane highway task on highway-env's ``AbstractEnv`` (issue 4).
+"""``edsac/Highway-v0``: the E-DSAC paper's four-lane highway task on highway-env's ``AbstractEnv``.
 
 The task core (:class:`~edsac_envs.core.task.DrivingTask`: road, dynamic bicycle ego, sensors, observation, reward,
 failures) is fed by the vectorised numpy IDM + MOBIL backend (:class:`~edsac_envs.traffic.idm_mobil.IDMMobilTraffic`).

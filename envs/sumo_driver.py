@@ -6,7 +6,7 @@ learned policies on the same seeds, so it has SB3's ``predict`` signature.
 How it attaches to the env: SUMO cannot follow actions it computes itself, so the *env* switches mode. In
 ``edsac/SumoHighway-v0`` with ``config={"sumo": {"ego_driver": "sumo"}}`` (or after ``env.unwrapped.set_ego_driver
 ("sumo")``, effective at the next ``reset``) the ego is an ordinary SUMO vehicle (vType ``ego``: the task's ego size,
-sigma 0, speedFactor 1.0 with speedDev 0, REFERENCE.md section 6). Each step the env ignores the action, lets SUMO move
+sigma 0, speedFactor 1.0 with speedDev 0, docs/library_facts.md). Each step the env ignores the action, lets SUMO move
 the ego, copies SUMO's pose, speed and acceleration into the task core's ego state (yaw rate from the heading change,
 steering wheel angle from the kinematic bicycle relation ``delta = atan(L w / u)``), and then computes observation,
 reward terms (with the *implied* action ``[xi_t - xi_{t-1}, acc_x]``) and failures with the same task core as for a

@@ -1,4 +1,4 @@
-"""``edsac/SumoHighway-v0``: the same driving task as ``edsac/Highway-v0`` with SUMO traffic through libsumo (issue 5).
+"""``edsac/SumoHighway-v0``: the same driving task as ``edsac/Highway-v0`` with SUMO traffic through libsumo.
 
 A drop-in replacement for :class:`~edsac_envs.highway_env.EDSACHighwayEnv`: it *is* that env (subclass) with the
 traffic backend swapped for :class:`~edsac_envs.traffic.sumo.SumoTraffic`, so the task core (road, dynamic bicycle

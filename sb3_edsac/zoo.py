@@ -1,6 +1,6 @@
 """RL Baselines3 Zoo integration: our algorithms, configs, env package and schedules inside ``rl_zoo3``.
 
-rl_zoo3 has no plugin hook (REFERENCE.md section 7): we mutate ``rl_zoo3.ALGOS`` (and Optuna's
+rl_zoo3 has no plugin hook (docs/library_facts.md): we mutate ``rl_zoo3.ALGOS`` (and Optuna's
 ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``) in place, then call ``rl_zoo3.train.train()`` or
 ``rl_zoo3.enjoy.enjoy()`` with a rewritten ``sys.argv``. Everything here imports rl_zoo3 lazily, inside functions,
 so ``import sb3_edsac`` never needs it.

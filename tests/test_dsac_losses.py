@@ -1,4 +1,4 @@
-"""The critic objective's gradients equal the closed forms of REFERENCE.md section 2, for both variants."""
+"""The critic objective's gradients equal the closed forms of docs/dsac.md, for both variants."""
 
 import pytest
 import torch as th

@@ -1,4 +1,4 @@
-"""Task core of issue 4: road geometry, ego model, sensors, reward terms and failures on constructed scenes."""
+"""Task core: road geometry, ego model, sensors, reward terms and failures on constructed scenes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""edsac/Highway-v0 (issue 4): API checks, determinism, config errors, traffic vs highway-env's IDM, SB3 smoke run."""
+"""edsac/Highway-v0: API checks, determinism, config errors, traffic vs highway-env's IDM, SB3 smoke run."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ from sb3_edsac.schedules import CosineSchedule
 REPO = Path(__file__).resolve().parent.parent
 HIGHWAY = "edsac/Highway-v0"
 SUMO = "edsac/SumoHighway-v0"
-# The SUMO env is part of the matrix once its module exists (issue 5); parametrised, never skipped.
+# The SUMO env is part of the matrix when its module exists; parametrised, never skipped.
 ENVS = [HIGHWAY, "Pendulum-v1"] + ([SUMO] if importlib.util.find_spec("edsac_envs.sumo_env") else [])
 OUR_ALGOS = list(zoo.ALGO_CLASSES)
 

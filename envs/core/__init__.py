@@ -1,4 +1,4 @@
-"""The task core shared by every traffic backend (issue 4): road, ego model, sensors, observation, reward, failures.
+"""The task core shared by every traffic backend: road, ego model, sensors, observation, reward, failures.
 
 Public API (stable; the SUMO env and the evaluation tools build on it):
 

@@ -1,4 +1,4 @@
-"""Observation layout, scaling constants and gymnasium spaces (REFERENCE.md sec. 1; paper Table I).
+"""Observation layout, scaling constants and gymnasium spaces (docs/task.md; paper Table I).
 
 Per surrounding vehicle (``VEHICLE_FEATURES``, d1 = 6), in the ego's road-aligned (Frenet) frame:
 ``D_long = s_other - s_ego`` and ``D_lat = d_other - d_ego`` (m; positive = ahead / to the left; arc length along the
@@ -6,7 +6,7 @@ reference line), ``v_other - v_ego`` (m/s, scalar speeds), ``Phi_other`` (its he
 position, rad), ``L_other``, ``W_other`` (m). Rows are ordered nearest first (Euclidean distance from the sensor
 origin); padded rows are all zeros with mask 0.
 
-Ego / road vector (``EGO_FEATURES``, d2 = 20) in exactly REFERENCE.md's order.
+Ego / road vector (``EGO_FEATURES``, d2 = 20) in exactly the paper's order (docs/task.md).
 
 Scaling (``normalize_observation=True``, the default): each feature is divided by the constant in
 ``VEHICLE_SCALE`` / ``EGO_SCALE``, chosen so the decision-relevant differences are of order one: D_long by 50 m

@@ -1,4 +1,4 @@
-"""The paper's reward terms and failure checks (REFERENCE.md sec. 1; paper Sec. IV-B, eq. (reward_function)).
+"""The paper's reward terms and failure checks (docs/task.md; paper Sec. IV-B, eq. (reward_function)).
 
 All functions take physical units (m, m/s, rad, m/s^2) and are vectorised over the surrounding vehicles.
 sgn(a) is the paper's step function: 1 if a >= 0 else 0.
@@ -57,7 +57,7 @@ def r_safe(
     d_long: np.ndarray, d_lat: np.ndarray, v_other: np.ndarray, l_other: np.ndarray, w_other: np.ndarray,
     v_ego: float, l_ego: float, w_ego: float, speed_floor: float = 1.0,
 ) -> float:
-    """R_safe = 70 - 40 sum(close ahead) - 25 sum(close behind) - 40 sum(close beside) (REFERENCE.md sec. 1).
+    """R_safe = 70 - 40 sum(close ahead) - 25 sum(close behind) - 40 sum(close beside) (docs/task.md).
 
     :param d_long: longitudinal distances D_long (m), shape (k,)
     :param d_lat: lateral distances D_lat (m)

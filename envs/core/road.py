@@ -1,4 +1,4 @@
-"""Road geometry of the paper's task: a one-way multi-lane road around a curved reference line (REFERENCE.md sec. 1).
+"""Road geometry of the paper's task: a one-way multi-lane road around a curved reference line (docs/task.md).
 
 The reference line is the road's **centre line** (so lane centres of the default 4 x 3.75 m road sit at
 d = -5.625, -1.875, +1.875, +5.625 m, exactly where SUMO's ``netconvert`` puts them with ``spreadType="center"``).

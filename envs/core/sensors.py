@@ -7,7 +7,7 @@
   Partially visible vehicles are observed. The sensor origin is the ego's geometric centre plus
   ``origin_offset`` metres forward along its heading (default 0).
 * Noise: zero-mean Gaussian on the 6 features of each observed vehicle with standard deviations ``noise_std``
-  (REFERENCE.md sec. 1 reads the paper's diag(0.14, 0.14, 0.15, 1, 0.05, 0.05) as variances, the heading one in deg^2:
+  (docs/interpretations.md reads the paper's diag(0.14, 0.14, 0.15, 1, 0.05, 0.05) as variances, the heading one in deg^2:
   std = 0.374 m, 0.374 m, 0.387 m/s, 1 deg, 0.224 m, 0.224 m), drawn from the env's seeded generator.
 
 Everything is vectorised: no per-vehicle Python loops.

@@ -203,7 +203,7 @@ class DrivingTask:
     def _steady_cornering(self, u: float, kappa: float) -> tuple[float, float, float]:
         """Yaw rate (rad/s), lateral speed (m/s) and steering wheel angle (rad) of steady cornering on ``kappa``.
 
-        Solves the fixed point of the discrete model (REFERENCE.md sec. 4), which is the linear bicycle model's steady
+        Solves the fixed point of the discrete model (docs/vehicle_model.md), which is the linear bicycle model's steady
         state: w = u kappa and the 2x2 system for (v, delta).
         """
         p = self.ego.params
@@ -307,7 +307,7 @@ class DrivingTask:
 
     # ------------------------------------------------------------------ observation
     def ego_features(self, m: int) -> np.ndarray:
-        """x_else in REFERENCE.md order (physical units), given the number ``m`` of observed vehicles."""
+        """x_else in the paper's order (docs/task.md; physical units), given the number ``m`` of observed vehicles."""
         e, road = self.ego, self.road
         phi_rel = (e.phi - self.road_heading + math.pi) % _TWO_PI - math.pi  # wrap_angle on a Python float
         hl, hw = 0.5 * e.params.length, 0.5 * e.params.width
@@ -357,7 +357,7 @@ class DrivingTask:
 
     # ------------------------------------------------------------------ reward / failure
     def reward_terms(self, action: np.ndarray | None = None) -> dict[str, float]:
-        """R_speed, R_smooth, R_rule, R_safe (REFERENCE.md sec. 1) of the current state.
+        """R_speed, R_smooth, R_rule, R_safe (docs/task.md) of the current state.
 
         Call after :meth:`observe` (R_safe uses its observed set). ``action`` defaults to the last applied one.
         """

@@ -1,4 +1,4 @@
-"""Ego vehicle: the numerically stable discrete dynamic bicycle model (REFERENCE.md sec. 4; Ge et al., IEEE IV 2021).
+"""Ego vehicle: the numerically stable discrete dynamic bicycle model (docs/vehicle_model.md; Ge et al., IEEE IV 2021).
 
 State (world frame, body velocities): x, y (m), phi (rad), u (longitudinal speed, m/s), v (lateral speed, m/s),
 w (yaw rate, rad/s), plus the actuator states xi (steering wheel angle, rad) and acc_x (longitudinal acceleration,
@@ -27,7 +27,7 @@ from edsac_envs.core.geometry import box_corners
 
 @dataclass
 class VehicleParams:
-    """Parameters of the ego's dynamic bicycle model (REFERENCE.md sec. 4: the paper's lab's values).
+    """Parameters of the ego's dynamic bicycle model (docs/vehicle_model.md: the paper's lab's values).
 
     :param kf: front cornering stiffness (N/rad, negative by the model's convention)
     :param kr: rear cornering stiffness (N/rad, negative)
@@ -122,7 +122,7 @@ class EgoVehicle:
             acc = acc_x_exp
         x, y, phi, u, v, w = self.x, self.y, self.phi, self.u, self.v, self.w
         c, s = math.cos(phi), math.sin(phi)
-        # REFERENCE.md sec. 4 (Ge et al. 2021): denominators stay positive at u = 0 since kf, kr < 0.
+        # docs/vehicle_model.md (Ge et al. 2021): denominators stay positive at u = 0 since kf, kr < 0.
         kf, kr, lf, lr, m, iz = p.kf, p.kr, p.lf, p.lr, p.mass, p.iz
         v_new = (m * u * v + dt * (lf * kf - lr * kr) * w - dt * kf * delta * u - dt * m * u * u * w) / (
             m * u - dt * (kf + kr)

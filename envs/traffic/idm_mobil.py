@@ -1,4 +1,4 @@
-"""Vectorised numpy IDM + MOBIL traffic in a window around the ego, with recycling (issue 4).
+"""Vectorised numpy IDM + MOBIL traffic in a window around the ego, with recycling.
 
 Vehicles live in Frenet coordinates of the task's :class:`~edsac_envs.core.road.Road` (s along the centre line, d
 positive to the left) as flat numpy arrays; one step costs O(n log n) (a single sort) whatever the road length.

@@ -1,4 +1,4 @@
-"""SUMO through libsumo as a :class:`~edsac_envs.traffic.base.TrafficBackend` (REFERENCE.md section 6).
+"""SUMO through libsumo as a :class:`~edsac_envs.traffic.base.TrafficBackend` (SUMO facts: docs/library_facts.md).
 
 Per episode (``reset``): the running simulation is reloaded (``libsumo.load`` with ``--seed`` drawn from the env's RNG,
 no new process). The vehicles are drawn exactly as the numpy backend draws them (``IDMMobilTraffic.reset`` with the
@@ -13,7 +13,7 @@ Per step (``step``), two ego modes:
 - ``"external"`` (the RL ego, the default): the task core integrates the dynamic bicycle model; its pose is pushed
   with ``moveToXY(keepRoute=2)`` (SUMO wants the front-bumper centre and a navigational angle), then
   ``simulationStep()``, then ``setPreviousSpeed`` (else followers read a wrong implied speed when the ego crosses a
-  lane line; research/sumo.md section 2.1). SUMO never decides collisions or road departure for this ego: it misses
+  lane line; docs/library_facts.md). SUMO never decides collisions or road departure for this ego: it misses
   lane-straddling egos (eclipse-sumo/sumo#7496). Its collision list is kept as a cross-check
   (:attr:`SumoTraffic.sumo_collision`).
 - ``"sumo"`` (the rule-based baseline, see ``edsac_envs.sumo_driver``): SUMO drives the ego with Krauss + SL2015 and
@@ -480,7 +480,7 @@ class SumoTraffic(TrafficBackend):
         x = rows[:, 0] - 0.5 * length * np.cos(heading)
         y = rows[:, 1] - 0.5 * length * np.sin(heading)
         heading = (heading + np.pi) % (2 * np.pi) - np.pi
-        # Frenet s/d here (exact, from each vehicle's last s), so the task core does not re-project (issue 5).
+        # Frenet s/d here (exact, from each vehicle's last s), so the task core does not re-project.
         assert self._proj is not None
         s, d = self._proj.project(x, y, self._s_of[ids])
         self._s_of[ids] = s

@@ -1,7 +1,7 @@
 """SUMO network, vehicle types and routes generated from the task's road, cached on disk by content hash.
 
 The road's reference line (a polyline in the world frame) becomes one chain of SUMO edges written as plain XML and
-converted with ``netconvert`` (REFERENCE.md section 6, research/sumo.md section 1):
+converted with ``netconvert`` (docs/library_facts.md, SUMO):
 
 - ``spreadType="center"``: the edge shape *is* the reference line, so lane centres sit at
   ``d = (i - (n_lanes - 1) / 2) * lane_width`` (-5.625, -1.875, +1.875, +5.625 m for 4 x 3.75 m, lane 0 rightmost),
@@ -86,9 +86,9 @@ DEFAULT_VEHICLE_TYPES: tuple[VehicleTypeSpec, ...] = (
     VehicleTypeSpec("truck", "truck", 13.0, 2.48, 25.0, 1.0, 4.0, 7.0, 0.4, 1.5, 3.0),
     VehicleTypeSpec("motorcycle", "motorcycle", 2.15, 0.8, 55.0, 4.0, 7.0, 10.0, 0.5, 0.9),
 )
-"""The traffic mix in ``edsac_envs.traffic.idm_mobil.VEHICLE_TYPES`` order (ids equal), Krauss/SL2015 behaviour after
-research/sumo.md section 2. Sizes here are the means of the numpy backend's ranges; the SUMO backend sets each
-vehicle's own length, width and top speed (its preferred speed) at insertion."""
+"""The traffic mix in ``edsac_envs.traffic.idm_mobil.VEHICLE_TYPES`` order (ids equal), Krauss/SL2015 behaviour as in
+docs/library_facts.md (SUMO vehicle types). Sizes here are the means of the numpy backend's ranges; the SUMO backend sets
+each vehicle's own length, width and top speed (its preferred speed) at insertion."""
 
 
 @dataclass(frozen=True)
@@ -245,7 +245,7 @@ def _routes_xml(types: Sequence[VehicleTypeSpec], ego: EgoTypeSpec, n_edges: int
             f'minGap="{t.min_gap}" speedFactor="1" speedDev="0" carFollowModel="Krauss" laneChangeModel="SL2015" '
             'latAlignment="center"/>'
         )
-    # speedDev="0" matters: a bare speedFactor="1" still inherits the passenger class's 0.1 spread (research/sumo.md).
+    # speedDev="0" matters: a bare speedFactor="1" still inherits the passenger class's 0.1 spread (docs/library_facts.md).
     out.append(
         f'    <vType id="ego" vClass="passenger" length="{ego.length}" width="{ego.width}" maxSpeed="{ego.max_speed}" '
         f'accel="{ego.accel}" decel="{ego.decel}" emergencyDecel="9" sigma="0" tau="{ego.tau}" speedFactor="1" speedDev="0" '

@@ -1,6 +1,6 @@
 """Statistics over seeds: t-interval confidence bands, IQM with a percentile-bootstrap interval (numpy only).
 
-Conventions (REFERENCE.md section 7):
+Conventions (docs/library_facts.md):
 
 - learning curves: mean over seeds with a two-sided 95% **Student-t interval** ``mean +- t(0.975, n-1) * sd / sqrt(n)``
   (``sd`` with ``ddof=1``); with n = 2 the multiplier is 12.7, so use >= 5 seeds for published curves;

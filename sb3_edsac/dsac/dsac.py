@@ -4,7 +4,7 @@ DSAC-v1: Duan et al., "Distributional Soft Actor-Critic: Off-Policy Reinforcemen
 Estimation Errors", IEEE TNNLS 2021 (arXiv 2001.02811) -- the DSAC of the E-DSAC paper (arXiv 2109.05540).
 DSAC-T: Duan et al., "DSAC-T: Distributional Soft Actor-Critic with Three Refinements", arXiv 2310.05858.
 
-The formulas implemented are those of ``REFERENCE.md`` section 2; comments cite them.
+The formulas implemented are those of ``docs/dsac.md``; comments cite them.
 """
 
 from __future__ import annotations

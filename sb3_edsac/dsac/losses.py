@@ -1,4 +1,4 @@
-"""DSAC critic losses as pure tensor functions (REFERENCE.md section 2), so their gradients can be tested directly.
+"""DSAC critic losses as pure tensor functions (docs/dsac.md), so their gradients can be tested directly.
 
 Shapes: ``mu``, ``sigma`` are ``(batch, n_critics)``; targets broadcast against them (``(batch, 1)``); ``bound`` and
 ``sigma_bar`` are scalars or ``(n_critics,)``. Returns are in the reward's units.

@@ -1,4 +1,4 @@
-"""Driving-behaviour evaluation of the E-DSAC paper (Sec. IV-D, Figs. 5-9; Sec. V, Fig. 11) for any policy (issue 7).
+"""Driving-behaviour evaluation of the E-DSAC paper (Sec. IV-D, Figs. 5-9; Sec. V, Fig. 11) for any policy.
 
 - :func:`evaluate_policy_protocol` / :class:`EvalConfig`: fixed-seed episodes (default 100 x 100 s from the rightmost
   lane) of an SB3 model, a saved zip, the env's rule-based driver or a random policy, on ``edsac/Highway-v0`` or
