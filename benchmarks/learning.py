@@ -74,6 +74,9 @@ def run(args: argparse.Namespace) -> None:
     cfg = {k: v for k, v in vars(args).items() if k != "func"}
     cfg["command"] = shlex.join([sys.executable.split("/")[-1], *sys.argv])
     cfg["torch_threads"] = int(__import__("torch").get_num_threads())
+    from sb3_edsac import fast_path
+
+    cfg["feature_net_precision"] = fast_path.resolve_precision("auto", "cpu")  # what ESC's default "auto" runs in updates
     (out / "config.json").write_text(json.dumps(cfg, indent=1))
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
@@ -116,14 +119,15 @@ def summarize(args: argparse.Namespace) -> None:
     lines = [f"Reference IDM + MOBIL driver on seeds {list(EVAL_SEEDS)}: return {ref_ret:.0f} "
              f"+- {np.std(ref['returns']):.0f}, "
              f"speed {np.mean(ref['speed_kmh']):.1f} km/h, failures {sum(f is not None for f in ref['failures'])}/5", "",
-             "| seed | env steps | competent at (env steps / wall min) | final return | final failures | final speed km/h | "
-             "best return (steps) |", "|---|---|---|---|---|---|---|"]
+             "| seed | env steps | first 5/5 survived (env steps) | competent at (env steps / wall min) | final return | "
+             "final failures | final speed km/h | best return (steps) |", "|---|---|---|---|---|---|---|---|"]
     for seed, recs in runs.items():
         last = recs[-1]
         comp = competence(recs, ref_ret)
         best = max(recs, key=lambda r: np.mean(r["returns"]))
         comp_s = f"{comp['steps']} / {comp['wall_s'] / 60:.0f}" if comp else "not reached"
-        lines.append(f"| {seed} | {last['steps']} | {comp_s} | {np.mean(last['returns']):.0f} | "
+        alive = next((r["steps"] for r in recs if all(f is None for f in r["failures"])), None)
+        lines.append(f"| {seed} | {last['steps']} | {alive or 'not reached'} | {comp_s} | {np.mean(last['returns']):.0f} | "
                      f"{sum(f is not None for f in last['failures'])}/5 | {np.mean(last['speed_kmh']):.1f} | "
                      f"{np.mean(best['returns']):.0f} ({best['steps']}) |")
     text = "\n".join(lines)
@@ -142,7 +146,9 @@ def summarize(args: argparse.Namespace) -> None:
         axes[2].plot(steps, [np.mean(r["speed_kmh"]) for r in recs], marker=".")
     axes[0].axhline(ref_ret, color="k", ls="--", label="IDM + MOBIL")
     axes[2].axhline(np.mean(ref["speed_kmh"]), color="k", ls="--")
-    for ax, title in zip(axes, ("eval return (5 x 500 steps, mean)", "failures (of 5)", "mean speed (km/h)"), strict=True):
+    axes[0].set_yscale("symlog", linthresh=1e4)  # slow early driving scores -1e5 .. -4e5; competence lives near +2e4
+    for ax, title in zip(axes, ("eval return (5 x 500 steps, mean; symlog)", "failures (of 5)", "mean speed (km/h)"),
+                         strict=True):
         ax.set_title(title)
         ax.set_xlabel("env steps")
     axes[0].legend()
