@@ -11,8 +11,7 @@ int default takes ints (not bools, not floats); a float default takes ints or fl
 the merged config keeps the defaults' types); a str default takes strs; a list or tuple default takes lists, tuples or
 numpy arrays (elements are not checked). Keys whose default value is ``None`` accept anything, and ``None`` is
 accepted for any non-dict key (several keys use it for "automatic" or "off", e.g. ``road.seed``); the code reading a
-key checks what its value must mean. A default that is a dict marked *open* with :func:`open_dict` accepts new keys
-(used for free-form mappings, their values unchecked); all other dicts are closed.
+key checks what its value must mean.
 
 The SUMO env reuses this module: ``extend_config(EDSACHighwayEnv.default_config(), {...its own keys...})`` adds keys
 (raising ``KeyError`` if one already exists, so extensions never shadow the core's keys silently).
@@ -27,22 +26,9 @@ from typing import Any
 
 import numpy as np
 
-_OPEN = "__open__"
-
 
 class ConfigTypeError(TypeError, ValueError):
     """A config value of the wrong type (a ``TypeError`` and, for callers that catch bad input as such, a ``ValueError``)."""
-
-
-def open_dict(d: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """A dict default whose keys are free-form (merging may add keys); the marker is stripped from merged results."""
-    out = dict(d or {})
-    out[_OPEN] = True
-    return out
-
-
-def _is_open(d: Mapping[str, Any]) -> bool:
-    return bool(d.get(_OPEN, False))
 
 
 def _checked(name: str, default: Any, value: Any) -> Any:
@@ -95,13 +81,8 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, pa
         raise ValueError(f"config{' ' + path if path else ''} must be a dict, got {type(override).__name__}")
     for key, value in override.items():
         name = f"{path}.{key}" if path else str(key)
-        if key == _OPEN:
-            continue
         if key not in out:
-            if _is_open(out):
-                out[key] = copy.deepcopy(value)
-                continue
-            known = ", ".join(sorted(k for k in out if k != _OPEN))
+            known = ", ".join(sorted(out))
             raise KeyError(f"unknown config key '{name}' (known keys{' under ' + path if path else ''}: {known})")
         default = out[key]
         if isinstance(default, Mapping):
@@ -130,10 +111,3 @@ def extend_config(base: Mapping[str, Any], additions: Mapping[str, Any], path: s
             raise KeyError(f"config key '{name}' already exists; use merge_config to change its value")
         out[key] = copy.deepcopy(value)
     return out
-
-
-def strip_markers(cfg: Any) -> Any:
-    """Copy of ``cfg`` without the open-dict markers (for display and saving)."""
-    if isinstance(cfg, Mapping):
-        return {k: strip_markers(v) for k, v in cfg.items() if k != _OPEN}
-    return cfg

@@ -296,16 +296,15 @@ def test_ill_typed_reset_config_and_sumo_config_are_rejected():
 
 
 def test_type_rules_of_merge_config():
-    from edsac_envs.config import merge_config, open_dict
+    from edsac_envs.config import merge_config
 
-    base = {"f": 1.0, "i": 2, "b": True, "s": "x", "l": [1.0, 2.0], "n": None, "o": open_dict({"k": 1})}
+    base = {"f": 1.0, "i": 2, "b": True, "s": "x", "l": [1.0, 2.0], "n": None, "o": {"k": 1}}
     out = merge_config(base, {"f": 3, "i": np.int64(4), "b": np.bool_(False), "s": "y", "l": (5.0,), "n": "anything"})
     assert out["f"] == 3.0 and type(out["f"]) is float  # ints where floats are, stored as float
     assert out["i"] == 4 and type(out["i"]) is int and out["b"] is False and out["l"] == (5.0,)
     assert merge_config(base, {"n": {"a": 1}})["n"] == {"a": 1} and merge_config(base, {"n": 2.5})["n"] == 2.5
     assert merge_config(base, {"f": np.float32(0.5), "l": np.zeros(2)})["f"] == 0.5
     assert merge_config(base, {"f": None, "i": None, "s": None})["i"] is None  # None means "automatic"/"off"
-    assert merge_config(base, {"o": {"new": "free-form", "k": 3}})["o"]["new"] == "free-form"
     for bad in ({"f": "1.0"}, {"f": True}, {"i": 2.0}, {"i": False}, {"b": 0}, {"s": b"x"}, {"l": 1.0}, {"o": {"k": "1"}}):
         with pytest.raises(TypeError, match=f"'{next(iter(bad))}"):
             merge_config(base, bad)

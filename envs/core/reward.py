@@ -86,7 +86,3 @@ def r_safe(
     np.multiply(same_corridor & (d_long <= 0.0), 25.0, out=weight[1])  # sgn(-d_long): behind
     np.multiply(long_gap <= 0.0, 40.0, out=weight[2])  # sgn(-long_gap): beside
     return float(70.0 - np.vdot(weight, 1.0 - np.tanh(arg)))
-
-
-FAILURES: tuple[str, ...] = ("collision", "off_road", "lane_change_too_soon")
-"""Failure types, in the priority used when several happen in the same step."""
