@@ -50,10 +50,10 @@ from stable_baselines3.common.torch_layers import CombinedExtractor
 from torch.utils.flop_counter import FlopCounterMode
 
 from sb3_edsac import DSAC, EDSAC, FixedPermutationExtractor, fast_path
-from sb3_edsac.encoders.esc import feature_net
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH, feature_net
 from sb3_edsac.toy_envs import SetToyEnv
 
-NET = [128] * 5
+NET = list(PAPER_NET_ARCH)
 DEFAULT_MODELS = ["E-DSAC fast", "E-DSAC fp32", "DSAC-FP", "SAC-FP"]
 ALL_MODELS = [*DEFAULT_MODELS, "E-DSAC (M=6)", "DSAC-MLP", "E-DSAC fast 2T"]
 

@@ -32,7 +32,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv
 from torch import nn
 
-from sb3_edsac.encoders.esc import ESCExtractor
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH, ESCExtractor
 from sb3_edsac.fast_path import learner_update
 from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
@@ -48,15 +48,12 @@ __all__ = [
     "esc_policy_kwargs",
 ]
 
-# Paper Sec. V-C: value, policy and feature NNs have 5 hidden layers x 128 units with GELU.
-PAPER_NET_ARCH: tuple[int, ...] = (128, 128, 128, 128, 128)
-
 
 def esc_policy_kwargs(features_extractor_kwargs: dict[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
     """``policy_kwargs`` for a SAC/TD3/DDPG ``"MultiInputPolicy"`` with the ESC encoder and the paper's nets.
 
     Defaults: ``features_extractor_class=ESCExtractor`` with a 5 x 128 GELU feature net (encoding size
-    ``N_max * d1 + 1``), actor and critic nets ``net_arch=[128] * 5`` with ``activation_fn=nn.GELU``. No
+    ``N_max * d1 + 1``), actor and critic nets ``net_arch=list(PAPER_NET_ARCH)`` (5 x 128) with ``activation_fn=nn.GELU``. No
     ``encoder_training`` key (the presets add ``"critic"``; SB3's own policies do not take it).
 
     :param features_extractor_kwargs: keys merged over the ESC defaults (e.g. ``{"nearest_k": 6}``); when

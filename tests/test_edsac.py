@@ -9,6 +9,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_edsac import DSAC, EDSAC, ESCExtractor, FixedPermutationExtractor
 from sb3_edsac.edsac import EDSACPolicy
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.toy_envs import SetToyEnv
 
 SMALL = dict(net_arch=[32, 32], features_extractor_kwargs=dict(net_arch=[32, 32]))
@@ -40,7 +41,7 @@ def test_defaults_follow_table_ii():
     assert model.lr_schedules["encoder"] is model.lr_schedules["critic"]
     assert model.lr_schedules["actor"](1.0) == pytest.approx(5e-5) and model.lr_schedules["actor"](0.0) == pytest.approx(4e-5)
     assert model.lr_schedules["ent_coef"](1.0) == pytest.approx(1e-4)
-    assert [m.out_features for m in model.actor.latent_pi if isinstance(m, th.nn.Linear)] == [128] * 5
+    assert [m.out_features for m in model.actor.latent_pi if isinstance(m, th.nn.Linear)] == list(PAPER_NET_ARCH)
     assert isinstance(model.actor.latent_pi[1], th.nn.GELU)
     # the encoder is in the critic optimizer (its own group), never in the actor's
     encoder_ids = {id(p) for p in model.critic.features_extractor.parameters()}

@@ -17,6 +17,7 @@ from sb3_edsac.encoders import (
     InjectivityWarning,
     check_set_space,
 )
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 
 # Sum pooling is invariant up to the order of float additions (float32, values O(1)).
 SUM_ATOL = 1e-5
@@ -272,7 +273,8 @@ def test_default_encoding_dim_is_the_papers():
     extractor = ESCExtractor(set_space(n_max=20, d1=6, d2=20))
     assert extractor.encoding_dim == 121 and extractor.features_dim == 141
     linears = [m for m in extractor.h if isinstance(m, nn.Linear)]
-    assert [m.out_features for m in linears] == [128] * 5 + [121]
+    assert PAPER_NET_ARCH == (128,) * 5  # paper Sec. V: 5 hidden layers of 128 units
+    assert [m.out_features for m in linears] == [*PAPER_NET_ARCH, 121]
     assert sum(isinstance(m, nn.GELU) for m in extractor.h) == 5
 
 

@@ -16,6 +16,7 @@ import pytest
 import yaml
 
 from sb3_edsac import cli, zoo
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.schedules import CosineSchedule
 
 REPO = Path(__file__).resolve().parent.parent
@@ -221,6 +222,9 @@ def test_yaml_configs() -> None:
             if isinstance(hp.get("policy_kwargs"), str):
                 kwargs = eval(hp["policy_kwargs"], vars(rl_zoo3.exp_manager))  # as the zoo does
                 assert isinstance(kwargs, dict)
+                # The YAML strings write the paper's 5 x 128 nets out; they must equal the one constant.
+                for nets in (kwargs, kwargs.get("features_extractor_kwargs", {})):
+                    assert nets.get("net_arch", list(PAPER_NET_ARCH)) == list(PAPER_NET_ARCH), f"{path.name}:{env}"
     edsac = yaml.safe_load((REPO / "zoo_configs" / "edsac.yml").read_text())[HIGHWAY]
     # Table II
     assert (edsac["batch_size"], edsac["gamma"], edsac["tau"], edsac["policy_delay"], edsac["target_entropy"]) == (

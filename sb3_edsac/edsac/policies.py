@@ -13,11 +13,9 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_edsac.dsac.policies import DSACPolicy
 from sb3_edsac.encoders import ESCExtractor
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 
 __all__ = ["PAPER_NET_ARCH", "EDSACPolicy", "MultiInputPolicy"]
-
-#: Value, policy and feature NNs of the paper (Table II): 5 hidden layers of 128 GELU units.
-PAPER_NET_ARCH: list[int] = [128, 128, 128, 128, 128]
 
 
 class EDSACPolicy(DSACPolicy):
@@ -25,7 +23,8 @@ class EDSACPolicy(DSACPolicy):
 
     Defaults: ``features_extractor_class=ESCExtractor`` (sum pooling, feature net 5 x 128 GELU, encoding size
     ``N_max * d1 + 1``), ``share_features_extractor=True`` (one critic-trained encoder, detached in the actor),
-    ``net_arch=[128] * 5`` for actor and critic. Every keyword of ``DSACPolicy`` is accepted and overrides these.
+    ``net_arch=list(PAPER_NET_ARCH)`` (5 x 128) for actor and critic. Every keyword of ``DSACPolicy`` is accepted and
+    overrides these.
 
     With ``share_features_extractor=False`` actor and critic each own an ESC encoder, each trained by its own loss
     (the SB3 convention); this is not the paper's training rule.

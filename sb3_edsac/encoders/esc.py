@@ -23,7 +23,11 @@ from sb3_edsac.encoders.sets import (
     real_mask,
 )
 
-__all__ = ["ESCExtractor", "InjectivityWarning", "feature_net"]
+__all__ = ["PAPER_NET_ARCH", "ESCExtractor", "InjectivityWarning", "feature_net"]
+
+#: Value, policy and feature NNs of the paper (Sec. V, Table II): 5 hidden layers of 128 GELU units (docs/task.md).
+#: The one declaration; the E-DSAC policy, the E-SAC/E-TD3/E-DDPG presets and the zoo configs use it.
+PAPER_NET_ARCH: tuple[int, ...] = (128, 128, 128, 128, 128)
 
 POOLINGS = ("sum", "mean", "max")
 
@@ -119,7 +123,7 @@ class ESCExtractor(BaseFeaturesExtractor):
         self,
         observation_space: spaces.Dict,
         encoding_dim: int | None = None,
-        net_arch: Sequence[int] = (128, 128, 128, 128, 128),
+        net_arch: Sequence[int] = PAPER_NET_ARCH,
         activation_fn: type[nn.Module] = nn.GELU,
         pooling: str = "sum",
         nearest_k: int | None = None,
