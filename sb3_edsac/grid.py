@@ -3,8 +3,8 @@
 Each grid point is one ``sb3-edsac train`` command run in a subprocess by a Ray task (``num_cpus`` per run), so a
 crash, a seed or the zoo's global state never leaks between runs and a point is exactly what a user would run by
 hand. All runs write into one zoo log folder (``-f``, default ``logs``) in the zoo layout ``<algo>/<env>_<N>/``;
-:mod:`sb3_edsac.zoo` reserves each folder atomically and writes a run record (``sb3_edsac_run.json``) with the point's
-key and status.
+:mod:`sb3_edsac.zoo` reserves each folder atomically and writes a run record (:data:`~sb3_edsac.zoo.RUN_RECORD`) with
+the point's key and status.
 
 - **Local** by default: ``ray.init(num_cpus=--num-cpus)`` on this machine; ``--address auto`` / ``ray://host:10001``
   joins a cluster (the log folder must then be on a filesystem every node sees, and each node needs this package).
@@ -45,9 +45,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sb3_edsac.zoo import RUN_RECORD
+
 __all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
 
-_RECORD = "sb3_edsac_run.json"  # = sb3_edsac.zoo.RUN_RECORD (not imported: the zoo module needs nothing here)
 _PARAMS_FLAGS = ("-params", "--hyperparams")
 
 
@@ -158,7 +159,7 @@ def scan_records(folder: str | Path) -> dict[str, list[dict[str, Any]]]:
     :return: ``{key: [record + {"path": run folder}, ...]}`` for records that have a key
     """
     out: dict[str, list[dict[str, Any]]] = {}
-    for path in Path(folder).glob(f"*/*/{_RECORD}"):
+    for path in Path(folder).glob(f"*/*/{RUN_RECORD}"):
         try:
             record = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):

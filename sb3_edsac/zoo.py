@@ -246,7 +246,7 @@ def _reserve_run_dir(log_path: str, env_name: str, suffix: str = "") -> str:
 
 
 def _write_record(path: str | Path, **fields: Any) -> None:
-    """Merge ``fields`` into ``<run>/sb3_edsac_run.json`` (write to a temp file, then rename: readers never see half).
+    """Merge ``fields`` into the run record :data:`RUN_RECORD` of ``path`` (temp file, then rename: readers never see half).
 
     :param path: the run folder
     :param fields: JSON-serialisable values

@@ -23,6 +23,7 @@ from sb3_edsac.analysis import (
     to_markdown,
 )
 from sb3_edsac.analysis.plot import main as plot_main
+from sb3_edsac.zoo import RUN_RECORD
 
 
 @pytest.mark.parametrize(("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),
@@ -53,7 +54,7 @@ def write_run(root: Path, algo: str, env: str, n: int, seed: int, returns: list[
     results = np.array([[r - 1.0, r + 1.0] for r in returns])
     np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=results, ep_lengths=np.full(results.shape, 50))
     if status is not None:
-        (run / "sb3_edsac_run.json").write_text(json.dumps({"algo": algo, "env": env, "seed": seed, "status": status}))
+        (run / RUN_RECORD).write_text(json.dumps({"algo": algo, "env": env, "seed": seed, "status": status}))
     else:  # a plain rl_zoo3 run: env and seed only in args.yml (an OrderedDict dumped by PyYAML)
         (run / env.replace("/", "-")).mkdir()
         (run / env.replace("/", "-") / "args.yml").write_text(

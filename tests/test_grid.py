@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from sb3_edsac import cli, grid
+from sb3_edsac import cli, grid, zoo
 from sb3_edsac.analysis.loading import TIDY_COLUMNS
 
 ENV = "edsac/Highway-v0"
@@ -52,7 +52,7 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert any(running > 0 for _, running, *_ in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
-    records = [json.loads((r / "sb3_edsac_run.json").read_text()) for r in runs]
+    records = [json.loads((r / zoo.RUN_RECORD).read_text()) for r in runs]
     assert {(r["algo"], r["seed"]) for r in records} == {("edsac", 0), ("edsac", 1), ("esac", 0), ("esac", 1)}
     assert all(r["status"] == "done" for r in records)
 
@@ -91,7 +91,7 @@ def test_grid_failure_is_reported_and_retried(tmp_path: Path, capsys: pytest.Cap
     status = pd.read_csv(logs / "grid_status.csv")
     assert status["status"].tolist() == ["failed"] and status["rc"].iloc[0] != 0
     assert "no_such_keyword" in Path(status["log"].iloc[0]).read_text()
-    record = json.loads(next(logs.glob("edsac/*/sb3_edsac_run.json")).read_text())
+    record = json.loads(next(logs.glob(f"edsac/*/{zoo.RUN_RECORD}")).read_text())
     assert record["status"] == "failed"
     # --skip-failed reports it without running it
     assert cli.main([*base[:-1], "--skip-failed", "--", *TINY]) == 1

@@ -2,7 +2,7 @@
 
 Layout read (the zoo's, see :mod:`sb3_edsac.zoo`): ``<root>/<algo>/<EnvName>_<N>[_uuid]/evaluations.npz`` with
 ``timesteps (n_eval,)``, ``results (n_eval, n_episodes)``, ``ep_lengths (n_eval, n_episodes)``. The env id and the
-seed come from the run record ``sb3_edsac_run.json`` written by ``sb3-edsac train`` or, for plain zoo runs, from
+seed come from the run record (:data:`sb3_edsac.zoo.RUN_RECORD`) written by ``sb3-edsac train`` or, for plain zoo runs, from
 ``<run>/<EnvName>/args.yml``.
 """
 
@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import yaml
+
+from sb3_edsac.zoo import RUN_RECORD
 
 __all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_run", "load_runs"]
 
@@ -38,7 +40,7 @@ TIDY_COLUMNS: list[str] = [
 def _run_meta(run_dir: Path) -> dict[str, Any]:
     """algo, env, seed, tag, status of one run folder (run record first, else the zoo's args.yml)."""
     meta: dict[str, Any] = {"algo": run_dir.parent.name, "env": None, "seed": None, "tag": "", "status": None}
-    record = run_dir / "sb3_edsac_run.json"
+    record = run_dir / RUN_RECORD
     if record.is_file():
         data = json.loads(record.read_text())
         meta.update({k: data.get(k) for k in ("algo", "env", "seed", "status")})
