@@ -12,8 +12,8 @@ Mixed precision (``ESCExtractor(..., precision=...)``, see :class:`sb3_edsac.enc
 
 Only h runs in bf16, and only inside a training update, i.e. inside :func:`update_scope`, which ``DSAC.train`` (and
 so ``EDSAC.train``) enters through the :func:`learner_update` decorator: the online encoder's forward and backward
-pass and the target encoder's no-grad pass. SB3's own ``train`` methods (SAC, TD3, DDPG, hence E-SAC/E-TD3/E-DDPG)
-do not enter it and stay float32 unless wrapped (``learner_update(SAC.train)`` in a subclass). The weights stay
+pass and the target encoder's no-grad pass. SB3's own ``train`` methods (SAC, TD3, DDPG) do not enter it and stay
+float32 unless wrapped, as E-SAC/E-TD3/E-DDPG wrap theirs (:mod:`sb3_edsac.presets`). The weights stay
 float32 (autocast casts them per pass), h's output is cast back to float32 before the pooling, and everything after
 it (critic and actor heads, losses, targets, optimizers) is float32. Inference (``predict``, evaluation,
 :mod:`sb3_edsac.export`) runs float32, so the exported modules' parity with ``model.predict`` is unchanged. On CPU
