@@ -31,6 +31,7 @@ from edsac_envs.core import VEHICLE_SCALE
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_edsac import DSAC, EDSAC
+from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.evaluation.fixed_seed import EPISODE_STEPS, EVAL_SEEDS, FixedSeedEvalCallback, competence, evaluate_fixed_seeds
 
 ENV_ID = "edsac/Highway-v0"
@@ -63,7 +64,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
 
     from sb3_edsac.encoders import FixedPermutationExtractor
 
-    kwargs = dict(net_arch=[128] * 5, activation_fn=nn.GELU, features_extractor_class=FixedPermutationExtractor,
+    kwargs = dict(net_arch=list(PAPER_NET_ARCH), activation_fn=nn.GELU, features_extractor_class=FixedPermutationExtractor,
                   features_extractor_kwargs=dict(k=6, row_scale=VEHICLE_SCALE.tolist()))
     return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common, **rates)
 
