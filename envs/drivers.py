@@ -17,8 +17,8 @@ Policy (every step, after the env stepped):
 * lane choice: MOBIL every ``decision_period`` s once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never
   crossed less than 3 s after the previous crossing): the incentive a_new - a_old (+ ``keep_right_bias`` to the right)
   must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; a change is
-  aborted while the ego's centre is still in its lane if a vehicle moves in beside it (bumper gap < 2 m) or the new
-  follower would brake harder than that bound;
+  aborted while the ego's centre is within ``ABORT_OFFSET`` (0.9 m) of its lane centre if a vehicle moves in beside it
+  (bumper gap < 2 m) or the new follower would brake harder than that bound;
 * lateral: a heading-and-offset controller to the target lane's centre, converted to a steering wheel angle through the
   linear bicycle model (yaw rate -> front wheel angle, times the steering ratio), sent as dxi = xi_des - xi clipped to
   the action bound.
@@ -33,6 +33,9 @@ from typing import Any
 import numpy as np
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
 from edsac_envs.traffic.idm_mobil import default_traffic_config, idm_acceleration
+
+ABORT_OFFSET = 0.9
+"""A lane change is aborted only while the ego's centre is within this lateral distance of its lane centre (m)."""
 
 
 class IDMMobilDriver:
@@ -212,9 +215,11 @@ class IDMMobilDriver:
         t_now = task.t_lanekeep
         acc_cur, _ = self._idm(task, task.lane)
         acc = acc_cur
-        if target != task.lane and (self._alongside(task, target)
-                                    or self._follower_braking(task, target) < -p["max_braking_imposed"]):
-            target = task.lane  # still in the old lane and the gap closed (someone moved in beside): abort the change
+        if (target != task.lane and abs(task.d - float(road.lane_center(task.lane))) <= ABORT_OFFSET
+                and (self._alongside(task, target) or self._follower_braking(task, target) < -p["max_braking_imposed"])):
+            # The gap closed (someone moved in beside) while the ego can still stop short of the lane line: abort.
+            # Later, its lateral momentum would carry its centre across the line and back within 3 s.
+            target = task.lane
         if target != task.lane:
             acc = min(acc, self._idm(task, target)[0])
         elif t_now >= p["min_lanekeep_time"] and e.u > 1.0:

@@ -142,12 +142,15 @@ def test_ill_typed_traffic_amounts_name_the_key(key: str, value: object) -> None
         gym.make("edsac/Highway-v0", config={"traffic": {key: value}})
 
 
-def test_reference_driver_aborts_a_lane_change_when_a_vehicle_moves_in_beside() -> None:
-    """Seed 5570 (one of the 1000 start-safety resets): a vehicle entered the target lane beside the ego mid-change;
-    the driver kept going and collided at 6.1 s. It now aborts while its centre is still in its own lane."""
+@pytest.mark.parametrize("seed", [5570, 5470, 5489, 5726])
+def test_reference_driver_survives_the_start_resets_that_failed(seed: int) -> None:
+    """Start-safety resets that failed: 5570, a vehicle entered the target lane beside the ego mid-change and the driver
+    kept going (collision at 6.1 s); 5470, 5489, 5726, an abort too close to the lane line let the ego's lateral
+    momentum carry it across and back within 3 s (lane_change_too_soon). The driver now aborts only while it can stop
+    short of the line."""
     env = gym.make("edsac/Highway-v0", config={"max_episode_steps": 100})
     try:
-        obs, _ = env.reset(seed=5570)
+        obs, _ = env.reset(seed=seed)
         driver = IDMMobilDriver(env)
         for _ in range(100):
             action, _ = driver.predict(obs, deterministic=True)
