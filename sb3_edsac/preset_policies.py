@@ -159,6 +159,7 @@ class _EncoderTrainingMixin:
     share_features_extractor: bool
     actor: Any
     critic: ContinuousCritic
+    critic_target: ContinuousCritic
     actor_kwargs: dict[str, Any]
     critic_kwargs: dict[str, Any]
     optimizer_class: type[th.optim.Optimizer]
@@ -180,6 +181,17 @@ class _EncoderTrainingMixin:
         super().__init__(  # type: ignore[call-arg]
             observation_space, action_space, lr_schedule, share_features_extractor=mode != "separate", **kwargs
         )
+
+    def _build_critic_owned(self, lr_schedule: Schedule) -> None:
+        """The ``"critic"`` networks both algorithms share: one encoder phi held by the critic, the actor reading it,
+        the optimizers, and the target critic with its own copy phi' (in eval mode)."""
+        encoder = self.make_features_extractor()  # type: ignore[attr-defined]
+        self.critic = self.make_critic(features_extractor=encoder)  # type: ignore[attr-defined]
+        self.actor = self.make_actor(features_extractor=encoder)
+        self._make_optimizers(lr_schedule)
+        self.critic_target = self.make_critic(features_extractor=None)  # type: ignore[attr-defined]
+        self.critic_target.load_state_dict(self.critic.state_dict())
+        self.critic_target.set_training_mode(False)
 
     def _make_optimizers(self, lr_schedule: Schedule) -> None:
         """Actor optimizer over the actor heads; critic optimizer over the critic heads and the encoder (phi)."""
@@ -246,14 +258,8 @@ class ESACPolicy(_EncoderTrainingMixin, sac_policies.MultiInputPolicy):
         if self.encoder_training != "critic":
             super()._build(lr_schedule)
             return
-        encoder = self.make_features_extractor()
-        self.critic = self.make_critic(features_extractor=encoder)
-        self.actor = self.make_actor(features_extractor=encoder)
-        self._make_optimizers(lr_schedule)
         # SAC has no target actor: the target critic holds the target encoder phi', averaged with the critic.
-        self.critic_target = self.make_critic(features_extractor=None)
-        self.critic_target.load_state_dict(self.critic.state_dict())
-        self.critic_target.set_training_mode(False)
+        self._build_critic_owned(lr_schedule)
 
 
 class ETD3Policy(_EncoderTrainingMixin, td3_policies.MultiInputPolicy):
@@ -280,15 +286,9 @@ class ETD3Policy(_EncoderTrainingMixin, td3_policies.MultiInputPolicy):
         if self.encoder_training != "critic":
             super()._build(lr_schedule)
             return
-        encoder = self.make_features_extractor()
-        self.critic = self.make_critic(features_extractor=encoder)
-        self.actor = self.make_actor(features_extractor=encoder)
-        self._make_optimizers(lr_schedule)
-        self.critic_target = self.make_critic(features_extractor=None)
-        self.critic_target.load_state_dict(self.critic.state_dict())
+        self._build_critic_owned(lr_schedule)
         # The target actor reads the target critic's phi': one copy, Polyak-averaged once (with the critic's
         # parameters), not twice as SB3's shared target extractor.
         self.actor_target = self.make_actor(features_extractor=self.critic_target.features_extractor)
         self.actor_target.load_state_dict(self.actor.state_dict())
         self.actor_target.set_training_mode(False)
-        self.critic_target.set_training_mode(False)
