@@ -227,6 +227,49 @@ paper's behaviour protocol on both backends.
     print(text)
 
 
+def compare(args: argparse.Namespace) -> None:
+    """Studies side by side (same seeds and budget): final and late-training (last ``--last`` evaluations) returns over
+    seeds, failures, speed, best return; ``--out`` gets ``comparison.md`` and ``comparison.png`` (mean over seeds,
+    min-max band)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations | final failures | "
+             "final speed km/h | best evaluation return (mean over seeds) |", "|---|---|---|---|---|---|---|"]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ref_ret = None
+    for folder in map(Path, args.folders):
+        ref, runs = load_runs(folder)
+        ref_ret = float(np.mean(ref["returns"]))
+        final = [float(np.mean(r[-1]["returns"])) for r in runs.values()]
+        late = [float(np.mean([np.mean(x["returns"]) for x in r[-args.last:]])) for r in runs.values()]
+        fails = sum(sum(f is not None for f in r[-1]["failures"]) for r in runs.values())
+        speed = float(np.mean([np.mean(r[-1]["speed_kmh"]) for r in runs.values()]))
+        best = float(np.mean([max(np.mean(x["returns"]) for x in r) for r in runs.values()]))
+        lines.append(f"| {folder.name} | {', '.join(map(str, runs))} | {np.mean(final):.0f} +- {np.std(final):.0f} | "
+                     f"{np.mean(late):.0f} +- {np.std(late):.0f} | {fails}/{5 * len(runs)} | {speed:.1f} | {best:.0f} |")
+        n = min(len(r) for r in runs.values())
+        steps = [rec["steps"] for rec in next(iter(runs.values()))[:n]]
+        curves = np.array([[np.mean(rec["returns"]) for rec in r[:n]] for r in runs.values()])
+        ax.plot(steps, curves.mean(axis=0), marker=".", label=f"{folder.name} ({len(runs)} seeds)")
+        ax.fill_between(steps, curves.min(axis=0), curves.max(axis=0), alpha=0.15)
+    if ref_ret is not None:
+        ax.axhline(ref_ret, color="k", ls="--", lw=1, label="IDM + MOBIL driver")
+    ax.set_yscale("symlog", linthresh=1e4)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("eval return (5 x 500 steps; mean over seeds, min-max band)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "comparison.png", dpi=90)
+    text = "\n".join(lines)
+    (out / "comparison.md").write_text(text + "\n")
+    print(text)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(required=True)
@@ -250,6 +293,11 @@ def main(argv: list[str] | None = None) -> None:
     b.add_argument("seed_dir")
     b.add_argument("--to", default=str(Path(__file__).resolve().parents[1] / "models" / "edsac_highway"))
     b.set_defaults(func=bundle)
+    c = sub.add_parser("compare", help="several study folders side by side (table + figure)")
+    c.add_argument("folders", nargs="+")
+    c.add_argument("--out", required=True)
+    c.add_argument("--last", type=int, default=5, help="late-training window (evaluations)")
+    c.set_defaults(func=compare)
     s = sub.add_parser("summarize", help="table + figure of a study folder")
     s.add_argument("folder")
     s.set_defaults(func=summarize)
