@@ -42,6 +42,15 @@ def evaluate(policy: Any, seeds: tuple[int, ...], driver: bool = False) -> dict[
     return evaluate_fixed_seeds("idm" if driver else policy, seeds)
 
 
+def learning_rates(lr: str) -> dict[str, Any]:
+    """The optimizers' rates of ``--lr``: ``"table2"`` (the paper's cosine schedules) or one constant for all."""
+    if lr == "table2":
+        return dict(learning_rate="cos_8e-5_4e-5", critic_learning_rate="cos_8e-5_4e-5", actor_learning_rate="cos_5e-5_4e-5",
+                    ent_coef_learning_rate="cos_1e-4_4e-5")
+    return dict.fromkeys(("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate"),
+                         float(lr))
+
+
 def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
     """The learner of this run (E-DSAC, E-DSAC (M = 6) or DSAC on the fixed-permutation state)."""
     common = dict(
@@ -49,12 +58,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         batch_size=args.batch_size, train_freq=args.train_freq, gradient_steps=args.gradient_steps, tau=args.tau,
         buffer_size=args.steps + 1,
     )
-    if args.lr == "table2":
-        rates = dict(learning_rate="cos_8e-5_4e-5", critic_learning_rate="cos_8e-5_4e-5", actor_learning_rate="cos_5e-5_4e-5",
-                     ent_coef_learning_rate="cos_1e-4_4e-5")
-    else:
-        lr = float(args.lr)
-        rates = dict(learning_rate=lr, critic_learning_rate=lr, actor_learning_rate=lr, ent_coef_learning_rate=lr)
+    rates = learning_rates(args.lr)
     if args.algo == "edsac":
         return EDSAC("MultiInputPolicy", env, **common, **rates)
     if args.algo == "edsac_m6":
@@ -178,13 +182,7 @@ def bundle(args: argparse.Namespace) -> None:
     settings = {"variant": cfg["variant"], "reward_scale": cfg["reward_scale"], "learning_starts": cfg["learning_starts"],
                 "batch_size": cfg["batch_size"], "train_freq": cfg["train_freq"], "gradient_steps": cfg["gradient_steps"],
                 "tau": cfg["tau"]}
-    lr = cfg["lr"]
-    if lr == "table2":
-        settings.update(learning_rate="cos_8e-5_4e-5", critic_learning_rate="cos_8e-5_4e-5",
-                        actor_learning_rate="cos_5e-5_4e-5", ent_coef_learning_rate="cos_1e-4_4e-5")
-    else:
-        settings.update({k: float(lr) for k in ("learning_rate", "critic_learning_rate", "actor_learning_rate",
-                                                 "ent_coef_learning_rate")})
+    settings.update(learning_rates(cfg["lr"]))
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "")
     card = {
         "algo": cfg["algo"], "env": ENV_ID, "seed": cfg["seed"], "env_steps": records[-1]["steps"],

@@ -182,6 +182,17 @@ class _EncoderTrainingMixin:
             observation_space, action_space, lr_schedule, share_features_extractor=mode != "separate", **kwargs
         )
 
+    def _build(self, lr_schedule: Schedule) -> None:
+        """SB3's networks for ``"actor"``/``"separate"``; for ``"critic"`` the critic-owned encoder (see below)."""
+        if self.encoder_training != "critic":
+            super()._build(lr_schedule)  # type: ignore[misc]
+            return
+        self._build_critic_owned(lr_schedule)
+        self._build_target_actor()
+
+    def _build_target_actor(self) -> None:
+        """Hook for algorithms with a target actor (TD3/DDPG); SAC has none."""
+
     def _build_critic_owned(self, lr_schedule: Schedule) -> None:
         """The ``"critic"`` networks both algorithms share: one encoder phi held by the critic, the actor reading it,
         the optimizers, and the target critic with its own copy phi' (in eval mode)."""
@@ -254,12 +265,7 @@ class ESACPolicy(_EncoderTrainingMixin, sac_policies.MultiInputPolicy):
     critic: ContinuousCritic
     critic_target: ContinuousCritic
 
-    def _build(self, lr_schedule: Schedule) -> None:
-        if self.encoder_training != "critic":
-            super()._build(lr_schedule)
-            return
-        # SAC has no target actor: the target critic holds the target encoder phi', averaged with the critic.
-        self._build_critic_owned(lr_schedule)
+    # SAC has no target actor: the target critic holds the target encoder phi', averaged with the critic.
 
 
 class ETD3Policy(_EncoderTrainingMixin, td3_policies.MultiInputPolicy):
@@ -282,11 +288,7 @@ class ETD3Policy(_EncoderTrainingMixin, td3_policies.MultiInputPolicy):
     critic: ContinuousCritic
     critic_target: ContinuousCritic
 
-    def _build(self, lr_schedule: Schedule) -> None:
-        if self.encoder_training != "critic":
-            super()._build(lr_schedule)
-            return
-        self._build_critic_owned(lr_schedule)
+    def _build_target_actor(self) -> None:
         # The target actor reads the target critic's phi': one copy, Polyak-averaged once (with the critic's
         # parameters), not twice as SB3's shared target extractor.
         self.actor_target = self.make_actor(features_extractor=self.critic_target.features_extractor)

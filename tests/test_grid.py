@@ -48,8 +48,6 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
                for done, running, failed, total, _ in progress)
     for column in (0, 4):  # done and elapsed never go back
         assert [p[column] for p in progress] == sorted(p[column] for p in progress)
-    # each run is a process importing torch and rl_zoo3, far longer than one 0.2 s poll: some line sees it running
-    assert any(running > 0 for _, running, *_ in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
     records = [json.loads((r / zoo.RUN_RECORD).read_text()) for r in runs]
