@@ -24,7 +24,7 @@ $(STAMP): $(BIN)/python setup.cfg pyproject.toml constraints.txt
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/python -m sb3_edsac.main_job --out $(RUN_DIR)
+	$(BIN)/python -m sb3_edsac.harness.main_job --out $(RUN_DIR)
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -32,7 +32,13 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_edsac import DSAC, EDSAC
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
-from sb3_edsac.evaluation.fixed_seed import EPISODE_STEPS, EVAL_SEEDS, FixedSeedEvalCallback, competence, evaluate_fixed_seeds
+from sb3_edsac.harness.evaluation.fixed_seed import (
+    EPISODE_STEPS,
+    EVAL_SEEDS,
+    FixedSeedEvalCallback,
+    competence,
+    evaluate_fixed_seeds,
+)
 
 ENV_ID = "edsac/Highway-v0"
 

@@ -27,7 +27,7 @@ KEYS = ("vehicles", "mask", "ego")
 class DeployedPolicy:
     """An exported module loaded for inference.
 
-    :param path: ``.pt`` (TorchScript) or ``.onnx`` file written by ``sb3_edsac.export``
+    :param path: ``.pt`` (TorchScript) or ``.onnx`` file written by ``sb3_edsac.harness.export``
     """
 
     meta: dict

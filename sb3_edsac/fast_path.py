@@ -16,7 +16,7 @@ pass and the target encoder's no-grad pass. SB3's own ``train`` methods (SAC, TD
 float32 unless wrapped, as E-SAC/E-TD3/E-DDPG wrap theirs (:mod:`sb3_edsac.presets`). The weights stay
 float32 (autocast casts them per pass), h's output is cast back to float32 before the pooling, and everything after
 it (critic and actor heads, losses, targets, optimizers) is float32. Inference (``predict``, evaluation,
-:mod:`sb3_edsac.export`) runs float32, so the exported modules' parity with ``model.predict`` is unchanged. On CPU
+:mod:`sb3_edsac.harness.export`) runs float32, so the exported modules' parity with ``model.predict`` is unchanged. On CPU
 the number of rows sent through h is rounded up to one of 32 sizes per octave (zero rows, their outputs dropped):
 oneDNN builds a bf16 kernel per matrix shape, and a new row count every update made bf16 slower than float32.
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sb3_edsac.analysis import (
+from sb3_edsac.harness.analysis import (
     TIDY_COLUMNS,
     bootstrap_ci,
     final_returns,
@@ -22,8 +22,8 @@ from sb3_edsac.analysis import (
     t_quantile,
     to_markdown,
 )
-from sb3_edsac.analysis.plot import main as plot_main
-from sb3_edsac.zoo import RUN_RECORD
+from sb3_edsac.harness.analysis.plot import main as plot_main
+from sb3_edsac.harness.zoo import RUN_RECORD
 
 
 @pytest.mark.parametrize(("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from sb3_edsac.edsac import EDSAC
-from sb3_edsac.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
+from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
 
 
 @pytest.fixture(scope="module")

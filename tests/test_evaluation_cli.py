@@ -11,9 +11,9 @@ import imageio.v2 as imageio
 import pytest
 
 from sb3_edsac import EDSAC
-from sb3_edsac.evaluation.cli import main
-from sb3_edsac.evaluation.policies import make_policy
-from sb3_edsac.evaluation.protocol import EvalConfig, evaluate_policy_protocol, evaluate_progress_line
+from sb3_edsac.harness.evaluation.cli import main
+from sb3_edsac.harness.evaluation.policies import make_policy
+from sb3_edsac.harness.evaluation.protocol import EvalConfig, evaluate_policy_protocol, evaluate_progress_line
 
 SMALL = {"net_arch": [16], "features_extractor_kwargs": {"net_arch": [16]}}
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sb3_edsac.evaluation import EpisodeTrace, SteeringDisturbance, disturbance_metrics
-from sb3_edsac.evaluation.protocol import make_env
+from sb3_edsac.harness.evaluation import EpisodeTrace, SteeringDisturbance, disturbance_metrics
+from sb3_edsac.harness.evaluation.protocol import make_env
 
 DXI = 0.01  # rad per step, the "policy" action during the test
 

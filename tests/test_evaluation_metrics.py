@@ -9,8 +9,14 @@ import pytest
 from edsac_envs.core.road import Road
 from edsac_envs.core.task import DrivingTask
 
-from sb3_edsac.evaluation import EpisodeTrace, EvalConfig, episode_metrics, evaluate_policy_protocol, lane_change_events
-from sb3_edsac.evaluation.metrics import lane_change_steps, rms, step_quantities
+from sb3_edsac.harness.evaluation import (
+    EpisodeTrace,
+    EvalConfig,
+    episode_metrics,
+    evaluate_policy_protocol,
+    lane_change_events,
+)
+from sb3_edsac.harness.evaluation.metrics import lane_change_steps, rms, step_quantities
 
 
 def test_speeds_are_step_means_in_kmh_and_ignore_missing_leaders() -> None:

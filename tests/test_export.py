@@ -16,8 +16,8 @@ from stable_baselines3 import SAC
 
 from sb3_edsac import DSAC, EDDPG, EDSAC, ETD3, FixedPermutationExtractor, esc_policy_kwargs
 from sb3_edsac.encoders.sets import canonical_order
-from sb3_edsac.evaluation.loading import detect_algo
-from sb3_edsac.export import (
+from sb3_edsac.harness.evaluation.loading import detect_algo
+from sb3_edsac.harness.export import (
     build_deployable,
     canonical_ranks,
     collect_observations,
@@ -174,7 +174,7 @@ def test_export_cli_on_a_saved_zip(env: gym.Env, tmp_path: Path, capsys: pytest.
 @pytest.mark.parametrize("name", ["esac", "etd3", "eddpg"])
 def test_detect_algo_tells_the_presets_apart(env: gym.Env, tmp_path: Path, name: str) -> None:
     """The presets share one policy module: the saved settings (policy delay, target smoothing) tell them apart."""
-    from sb3_edsac.evaluation.loading import algo_class
+    from sb3_edsac.harness.evaluation.loading import algo_class
 
     model = algo_class(name)("MultiInputPolicy", env, seed=1, policy_kwargs=SMALL)
     model.save(tmp_path / f"{name}.zip")

@@ -21,7 +21,7 @@ from stable_baselines3.common.logger import configure
 from torch import nn
 
 from sb3_edsac import EDSAC, ESCExtractor, fast_path
-from sb3_edsac.export import build_deployable
+from sb3_edsac.harness.export import build_deployable
 from sb3_edsac.toy_envs import SetToyEnv
 
 ENV_KWARGS = dict(n_max=6, d1=4, d2=3, min_vehicles=1)

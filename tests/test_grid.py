@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from sb3_edsac import cli, grid, zoo
-from sb3_edsac.analysis.loading import TIDY_COLUMNS
+from sb3_edsac.harness import cli, grid, zoo
+from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS
 
 ENV = "edsac/Highway-v0"
 TINY = ["-n", "300", "--eval-freq", "150", "--eval-episodes", "1", "--device", "cpu", "-params", "learning_starts:100",

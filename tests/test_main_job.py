@@ -6,7 +6,7 @@ import csv
 import json
 from pathlib import Path
 
-from sb3_edsac.main_job import main
+from sb3_edsac.harness.main_job import main
 
 
 def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsys) -> None:

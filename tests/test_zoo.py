@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_edsac import cli, zoo
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
+from sb3_edsac.harness import cli, zoo
 from sb3_edsac.schedules import CosineSchedule
 
 REPO = Path(__file__).resolve().parent.parent
@@ -61,7 +61,8 @@ def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, ext
 
 
 def test_import_does_not_need_rl_zoo3() -> None:
-    code = "import sys, sb3_edsac, sb3_edsac.cli, sb3_edsac.zoo, sb3_edsac.grid; assert 'rl_zoo3' not in sys.modules"
+    code = ("import sys, sb3_edsac, sb3_edsac.harness.cli, sb3_edsac.harness.zoo, sb3_edsac.harness.grid; "
+            "assert 'rl_zoo3' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

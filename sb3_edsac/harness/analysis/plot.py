@@ -1,7 +1,7 @@
 """Learning curves and final-return tables from zoo logs; the ``sb3-edsac plot`` command.
 
 - curves: at each evaluation step, the mean over seeds of the per-evaluation mean return, with a two-sided 95%
-  Student-t interval over seeds (:func:`sb3_edsac.analysis.stats.mean_ci`); only steps that every seed of a group
+  Student-t interval over seeds (:func:`sb3_edsac.harness.analysis.stats.mean_ci`); only steps that every seed of a group
   reached are drawn, so the band never mixes different seed counts;
 - tables: per (env, algo), the final return of each run (mean of its last ``--last-k`` evaluations), then
   mean +- std over seeds and the IQM with a 95% percentile-bootstrap interval over seeds;
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from sb3_edsac.analysis.loading import final_returns, load_runs
-from sb3_edsac.analysis.stats import bootstrap_ci, mean_ci
+from sb3_edsac.harness.analysis.loading import final_returns, load_runs
+from sb3_edsac.harness.analysis.stats import bootstrap_ci, mean_ci
 
 __all__ = [
     "CI_LABEL",
@@ -69,7 +69,7 @@ def _label(algo: str, tag: str) -> str:
 def learning_curves(table: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
     """Mean return over seeds per evaluation step with a Student-t interval.
 
-    :param table: tidy table (:func:`sb3_edsac.analysis.loading.load_runs`)
+    :param table: tidy table (:func:`sb3_edsac.harness.analysis.loading.load_runs`)
     :param confidence: interval coverage
     :return: columns env, algo, tag, step, n (seeds), mean, ci_low, ci_high
     """
@@ -88,7 +88,7 @@ def learning_curves(table: pd.DataFrame, confidence: float = 0.95) -> pd.DataFra
 def final_table(finals: pd.DataFrame, n_boot: int = 2000, seed: int = 0) -> pd.DataFrame:
     """Final-return statistics per (env, algo, tag): mean +- std over seeds, IQM with a bootstrap 95% CI.
 
-    :param finals: one row per run (:func:`sb3_edsac.analysis.loading.final_returns`)
+    :param finals: one row per run (:func:`sb3_edsac.harness.analysis.loading.final_returns`)
     :param n_boot: bootstrap resamples for the IQM interval
     :param seed: bootstrap seed
     :return: columns env, algo, tag, n, mean, std, iqm, iqm_low, iqm_high

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.evaluation.metrics import EpisodeTrace
-from sb3_edsac.evaluation.policies import make_policy
-from sb3_edsac.evaluation.protocol import make_env, run_episode
+from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
+from sb3_edsac.harness.evaluation.policies import make_policy
+from sb3_edsac.harness.evaluation.protocol import make_env, run_episode
 
 __all__ = ["record_video", "write_video"]
 
@@ -51,7 +51,7 @@ def record_video(policy: Any, path: str | Path, env_id: str = "edsac/Highway-v0"
                  algo: str | None = None) -> tuple[Path, EpisodeTrace]:
     """Run one episode with rendering and write it as a video.
 
-    :param policy: any policy spec of :func:`~sb3_edsac.evaluation.policies.make_policy`
+    :param policy: any policy spec of :func:`~sb3_edsac.harness.evaluation.policies.make_policy`
     :param path: ``.gif`` or ``.mp4``
     :param env_id: env id
     :param seed: reset seed

@@ -2,12 +2,12 @@
 
 Subcommands::
 
-    sb3-edsac train    ...   # rl_zoo3 train + our algorithms/configs/envs/cos_ schedules (sb3_edsac.zoo.train)
-    sb3-edsac enjoy    ...   # rl_zoo3 enjoy + our algorithms/envs (sb3_edsac.zoo.enjoy)
-    sb3-edsac grid     ...   # algos x envs x seeds as independent zoo runs on Ray (sb3_edsac.grid.main)
-    sb3-edsac plot     ...   # learning curves, final-return tables from zoo logs (sb3_edsac.analysis.plot.main)
-    sb3-edsac evaluate ...   # sb3_edsac.evaluation.cli.main
-    sb3-edsac export   ...   # sb3_edsac.export.main
+    sb3-edsac train    ...   # rl_zoo3 train + our algorithms/configs/envs/cos_ schedules (sb3_edsac.harness.zoo.train)
+    sb3-edsac enjoy    ...   # rl_zoo3 enjoy + our algorithms/envs (sb3_edsac.harness.zoo.enjoy)
+    sb3-edsac grid     ...   # algos x envs x seeds as independent zoo runs on Ray (sb3_edsac.harness.grid.main)
+    sb3-edsac plot     ...   # learning curves, final-return tables from zoo logs (sb3_edsac.harness.analysis.plot.main)
+    sb3-edsac evaluate ...   # sb3_edsac.harness.evaluation.cli.main
+    sb3-edsac export   ...   # sb3_edsac.harness.export.main
 
 Everything after the subcommand is passed on unchanged; ``sb3-edsac <cmd> --help`` shows that command's options.
 Every target is imported only when its subcommand runs, so ``sb3-edsac --help`` needs neither rl_zoo3 nor Ray.
@@ -23,12 +23,12 @@ __all__ = ["COMMANDS", "main"]
 
 #: subcommand -> (``module:function`` taking ``argv`` and returning an exit code, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "train": ("sb3_edsac.zoo:train", "train with rl_zoo3 (all zoo options; configs from zoo_configs/)"),
-    "enjoy": ("sb3_edsac.zoo:enjoy", "run a trained agent with rl_zoo3's enjoy"),
-    "grid": ("sb3_edsac.grid:main", "algos x envs x seeds as zoo runs on Ray, resumable, tidy results table"),
-    "plot": ("sb3_edsac.analysis.plot:main", "learning curves (mean, 95% CI) and final-return tables from zoo logs"),
-    "evaluate": ("sb3_edsac.evaluation.cli:main", "evaluate trained policies (sb3_edsac.evaluation)"),
-    "export": ("sb3_edsac.export:main", "export a trained policy (sb3_edsac.export)"),
+    "train": ("sb3_edsac.harness.zoo:train", "train with rl_zoo3 (all zoo options; configs from zoo_configs/)"),
+    "enjoy": ("sb3_edsac.harness.zoo:enjoy", "run a trained agent with rl_zoo3's enjoy"),
+    "grid": ("sb3_edsac.harness.grid:main", "algos x envs x seeds as zoo runs on Ray, resumable, tidy results table"),
+    "plot": ("sb3_edsac.harness.analysis.plot:main", "learning curves (mean, 95% CI) and final-return tables from zoo logs"),
+    "evaluate": ("sb3_edsac.harness.evaluation.cli:main", "evaluate trained policies (sb3_edsac.harness.evaluation)"),
+    "export": ("sb3_edsac.harness.export:main", "export a trained policy (sb3_edsac.harness.export)"),
 }
 
 

@@ -9,9 +9,9 @@
 Needs pandas and matplotlib (the ``zoo`` and ``notebooks`` extras); ``import sb3_edsac`` does not import this.
 """
 
-from sb3_edsac.analysis.loading import TIDY_COLUMNS, final_returns, find_runs, load_run, load_runs
-from sb3_edsac.analysis.plot import COMPARISONS, LABELS, final_table, learning_curves, to_markdown, write_report
-from sb3_edsac.analysis.stats import bootstrap_ci, iqm, mean_ci, t_quantile
+from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, final_returns, find_runs, load_run, load_runs
+from sb3_edsac.harness.analysis.plot import COMPARISONS, LABELS, final_table, learning_curves, to_markdown, write_report
+from sb3_edsac.harness.analysis.stats import bootstrap_ci, iqm, mean_ci, t_quantile
 
 __all__ = [
     "COMPARISONS",

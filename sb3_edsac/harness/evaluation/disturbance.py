@@ -21,7 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_edsac.evaluation.metrics import EpisodeTrace
+from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
 
 __all__ = ["SteeringDisturbance", "disturbance_metrics"]
 

@@ -3,7 +3,7 @@
 :func:`make_policy` turns a spec into a :class:`PolicyAdapter` bound to one env:
 
 * an SB3 model (anything with ``predict``) or a policy-like object;
-* a path to a saved ``.zip`` (algorithm detected, see :mod:`sb3_edsac.evaluation.loading`);
+* a path to a saved ``.zip`` (algorithm detected, see :mod:`sb3_edsac.harness.evaluation.loading`);
 * ``"rule"``: the env's rule-based driver (``edsac/Highway-v0``: :class:`edsac_envs.drivers.IDMMobilDriver`;
   ``edsac/SumoHighway-v0``: :class:`edsac_envs.sumo_driver.SumoDriver`, SUMO's Krauss + SL2015 driving the ego);
   ``"idm"`` / ``"sumo"`` name one of them explicitly;
@@ -138,7 +138,7 @@ def make_policy(spec: Any, env: Any, name: str | None = None, algo: str | None =
         p = Path(spec)
         if p.suffix != ".zip" and not p.exists() and not p.with_suffix(".zip").exists():
             raise ValueError(f"policy {str(spec)!r} is neither a model file nor one of {BUILTIN_POLICIES}")
-        from sb3_edsac.evaluation.loading import load_model
+        from sb3_edsac.harness.evaluation.loading import load_model
 
         return PolicyAdapter(load_model(p, algo=algo), label, deterministic)
     return PolicyAdapter(spec, label, deterministic)

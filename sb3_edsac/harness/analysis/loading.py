@@ -1,9 +1,9 @@
 """Load RL-Zoo run folders into one tidy table (one row per run and evaluation).
 
-Layout read (the zoo's, see :mod:`sb3_edsac.zoo`): ``<root>/<algo>/<EnvName>_<N>[_uuid]/evaluations.npz`` with
+Layout read (the zoo's, see :mod:`sb3_edsac.harness.zoo`): ``<root>/<algo>/<EnvName>_<N>[_uuid]/evaluations.npz`` with
 ``timesteps (n_eval,)``, ``results (n_eval, n_episodes)``, ``ep_lengths (n_eval, n_episodes)``. The env id and the
-seed come from the run record (:data:`sb3_edsac.zoo.RUN_RECORD`) written by ``sb3-edsac train`` or, for plain zoo runs, from
-``<run>/<EnvName>/args.yml``.
+seed come from the run record (:data:`sb3_edsac.harness.zoo.RUN_RECORD`) written by ``sb3-edsac train`` or, for plain
+zoo runs, from ``<run>/<EnvName>/args.yml``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from sb3_edsac.zoo import RUN_RECORD
+from sb3_edsac.harness.zoo import RUN_RECORD
 
 __all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_run", "load_runs"]
 

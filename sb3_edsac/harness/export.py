@@ -473,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tol", type=float, default=DEFAULT_TOL, help="max abs difference allowed (default 1e-5)")
     args = parser.parse_args(argv)
-    from sb3_edsac.evaluation.loading import load_model
+    from sb3_edsac.harness.evaluation.loading import load_model
 
     model = load_model(args.model, algo=args.algo)
     report = export_model(model, args.out, args.name, args.format, env_id=args.env, n_check=args.n_check,

@@ -3,7 +3,7 @@
 ``evaluate_policy_protocol(policy, EvalConfig(...))`` runs episode ``i`` with ``reset(seed=seed + i,
 options={"start_lane": start_lane})``, so every policy starts from the same road position, speed and traffic. Episodes
 last ``duration_s`` (``max_episode_steps`` is set to ``duration_s * policy_frequency``) unless a failure ends them
-(or the road ends). Per-step quantities come from the task core (:mod:`sb3_edsac.evaluation.metrics`); the result
+(or the road ends). Per-step quantities come from the task core (:mod:`sb3_edsac.harness.evaluation.metrics`); the result
 holds the traces, a per-episode table, a per-lane-change table and optional disturbance results.
 
 One env per call, closed at the end (libsumo allows one SUMO simulation per process). With ``progress`` it reports
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.evaluation.disturbance import SteeringDisturbance, disturbance_metrics
-from sb3_edsac.evaluation.metrics import (
+from sb3_edsac.harness.evaluation.disturbance import SteeringDisturbance, disturbance_metrics
+from sb3_edsac.harness.evaluation.metrics import (
     TRACE_FIELDS,
     EpisodeTrace,
     episode_metrics,
@@ -30,7 +30,7 @@ from sb3_edsac.evaluation.metrics import (
     step_quantities,
     traffic_snapshot,
 )
-from sb3_edsac.evaluation.policies import PolicyAdapter, make_policy
+from sb3_edsac.harness.evaluation.policies import PolicyAdapter, make_policy
 
 __all__ = ["DisturbanceConfig", "EvalConfig", "EvaluationResult", "evaluate_policy_protocol", "evaluate_progress_line",
            "make_env", "run_episode"]
@@ -220,7 +220,7 @@ def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name
     """Run the protocol (and optionally the disturbance experiment) for one policy.
 
     :param policy: SB3 model, policy-like object, ``.zip`` path or a builtin name (see
-        :func:`sb3_edsac.evaluation.policies.make_policy`)
+        :func:`sb3_edsac.harness.evaluation.policies.make_policy`)
     :param config: protocol settings (default :class:`EvalConfig`)
     :param name: label (default derived from ``policy``)
     :param disturbance: also run steering disturbances (skipped for the SUMO driver, which ignores actions)

@@ -3,8 +3,8 @@ next to a short from-scratch training run; everything lands in one results folde
 
 Usage::
 
-    python -m sb3_edsac.main_job --out results/main            # what `make run` calls (< 15 min on 2 cores)
-    python -m sb3_edsac.main_job --out /tmp/smoke --smoke      # about a minute: the pipeline end to end on toy budgets
+    python -m sb3_edsac.harness.main_job --out results/main            # what `make run` calls (< 15 min on 2 cores)
+    python -m sb3_edsac.harness.main_job --out /tmp/smoke --smoke      # about a minute: the pipeline end to end on toy budgets
 
 Steps:
 
@@ -15,7 +15,7 @@ Steps:
    the IDM + MOBIL reference driver and a random policy on ``edsac/Highway-v0``, with the steering disturbances of the
    paper's Experiment 2 (-50 and -35 deg held for 1 s), and against SUMO's own driver and the IDM + MOBIL driver on
    ``edsac/SumoHighway-v0`` (the same policy on the other simulator);
-3. export it to TorchScript and ONNX and parity-check both (``sb3_edsac.export``);
+3. export it to TorchScript and ONNX and parity-check both (``sb3_edsac.harness.export``);
 4. train E-DSAC from scratch with the checkpoint's settings for ``--train-minutes`` (or ``--train-steps``), evaluated
    on the model card's fixed seeds every ``--eval-every`` env steps, and plot that curve next to the checkpoint's own;
 5. write the tables, figures, a video of one checkpoint episode, the model and the exported files into ``--out`` and
@@ -40,15 +40,15 @@ from stable_baselines3.common.monitor import Monitor
 
 from sb3_edsac.callbacks import ProgressLine
 from sb3_edsac.edsac import EDSAC
-from sb3_edsac.evaluation.cli import run_evaluation
-from sb3_edsac.evaluation.fixed_seed import EVAL_SEEDS, FixedSeedEvalCallback, evaluate_fixed_seeds
-from sb3_edsac.evaluation.protocol import DisturbanceConfig, EvalConfig
-from sb3_edsac.evaluation.video import record_video
-from sb3_edsac.export import collect_observations, export_model
+from sb3_edsac.harness.evaluation.cli import run_evaluation
+from sb3_edsac.harness.evaluation.fixed_seed import EVAL_SEEDS, FixedSeedEvalCallback, evaluate_fixed_seeds
+from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
+from sb3_edsac.harness.evaluation.video import record_video
+from sb3_edsac.harness.export import collect_observations, export_model
 
 __all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
 
-MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "edsac_highway"
+MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "edsac_highway"
 """The bundled checkpoint: ``model.zip``, ``card.json`` (machine-readable model card), ``MODEL_CARD.md`` and
 ``evaluations.jsonl`` (its learning curve)."""
 MODEL_FILE, CARD_FILE, CURVE_FILE = "model.zip", "card.json", "evaluations.jsonl"
@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     :return: exit status (0 ok, 1 TorchScript parity failure or a card episode that does not replay; an ONNX
         difference above the bound is a warning)
     """
-    p = argparse.ArgumentParser(prog="python -m sb3_edsac.main_job", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m sb3_edsac.harness.main_job", description=__doc__.split("\n")[0])
     p.add_argument("--out", default="results/main", help="results folder")
     p.add_argument("--model-dir", default=str(MODEL_DIR), help="checkpoint folder (model.zip + card.json)")
     p.add_argument("--episodes", type=int, default=5, help="behaviour-protocol episodes (seeds) per policy and backend")

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.evaluation.metrics import EpisodeTrace
-from sb3_edsac.evaluation.protocol import EvaluationResult
+from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
+from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
 __all__ = [
     "plot_all",

@@ -17,7 +17,7 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   write into one folder; :class:`UniqueRunExperimentManager` reserves the folder with an atomic ``mkdir`` and moves to
   the next N when it already exists, keeping the zoo layout ``<log-folder>/<algo>/<env>_<N>/``;
 - a run record ``sb3_edsac_run.json`` in each run folder (algo, env, seed, status, the ``--run-key`` given by the
-  grid runner), which :mod:`sb3_edsac.grid` uses to skip finished runs;
+  grid runner), which :mod:`sb3_edsac.harness.grid` uses to skip finished runs;
 - ``--vec-env subproc`` for ``edsac/SumoHighway-v0`` (libsumo allows one simulation per process and the zoo builds a
   train and an eval env) unless ``--vec-env`` is given;
 - on the ``edsac/`` envs, the paper's evaluation protocol by default (every 20000 steps, 5 episodes) unless
@@ -107,7 +107,7 @@ def zoo_configs_dir() -> Path:
     env = os.environ.get("SB3_EDSAC_ZOO_CONFIGS")
     candidates = [Path(env)] if env else []
     candidates += [
-        Path(__file__).resolve().parent.parent / "zoo_configs",
+        Path(__file__).resolve().parents[2] / "zoo_configs",
         Path(sys.prefix) / "share" / "sb3-edsac" / "zoo_configs",
         Path.cwd() / "zoo_configs",
     ]

@@ -85,21 +85,21 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
 
     :param policies: ``(name or None, spec)`` pairs
     :param out: output folder
-    :param config: :class:`~sb3_edsac.evaluation.protocol.EvalConfig`
-    :param disturbance: :class:`~sb3_edsac.evaluation.protocol.DisturbanceConfig` or None
+    :param config: :class:`~sb3_edsac.harness.evaluation.protocol.EvalConfig`
+    :param disturbance: :class:`~sb3_edsac.harness.evaluation.protocol.DisturbanceConfig` or None
     :param video: ``"none"``, ``"gif"`` or ``"mp4"``
     :param video_seconds: video episode length (s)
     :param plots: write the figures
     :param algo: algorithm of zips
     :param notes: extra lines for ``summary.md``
     :param progress: per-policy progress lines (``True``: stderr, a callable: receives each line, ``False``: none;
-        see :func:`~sb3_edsac.evaluation.protocol.evaluate_progress_line`)
+        see :func:`~sb3_edsac.harness.evaluation.protocol.evaluate_progress_line`)
     :param progress_every_s: at most one progress line per this many seconds and policy (s; default
-        :data:`~sb3_edsac.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
+        :data:`~sb3_edsac.harness.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
     :return: written files by name
     """
-    from sb3_edsac.evaluation.protocol import PROGRESS_EVERY_S, evaluate_policy_protocol
-    from sb3_edsac.evaluation.report import write_tables
+    from sb3_edsac.harness.evaluation.protocol import PROGRESS_EVERY_S, evaluate_policy_protocol
+    from sb3_edsac.harness.evaluation.report import write_tables
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -120,11 +120,11 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
     ]
     files = write_tables(results, out, notes=notes)
     if plots:
-        from sb3_edsac.evaluation.plots import plot_all
+        from sb3_edsac.harness.evaluation.plots import plot_all
 
         files.update(plot_all(results, out))
     if video != "none":
-        from sb3_edsac.evaluation.video import record_video
+        from sb3_edsac.harness.evaluation.video import record_video
 
         for (_name, spec), res in zip(policies, results):
             path, _ = record_video(spec, out / f"episode_{res.name}.{video}", config.env_id, config.seed,
@@ -134,12 +134,12 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``sb3-edsac evaluate`` (``sb3_edsac.cli`` dispatches here).
+    """Entry point of ``sb3-edsac evaluate`` (``sb3_edsac.harness.cli`` dispatches here).
 
     :param argv: arguments after ``evaluate``
     :return: exit status (0 ok, 2 bad arguments)
     """
-    from sb3_edsac.evaluation.protocol import DisturbanceConfig, EvalConfig
+    from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -3,7 +3,7 @@
 Files written by :func:`write_tables` into the output folder:
 
 * ``episodes.csv``: one row per (policy, episode) with every metric of
-  :func:`~sb3_edsac.evaluation.metrics.episode_metrics`;
+  :func:`~sb3_edsac.harness.evaluation.metrics.episode_metrics`;
 * ``lane_changes.csv``: one row per lane change (gap and leader speed before / after);
 * ``disturbances.csv``: one row per steering disturbance;
 * ``summary.csv``: one row per (policy, metric): mean, std (ddof 0), n (finite episodes);
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.evaluation.protocol import EvaluationResult
+from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
 __all__ = ["SUMMARY_METRICS", "aggregate", "summary_markdown", "write_csv", "write_tables"]
 

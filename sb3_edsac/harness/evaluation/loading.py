@@ -1,6 +1,6 @@
 """Loading saved SB3 models without knowing their class: the algorithm is read from the zip's ``data`` entry.
 
-Used by the evaluation CLI and by :mod:`sb3_edsac.export` (``sb3-edsac evaluate --policy model.zip``).
+Used by the evaluation CLI and by :mod:`sb3_edsac.harness.export` (``sb3-edsac evaluate --policy model.zip``).
 """
 
 from __future__ import annotations

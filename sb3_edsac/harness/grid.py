@@ -3,14 +3,14 @@
 Each grid point is one ``sb3-edsac train`` command run in a subprocess by a Ray task (``num_cpus`` per run), so a
 crash, a seed or the zoo's global state never leaks between runs and a point is exactly what a user would run by
 hand. All runs write into one zoo log folder (``-f``, default ``logs``) in the zoo layout ``<algo>/<env>_<N>/``;
-:mod:`sb3_edsac.zoo` reserves each folder atomically and writes a run record (:data:`~sb3_edsac.zoo.RUN_RECORD`) with
-the point's key and status.
+:mod:`sb3_edsac.harness.zoo` reserves each folder atomically and writes a run record
+(:data:`~sb3_edsac.harness.zoo.RUN_RECORD`) with the point's key and status.
 
 - **Local** by default: ``ray.init(num_cpus=--num-cpus)`` on this machine; ``--address auto`` / ``ray://host:10001``
   joins a cluster (the log folder must then be on a filesystem every node sees, and each node needs this package).
 - **Resumable**: points whose record says ``done`` are skipped; ``failed`` / ``interrupted`` / stale ``running``
   points are run again in a new folder (``--skip-failed`` reports them instead). Run records of earlier attempts
-  stay for debugging; :func:`sb3_edsac.analysis.load_runs` ignores unfinished runs.
+  stay for debugging; :func:`sb3_edsac.harness.analysis.load_runs` ignores unfinished runs.
 - **Results**: ``<folder>/grid_status.csv`` (one row per point: status, run folder, exit code, log file) and
   ``<folder>/grid_results.csv``, the tidy table (algo, env, seed, tag, run, step, eval_return, eval_return_std,
   episode_length, n_episodes) of the grid's finished runs. Each run's output is in ``<folder>/grid_logs/``.
@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_edsac.zoo import RUN_RECORD
+from sb3_edsac.harness.zoo import RUN_RECORD
 
 __all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
 
@@ -244,7 +244,7 @@ def run_grid(
     """
     import pandas as pd
 
-    from sb3_edsac.analysis.loading import TIDY_COLUMNS, load_run
+    from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, load_run
 
     if not progress_every_s > 0:
         raise ValueError(f"progress_every_s must be > 0, got {progress_every_s}")
