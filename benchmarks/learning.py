@@ -62,7 +62,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
     common = dict(
         variant=args.variant, seed=args.seed, verbose=0, reward_scale=args.reward_scale, learning_starts=args.learning_starts,
         batch_size=args.batch_size, train_freq=args.train_freq, gradient_steps=args.gradient_steps, tau=args.tau,
-        buffer_size=args.steps + 1,
+        buffer_size=args.steps + 1, n_steps=args.n_steps,
     )
     rates = learning_rates(args.lr)
     if args.algo == "edsac":
@@ -187,7 +187,7 @@ def bundle(args: argparse.Namespace) -> None:
     ev = evaluate_fixed_seeds(model, EVAL_SEEDS)
     settings = {"variant": cfg["variant"], "reward_scale": cfg["reward_scale"], "learning_starts": cfg["learning_starts"],
                 "batch_size": cfg["batch_size"], "train_freq": cfg["train_freq"], "gradient_steps": cfg["gradient_steps"],
-                "tau": cfg["tau"]}
+                "tau": cfg["tau"], "n_steps": cfg.get("n_steps", 1)}
     settings.update(learning_rates(cfg["lr"]))
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "")
     card = {
@@ -289,6 +289,7 @@ def main(argv: list[str] | None = None) -> None:
     r.add_argument("--train-freq", type=int, default=4, help="env steps per training round")
     r.add_argument("--gradient-steps", type=int, default=1, help="gradient steps per training round")
     r.add_argument("--batch-size", type=int, default=256)
+    r.add_argument("--n-steps", type=int, default=1, help="n-step returns (1: the papers' one-step targets)")
     r.add_argument("--tau", type=float, default=0.005)
     r.add_argument("--lr", default="3e-4", help="constant rate of every optimizer, or 'table2' (cosine, the paper's)")
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
