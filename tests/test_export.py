@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
+import os
+import shutil
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 
 import edsac_envs  # noqa: F401
@@ -15,18 +19,13 @@ import torch as th
 from stable_baselines3 import SAC
 
 from sb3_edsac import DSAC, EDDPG, EDSAC, ETD3, FixedPermutationExtractor, esc_policy_kwargs
+from sb3_edsac.deploy import OBS_KEYS, DeployedPolicy, build_deployable, canonical_ranks, export_torchscript
+from sb3_edsac.deploy import runner as deploy_runner
 from sb3_edsac.encoders.sets import canonical_order
 from sb3_edsac.harness.evaluation.loading import detect_algo
-from sb3_edsac.harness.export import (
-    build_deployable,
-    canonical_ranks,
-    collect_observations,
-    export_model,
-    main,
-    parity_check,
-)
+from sb3_edsac.harness.export import collect_observations, export_model, main, parity_check
 
-RUNNER = Path(__file__).resolve().parents[1] / "sb3_edsac" / "deploy_runner.py"
+RUNNER = Path(__file__).resolve().parents[1] / "sb3_edsac" / "deploy" / "runner.py"
 SMALL = {"net_arch": [32, 32], "features_extractor_kwargs": {"net_arch": [32, 32]}}
 
 
@@ -125,6 +124,29 @@ def test_parity_detects_a_wrong_module(env: gym.Env, observations: dict[str, np.
     assert parity_check(model, module, observations) > 1e-3
 
 
+def test_parity_of_a_file_detects_a_stale_export(env: gym.Env, observations: dict[str, np.ndarray],
+                                                 tmp_path: Path) -> None:
+    """A file is loaded with the runner's DeployedPolicy and compared: a file of other weights must fail the check."""
+    model = EDSAC("MultiInputPolicy", env, seed=4, policy_kwargs=SMALL)
+    _scramble(model, seed=4)
+    path = export_torchscript(model, tmp_path / "policy.pt")
+    assert parity_check(model, path, observations) <= 1e-5
+    assert DeployedPolicy(path).meta["extractor"] == "ESCExtractor"
+    _scramble(model, seed=40)  # the model moves on, the file does not
+    assert parity_check(model, path, observations) > 1e-3
+
+
+def test_runner_keys_are_the_module_inputs() -> None:
+    """The runner repeats the input names (it must stand alone): they must stay those of the exported module."""
+    assert deploy_runner.KEYS == OBS_KEYS
+
+
+def test_importing_the_deploy_package_loads_no_harness_or_env() -> None:
+    code = ("import sys, sb3_edsac.deploy; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', "
+            "'edsac_envs'))]; assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
 def test_build_rejects_non_set_observations() -> None:
     model = SAC("MlpPolicy", "Pendulum-v1", seed=0, policy_kwargs={"net_arch": [8]})
     with pytest.raises(TypeError, match="Dict observation space"):
@@ -157,6 +179,42 @@ def test_runner_subprocess_without_stable_baselines3(env: gym.Env, observations:
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False
         np.testing.assert_allclose(np.load(out)["actions"], expected, atol=1e-5)
+
+
+def test_runner_file_runs_without_the_repository_on_the_path(env: gym.Env, observations: dict[str, np.ndarray],
+                                                             tmp_path: Path) -> None:
+    """The runner copied to a bare folder, run as ``python deploy_runner.py`` with only site-packages on the path.
+
+    ``-S`` skips ``site`` and with it the editable install's finder, and ``PYTHONPATH`` holds only site-packages (numpy,
+    torch, onnxruntime): neither the repository nor ``sb3_edsac`` is importable, as on a target machine.
+    """
+    model = EDSAC("MultiInputPolicy", env, seed=7, policy_kwargs=SMALL)
+    _scramble(model, seed=7)
+    report = export_model(model, tmp_path / "exported", observations=observations)
+    assert report.ok
+    target = tmp_path / "target"
+    target.mkdir()
+    shutil.copy(RUNNER, target / "deploy_runner.py")
+    for path in report.files.values():
+        shutil.copy(path, target)
+    np.savez(target / "obs.npz", **observations)
+    expected, _ = model.predict(observations, deterministic=True)
+    site_packages = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    bare_env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    bare_env["PYTHONPATH"] = os.pathsep.join(site_packages)
+    assert importlib.util.find_spec("sb3_edsac") is not None  # here it is importable ...
+    probe = subprocess.run([sys.executable, "-S", "-c", "import importlib.util as u; print(u.find_spec('sb3_edsac'))"],
+                           cwd=target, env=bare_env, capture_output=True, text=True, timeout=60)
+    assert probe.stdout.strip() == "None", probe  # ... there it is not
+    for name in ("policy.pt", "policy.onnx"):
+        out = target / f"actions_{name}.npz"
+        proc = subprocess.run([sys.executable, "-S", "deploy_runner.py", name, "--obs", "obs.npz", "--out", out.name],
+                              cwd=target, env=bare_env, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False
+        actions = np.load(out)["actions"]
+        assert actions.shape == expected.shape and np.std(actions, axis=0).min() > 1e-3
+        np.testing.assert_allclose(actions, expected, rtol=0, atol=1e-5)
 
 
 def test_export_cli_on_a_saved_zip(env: gym.Env, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
