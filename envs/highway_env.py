@@ -44,7 +44,7 @@ import numpy as np
 from edsac_envs.config import merge_config
 from edsac_envs.core.road import Road
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
-from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
+from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv

@@ -54,8 +54,8 @@ from edsac_envs.config import extend_config
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import wrap_angle
 from edsac_envs.core.task import DrivingTask
+from edsac_envs.core.traffic_interface import EgoPose, TrafficState
 from edsac_envs.highway_env import EDSACHighwayEnv
-from edsac_envs.traffic.base import EgoPose, TrafficState
 from edsac_envs.traffic.population import TYPE_LENGTH
 from edsac_envs.traffic.sumo import EgoReading, SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, EgoTypeSpec, NetworkSpec, SumoNetwork, build_network

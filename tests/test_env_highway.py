@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from edsac_envs.config import extend_config
 from edsac_envs.core.road import Road
-from edsac_envs.traffic.base import EgoPose
+from edsac_envs.core.traffic_interface import EgoPose
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic
 
 SMALL = {"traffic": {"vehicles_count": 20}, "road": {"length": 6000.0}}

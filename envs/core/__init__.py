@@ -23,6 +23,11 @@ Public API (stable; the SUMO env and the evaluation tools build on it):
     "lane_change_too_soon")``; pieces: ``observe(rng)``, ``reward_terms(action)``, ``failure()``, ``ego_pose()``.
     ``task.observed`` holds the traffic indices of the observed vehicles (nearest first).
 
+``TrafficState`` / ``EgoPose`` / ``TrafficBackend`` (``edsac_envs.core.traffic_interface``)
+    The interface every traffic backend implements: ``backend.reset(road, ego_pose, rng) -> TrafficState`` and
+    ``backend.step(ego_pose, dt) -> TrafficState`` (arrays per vehicle: centres x, y (m), heading (rad), speed (m/s),
+    length, width (m), ids, kind, optional Frenet s, d (m)). The core imports nothing from ``edsac_envs.traffic``.
+
 Also: ``ACTION_LOW``/``ACTION_HIGH``, ``EgoVehicle``/``VehicleParams`` (dynamic bicycle model), ``SensorModel``/
 ``SensorConfig``, ``EGO_FEATURES``/``VEHICLE_FEATURES``/``VEHICLE_SCALE``/``EGO_SCALE``, reward functions in
 ``edsac_envs.core.reward``. Configs are validated with ``edsac_envs.config.merge_config`` (unknown keys -> KeyError).
@@ -32,6 +37,7 @@ from edsac_envs.core.observation import EGO_FEATURES, EGO_SCALE, VEHICLE_FEATURE
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import SensorConfig, SensorModel
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
+from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
 
 __all__ = [
@@ -42,11 +48,14 @@ __all__ = [
     "VEHICLE_FEATURES",
     "VEHICLE_SCALE",
     "DrivingTask",
+    "EgoPose",
     "EgoVehicle",
     "Road",
     "SensorConfig",
     "SensorModel",
     "StepResult",
+    "TrafficBackend",
+    "TrafficState",
     "VehicleParams",
     "default_task_config",
     "observation_space",

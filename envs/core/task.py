@@ -1,6 +1,6 @@
 """The backend-agnostic driving task: ego model + sensors + observation + reward + failures on one road.
 
-:class:`DrivingTask` consumes a :class:`~edsac_envs.traffic.base.TrafficState` and knows nothing of where it comes
+:class:`DrivingTask` consumes a :class:`~edsac_envs.core.traffic_interface.TrafficState` and knows nothing of where it comes
 from, so the numpy IDM/MOBIL env and the SUMO env compose the same object and give identical observations and rewards
 for the same scene. Scenes can be built directly (``set_ego`` + ``set_traffic``/``make_traffic``) for tests.
 
@@ -37,8 +37,8 @@ from edsac_envs.core.observation import EGO_FEATURES, LOOKAHEAD_M, observation_s
 from edsac_envs.core.reward import r_rule, r_safe, r_smooth, r_speed
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import SensorConfig, SensorModel, wrap_angle
+from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
-from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
 
 ACTION_LOW = np.array([-math.pi / 9.0, -4.0], dtype=np.float32)
 """Lower action bounds: steering wheel increment (rad per policy step), expected longitudinal acceleration (m/s^2)."""

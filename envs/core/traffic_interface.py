@@ -1,9 +1,10 @@
-"""The traffic-backend interface shared by every simulator behind the driving task.
+"""The traffic-backend interface of the task core: what every simulator behind the driving task exchanges with it.
 
 The task core (``edsac_envs.core``) knows nothing about where the surrounding traffic comes from: it consumes a
-:class:`TrafficState` (plain arrays, one entry per vehicle) and hands the ego pose back to the backend so traffic can
-react to it. Two backends implement :class:`TrafficBackend`: the vectorised numpy IDM + MOBIL model
-(``edsac_envs.traffic.idm_mobil``) and SUMO through libsumo (``edsac_envs.traffic.sumo``).
+:class:`TrafficState` (plain arrays, one entry per vehicle) and hands the ego pose (:class:`EgoPose`) back to the
+backend so traffic can react to it. The interface lives in the core, so the layers are one-way: the traffic backends
+(``edsac_envs.traffic``: the vectorised numpy IDM + MOBIL model in ``idm_mobil``, SUMO through libsumo in ``sumo``)
+import it and the core imports nothing of theirs.
 
 Units: metres, seconds, radians, m/s. World frame: x east, y north, heading counter-clockwise from +x.
 """
@@ -12,9 +13,11 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
+from edsac_envs.core.road import Road
+
+__all__ = ["EgoPose", "TrafficBackend", "TrafficState"]
 
 
 @dataclass
@@ -46,10 +49,12 @@ class TrafficState:
     d: np.ndarray | None = None
 
     def __len__(self) -> int:
+        """Number of vehicles ``n``."""
         return int(self.x.shape[0])
 
     @classmethod
     def empty(cls) -> TrafficState:
+        """A state with no vehicle (all arrays of length 0, no Frenet arrays)."""
         z = np.zeros(0, dtype=np.float64)
         return cls(z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(0, np.int64), np.zeros(0, np.int64))
 
@@ -86,12 +91,21 @@ class TrafficBackend(abc.ABC):
     """
 
     @abc.abstractmethod
-    def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
-        """Start a new episode around the ego and return the initial traffic."""
+    def reset(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> TrafficState:
+        """Start a new episode around the ego and return the initial traffic.
+
+        :param road: the episode's road (Frenet frame of every position)
+        :param ego: the ego's requested initial pose
+        :param rng: the env's generator; every random draw of the traffic must come from it
+        """
 
     @abc.abstractmethod
     def step(self, ego: EgoPose, dt: float) -> TrafficState:
-        """Advance the traffic by ``dt`` seconds given the ego's new pose and return the new traffic."""
+        """Advance the traffic by ``dt`` seconds given the ego's new pose and return the new traffic.
+
+        :param ego: the ego's pose after its own step
+        :param dt: time step (s)
+        """
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release simulator resources (processes, files)."""

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.core.road import Road
-from edsac_envs.traffic.base import EgoPose, TrafficBackend, TrafficState
+from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.traffic.population import TRUCK, TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, Population
 
 __all__ = [

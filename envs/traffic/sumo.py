@@ -1,4 +1,4 @@
-"""SUMO through libsumo as a :class:`~edsac_envs.traffic.base.TrafficBackend` (SUMO facts: docs/library_facts.md).
+"""SUMO through libsumo as a :class:`~edsac_envs.core.traffic_interface.TrafficBackend` (SUMO facts: docs/library_facts.md).
 
 Per episode (``reset``): the running simulation is reloaded (``libsumo.load`` with ``--seed`` drawn from the env's RNG,
 no new process). The vehicles are drawn exactly as the numpy backend draws them (``IDMMobilTraffic.reset`` with the
@@ -41,8 +41,8 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.core.frenet import ArcProjector
+from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 
-from .base import EgoPose, TrafficBackend, TrafficState
 from .idm_mobil import IDMMobilTraffic
 from .population import VEHICLE_TYPES
 from .sumo_network import SLOW_CLASSES, SumoNetwork
