@@ -27,6 +27,7 @@ from stable_baselines3.common.type_aliases import (
 )
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
+from sb3_edsac.buffers import n_step_dict_buffer
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
 from sb3_edsac.fast_path import check_threads, learner_update
@@ -141,7 +142,8 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
     :param replay_buffer_class: replay buffer class (auto-selected if ``None``)
     :param replay_buffer_kwargs: keyword arguments of the replay buffer
     :param optimize_memory_usage: memory-efficient replay buffer variant
-    :param n_steps: n-step returns (the buffer's per-sample discounts ``gamma**n`` replace ``gamma`` in the targets)
+    :param n_steps: n-step returns (the buffer's per-sample discounts ``gamma**n`` replace ``gamma`` in the targets);
+        with Dict observations (SB3 refuses them) the buffer is :class:`sb3_edsac.buffers.NStepDictReplayBuffer`
     :param ent_coef: entropy coefficient alpha: ``"auto"`` (learned from 1.0), ``"auto_<init>"`` (learned from
         ``init``; DSAC-T's authors start at e: ``"auto_2.718"``) or a float (fixed)
     :param target_entropy: target entropy of the learned alpha (``"auto"``: ``-dim(action)``)
@@ -344,7 +346,8 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         }
 
     def _setup_model(self) -> None:
-        super()._setup_model()
+        with n_step_dict_buffer(self):
+            super()._setup_model()
         self._create_aliases()
         self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])

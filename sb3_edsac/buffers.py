@@ -1,0 +1,124 @@
+"""n-step returns for Dict observations (the set observations of the paper's task).
+
+SB3's ``NStepReplayBuffer`` computes n-step returns at sampling time from a plain ``ReplayBuffer``'s storage, but
+``OffPolicyAlgorithm`` refuses ``n_steps > 1`` for Dict observation spaces ("not supported for Dict observation spaces
+yet"). :class:`NStepDictReplayBuffer` is the same computation on a ``DictReplayBuffer``: the index arithmetic is shared
+(:func:`n_step_targets`), so both buffers give the same returns, discounts and bootstrap observations for the same
+stored transitions (tests/test_buffers.py checks that against SB3's buffer).
+
+For a sampled index t and ``n = n_steps``: the return is sum_{k<m} gamma^k r_{t+k} over the first m <= n steps up to
+and including the first done or timeout, the bootstrap observation is ``next_obs[t+m-1]``, the per-sample discount
+``gamma^m`` replaces gamma in the target, and the done flag is that of step t+m-1 unless it was a timeout
+(``handle_timeout_termination``). The newest stored step is treated as a cut, so a sequence never runs from the
+newest transition into the oldest one of a full circular buffer.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import warnings
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.type_aliases import DictReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
+
+__all__ = ["NStepDictReplayBuffer", "n_step_dict_buffer", "n_step_targets"]
+
+
+def n_step_targets(
+    rewards: np.ndarray, dones: np.ndarray, timeouts: np.ndarray, pos: int, buffer_size: int, batch_inds: np.ndarray,
+    env_indices: np.ndarray, n_steps: int, gamma: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """n-step returns of the sampled transitions, vectorised over the batch.
+
+    :param rewards: stored rewards, shape (buffer_size, n_envs) (already normalised / scaled as the learner wants them)
+    :param dones: stored done flags (terminated or truncated), same shape
+    :param timeouts: stored timeout flags (truncation), same shape
+    :param pos: the buffer's write position (the newest stored step is ``pos - 1``)
+    :param buffer_size: storage length
+    :param batch_inds: sampled step indices, shape (batch,)
+    :param env_indices: sampled env indices, shape (batch,)
+    :param n_steps: n
+    :param gamma: discount factor
+    :return: ``(returns (batch, 1), discounts gamma^m (batch, 1), last indices (batch,), done flags (batch, 1))``
+    """
+    idx = (batch_inds[:, None] + np.arange(n_steps)[None, :]) % buffer_size  # (batch, n)
+    col = env_indices[:, None]
+    # The newest step ends every sequence: the slot after it may hold the oldest transition of a full buffer.
+    newest = idx == (pos - 1) % buffer_size
+    ends = dones[idx, col].astype(bool) | timeouts[idx, col].astype(bool) | newest
+    # Index of the first end within the window, else n - 1 (the full window).
+    last = np.where(ends.any(axis=1), ends.argmax(axis=1), n_steps - 1)
+    mask = np.arange(n_steps)[None, :] <= last[:, None]
+    powers = gamma ** np.arange(n_steps, dtype=np.float32)[None, :]
+    returns = (rewards[idx, col] * powers * mask).sum(axis=1, keepdims=True).astype(np.float32)
+    discounts = (gamma ** mask.sum(axis=1, keepdims=True)).astype(np.float32)
+    last_inds = (batch_inds + last) % buffer_size
+    final_dones = (dones[last_inds, env_indices] * (1.0 - timeouts[last_inds, env_indices]))[:, None].astype(np.float32)
+    return returns, discounts, last_inds, final_dones
+
+
+class NStepDictReplayBuffer(DictReplayBuffer):
+    """``DictReplayBuffer`` whose samples carry n-step returns and per-sample discounts ``gamma^m``.
+
+    :param args: ``DictReplayBuffer`` arguments (buffer_size, observation_space, action_space, device, n_envs)
+    :param n_steps: n, the number of rewards summed before bootstrapping
+    :param gamma: discount factor of the sum and of the bootstrap
+    :param kwargs: further ``DictReplayBuffer`` keywords (``handle_timeout_termination``, ...)
+    """
+
+    n_steps: int
+    gamma: float
+
+    def __init__(self, *args: Any, n_steps: int = 3, gamma: float = 0.99, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if int(n_steps) < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        if self.optimize_memory_usage:
+            raise NotImplementedError("NStepDictReplayBuffer does not support optimize_memory_usage=True")
+        self.n_steps = int(n_steps)
+        self.gamma = float(gamma)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        returns, discounts, last, dones = n_step_targets(
+            self._normalize_reward(self.rewards, env), self.dones, self.timeouts, self.pos, self.buffer_size, batch_inds,
+            env_indices, self.n_steps, self.gamma,
+        )
+        obs = self._normalize_obs({k: v[batch_inds, env_indices, :] for k, v in self.observations.items()}, env)
+        next_obs = self._normalize_obs({k: v[last, env_indices, :] for k, v in self.next_observations.items()}, env)
+        assert isinstance(obs, dict) and isinstance(next_obs, dict)
+        return DictReplayBufferSamples(
+            observations={k: self.to_torch(v) for k, v in obs.items()},
+            actions=self.to_torch(self.actions[batch_inds, env_indices]),
+            next_observations={k: self.to_torch(v) for k, v in next_obs.items()},
+            dones=self.to_torch(dones),
+            rewards=self.to_torch(returns),
+            discounts=self.to_torch(discounts),
+        )
+
+
+@contextlib.contextmanager
+def n_step_dict_buffer(model: Any) -> Iterator[None]:
+    """Around ``OffPolicyAlgorithm._setup_model``: give a Dict-observation learner with ``n_steps > 1`` and no buffer
+    class of its own :class:`NStepDictReplayBuffer`, the buffer SB3 would pick for Box observations (a loaded model
+    already names it).
+
+    SB3 warns that ``n_steps`` is ignored whenever a buffer class is set; here the class is the n-step one, so that
+    warning is wrong and is filtered.
+
+    :param model: the learner being set up (reads ``observation_space``, ``n_steps``, ``gamma``, ``replay_buffer_class``)
+    """
+    ours = model.replay_buffer_class in (None, NStepDictReplayBuffer)  # None: a new model; ours: a loaded one
+    if not (isinstance(model.observation_space, spaces.Dict) and model.n_steps > 1 and ours):
+        yield
+        return
+    model.replay_buffer_class = NStepDictReplayBuffer
+    model.replay_buffer_kwargs = {**model.replay_buffer_kwargs, "n_steps": model.n_steps, "gamma": model.gamma}
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`")
+        yield

@@ -1,0 +1,90 @@
+"""n-step returns for Dict observations: known answers on a hand-built buffer, and the same samples as SB3's own
+``NStepReplayBuffer`` (Box observations) on random episodes with terminations, timeouts and a wrapped-around buffer."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+from stable_baselines3.common.buffers import NStepReplayBuffer
+
+from sb3_edsac import DSAC
+from sb3_edsac.buffers import NStepDictReplayBuffer
+from sb3_edsac.toy_envs import SetToyEnv
+
+BOX = spaces.Box(-10.0, 10.0, shape=(3,), dtype=np.float32)
+ACT = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+
+def dict_buffer(size: int, n_envs: int, n_steps: int, gamma: float) -> NStepDictReplayBuffer:
+    return NStepDictReplayBuffer(size, spaces.Dict({"x": BOX}), ACT, device="cpu", n_envs=n_envs, n_steps=n_steps,
+                                 gamma=gamma)
+
+
+def test_hand_built_returns_discounts_and_done_flags() -> None:
+    gamma, n = 0.5, 3
+    buf = dict_buffer(16, 1, n, gamma)
+    # Episode A: steps 0..2, terminated at 2. Episode B: steps 3..5, truncated (timeout) at 5. Then steps 6, 7 open.
+    for t in range(8):
+        done = t in (2, 5)
+        buf.add({"x": np.full((1, 3), t, np.float32)}, {"x": np.full((1, 3), t + 1, np.float32)}, np.zeros((1, 1)),
+                np.array([t + 1.0]), np.array([done]), [{"TimeLimit.truncated": t == 5}])
+    s = buf._get_samples(np.array([0, 1, 2, 3, 4, 6, 7]))
+    r = s.rewards.numpy().ravel()
+    d = s.discounts.numpy().ravel()
+    np.testing.assert_allclose(r, [1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3, 4 + 0.5 * 5 + 0.25 * 6, 5 + 0.5 * 6,
+                                   7 + 0.5 * 8, 8])
+    np.testing.assert_allclose(d, [0.125, 0.25, 0.5, 0.125, 0.25, 0.25, 0.5])
+    # Terminated: no bootstrap; truncated and the still-open newest step: bootstrap.
+    np.testing.assert_array_equal(s.dones.numpy().ravel(), [1, 1, 1, 0, 0, 0, 0])
+    # Bootstrap observation: next_obs of the last step summed (the window stops at ends and at the newest step 7).
+    np.testing.assert_array_equal(s.next_observations["x"].numpy()[:, 0], [3, 3, 3, 6, 6, 8, 8])
+    np.testing.assert_array_equal(s.observations["x"].numpy()[:, 0], [0, 1, 2, 3, 4, 6, 7])
+
+
+@pytest.mark.parametrize("n_steps", [1, 3, 5])
+def test_same_samples_as_sb3_nstep_buffer(n_steps: int) -> None:
+    rng = np.random.default_rng(0)
+    size, n_envs, gamma = 50, 2, 0.9
+    ours = dict_buffer(size, n_envs, n_steps, gamma)
+    ref = NStepReplayBuffer(size, BOX, ACT, device="cpu", n_envs=n_envs, n_steps=n_steps, gamma=gamma)
+    for _ in range(83):  # wraps around: the oldest steps are overwritten
+        obs, nxt = rng.normal(size=(n_envs, 3)).astype(np.float32), rng.normal(size=(n_envs, 3)).astype(np.float32)
+        act, rew = rng.uniform(-1, 1, size=(n_envs, 1)), rng.normal(size=n_envs)
+        done = rng.random(n_envs) < 0.15
+        infos = [{"TimeLimit.truncated": bool(d and rng.random() < 0.5)} for d in done]
+        ours.add({"x": obs}, {"x": nxt}, act, rew, done, infos)
+        ref.add(obs, nxt, act, rew, done, infos)
+    inds = np.arange(ours.buffer_size)  # per env: SB3 divides buffer_size by n_envs
+    np.random.seed(3)
+    a = ours._get_samples(inds)
+    np.random.seed(3)
+    b = ref._get_samples(inds)
+    for name in ("rewards", "discounts", "dones", "actions"):
+        np.testing.assert_allclose(getattr(a, name).numpy(), getattr(b, name).numpy(), rtol=1e-6, err_msg=name)
+    np.testing.assert_array_equal(a.observations["x"].numpy(), b.observations.numpy())
+    np.testing.assert_array_equal(a.next_observations["x"].numpy(), b.next_observations.numpy())
+
+
+def test_dsac_with_dict_observations_uses_nstep_buffer_and_reloads_it(tmp_path: Path) -> None:
+    env = SetToyEnv()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # SB3's "n_steps is ignored" warning would be wrong here
+        model = DSAC("MultiInputPolicy", env, n_steps=3, learning_starts=20, batch_size=16, buffer_size=500,
+                     policy_kwargs=dict(net_arch=[16]), seed=0)
+        assert isinstance(model.replay_buffer, NStepDictReplayBuffer) and model.replay_buffer.n_steps == 3
+        model.learn(60)
+        model.save(tmp_path / "m.zip")
+        loaded = DSAC.load(tmp_path / "m.zip", env=env)
+    assert isinstance(loaded.replay_buffer, NStepDictReplayBuffer)
+    assert loaded.replay_buffer.n_steps == 3 and loaded.replay_buffer.gamma == model.gamma
+    sample = model.replay_buffer.sample(16)
+    assert float(sample.discounts.min()) >= model.gamma**3 - 1e-6 and float(sample.discounts.max()) <= model.gamma + 1e-6
+
+
+def test_rejects_bad_n_steps() -> None:
+    with pytest.raises(ValueError, match="n_steps"):
+        dict_buffer(8, 1, 0, 0.9)
