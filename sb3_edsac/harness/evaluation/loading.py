@@ -10,49 +10,19 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+from sb3_edsac.harness.registry import ALGO_KEYS, algo_class
+
 __all__ = ["ALGO_NAMES", "algo_class", "detect_algo", "load_model"]
 
-#: Names accepted by ``--algo`` (case-insensitive). E-SAC / E-TD3 / E-DDPG are SB3's classes with ESC policy_kwargs,
-#: so their zips load with those classes as well.
-ALGO_NAMES: tuple[str, ...] = ("edsac", "dsac", "esac", "etd3", "eddpg", "sac", "td3", "ddpg", "tqc")
-
-
-def algo_class(name: str) -> type:
-    """The model class for an algorithm name.
-
-    :param name: one of :data:`ALGO_NAMES` (case-insensitive)
-    :return: the class (with a ``load`` classmethod)
-    :raises ValueError: naming the unknown algorithm
-    """
-    key = name.lower().replace("-", "")
-    if key == "edsac":
-        from sb3_edsac.edsac import EDSAC
-
-        return EDSAC
-    if key == "dsac":
-        from sb3_edsac.dsac import DSAC
-
-        return DSAC
-    if key in ("esac", "etd3", "eddpg"):
-        from sb3_edsac import presets
-
-        return {"esac": presets.ESAC, "etd3": presets.ETD3, "eddpg": presets.EDDPG}[key]
-    if key in ("sac", "td3", "ddpg"):
-        import stable_baselines3 as sb3
-
-        return {"sac": sb3.SAC, "td3": sb3.TD3, "ddpg": sb3.DDPG}[key]
-    if key == "tqc":
-        from sb3_contrib import TQC
-
-        return TQC
-    raise ValueError(f"unknown algo {name!r}; expected one of {ALGO_NAMES}")
+#: Names accepted by ``--algo`` (case-insensitive, hyphens ignored): the keys of :mod:`sb3_edsac.harness.registry`.
+ALGO_NAMES: tuple[str, ...] = ALGO_KEYS
 
 
 def detect_algo(path: str | Path) -> str:
     """Guess the algorithm of a saved SB3 zip from its policy class module (and TD3/DDPG from ``policy_delay``).
 
     :param path: the ``.zip`` saved by ``model.save``
-    :return: an algorithm name of :data:`ALGO_NAMES`
+    :return: a key of :data:`ALGO_NAMES` (``edsac`` for an E-DSAC zip, also one trained as ``edsac_m6``: the same class)
     :raises ValueError: when the zip has no SB3 ``data`` entry or an unknown policy class
     """
     path = Path(path)
@@ -85,11 +55,12 @@ def load_model(path: str | Path, algo: str | None = None, device: str = "cpu", *
     """Load a saved model on ``device``.
 
     :param path: the ``.zip`` (the suffix may be omitted, as with SB3)
-    :param algo: algorithm name (default: :func:`detect_algo`)
+    :param algo: algorithm name, a key of :data:`ALGO_NAMES` (default: :func:`detect_algo`)
     :param device: torch device (default CPU)
     :param kwargs: passed to ``cls.load``
-    :return: the model
+    :return: the model (typed ``Any``: callers use the attributes of their algorithm's policy)
     :raises FileNotFoundError: when the file does not exist
+    :raises ValueError: for an unknown ``algo`` or a zip whose algorithm cannot be detected
     """
     p = Path(path)
     if not p.exists() and p.with_suffix(".zip").exists():
