@@ -15,7 +15,7 @@ Steps:
    the IDM + MOBIL reference driver and a random policy on ``edsac/Highway-v0``, with the steering disturbances of the
    paper's Experiment 2 (-50 and -35 deg held for 1 s), and against SUMO's own driver and the IDM + MOBIL driver on
    ``edsac/SumoHighway-v0`` (the same policy on the other simulator);
-3. export it to TorchScript and ONNX and parity-check both (``sb3_edsac.harness.export``);
+3. export it to TorchScript and ONNX (:mod:`sb3_edsac.deploy`) and parity-check both (:mod:`sb3_edsac.harness.export`);
 4. train E-DSAC from scratch with the checkpoint's settings for ``--train-minutes`` (or ``--train-steps``), evaluated
    on the model card's fixed seeds every ``--eval-every`` env steps, and plot that curve next to the checkpoint's own;
 5. write the tables, figures, a video of one checkpoint episode, the model and the exported files into ``--out`` and
@@ -106,6 +106,11 @@ def replay_card_episode(model: Any, card: dict[str, Any], index: int = 0) -> tup
 
 
 def _budget(args: argparse.Namespace) -> dict[str, Any]:
+    """The job's budget: toy sizes for ``--smoke``, the command line's otherwise.
+
+    :param args: the parsed command line
+    :return: episodes, durations, training and evaluation sizes, parity batch size, seeds and whether to run SUMO
+    """
     if args.smoke:
         return {"episodes": 1, "duration": 10.0, "train_steps": 300, "train_minutes": 5.0, "eval_every": 150,
                 "learning_starts": 100, "batch_size": 32, "net": [32, 32], "video_seconds": 3.0, "disturbance_episode": 8.0,
@@ -149,6 +154,11 @@ def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], 
 
 
 def _records(path: Path) -> list[dict[str, Any]]:
+    """The records of an ``evaluations.jsonl`` (none when the file does not exist).
+
+    :param path: the JSON-lines file
+    :return: one dict per line
+    """
     return [json.loads(line) for line in path.read_text().splitlines() if line] if path.exists() else []
 
 
@@ -160,10 +170,10 @@ def plot_curves(out: Path, bundled: list[dict[str, Any]], scratch: list[dict[str
     :param scratch: the from-scratch run's evaluation records
     :param reference: the IDM + MOBIL driver's mean return on the same seeds
     """
-    import matplotlib
+    import matplotlib  # optional extra (eval): only the plot needs it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # optional extra (eval); after matplotlib.use, which selects the file backend
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     curves = ((bundled, "bundled checkpoint (its training run)", "o-"), (scratch, "this job, from scratch", "s-"))
