@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import edsac_envs  # noqa: F401  (registers the env ids)
+import gymnasium as gym
 import pytest
 
 from sb3_edsac.edsac import EDSAC
@@ -11,11 +14,11 @@ from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_c
 
 
 @pytest.fixture(scope="module")
-def card() -> dict:
+def card() -> dict[str, Any]:
     return load_card(MODEL_DIR)
 
 
-def test_card_is_complete_and_traceable(card: dict) -> None:
+def test_card_is_complete_and_traceable(card: dict[str, Any]) -> None:
     for key in ("algo", "env", "seed", "env_steps", "wall_minutes", "command", "machine", "settings", "evaluation",
                 "reference_idm"):
         assert key in card, key
@@ -25,7 +28,7 @@ def test_card_is_complete_and_traceable(card: dict) -> None:
     assert (MODEL_DIR / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
 
 
-def test_bundled_model_replays_its_card_episode(card: dict) -> None:
+def test_bundled_model_replays_its_card_episode(card: dict[str, Any]) -> None:
     """Load the zip with the plain class and rerun the card's first evaluation episode (same seed, deterministic)."""
     model = EDSAC.load(MODEL_DIR / "model.zip", device="cpu")
     assert model.reward_scale == card["settings"]["reward_scale"]
@@ -35,11 +38,8 @@ def test_bundled_model_replays_its_card_episode(card: dict) -> None:
     assert math.isclose(replayed["return"], recorded["return"], rel_tol=CARD_RTOL, abs_tol=1e-6), (replayed, recorded)
 
 
-def test_card_settings_build_a_learner(card: dict) -> None:
+def test_card_settings_build_a_learner(card: dict[str, Any]) -> None:
     """The from-scratch run of the main job reuses the card's settings: they must be valid EDSAC keywords."""
-    import edsac_envs  # noqa: F401
-    import gymnasium as gym
-
     env = gym.make("edsac/Highway-v0")
     model = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])
     assert model.reward_scale == card["settings"]["reward_scale"]

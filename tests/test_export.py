@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+from collections.abc import Iterator
 from pathlib import Path
 
 import edsac_envs  # noqa: F401
@@ -17,8 +18,9 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_edsac import DSAC, EDDPG, EDSAC, ETD3, FixedPermutationExtractor, esc_policy_kwargs
+from sb3_edsac import DSAC, EDDPG, EDSAC, ESAC, ETD3, FixedPermutationExtractor, esc_policy_kwargs
 from sb3_edsac.deploy import OBS_KEYS, DeployedPolicy, build_deployable, canonical_ranks, export_torchscript
 from sb3_edsac.deploy import runner as deploy_runner
 from sb3_edsac.encoders.sets import canonical_order
@@ -30,7 +32,7 @@ SMALL = {"net_arch": [32, 32], "features_extractor_kwargs": {"net_arch": [32, 32
 
 
 @pytest.fixture(scope="module")
-def env() -> gym.Env:
+def env() -> Iterator[gym.Env]:
     e = gym.make("edsac/Highway-v0")
     yield e
     e.close()
@@ -46,15 +48,28 @@ def observations() -> dict[str, np.ndarray]:
     return obs
 
 
-def _scramble(model: object, scale: float = 1.0, seed: int = 0) -> None:
-    """Random, larger actor weights so that actions spread over the action range (not all near the centre)."""
+def _scramble(model: BaseAlgorithm, scale: float = 1.0, seed: int = 0) -> None:
+    """Random, larger actor weights so that actions spread over the action range (not all near the centre).
+
+    :param model: the model whose actor is overwritten in place
+    :param scale: weight scale (times 1 / sqrt(fan-in))
+    :param seed: seed of the weights
+    """
+    actor = model.policy.actor
+    assert isinstance(actor, th.nn.Module)
     gen = th.Generator().manual_seed(seed)
     with th.no_grad():
-        for p in model.policy.actor.parameters():
+        for p in actor.parameters():
             p.copy_(th.randn(p.shape, generator=gen) * scale / max(p.shape[-1], 1) ** 0.5)
 
 
-def _check(model: object, observations: dict[str, np.ndarray], tmp_path: Path) -> dict[str, float]:
+def _check(model: BaseAlgorithm, observations: dict[str, np.ndarray], tmp_path: Path) -> dict[str, float]:
+    """Export both formats, assert parity and a non-trivial batch, return the differences by format.
+
+    :param model: the model to export
+    :param observations: the parity batch
+    :param tmp_path: output folder
+    """
     report = export_model(model, tmp_path, observations=observations)
     assert report.ok, report.max_abs_diff
     assert 0.0 <= report.float32_noise < 1e-4  # the model's own float32 error, reported next to the parity
@@ -63,6 +78,15 @@ def _check(model: object, observations: dict[str, np.ndarray], tmp_path: Path) -
     saved = json.loads((tmp_path / "policy.export.json").read_text())
     assert saved["ok"] and set(saved["max_abs_diff"]) == {"torchscript", "onnx"}
     return report.max_abs_diff
+
+
+def _save_observations(path: Path, observations: dict[str, np.ndarray]) -> None:
+    """The ``.npz`` the runner reads (``--obs``).
+
+    :param path: the file to write
+    :param observations: the batch
+    """
+    np.savez(path, vehicles=observations["vehicles"], mask=observations["mask"], ego=observations["ego"])
 
 
 def test_canonical_ranks_match_the_training_sort() -> None:
@@ -101,6 +125,7 @@ def test_parity_sac_with_esc_extractor(env: gym.Env, observations: dict[str, np.
 
 @pytest.mark.parametrize("kind", ["dsac_fixed_permutation", "etd3", "eddpg_mean"])
 def test_parity_other_algorithms(kind: str, env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path) -> None:
+    model: BaseAlgorithm
     if kind == "dsac_fixed_permutation":
         model = DSAC("MultiInputPolicy", env, seed=3,
                      policy_kwargs={"net_arch": [32], "features_extractor_class": FixedPermutationExtractor})
@@ -158,7 +183,7 @@ def test_runner_subprocess_without_stable_baselines3(env: gym.Env, observations:
     model = ETD3("MultiInputPolicy", env, seed=5, policy_kwargs=SMALL)
     _scramble(model, seed=5)
     assert export_model(model, tmp_path, observations=observations).ok
-    np.savez(tmp_path / "obs.npz", **observations)
+    _save_observations(tmp_path / "obs.npz", observations)
     expected, _ = model.predict(observations, deterministic=True)
     # Block SB3 (and this package) at import time: the runner must not need them.
     code = (
@@ -197,7 +222,7 @@ def test_runner_file_runs_without_the_repository_on_the_path(env: gym.Env, obser
     shutil.copy(RUNNER, target / "deploy_runner.py")
     for path in report.files.values():
         shutil.copy(path, target)
-    np.savez(target / "obs.npz", **observations)
+    _save_observations(target / "obs.npz", observations)
     expected, _ = model.predict(observations, deterministic=True)
     site_packages = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
     bare_env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
@@ -232,8 +257,6 @@ def test_export_cli_on_a_saved_zip(env: gym.Env, tmp_path: Path, capsys: pytest.
 @pytest.mark.parametrize("name", ["esac", "etd3", "eddpg"])
 def test_detect_algo_tells_the_presets_apart(env: gym.Env, tmp_path: Path, name: str) -> None:
     """The presets share one policy module: the saved settings (policy delay, target smoothing) tell them apart."""
-    from sb3_edsac.harness.evaluation.loading import algo_class
-
-    model = algo_class(name)("MultiInputPolicy", env, seed=1, policy_kwargs=SMALL)
+    model = {"esac": ESAC, "etd3": ETD3, "eddpg": EDDPG}[name]("MultiInputPolicy", env, seed=1, policy_kwargs=SMALL)
     model.save(tmp_path / f"{name}.zip")
     assert detect_algo(tmp_path / f"{name}.zip") == name

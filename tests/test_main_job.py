@@ -6,10 +6,12 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from sb3_edsac.harness.main_job import main
 
 
-def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsys) -> None:
+def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "main"
     assert main(["--out", str(out), "--smoke"]) == 0
     printed = capsys.readouterr()
