@@ -1,21 +1,22 @@
-"""The algorithm registry: every key loads what its algorithm saved, and the evaluation loader agrees with it."""
+"""The algorithm registry: every key loads what its algorithm saved, the zoo and the loaders agree with it."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 from sb3_contrib import TQC
 from stable_baselines3 import DDPG, SAC, TD3
-from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_edsac import DSAC, EDDPG, EDSAC, ESAC, ETD3
-from sb3_edsac.harness import registry
+from sb3_edsac.harness import registry, zoo
 from sb3_edsac.harness.evaluation.loading import ALGO_NAMES, detect_algo, load_model
 from sb3_edsac.toy_envs import SetToyEnv
 
 # Written out here, not read from the registry: the test must fail when the registry maps a key to another class.
-EXPECTED: dict[str, tuple[type[BaseAlgorithm], str]] = {  # key -> (class that trains it, key detect_algo reports)
+EXPECTED: dict[str, tuple[type[Any], str]] = {  # key -> (class that trains it, key detect_algo reports)
     "dsac": (DSAC, "dsac"),
     "edsac": (EDSAC, "edsac"),
     "edsac_m6": (EDSAC, "edsac"),  # E-DSAC on the 6 nearest vehicles: same class, own zoo key
@@ -28,17 +29,22 @@ EXPECTED: dict[str, tuple[type[BaseAlgorithm], str]] = {  # key -> (class that t
     "tqc": (TQC, "tqc"),
 }
 OURS = ("dsac", "edsac", "edsac_m6", "esac", "etd3", "eddpg")
-ESC_SMALL = {"net_arch": [8], "features_extractor_kwargs": {"net_arch": [8]}}
+ESC_SMALL: dict[str, object] = {"net_arch": [8], "features_extractor_kwargs": {"net_arch": [8]}}
 
 
-def _small_kwargs(cls: type[BaseAlgorithm]) -> dict[str, object]:
-    """Tiny nets: the ESC algorithms take encoder sizes, the others the SB3 default extractor."""
+def _small_kwargs(cls: type[OffPolicyAlgorithm]) -> dict[str, object]:
+    """Tiny nets: the ESC algorithms take encoder sizes, the others the SB3 default extractor.
+
+    :param cls: the algorithm
+    :return: its ``policy_kwargs``
+    """
     return ESC_SMALL if cls in (EDSAC, ESAC, ETD3, EDDPG) else {"net_arch": [8]}
 
 
 def test_keys_are_the_zoo_keys_and_the_loader_names() -> None:
     assert set(registry.ALGORITHMS) == set(EXPECTED)
     assert tuple(registry.OUR_ALGORITHMS) == OURS and set(registry.BASELINES) == {"sac", "td3", "ddpg", "tqc"}
+    assert dict(zoo.ALGO_CLASSES) == dict(registry.OUR_ALGORITHMS)
     assert set(ALGO_NAMES) == set(EXPECTED)
 
 
@@ -73,3 +79,18 @@ def test_unknown_key_names_it_and_lists_the_known_ones() -> None:
 def test_tables_are_read_only() -> None:
     with pytest.raises(TypeError):
         registry.ALGORITHMS["ppo"] = SAC  # type: ignore[index]  # the point: assignment must fail
+    with pytest.raises(TypeError):
+        zoo.ALGO_CLASSES["ppo"] = SAC  # type: ignore[index]  # the point: assignment must fail
+
+
+def test_register_puts_the_registry_into_the_zoo() -> None:
+    import rl_zoo3  # optional extra (zoo)
+    from rl_zoo3 import hyperparams_opt
+
+    zoo.register()
+    for key, cls in registry.ALGORITHMS.items():  # ours added, the baselines the zoo's own classes
+        assert rl_zoo3.ALGOS[key] is cls, key
+    for key in OURS:
+        assert key in hyperparams_opt.HYPERPARAMS_SAMPLER and key in hyperparams_opt.HYPERPARAMS_CONVERTER
+    assert hyperparams_opt.HYPERPARAMS_SAMPLER["etd3"] is hyperparams_opt.HYPERPARAMS_SAMPLER["td3"]
+    assert hyperparams_opt.HYPERPARAMS_SAMPLER["edsac_m6"] is zoo.sample_dsac_params

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -31,7 +32,12 @@ FLAT = "features_extractor_class=get_class_by_name('stable_baselines3.common.tor
 
 
 def small_policy_kwargs(algo: str, env: str) -> str:
-    """Tiny nets that keep each YAML entry's state representation (the -params override replaces policy_kwargs)."""
+    """Tiny nets that keep each YAML entry's state representation (the -params override replaces policy_kwargs).
+
+    :param algo: zoo algorithm key
+    :param env: env id
+    :return: the ``policy_kwargs`` value for ``-params``
+    """
     if env == "Pendulum-v1":
         return "dict(net_arch=[16])" if algo == "dsac" else f"dict(net_arch=[16], {FLAT})"
     if algo == "dsac":
@@ -43,14 +49,36 @@ def small_policy_kwargs(algo: str, env: str) -> str:
 
 
 def env_name(env: str) -> str:
+    """The zoo's name of an env in run folder names.
+
+    :param env: env id
+    :return: the id with ``/`` replaced by ``-``
+    """
     return env.replace("/", "-")
 
 
 def run_dirs(root: Path, algo: str, env: str) -> list[Path]:
+    """The zoo run folders of one algorithm and env.
+
+    :param root: the ``-f`` folder
+    :param algo: zoo algorithm key
+    :param env: env id
+    :return: the folders, sorted
+    """
     return sorted((root / algo).glob(f"{env_name(env)}_*"))
 
 
 def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, extra: tuple[str, ...] = ()) -> Path:
+    """``sb3-edsac train`` with a tiny budget and tiny nets, through the CLI.
+
+    :param root: the ``-f`` folder
+    :param algo: zoo algorithm key
+    :param env: env id
+    :param seed: training seed
+    :param n: env steps (``-n``); evaluations at ``n // 2`` and ``n``
+    :param extra: further arguments (``-params`` entries continue the ones given here)
+    :return: the newest run folder of ``algo`` on ``env``
+    """
     argv = ["train", "--algo", algo, "--env", env, "-n", str(n), "--seed", str(seed), "-f", str(root),
             "--eval-freq", str(n // 2), "--eval-episodes", "1", "--device", "cpu", "-params", "learning_starts:100",
             "batch_size:32", "buffer_size:2000", f"policy_kwargs:{small_policy_kwargs(algo, env)}", *extra]
@@ -86,13 +114,14 @@ def test_train_and_enjoy(tmp_path: Path, algo: str, env: str) -> None:
         assert np.isfinite(data["results"]).all()
     # The config came from zoo_configs/<algo>.yml (found without --conf-file) and keeps the raw schedule strings.
     assert str(REPO / "zoo_configs" / f"{algo}.yml") in record["argv"]
-    model = rl_zoo3.ALGOS[algo].load(run / f"{name}.zip", device="cpu")
+    model: Any = rl_zoo3.ALGOS[algo].load(run / f"{name}.zip", device="cpu")
+    actor: Any = model.policy.actor
     assert type(model) is rl_zoo3.ALGOS[algo] and model.num_timesteps == n
-    extractor = type(model.policy.actor.features_extractor).__name__
+    extractor = type(actor.features_extractor).__name__
     if env != "Pendulum-v1":
         assert extractor == ("FixedPermutationExtractor" if algo == "dsac" else "ESCExtractor")
     if algo == "edsac_m6" and env != "Pendulum-v1":
-        assert model.policy.actor.features_extractor.nearest_k == 6
+        assert actor.features_extractor.nearest_k == 6
 
     reward_log = tmp_path / "enjoy"
     steps = 210 if env == "Pendulum-v1" else 120
@@ -109,7 +138,7 @@ def test_cos_schedule_reaches_end_value(tmp_path: Path) -> None:
 
     extra = ("learning_rate:'cos_1e-3_1e-5'", "actor_learning_rate:'cos_5e-4_2e-5'")
     run = tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=extra)
-    model = rl_zoo3.ALGOS["dsac"].load(run / "Pendulum-v1.zip", device="cpu")
+    model: Any = rl_zoo3.ALGOS["dsac"].load(run / "Pendulum-v1.zip", device="cpu")
     assert isinstance(model.lr_schedule, CosineSchedule)  # the zoo alone would have made it linear
     assert model.lr_schedule(0.0) == pytest.approx(1e-5) and model.lr_schedule(1.0) == pytest.approx(1e-3)
     # cosine, not linear, in between: at 25% of training the cosine has lost only ~14.6% of the range
@@ -124,7 +153,8 @@ def test_cos_schedule_reaches_end_value(tmp_path: Path) -> None:
 def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path) -> None:
     import rl_zoo3
 
-    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--save-freq", "100"))
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--save-freq", "100", "--run-key", "k1", "--run-tag", "t1"))
+    assert (zoo.read_run_record(first) or {})["run_key"] == "k1"
     assert zoo.latest_checkpoint(first)[2] == 300
     for steps in (100, 200, 300):
         assert (first / f"rl_model_{steps}_steps.zip").is_file()
@@ -134,7 +164,8 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
     assert resumed != first
     record = json.loads((resumed / zoo.RUN_RECORD).read_text())
     assert record["status"] == "done" and record["resumed_from"] == str(first / "rl_model_200_steps.zip")
-    model = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    assert record["run_key"] is None and record["tag"] == ""  # nothing of the first call leaks into the second
+    model: Any = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
     assert model.num_timesteps == 400  # continued from 200 to the -n total, not 200 + 400
     assert (resumed / "rl_model_400_steps.zip").is_file() and not (resumed / "rl_model_200_steps.zip").exists()
     # the schedules continued too: the last update ran at progress 0 (end of the cosine), as in an uninterrupted run
@@ -159,6 +190,7 @@ def test_preprocess_schedules_keeps_zoo_semantics() -> None:
 
 def test_optimize_edsac_with_journal_storage(tmp_path: Path) -> None:
     import optuna
+    from optuna.storages.journal import JournalFileBackend
 
     storage = tmp_path / "study.log"
     argv = ["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "200", "-f", str(tmp_path), "-optimize",
@@ -167,7 +199,7 @@ def test_optimize_edsac_with_journal_storage(tmp_path: Path) -> None:
             "learning_starts:50", f"policy_kwargs:{SMALL}"]
     assert cli.main(argv) == 0
     study = optuna.load_study(study_name="t",
-                              storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage))))
+                              storage=optuna.storages.JournalStorage(JournalFileBackend(str(storage))))
     trial = study.trials[0]
     assert trial.state == optuna.trial.TrialState.COMPLETE
     assert {"critic_lr", "actor_lr", "alpha_lr", "policy_delay", "tau"} <= set(trial.params)
@@ -181,8 +213,9 @@ def test_reserved_run_folders_are_unique(tmp_path: Path) -> None:
     barrier = threading.Barrier(8)
 
     def reserve() -> None:
+        """Reserve one folder once all threads are ready."""
         barrier.wait()
-        got.append(zoo._reserve_run_dir(str(tmp_path / "edsac"), "edsac-Highway-v0"))
+        got.append(zoo.reserve_run_dir(str(tmp_path / "edsac"), "edsac-Highway-v0"))
 
     threads = [threading.Thread(target=reserve) for _ in range(8)]
     for t in threads:
@@ -190,6 +223,16 @@ def test_reserved_run_folders_are_unique(tmp_path: Path) -> None:
     for t in threads:
         t.join()
     assert sorted(Path(p).name for p in got) == sorted(f"edsac-Highway-v0_{i}" for i in range(1, 9))
+
+
+def test_configs_are_found_from_any_working_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(zoo.configs.CONFIGS_ENV_VAR, raising=False)
+    monkeypatch.chdir(tmp_path)  # no ./zoo_configs here: the folder beside the package source must be found
+    assert zoo.zoo_configs_dir() == REPO / "zoo_configs"
+    assert zoo.find_config("edsac") == REPO / "zoo_configs" / "edsac.yml" and zoo.find_config("ppo") is None
+    (tmp_path / "ppo.yml").write_text("{}\n")
+    monkeypatch.setenv(zoo.configs.CONFIGS_ENV_VAR, str(tmp_path))
+    assert zoo.find_config("ppo") == tmp_path / "ppo.yml" and zoo.find_config("edsac") is None
 
 
 def test_prepare_argv() -> None:

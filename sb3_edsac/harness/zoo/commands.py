@@ -1,0 +1,112 @@
+"""``sb3-edsac train`` / ``enjoy`` and :func:`register`: our algorithms, samplers and schedules put into rl_zoo3.
+
+rl_zoo3 has no plugin hook (docs/library_facts.md): :func:`register` mutates ``rl_zoo3.ALGOS`` (and Optuna's
+``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``) in place and patches the zoo's schedule parsing; :func:`train` /
+:func:`enjoy` then call ``rl_zoo3.train.train()`` / ``rl_zoo3.enjoy.enjoy()`` with a rewritten ``sys.argv``
+(:func:`~sb3_edsac.harness.zoo.argv.prepare_argv`). rl_zoo3 is imported inside these functions only: it is the
+optional ``zoo`` extra, and ``import sb3_edsac.harness.zoo`` must work without it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from sb3_edsac.harness.registry import OUR_ALGORITHMS
+from sb3_edsac.harness.zoo import sampling, schedules
+from sb3_edsac.harness.zoo.argv import has_flag, pop_option, prepare_argv
+from sb3_edsac.harness.zoo.experiment import TrainRun, experiment_manager_class
+from sb3_edsac.harness.zoo.resume import latest_checkpoint
+from sb3_edsac.harness.zoo.run_record import write_run_record
+
+__all__ = ["enjoy", "register", "train"]
+
+
+@contextlib.contextmanager
+def _replaced(owner: Any, name: str, value: Any) -> Iterator[None]:
+    """Set ``owner.name = value`` for the duration of the block (``sys.argv``, ``rl_zoo3.train.ExperimentManager``).
+
+    :param owner: a module or class
+    :param name: the attribute
+    :param value: its value inside the block (the previous one is restored on exit, also on an exception)
+    :return: a context manager
+    """
+    saved = getattr(owner, name)
+    setattr(owner, name, value)
+    try:
+        yield
+    finally:
+        setattr(owner, name, saved)
+
+
+def register() -> None:
+    """Register our algorithms, Optuna entries and the ``cos_`` schedules in rl_zoo3 (idempotent).
+
+    :raises ImportError: when rl_zoo3 is missing, with the extra to install
+    """
+    try:  # optional extra (zoo)
+        import rl_zoo3
+        import rl_zoo3.exp_manager
+        from rl_zoo3 import hyperparams_opt
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ImportError(f"the RL-Zoo commands need rl_zoo3: pip install 'sb3-edsac[zoo]' ({exc})") from exc
+    rl_zoo3.ALGOS.update(OUR_ALGORITHMS)  # in place: train/enjoy/exp_manager share this dict
+    sampling.install(hyperparams_opt.HYPERPARAMS_SAMPLER, hyperparams_opt.HYPERPARAMS_CONVERTER)
+    schedules.install(rl_zoo3.exp_manager.ExperimentManager)
+
+
+def train(argv: Sequence[str]) -> int:
+    """``sb3-edsac train``: rl_zoo3's train with our algorithms, configs, envs, schedules and unique run folders.
+
+    Every zoo option works (``--algo --env -n --seed -f -params --eval-freq -optimize --storage ...``). Ours, stored
+    in the run record: ``--run-key KEY`` (the grid runner finds finished runs by it) and ``--run-tag TAG`` (a label
+    for a hyper-parameter override; analysis groups runs by algo and tag). ``--resume RUN_DIR`` continues the latest
+    checkpoint of ``RUN_DIR`` (model, replay buffer, step counter and schedules) up to ``-n`` total steps, in a new
+    run folder whose record names the checkpoint.
+
+    :param argv: command-line arguments after ``train``
+    :return: 0 on success
+    :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, or one of our options without a value
+    """
+    args = list(argv)
+    run_key = pop_option(args, "--run-key")
+    run_tag = pop_option(args, "--run-tag")
+    resume = pop_option(args, "--resume")
+    resumed_from = resume_buffer = None
+    if resume is not None:
+        if has_flag(args, "-i", "--trained-agent"):
+            raise SystemExit("--resume and -i/--trained-agent are exclusive")
+        checkpoint, buffer, _ = latest_checkpoint(resume)
+        args += ["-i", str(checkpoint)]
+        resumed_from, resume_buffer = str(checkpoint), str(buffer) if buffer else None
+    register()
+    import rl_zoo3.train  # optional extra (zoo); register() above reports it missing
+
+    zoo_args = prepare_argv("train", args)
+    run = TrainRun(run_key=run_key, tag=run_tag or "", argv=zoo_args, resumed_from=resumed_from,
+                   resume_buffer=resume_buffer)
+    try:
+        with _replaced(rl_zoo3.train, "ExperimentManager", experiment_manager_class(run)), \
+                _replaced(sys, "argv", ["sb3-edsac train", *zoo_args]):
+            rl_zoo3.train.train()
+    except BaseException as exc:
+        if run.run_dir is not None:
+            write_run_record(run.run_dir, status="failed", error=f"{type(exc).__name__}: {exc}"[:2000])
+        raise
+    return 0
+
+
+def enjoy(argv: Sequence[str]) -> int:
+    """``sb3-edsac enjoy``: rl_zoo3's enjoy with our algorithms and envs registered.
+
+    :param argv: command-line arguments after ``enjoy`` (e.g. ``--algo edsac --env edsac/Highway-v0 -f logs``)
+    :return: 0 on success
+    """
+    register()
+    import rl_zoo3.enjoy  # optional extra (zoo); register() above reports it missing
+
+    with _replaced(sys, "argv", ["sb3-edsac enjoy", *prepare_argv("enjoy", argv)]):
+        rl_zoo3.enjoy.enjoy()
+    return 0

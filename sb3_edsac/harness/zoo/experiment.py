@@ -1,0 +1,147 @@
+"""The zoo's ``ExperimentManager``, subclassed for one ``sb3-edsac train`` call (:func:`experiment_manager_class`).
+
+The subclass reserves ``<log-folder>/<algo>/<env>_<N>/`` with an atomic ``mkdir`` (so concurrent runs never share a
+folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record
+(:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``,
+saves the replay buffer with every checkpoint and, for ``--resume``, loads the checkpoint's buffer and continues the
+step counter up to the ``-n`` total. What the call knows before the zoo builds the manager (the grid key, the tag,
+the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train` needs back (the run folder) travel in one
+:class:`TrainRun`, owned by that call.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_edsac.harness.zoo.resume import continue_counting
+from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
+from sb3_edsac.harness.zoo.run_record import write_run_record
+
+if TYPE_CHECKING:
+    from rl_zoo3.exp_manager import ExperimentManager
+
+__all__ = ["TrainRun", "experiment_manager_class"]
+
+
+@dataclass
+class TrainRun:
+    """One ``sb3-edsac train`` call, as its ExperimentManager sees it.
+
+    :param run_key: the grid point's key (``--run-key``), stored in the run record
+    :param tag: hyper-parameter override label (``--run-tag``), stored in the run record
+    :param argv: the zoo command line, stored in the run record
+    :param resumed_from: the checkpoint zip given to the zoo as ``-i`` by ``--resume``, else ``None``
+    :param resume_buffer: that checkpoint's replay buffer, if it has one
+    :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
+    """
+
+    run_key: str | None = None
+    tag: str = ""
+    argv: list[str] = field(default_factory=list)
+    resumed_from: str | None = None
+    resume_buffer: str | None = None
+    run_dir: str | None = None
+
+
+def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
+    """The zoo's ExperimentManager subclass for one training call (built on call: rl_zoo3 is an optional extra).
+
+    :param run: the call's options; the manager sets ``run.run_dir``
+    :return: the subclass, to put in place of ``rl_zoo3.train.ExperimentManager``
+    """
+    from rl_zoo3.exp_manager import ExperimentManager  # optional extra (zoo): the base class exists only with it
+
+    class UniqueRunExperimentManager(ExperimentManager):
+        """The zoo's ExperimentManager with an atomically reserved run folder and a run record."""
+
+        def __init__(self, args: Any, algo: str, env_id: str, log_folder: str, *rest: Any, **kwargs: Any) -> None:
+            """The zoo's manager, then (unless ``-optimize``) the reserved run folder and a ``running`` record.
+
+            :param args: the zoo's parsed arguments
+            :param algo: zoo algorithm key
+            :param env_id: gymnasium env id
+            :param log_folder: the zoo's ``-f`` folder
+            :param rest: the zoo's further positional arguments
+            :param kwargs: the zoo's keyword arguments (``uuid_str`` is the run folder's suffix)
+            """
+            super().__init__(args, algo, env_id, log_folder, *rest, **kwargs)
+            self._completed = False
+            self._final_timesteps: int | None = None
+            if self.optimize_hyperparameters:
+                return  # the zoo writes trials under the study's own folders, no run folder
+            self.save_path = reserve_run_dir(self.log_path, str(self.env_name), kwargs.get("uuid_str", ""))
+            self.params_path = f"{self.save_path}/{self.env_name}"
+            run.run_dir = self.save_path
+            write_run_record(
+                self.save_path,
+                algo=algo,
+                env=env_id,
+                seed=int(self.seed),
+                run_key=run.run_key,
+                tag=run.tag,
+                status="running",
+                n_timesteps=None,
+                started=time.time(),
+                pid=os.getpid(),
+                argv=run.argv,
+                resumed_from=run.resumed_from,
+            )
+
+        def create_callbacks(self) -> None:
+            """The zoo's callbacks, its checkpoints saving the replay buffer too."""
+            super().create_callbacks()
+            for callback in self.callbacks:
+                if isinstance(callback, CheckpointCallback):
+                    callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
+
+        def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
+            """The zoo's ``-i`` model, with the resumed checkpoint's replay buffer when there is one.
+
+            :param hyperparams: the run's hyper-parameters
+            :param env: the training env
+            :return: the model
+            """
+            model = super()._load_pretrained_agent(hyperparams, env)
+            if run.resume_buffer and hasattr(model, "load_replay_buffer"):
+                model.load_replay_buffer(run.resume_buffer)
+            return model
+
+        def learn(self, model: BaseAlgorithm) -> None:
+            """Train up to ``-n`` total steps (a resumed model continues its counter) and note whether it got there.
+
+            :param model: the model built (or loaded) by the zoo
+            """
+            target = int(self.n_timesteps)
+            if run.resumed_from:
+                # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
+                self.n_timesteps = max(target - int(model.num_timesteps), 0)
+                with continue_counting(type(model)):
+                    super().learn(model)
+            else:
+                super().learn(model)  # the zoo swallows KeyboardInterrupt: check that the budget was reached
+            self._final_timesteps = int(model.num_timesteps)
+            self._completed = model.num_timesteps >= target
+
+        def save_trained_model(self, model: BaseAlgorithm) -> None:
+            """The zoo's save, then the record's final status: ``done`` when the budget was reached, else ``interrupted``.
+
+            :param model: the trained model
+            """
+            super().save_trained_model(model)
+            if not self.optimize_hyperparameters:
+                write_run_record(
+                    self.save_path,
+                    status="done" if self._completed else "interrupted",
+                    n_timesteps=int(self.n_timesteps),
+                    num_timesteps=self._final_timesteps,
+                    finished=time.time(),
+                )
+
+    return UniqueRunExperimentManager

@@ -1,0 +1,68 @@
+"""Resuming a run from its latest checkpoint: finding the checkpoint, and continuing the step counter.
+
+Checkpoints are the zoo's ``rl_model_<N>_steps.zip`` with their replay buffer ``rl_model_replay_buffer_<N>_steps.pkl``
+(written with ``save_replay_buffer`` by :mod:`sb3_edsac.harness.zoo.experiment`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+__all__ = ["continue_counting", "latest_checkpoint"]
+
+
+def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
+    """The newest ``rl_model_<N>_steps.zip`` of a run folder and its replay buffer.
+
+    :param run_dir: a zoo run folder (``logs/<algo>/<env>_<N>``)
+    :return: ``(model zip, replay buffer pkl or None, N)``
+    :raises FileNotFoundError: when the folder has no checkpoint, naming the folder
+    """
+    run_dir = Path(run_dir)
+    found = []
+    for path in run_dir.glob("rl_model_*_steps.zip"):
+        middle = path.name[len("rl_model_") : -len("_steps.zip")]
+        if middle.isdigit():
+            found.append((int(middle), path))
+    if not found:
+        raise FileNotFoundError(f"--resume {run_dir}: no rl_model_<N>_steps.zip checkpoint in that folder")
+    steps, path = max(found)
+    buffer = run_dir / f"rl_model_replay_buffer_{steps}_steps.pkl"
+    return path, buffer if buffer.is_file() else None, steps
+
+
+@contextlib.contextmanager
+def continue_counting(cls: type[BaseAlgorithm]) -> Iterator[None]:
+    """Make ``cls.learn`` keep ``num_timesteps`` (``reset_num_timesteps=False``) while the zoo trains a resumed model.
+
+    Patched on the class, not the instance: the instance's ``__dict__`` is what ``save`` (and every checkpoint) pickles.
+
+    :param cls: the model's class (restored on exit)
+    :return: a context manager
+    """
+    had_own = "learn" in cls.__dict__
+    original = cls.learn
+
+    def learn(self: BaseAlgorithm, total_timesteps: int, **kwargs: Any) -> Any:
+        """``cls.learn`` with ``reset_num_timesteps=False``.
+
+        :param total_timesteps: the steps to train for
+        :param kwargs: the other arguments of ``learn``
+        :return: what ``cls.learn`` returns
+        """
+        kwargs["reset_num_timesteps"] = False
+        return original(self, total_timesteps, **kwargs)
+
+    cls.learn = learn  # type: ignore[method-assign, assignment]  # the zoo calls model.learn itself: patched for this run only
+    try:
+        yield
+    finally:
+        if had_own:
+            cls.learn = original  # type: ignore[method-assign]  # restores the class's own method
+        else:
+            del cls.learn
