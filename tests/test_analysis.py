@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from sb3_edsac.harness.analysis import (
     to_markdown,
 )
 from sb3_edsac.harness.analysis.plot import main as plot_main
-from sb3_edsac.harness.zoo import RUN_RECORD
+from sb3_edsac.harness.zoo.run_record import write_run_record
 
 
 @pytest.mark.parametrize(("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),
@@ -48,13 +47,25 @@ def test_mean_ci_iqm_bootstrap() -> None:
 
 def write_run(root: Path, algo: str, env: str, n: int, seed: int, returns: list[float], status: str | None = "done",
               steps: list[int] | None = None) -> Path:
+    """A zoo run folder with ``evaluations.npz`` (2 episodes per evaluation: return - 1 and return + 1, length 50).
+
+    :param root: the ``-f`` folder
+    :param algo: algorithm key (the folder under ``root``)
+    :param env: env id
+    :param n: run number of the folder name
+    :param seed: seed
+    :param returns: mean return of each evaluation
+    :param status: run record status; ``None`` writes a plain zoo ``args.yml`` instead of a record
+    :param steps: evaluation steps (default 100, 200, ...)
+    :return: the run folder
+    """
     run = root / algo / f"{env.replace('/', '-')}_{n}"
     run.mkdir(parents=True)
     steps = steps or [100 * (i + 1) for i in range(len(returns))]
     results = np.array([[r - 1.0, r + 1.0] for r in returns])
     np.savez(run / "evaluations.npz", timesteps=np.array(steps), results=results, ep_lengths=np.full(results.shape, 50))
     if status is not None:
-        (run / RUN_RECORD).write_text(json.dumps({"algo": algo, "env": env, "seed": seed, "status": status}))
+        write_run_record(run, algo=algo, env=env, seed=seed, status=status)
     else:  # a plain rl_zoo3 run: env and seed only in args.yml (an OrderedDict dumped by PyYAML)
         (run / env.replace("/", "-")).mkdir()
         (run / env.replace("/", "-") / "args.yml").write_text(

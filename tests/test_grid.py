@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -22,17 +21,22 @@ PROGRESS = re.compile(r"\[grid\] runs done (\d+) / running (\d+) / failed (\d+) 
 
 
 def _ray_stopped() -> bool:
-    import ray
+    """:return: whether no Ray instance is left running in this process"""
+    import ray  # optional extra (zoo)
 
     return not ray.is_initialized()
 
 
 def _progress(err: str) -> list[tuple[int, ...]]:
-    """(done, running, failed, total, elapsed) of every ``[grid]`` line; each must be a whole progress line."""
+    """(done, running, failed, total, elapsed) of every ``[grid]`` line; each must be a whole progress line.
+
+    :param err: captured stderr
+    :return: one tuple per progress line
+    """
     lines = [line for line in err.splitlines() if line.startswith("[grid]")]
     matches = [PROGRESS.fullmatch(line) for line in lines]
     assert all(matches), lines
-    return [tuple(int(g) for g in m.groups()) for m in matches]
+    return [tuple(int(g) for g in m.groups()) for m in matches if m is not None]
 
 
 @pytest.mark.xdist_group("ray")
@@ -50,7 +54,7 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert [p[column] for p in progress] == sorted(p[column] for p in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
-    records = [json.loads((r / zoo.RUN_RECORD).read_text()) for r in runs]
+    records = [zoo.read_run_record(r) or {} for r in runs]
     assert {(r["algo"], r["seed"]) for r in records} == {("edsac", 0), ("edsac", 1), ("esac", 0), ("esac", 1)}
     assert all(r["status"] == "done" for r in records)
 
@@ -89,7 +93,7 @@ def test_grid_failure_is_reported_and_retried(tmp_path: Path, capsys: pytest.Cap
     status = pd.read_csv(logs / "grid_status.csv")
     assert status["status"].tolist() == ["failed"] and status["rc"].iloc[0] != 0
     assert "no_such_keyword" in Path(status["log"].iloc[0]).read_text()
-    record = json.loads(next(logs.glob(f"edsac/*/{zoo.RUN_RECORD}")).read_text())
+    [(_, record)] = zoo.iter_run_records(logs)
     assert record["status"] == "failed"
     # --skip-failed reports it without running it
     assert cli.main([*base[:-1], "--skip-failed", "--", *TINY]) == 1

@@ -4,7 +4,7 @@ Each grid point is one ``sb3-edsac train`` command run in a subprocess by a Ray 
 crash, a seed or the zoo's global state never leaks between runs and a point is exactly what a user would run by
 hand. All runs write into one zoo log folder (``-f``, default ``logs``) in the zoo layout ``<algo>/<env>_<N>/``;
 :mod:`sb3_edsac.harness.zoo` reserves each folder atomically and writes a run record
-(:data:`~sb3_edsac.harness.zoo.RUN_RECORD`) with the point's key and status.
+(:mod:`~sb3_edsac.harness.zoo.run_record`) with the point's key and status.
 
 - **Local** by default: ``ray.init(num_cpus=--num-cpus)`` on this machine; ``--address auto`` / ``ray://host:10001``
   joins a cluster (the log folder must then be on a filesystem every node sees, and each node needs this package).
@@ -35,7 +35,6 @@ override winning). Hyper-parameter search stays on rl_zoo3's Optuna path (see th
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -45,7 +44,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_edsac.harness.zoo import RUN_RECORD
+import pandas as pd
+
+from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, load_run
+from sb3_edsac.harness.zoo.run_record import iter_run_records
 
 __all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
 
@@ -114,7 +116,11 @@ def build_points(
 
 
 def _split_params(extra: Sequence[str]) -> tuple[list[str], list[str]]:
-    """Split ``-params a:b c:d`` out of the pass-through arguments (the zoo keeps only the last ``-params``)."""
+    """Split ``-params a:b c:d`` out of the pass-through arguments (the zoo keeps only the last ``-params``).
+
+    :param extra: the arguments given after ``--``
+    :return: ``(the other arguments, the -params entries)``
+    """
     rest: list[str] = []
     params: list[str] = []
     i = 0
@@ -159,22 +165,24 @@ def scan_records(folder: str | Path) -> dict[str, list[dict[str, Any]]]:
     :return: ``{key: [record + {"path": run folder}, ...]}`` for records that have a key
     """
     out: dict[str, list[dict[str, Any]]] = {}
-    for path in Path(folder).glob(f"*/*/{RUN_RECORD}"):
-        try:
-            record = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
-            continue  # being written (rename is atomic, so only foreign files get here)
+    for run_dir, record in iter_run_records(folder):  # a record being written is skipped (only foreign files can be)
         key = record.get("run_key")
         if key:
-            record["path"] = str(path.parent)
-            out.setdefault(key, []).append(record)
+            out.setdefault(key, []).append({**record, "path": str(run_dir)})
     for records in out.values():
         records.sort(key=lambda r: r.get("started") or 0.0)
     return out
 
 
 def _run_subprocess(cmd: list[str], log_file: str, cwd: str, threads: int) -> dict[str, Any]:
-    """Body of the Ray task: run one zoo command, output to ``log_file``."""
+    """Body of the Ray task: run one zoo command, output to ``log_file``.
+
+    :param cmd: the ``sb3-edsac train`` command (:func:`point_command`)
+    :param log_file: file that receives the command line, then its stdout and stderr
+    :param cwd: working directory of the run
+    :param threads: ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` of the run
+    :return: ``{"rc": exit code, "seconds": wall time (s)}``
+    """
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads), MPLBACKEND="Agg")
     env.setdefault("SDL_VIDEODRIVER", "dummy")
     start = time.time()
@@ -200,6 +208,11 @@ def grid_progress_line(done: int, running: int, failed: int, total: int, elapsed
 
 
 def _mtime_ns(path: str) -> int | None:
+    """Modification time of a file.
+
+    :param path: the file
+    :return: its ``st_mtime_ns`` (ns), ``None`` when it does not exist
+    """
     try:
         return os.stat(path).st_mtime_ns
     except OSError:
@@ -207,6 +220,12 @@ def _mtime_ns(path: str) -> int | None:
 
 
 def _tail(path: str, n: int = 5) -> str:
+    """The last lines of a log file, on one line.
+
+    :param path: the file
+    :param n: number of lines
+    :return: the lines joined by ``" | "`` (``""`` when the file cannot be read)
+    """
     try:
         return " | ".join(Path(path).read_text().strip().splitlines()[-n:])
     except OSError:
@@ -242,10 +261,6 @@ def run_grid(
     :param progress_every_s: seconds between two progress lines (s; also the period at which Ray is polled)
     :return: ``(status, results)`` pandas frames, also written to ``grid_status.csv`` / ``grid_results.csv``
     """
-    import pandas as pd
-
-    from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, load_run
-
     if not progress_every_s > 0:
         raise ValueError(f"progress_every_s must be > 0, got {progress_every_s}")
     emit = progress if callable(progress) else (lambda text: print(text, file=sys.stderr, flush=True)) if progress else None
@@ -272,7 +287,7 @@ def run_grid(
     if verbose:
         print(f"grid: {len(points)} points, {len(points) - len(todo)} already finished or not retried, {len(todo)} to run")
     if todo:
-        import ray
+        import ray  # optional extra (zoo): only a grid with points to run starts Ray
 
         if address:
             ray.init(address=address, log_to_driver=False)
@@ -293,6 +308,7 @@ def run_grid(
             }
 
             def line() -> str:
+                """:return: the progress line of now (a run counts as running once it rewrote its log file)"""
                 running = sum(_mtime_ns(status[p.key]["log"]) not in (None, stale[p.key]) for p in pending.values())
                 return grid_progress_line(n_done, running, n_failed, len(todo), time.perf_counter() - t0)
 

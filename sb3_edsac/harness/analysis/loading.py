@@ -2,13 +2,12 @@
 
 Layout read (the zoo's, see :mod:`sb3_edsac.harness.zoo`): ``<root>/<algo>/<EnvName>_<N>[_uuid]/evaluations.npz`` with
 ``timesteps (n_eval,)``, ``results (n_eval, n_episodes)``, ``ep_lengths (n_eval, n_episodes)``. The env id and the
-seed come from the run record (:data:`sb3_edsac.harness.zoo.RUN_RECORD`) written by ``sb3-edsac train`` or, for plain
+seed come from the run record (:mod:`sb3_edsac.harness.zoo.run_record`) written by ``sb3-edsac train`` or, for plain
 zoo runs, from ``<run>/<EnvName>/args.yml``.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from sb3_edsac.harness.zoo import RUN_RECORD
+from sb3_edsac.harness.zoo.run_record import read_run_record
 
 __all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_run", "load_runs"]
 
@@ -38,11 +37,15 @@ TIDY_COLUMNS: list[str] = [
 
 
 def _run_meta(run_dir: Path) -> dict[str, Any]:
-    """algo, env, seed, tag, status of one run folder (run record first, else the zoo's args.yml)."""
+    """algo, env, seed, tag, status of one run folder (run record first, else the zoo's args.yml).
+
+    :param run_dir: a zoo run folder
+    :return: ``{"algo", "env", "seed", "tag", "status"}`` (``None`` where neither file says)
+    :raises ValueError: for a run record that is not a JSON object
+    """
     meta: dict[str, Any] = {"algo": run_dir.parent.name, "env": None, "seed": None, "tag": "", "status": None}
-    record = run_dir / RUN_RECORD
-    if record.is_file():
-        data = json.loads(record.read_text())
+    data = read_run_record(run_dir)
+    if data is not None:
         meta.update({k: data.get(k) for k in ("algo", "env", "seed", "status")})
         meta["tag"] = data.get("tag") or ""
     if meta["env"] is None or meta["seed"] is None:
