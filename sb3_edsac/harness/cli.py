@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def _usage() -> str:
+    """:return: the top-level usage text (one line per subcommand)"""
     lines = ["usage: sb3-edsac <command> [options]", "", "commands:"]
     lines += [f"  {name:<9} {help_}" for name, (_, help_) in COMMANDS.items()]
     lines += ["", "sb3-edsac <command> --help shows the options of one command."]
