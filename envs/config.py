@@ -9,17 +9,26 @@ Values are type-checked against the defaults' types where that is unambiguous, r
 (both a ``TypeError`` and a ``ValueError``) naming the dotted path and the bad value: a bool default takes bools; an
 int default takes ints (not bools, not floats); a float default takes ints or floats (not bools; stored as float, so
 the merged config keeps the defaults' types); a str default takes strs; a list or tuple default takes lists, tuples or
-numpy arrays (elements are not checked). Keys whose default value is ``None`` accept anything, and ``None`` is
-accepted for any non-dict key (several keys use it for "automatic" or "off", e.g. ``road.seed``); the code reading a
-key checks what its value must mean.
+numpy arrays (elements are not checked). ``None`` is accepted for any non-dict key (several keys use it for
+"automatic" or "off", e.g. ``road.seed``).
 
-The SUMO env reuses this module: ``extend_config(EDSACHighwayEnv.default_config(), {...its own keys...})`` adds keys
-(raising ``KeyError`` if one already exists, so extensions never shadow the core's keys silently).
+A key whose default is ``None`` has no type to check against, so its type is *declared* in a types table next to the
+defaults: a nested dict mirroring the config whose leaves are :class:`Nullable` markers, e.g.
+``{"traffic": {"vehicles_count": Nullable(int)}}``, passed as ``merge_config(..., types=...)``; a declared key takes
+``None`` or a value of the declared type (the rules above), so ``traffic.vehicles_count: "many"`` raises
+:class:`ConfigTypeError` naming the key. A ``None``-default key without a declaration accepts anything.
+
+Configs are assembled from sections: the env's shared sections and each backend's own ones are joined with
+``extend_config`` (raising ``KeyError`` if a key already exists, so a section never shadows another's keys silently);
+the types tables are joined the same way.
+
+This module is a leaf: it imports nothing of ``edsac_envs``, so every layer (core, traffic backends, envs) may use it.
 """
 
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Mapping
 from numbers import Integral, Real
 from typing import Any
@@ -31,12 +40,55 @@ class ConfigTypeError(TypeError, ValueError):
     """A config value of the wrong type (a ``TypeError`` and, for callers that catch bad input as such, a ``ValueError``)."""
 
 
-def _checked(name: str, default: Any, value: Any) -> Any:
+class Nullable:
+    """Declared type of a config key whose default is ``None``: the key takes ``None`` or a value of ``kind``.
+
+    :param kind: ``bool``, ``int``, ``float`` (ints accepted, stored as float), ``str`` or ``list`` (lists, tuples or
+        numpy arrays), checked like a default of that type (see the module docstring), or ``os.PathLike`` (a ``str``
+        or an ``os.PathLike``, kept as given)
+    :raises TypeError: for any other ``kind``
+    """
+
+    _PROTOTYPES: dict[type, Any] = {bool: False, int: 0, float: 0.0, str: "", list: [], os.PathLike: ""}
+
+    def __init__(self, kind: type) -> None:
+        if kind not in self._PROTOTYPES:
+            raise TypeError(f"Nullable takes one of {[k.__name__ for k in self._PROTOTYPES]}, got {kind!r}")
+        self.kind = kind
+
+    def __repr__(self) -> str:
+        return f"Nullable({self.kind.__name__})"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Nullable) and other.kind is self.kind
+
+    def __hash__(self) -> int:
+        return hash((Nullable, self.kind))
+
+    def check(self, name: str, value: Any) -> Any:
+        """``value`` (converted like a default of the declared type) if it is ``None`` or of that type.
+
+        :param name: dotted key path (for the message)
+        :param value: the override
+        :raises ConfigTypeError: the value is neither ``None`` nor of the declared type
+        """
+        if isinstance(value, Mapping):
+            raise ConfigTypeError(f"config key '{name}' must be None or {self.kind.__name__}, got dict: {value!r}")
+        if self.kind is os.PathLike:
+            if value is None or isinstance(value, str | os.PathLike):
+                return value
+            raise ConfigTypeError(f"config key '{name}' must be None or a path (str or os.PathLike), got "
+                                  f"{type(value).__name__}: {value!r}")
+        return _checked(name, self._PROTOTYPES[self.kind], value, nullable=True)
+
+
+def _checked(name: str, default: Any, value: Any, nullable: bool = False) -> Any:
     """``value`` for the non-dict key ``name`` if its type fits ``default``'s (floats: converted to ``float``).
 
     :param name: dotted key path (for the message)
     :param default: the current or default value, which sets the expected type
     :param value: the override
+    :param nullable: ``default`` is the prototype of a :class:`Nullable` key's type (the message says so)
     :raises ConfigTypeError: the value's type does not fit
     """
     if default is None or value is None:
@@ -58,18 +110,20 @@ def _checked(name: str, default: Any, value: Any) -> Any:
     else:
         return value
     if not ok:
-        raise ConfigTypeError(
-            f"config key '{name}' must be {want} (default {default!r}), got {type(value).__name__}: {value!r}"
-        )
+        want = f"None or {want}" if nullable else f"{want} (default {default!r})"
+        raise ConfigTypeError(f"config key '{name}' must be {want}, got {type(value).__name__}: {value!r}")
     return value
 
 
-def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, path: str = "") -> dict[str, Any]:
+def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, path: str = "",
+                 types: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Return a deep copy of ``base`` with ``override`` merged in recursively.
 
     :param base: the defaults (defines the allowed keys)
     :param override: user values; ``None`` means no change
     :param path: dotted prefix for error messages (internal)
+    :param types: declared types of ``None``-default keys: a nested dict mirroring ``base`` with :class:`Nullable`
+        leaves (keys it does not name are checked against their defaults)
     :raises KeyError: an override key that ``base`` does not define (message names the dotted path)
     :raises ValueError: a dict given for a non-dict default or a non-dict for a dict default
     :raises ConfigTypeError: a value whose type does not fit its default's (see the module docstring)
@@ -85,10 +139,13 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, pa
             known = ", ".join(sorted(out))
             raise KeyError(f"unknown config key '{name}' (known keys{' under ' + path if path else ''}: {known})")
         default = out[key]
+        declared = types.get(key) if types is not None else None
         if isinstance(default, Mapping):
             if not isinstance(value, Mapping):
                 raise ValueError(f"config key '{name}' must be a dict, got {type(value).__name__}: {value!r}")
-            out[key] = merge_config(default, value, name)
+            out[key] = merge_config(default, value, name, declared if isinstance(declared, Mapping) else None)
+        elif isinstance(declared, Nullable):
+            out[key] = copy.deepcopy(declared.check(name, value))
         elif isinstance(value, Mapping) and default is not None:
             raise ValueError(f"config key '{name}' must not be a dict (default {default!r}), got {value!r}")
         else:
@@ -99,6 +156,11 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, pa
 def extend_config(base: Mapping[str, Any], additions: Mapping[str, Any], path: str = "") -> dict[str, Any]:
     """Deep copy of ``base`` with *new* keys from ``additions`` (nested dicts extend nested dicts).
 
+    Used to join config sections (an env's shared sections and a backend's own) and their types tables.
+
+    :param base: the config (or types table) to extend
+    :param additions: the keys to add
+    :param path: dotted prefix for error messages (internal)
     :raises KeyError: if a non-dict key of ``additions`` already exists in ``base``
     """
     out = copy.deepcopy(dict(base))
