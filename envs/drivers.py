@@ -9,14 +9,17 @@ the VecEnv: one driver per sub-env, batched actions. The per-episode state (the 
 ``episode_start`` and whenever a sub-env starts a new episode on its own (a new ``task`` object, which every reset
 builds, or the env's step counter going back), so one driver can be reused over any number of episodes.
 
-Policy (every step, after the env stepped):
+Policy (every step, after the env stepped), with the traffic's IDM and MOBIL formulas (``edsac_envs.traffic.idm``:
+:func:`~edsac_envs.traffic.idm.idm_acceleration`, :func:`~edsac_envs.traffic.idm.mobil_incentive`,
+:func:`~edsac_envs.traffic.idm.mobil_safe`) and the env's configured parameters (its ``traffic.idm`` and
+``traffic.mobil`` sections, or the IDM backend's defaults where the env has none, as on SUMO; the MOBIL ones can be
+overridden per driver):
 
-* longitudinal: IDM with the traffic's parameters (the env's ``traffic.idm`` config, or the IDM backend's defaults
-  where the env has none, as on SUMO) and v0 = the current lane's upper limit, towards the leader in the target lane
-  (and the current one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
-* lane choice: MOBIL every ``decision_period`` s once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never
-  crossed less than 3 s after the previous crossing): the incentive a_new - a_old (+ ``keep_right_bias`` to the right)
-  must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; a change is
+* longitudinal: IDM with v0 = the current lane's upper limit, towards the leader in the target lane (and the current
+  one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
+* lane choice: MOBIL at every step once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never crossed less
+  than 3 s after the previous crossing): the incentive a_new - a_old + p (follower gains) (+ ``keep_right_bias`` to the
+  right) must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; a change is
   aborted while the ego's centre is within ``ABORT_OFFSET`` (0.9 m) of its lane centre if a vehicle moves in beside it
   (bumper gap < 2 m) or the new follower would brake harder than that bound;
 * lateral: a heading-and-offset controller to the target lane's centre, converted to a steering wheel angle through the
@@ -32,21 +35,44 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
-from edsac_envs.traffic.idm_mobil import default_traffic_config, idm_acceleration
+from edsac_envs.traffic.idm import (
+    IDMParameters,
+    default_idm_config,
+    default_mobil_config,
+    idm_acceleration,
+    mobil_incentive,
+    mobil_safe,
+)
+
+__all__ = ["ABORT_OFFSET", "MOBIL_KEYS", "IDMMobilDriver"]
 
 ABORT_OFFSET = 0.9
 """A lane change is aborted only while the ego's centre is within this lateral distance of its lane centre (m)."""
+MOBIL_KEYS = ("politeness", "min_acc_gain", "max_braking_imposed", "keep_right_bias")
+"""The ``traffic.mobil`` keys the driver uses (``enabled`` and ``decision_period`` are the traffic's own)."""
+
+
+def _traffic_section(env: Any, name: str) -> Mapping[str, Any] | None:
+    """The env's ``config["traffic"][name]`` section, or ``None`` where it has none.
+
+    :param env: a gymnasium env (wrapped or not) or ``None``
+    :param name: ``"idm"`` or ``"mobil"``
+    """
+    cfg = getattr(getattr(env, "unwrapped", env), "config", None)
+    traffic = cfg.get("traffic") if isinstance(cfg, Mapping) else None
+    section = traffic.get(name) if isinstance(traffic, Mapping) else None
+    return section if isinstance(section, Mapping) else None
 
 
 class IDMMobilDriver:
     """IDM + MOBIL ego driver, SB3-``predict`` compatible.
 
     :param env: a gymnasium env whose ``unwrapped`` has a ``task`` (DrivingTask), or an SB3 VecEnv with ``envs``
-    :param min_acc_gain: MOBIL threshold (m/s^2)
-    :param max_braking_imposed: MOBIL safety bound on the new follower's deceleration (m/s^2)
-    :param keep_right_bias: MOBIL bonus for moving right (m/s^2)
-    :param decision_period: time between lane decisions (s)
-    :param min_lanekeep_time: no lane change before this time in lane (s)
+    :param min_acc_gain: MOBIL threshold (m/s^2); ``None`` = the env's ``traffic.mobil.min_acc_gain``
+    :param max_braking_imposed: MOBIL safety bound on the new follower's deceleration (m/s^2); ``None`` = the env's
+    :param keep_right_bias: MOBIL bonus for moving right (m/s^2); ``None`` = the env's
+    :param politeness: MOBIL politeness (dimensionless); ``None`` = the env's
+    :param min_lanekeep_time: no lane change before this time in lane (s; the task's 3 s rule plus a margin)
     :param lateral_gain: gain from lateral offset (m) to desired heading (rad per m, scaled by 10 m/s over speed)
     :param heading_gain: gain from heading error (rad) to yaw rate (1/s)
     """
@@ -54,28 +80,30 @@ class IDMMobilDriver:
     def __init__(
         self,
         env: Any,
-        min_acc_gain: float = 0.2,
-        max_braking_imposed: float = 2.0,
-        keep_right_bias: float = 0.1,
-        decision_period: float = 1.0,
+        min_acc_gain: float | None = None,
+        max_braking_imposed: float | None = None,
+        keep_right_bias: float | None = None,
+        politeness: float | None = None,
         min_lanekeep_time: float = 3.5,
         lateral_gain: float = 0.15,
         heading_gain: float = 1.5,
     ) -> None:
         self.env = env
         self.sub = list(env.envs) if hasattr(env, "envs") else None
-        self.params = dict(min_acc_gain=min_acc_gain, max_braking_imposed=max_braking_imposed,
-                           keep_right_bias=keep_right_bias, decision_period=decision_period,
-                           min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
+        given = dict(min_acc_gain=min_acc_gain, max_braking_imposed=max_braking_imposed, keep_right_bias=keep_right_bias,
+                     politeness=politeness)
+        self.mobil_overrides: dict[str, float] = {k: float(v) for k, v in given.items() if v is not None}
+        self.params = dict(min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
         self._idm_params = self.idm_parameters(None)
+        self._mobil = self.mobil_parameters(None, self.mobil_overrides)
         # Per-episode state, keyed by sub-env index: the lane target, the episode it belongs to (task, env steps) and
-        # the IDM parameters read from the sub-env's config at the episode's start.
+        # the IDM and MOBIL parameters read from the sub-env's config at the episode's start.
         self._target: dict[int, int] = {}
         self._episode: dict[int, tuple[DrivingTask, int | None]] = {}
-        self._idm_by_key: dict[int, tuple[float, ...]] = {}
+        self._params_by_key: dict[int, tuple[IDMParameters, dict[str, float]]] = {}
 
     @staticmethod
-    def idm_parameters(env: Any) -> tuple[float, ...]:
+    def idm_parameters(env: Any) -> IDMParameters:
         """The IDM parameters the driver uses on ``env``: those of its traffic.
 
         :param env: a gymnasium env (wrapped or not) or ``None``; its ``config["traffic"]["idm"]`` section is used
@@ -83,26 +111,33 @@ class IDMMobilDriver:
             section)
         :return: ``(acc_max (m/s^2), decel_comfort (m/s^2), time_gap (s), jam_distance (m), delta (-))``
         """
-        idm = dict(default_traffic_config()["idm"])
-        cfg = getattr(getattr(env, "unwrapped", env), "config", None)
-        traffic = cfg.get("traffic") if isinstance(cfg, Mapping) else None
-        if isinstance(traffic, Mapping) and isinstance(traffic.get("idm"), Mapping):
-            idm.update(traffic["idm"])
-        return tuple(float(idm[k]) for k in ("acc_max", "decel_comfort", "time_gap", "jam_distance", "delta"))
+        return IDMParameters.from_config({**default_idm_config(), **(_traffic_section(env, "idm") or {})})
+
+    @staticmethod
+    def mobil_parameters(env: Any, overrides: Mapping[str, float] | None = None) -> dict[str, float]:
+        """The MOBIL parameters the driver uses on ``env``: its traffic's, then ``overrides``.
+
+        :param env: a gymnasium env (wrapped or not) or ``None``; its ``config["traffic"]["mobil"]`` section is used
+            where it has one, else the IDM backend's defaults
+        :param overrides: values given to the driver (keys of :data:`MOBIL_KEYS`)
+        :return: ``politeness`` (-), ``min_acc_gain``, ``max_braking_imposed``, ``keep_right_bias`` (m/s^2)
+        """
+        mobil = {**default_mobil_config(), **(_traffic_section(env, "mobil") or {}), **dict(overrides or {})}
+        return {k: float(mobil[k]) for k in MOBIL_KEYS}
 
     def reset(self, key: int | None = None) -> None:
-        """Forget the per-episode state (lane target, IDM parameters) of sub-env ``key``, or of all sub-envs if ``None``.
+        """Forget the per-episode state (lane target, IDM/MOBIL parameters) of sub-env ``key``, or of all if ``None``.
 
         :param key: sub-env index, or ``None`` for all
         """
         if key is None:
             self._target.clear()
             self._episode.clear()
-            self._idm_by_key.clear()
+            self._params_by_key.clear()
         else:
             self._target.pop(key, None)
             self._episode.pop(key, None)
-            self._idm_by_key.pop(key, None)
+            self._params_by_key.pop(key, None)
 
     def _sync_episode(self, task: DrivingTask, key: int, steps: int | None = None) -> None:
         """Reset ``key``'s per-episode state when ``task`` belongs to a new episode.
@@ -146,53 +181,107 @@ class IDMMobilDriver:
         return (actions[0] if self.sub is None else np.stack(actions)), state
 
     # ------------------------------------------------------------------ policy
+    def _in_lane(self, task: DrivingTask, lane: int) -> np.ndarray:
+        """(n,) bool: the vehicles whose body overlaps ``lane`` (centre within half a lane plus half their width)."""
+        road, t = task.road, task.traffic
+        return np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
+
+    def _accel(self, v: float, v0: float, gap: float, v_front: float, half_lengths: float) -> float:
+        """IDM acceleration (m/s^2) of one vehicle (the traffic's formula and this episode's parameters).
+
+        :param v: own speed (m/s)
+        :param v0: desired speed (m/s)
+        :param gap: centre distance to the leader (m; ``inf`` for none)
+        :param v_front: leader speed (m/s; 0 for none)
+        :param half_lengths: (L_self + L_front) / 2 (m)
+        """
+        return float(idm_acceleration(np.array([v]), np.array([v0]), np.array([gap]), np.array([v_front]),
+                                      np.array([half_lengths]), *self._idm_params)[0])
+
+    def _leader(self, task: DrivingTask, lane: int) -> int:
+        """Traffic index of the nearest vehicle overlapping ``lane`` ahead of the ego's centre (-1 none)."""
+        if len(task.traffic) == 0:
+            return -1
+        ahead = self._in_lane(task, lane) & (task.traffic_s > task.s)
+        if not ahead.any():
+            return -1
+        cand = np.flatnonzero(ahead)
+        return int(cand[np.argmin(task.traffic_s[cand])])
+
+    def _follower(self, task: DrivingTask, lane: int) -> int:
+        """Traffic index of the nearest vehicle overlapping ``lane`` at or behind the ego's centre (-1 none)."""
+        if len(task.traffic) == 0:
+            return -1
+        behind = self._in_lane(task, lane) & (task.traffic_s <= task.s)
+        if not behind.any():
+            return -1
+        cand = np.flatnonzero(behind)
+        return int(cand[np.argmax(task.traffic_s[cand])])
+
     def _idm(self, task: DrivingTask, lane: int) -> tuple[float, int]:
         """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none)."""
-        road, e = task.road, task.ego
+        e, t = task.ego, task.traffic
+        v0 = float(task.road.speed_upper[lane])
+        lead = self._leader(task, lane)
+        if lead < 0:
+            return self._accel(e.u, v0, np.inf, 0.0, 0.0), -1
+        return self._accel(e.u, v0, task.traffic_s[lead] - task.s, t.speed[lead],
+                           0.5 * (t.length[lead] + e.params.length)), lead
+
+    def _follower_acc(self, task: DrivingTask, lane: int, f: int, lead: int) -> float:
+        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` behind vehicle ``lead`` (-1: none), v0 the lane's limit."""
         t = task.traffic
-        v0 = float(road.speed_upper[lane])
-        if len(t) == 0:
-            return float(idm_acceleration(np.array([e.u]), np.array([v0]), np.array([np.inf]), np.array([0.0]),
-                                          np.array([0.0]), *self._idm_params)[0]), -1
-        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
-        ahead = in_lane & (task.traffic_s > task.s)
-        if not ahead.any():
-            gap, vf, hl, lead = np.inf, 0.0, 0.0, -1
-        else:
-            cand = np.flatnonzero(ahead)
-            lead = int(cand[np.argmin(task.traffic_s[cand])])
-            gap, vf = task.traffic_s[lead] - task.s, t.speed[lead]
-            hl = 0.5 * (t.length[lead] + e.params.length)
-        a = idm_acceleration(np.array([e.u]), np.array([v0]), np.array([gap]), np.array([vf]), np.array([hl]),
-                             *self._idm_params)
-        return float(a[0]), lead
+        v0 = float(task.road.speed_upper[lane])
+        if lead < 0:
+            return self._accel(t.speed[f], v0, np.inf, 0.0, 0.0)
+        return self._accel(t.speed[f], v0, task.traffic_s[lead] - task.traffic_s[f], t.speed[lead],
+                           0.5 * (t.length[f] + t.length[lead]))
 
     def _alongside(self, task: DrivingTask, lane: int, margin: float = 2.0) -> bool:
         """Whether a vehicle in ``lane`` overlaps the ego longitudinally (bumper gap below ``margin`` m, either side)."""
-        road, e, t = task.road, task.ego, task.traffic
+        e, t = task.ego, task.traffic
         if len(t) == 0:
             return False
-        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
         gap = np.abs(task.traffic_s - task.s) - 0.5 * (t.length + e.params.length)
-        return bool(np.any(in_lane & (gap < margin)))
+        return bool(np.any(self._in_lane(task, lane) & (gap < margin)))
+
+    def _behind_ego(self, task: DrivingTask, lane: int, f: int) -> float:
+        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` with the ego as its leader, v0 the lane's limit."""
+        e, t = task.ego, task.traffic
+        v0 = float(task.road.speed_upper[lane])
+        return self._accel(t.speed[f], v0, task.s - task.traffic_s[f], e.u, 0.5 * (t.length[f] + e.params.length))
 
     def _follower_braking(self, task: DrivingTask, lane: int) -> float:
-        """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none)."""
-        road, e, t = task.road, task.ego, task.traffic
-        if len(t) == 0:
+        """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none, -inf if too close)."""
+        e, t = task.ego, task.traffic
+        f = self._follower(task, lane)
+        if f < 0:
             return 0.0
-        in_lane = np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
-        behind = in_lane & (task.traffic_s <= task.s)
-        if not behind.any():
-            return 0.0
-        cand = np.flatnonzero(behind)
-        f = int(cand[np.argmax(task.traffic_s[cand])])
-        gap = task.s - task.traffic_s[f]
-        if gap - 0.5 * (t.length[f] + e.params.length) <= 1.0:
+        if task.s - task.traffic_s[f] - 0.5 * (t.length[f] + e.params.length) <= 1.0:
             return -np.inf
-        v0 = float(road.speed_upper[lane])
-        return float(idm_acceleration(np.array([t.speed[f]]), np.array([v0]), np.array([gap]), np.array([e.u]),
-                                      np.array([0.5 * (t.length[f] + e.params.length)]), *self._idm_params)[0])
+        return self._behind_ego(task, lane, f)
+
+    def _gain(self, task: DrivingTask, lane: int, acc_cur: float, a_nf_new: float) -> float:
+        """MOBIL incentive (m/s^2, without the keep-right bias) of moving to ``lane``.
+
+        The follower terms are evaluated only with a non-zero politeness (they are multiplied by it).
+
+        :param task: the task core
+        :param lane: the candidate lane
+        :param acc_cur: the ego's IDM acceleration in its lane (m/s^2)
+        :param a_nf_new: the candidate lane's follower's acceleration behind the ego (m/s^2; 0 without follower)
+        """
+        a_self_new, lead_new = self._idm(task, lane)
+        p = self._mobil["politeness"]
+        a_nf_old = a_of_new = a_of_old = 0.0
+        if p != 0.0:
+            nf, of = self._follower(task, lane), self._follower(task, task.lane)
+            if nf >= 0:  # the new follower, now behind the ego's new leader
+                a_nf_old = self._follower_acc(task, lane, nf, lead_new)
+            if of >= 0:  # the old follower, now behind the ego, then behind the ego's old leader
+                a_of_old = self._behind_ego(task, task.lane, of)
+                a_of_new = self._follower_acc(task, task.lane, of, self._leader(task, task.lane))
+        return float(mobil_incentive(a_self_new, acc_cur, a_nf_new, a_nf_old, a_of_new, a_of_old, p))
 
     def act(self, task: DrivingTask, key: int = 0) -> np.ndarray:
         """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets).
@@ -203,11 +292,12 @@ class IDMMobilDriver:
         """
         if key not in self._episode or self._episode[key][0] is not task:
             self._sync_episode(task, key)
-        if key not in self._idm_by_key:  # read once per episode: the traffic's config of this episode
+        if key not in self._params_by_key:  # read once per episode: the traffic's config of this episode
             envs = [self.env] if self.sub is None else self.sub
-            self._idm_by_key[key] = self.idm_parameters(envs[key] if 0 <= key < len(envs) else None)
-        self._idm_params = self._idm_by_key[key]
-        p = self.params
+            env = envs[key] if 0 <= key < len(envs) else None
+            self._params_by_key[key] = (self.idm_parameters(env), self.mobil_parameters(env, self.mobil_overrides))
+        self._idm_params, self._mobil = self._params_by_key[key]
+        p, mob = self.params, self._mobil
         road, e = task.road, task.ego
         target = self._target.get(key, task.lane)
         if abs(task.d - road.lane_center(target)) > 1.5 * road.lane_width:
@@ -216,7 +306,8 @@ class IDMMobilDriver:
         acc_cur, _ = self._idm(task, task.lane)
         acc = acc_cur
         if (target != task.lane and abs(task.d - float(road.lane_center(task.lane))) <= ABORT_OFFSET
-                and (self._alongside(task, target) or self._follower_braking(task, target) < -p["max_braking_imposed"])):
+                and (self._alongside(task, target)
+                     or not mobil_safe(self._follower_braking(task, target), mob["max_braking_imposed"]))):
             # The gap closed (someone moved in beside) while the ego can still stop short of the lane line: abort.
             # Later, its lateral momentum would carry its centre across the line and back within 3 s.
             target = task.lane
@@ -224,14 +315,15 @@ class IDMMobilDriver:
             acc = min(acc, self._idm(task, target)[0])
         elif t_now >= p["min_lanekeep_time"] and e.u > 1.0:
             best, best_gain = target, -np.inf
-            for side, bias in ((-1, p["keep_right_bias"]), (1, 0.0)):  # two candidate lanes, not a per-vehicle loop
+            for side, bias in ((-1, mob["keep_right_bias"]), (1, 0.0)):  # two candidate lanes, not a per-vehicle loop
                 lane = task.lane + side
                 if not 0 <= lane < road.n_lanes:
                     continue
-                if self._follower_braking(task, lane) < -p["max_braking_imposed"]:
+                a_nf_new = self._follower_braking(task, lane)
+                if not mobil_safe(a_nf_new, mob["max_braking_imposed"]):
                     continue
-                gain = self._idm(task, lane)[0] - acc_cur + bias
-                if gain > p["min_acc_gain"] and gain > best_gain:
+                gain = self._gain(task, lane, acc_cur, a_nf_new) + bias
+                if gain > mob["min_acc_gain"] and gain > best_gain:
                     best, best_gain = lane, gain
             target = best
         self._target[key] = target

@@ -6,16 +6,16 @@ positive to the left) as flat numpy arrays; one step costs O(n log n) (a single 
 * **Neighbours**: each vehicle occupies the lane of its centre and, while changing lanes, its target lane; the ego
   occupies the lanes its body overlaps. One sort of the keys ``lane * 1e6 + s`` answers every leader/follower query
   with ``searchsorted``.
-* **IDM** (Treiber et al. 2000) in highway-env's form (``IDMVehicle.acceleration``), generalised to mixed lengths:
-  a = A (1 - (v / v0)^delta) - A (d* / d)^2, d = centre distance along the road, d* = s0 + (L_self + L_front) / 2
-  + v T + v dv / (2 sqrt(A B)); with two 5 m cars and s0 = 5 m this *is* highway-env's IDM (DISTANCE_WANTED = 10 m).
+* **IDM** (Treiber et al. 2000) in highway-env's form, generalised to mixed lengths
+  (:func:`~edsac_envs.traffic.idm.idm_acceleration`, the formula in ``edsac_envs.traffic.idm``):
   v0 = min(preferred speed, the lane's upper limit); the result is clipped to +-``acc_limit``. While changing lanes the
   minimum of the accelerations behind the leaders of both lanes is used (as highway-env).
 * **MOBIL** (Kesting et al. 2007) every ``decision_period`` s for all vehicles at once: change to the adjacent lane
-  with the larger incentive a_new - a_old + p (follower gains) - threshold > 0, when the new follower's braking stays
-  below ``max_braking_imposed`` and both physical gaps are positive. Moving right gets a ``keep_right_bias`` (m/s^2)
-  bonus. A lane is allowed only if the vehicle's preferred speed reaches the lane's lower limit and, for trucks, if it is
-  one of ``truck_lanes``.
+  with the larger incentive a_new - a_old + p (follower gains) - threshold > 0
+  (:func:`~edsac_envs.traffic.idm.mobil_incentive`), when the new follower's braking stays below
+  ``max_braking_imposed`` (:func:`~edsac_envs.traffic.idm.mobil_safe`) and both physical gaps are positive. Moving
+  right gets a ``keep_right_bias`` (m/s^2) bonus. A lane is allowed only if the vehicle's preferred speed reaches the
+  lane's lower limit and, for trucks, if it is one of ``truck_lanes``.
 * **Lane changes** are executed as a smooth quintic lateral motion (zero lateral speed and acceleration at both ends)
   over a duration drawn from ``lane_change_duration`` (s), so D_lat and side gaps are continuous. Heading = road
   heading + atan(d_dot / v).
@@ -29,7 +29,6 @@ All randomness comes from the generator given to :meth:`IDMMobilTraffic.reset`.
 
 from __future__ import annotations
 
-import math
 import numbers
 from collections.abc import Mapping
 from typing import Any
@@ -38,6 +37,16 @@ import numpy as np
 from edsac_envs.core.road import Road
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.traffic.population import TRUCK, TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, Population
+
+from .idm import (
+    IDMParameters,
+    default_idm_config,
+    default_mobil_config,
+    idm_acceleration,
+    idm_desired_gap,
+    mobil_incentive,
+    mobil_safe,
+)
 
 __all__ = [
     "TRUCK", "TYPE_LENGTH", "TYPE_MAX_SPEED", "TYPE_WIDTH", "VEHICLE_TYPES", "IDMMobilTraffic", "default_traffic_config",
@@ -66,48 +75,9 @@ def default_traffic_config() -> dict[str, Any]:
         "speed_factor_std": 0.1,
         "warmup_time": 20.0,  # s of traffic simulated before the episode starts (no start-up transient)
         "lane_change_duration": [3.0, 5.0],  # s, uniform
-        "idm": {
-            "acc_max": 3.0,  # m/s^2 (highway-env COMFORT_ACC_MAX)
-            "decel_comfort": 5.0,  # m/s^2 (-COMFORT_ACC_MIN)
-            "time_gap": 1.0,  # s
-            "jam_distance": 5.0,  # m bumper to bumper
-            "delta": 4.0,
-            "acc_limit": 6.0,  # m/s^2 (highway-env ACC_MAX)
-        },
-        "mobil": {
-            "enabled": True,
-            "politeness": 0.0,
-            "min_acc_gain": 0.2,  # m/s^2
-            "max_braking_imposed": 2.0,  # m/s^2
-            "keep_right_bias": 0.1,  # m/s^2
-            "decision_period": 1.0,  # s
-        },
+        "idm": default_idm_config(),
+        "mobil": default_mobil_config(),
     }
-
-
-def idm_acceleration(
-    v: np.ndarray, v0: np.ndarray, gap_cc: np.ndarray, v_front: np.ndarray, half_lengths: np.ndarray,
-    acc_max: float, decel: float, time_gap: float, jam: float, delta: float,
-) -> np.ndarray:
-    """IDM acceleration (m/s^2), highway-env form; ``gap_cc`` = centre distance (m, inf = free road).
-
-    :param v: own speeds (m/s)
-    :param v0: desired speeds (m/s)
-    :param gap_cc: centre-to-centre distance to the leader along the road (m); ``np.inf`` for no leader
-    :param v_front: leader speeds (m/s; ignored where gap_cc is inf)
-    :param half_lengths: (L_self + L_front) / 2 (m)
-    """
-    free = _idm_free(v, v0, acc_max, delta)
-    d_star = jam + half_lengths + v * time_gap + v * (v - v_front) / (2.0 * math.sqrt(acc_max * decel))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inter = np.where(np.isfinite(gap_cc), acc_max * (d_star / np.maximum(gap_cc, 1e-3)) ** 2, 0.0)
-    return free - inter
-
-
-def _idm_free(v: np.ndarray, v0: np.ndarray, acc_max: float, delta: float) -> np.ndarray:
-    """The IDM free-road term A (1 - (v / v0)^delta) (m/s^2)."""
-    ratio = np.maximum(v, 0.0) / np.maximum(v0, 1e-3)
-    return acc_max * (1.0 - (np.square(np.square(ratio)) if delta == 4.0 else np.power(ratio, delta)))
 
 
 class IDMMobilTraffic(TrafficBackend):
@@ -121,10 +91,8 @@ class IDMMobilTraffic(TrafficBackend):
         if config:
             cfg.update(config)
         self.config = cfg
-        idm = cfg["idm"]
-        self._idm = (float(idm["acc_max"]), float(idm["decel_comfort"]), float(idm["time_gap"]),
-                     float(idm["jam_distance"]), float(idm["delta"]))
-        self._acc_limit = float(idm["acc_limit"])
+        self._idm = IDMParameters.from_config(cfg["idm"])
+        self._acc_limit = float(cfg["idm"]["acc_limit"])
         self.population = Population(cfg)
         self.road: Road | None = None
         self.rng: np.random.Generator | None = None
@@ -243,7 +211,7 @@ class IDMMobilTraffic(TrafficBackend):
             *_, lead_u = self._neighbours(ego, ext, self.changing.nonzero()[0])
             lead = lead_u[:n]
             gap = ext[0, lead] - self.s - 0.5 * (self.length + ext[2, lead])  # +inf without leader (sentinel)
-            jam, tg = self._idm[3], self._idm[2]
+            jam, tg = self._idm.jam_distance, self._idm.time_gap
             self.speed = np.clip(np.minimum(self.speed, (gap - jam) / tg), 0.0, None)
             ghost = EgoPose(ego.x, ego.y, ego.heading, ego.speed, ego.length, ego.width, ego.s, ego.d)
             for _ in range(round(float(cfg["warmup_time"]) / WARMUP_DT)):
@@ -280,7 +248,6 @@ class IDMMobilTraffic(TrafficBackend):
         :param search: half width of the searched stretch of road (m)
         """
         acc_max, decel, time_gap, jam, _ = self._idm
-        brake = 2.0 * math.sqrt(acc_max * decel)
         v_grid = np.arange(max(float(v_wanted), 0.0), -1e-9, -0.5)  # (K,) wanted speed first
         for attempt in range(2):
             occ = self._lane_occupants(lane)
@@ -293,8 +260,8 @@ class IDMMobilTraffic(TrafficBackend):
             ls = np.concatenate((s_o - 0.5 * l_o, [np.inf]))  # leader rear bumpers
             lv = np.concatenate((v_o, [0.0]))
             v = v_grid[:, None]
-            req_f = jam + v * time_gap + v * np.maximum(v - lv[None, :], 0.0) / brake  # (K, gaps)
-            req_b = jam + fv * time_gap + fv * np.maximum(fv[None, :] - v, 0.0) / brake
+            req_f = idm_desired_gap(v, np.maximum(v - lv[None, :], 0.0), 0.0, acc_max, decel, time_gap, jam)  # (K, gaps)
+            req_b = idm_desired_gap(fv, np.maximum(fv[None, :] - v, 0.0), 0.0, acc_max, decel, time_gap, jam)
             lo = fs[None, :] + req_b + 0.5 * ego_length
             hi = ls[None, :] - req_f - 0.5 * ego_length
             lo_w, hi_w = np.maximum(lo, s_hint - search), np.minimum(hi, s_hint + search)
@@ -417,11 +384,8 @@ class IDMMobilTraffic(TrafficBackend):
         arithmetic, dominates at these sizes. ``v0`` overrides the desired speeds of ``me``.
         """
         s, v, length, v0_ext = ext
-        acc_max, decel, time_gap, jam, delta = self._idm
-        vm, vl = v[me], v[lead]
-        free = _idm_free(vm, v0_ext[me] if v0 is None else v0, acc_max, delta)
-        d_star = jam + 0.5 * (length[me] + length[lead]) + vm * time_gap + vm * (vm - vl) / (2.0 * math.sqrt(acc_max * decel))
-        return free - acc_max * (d_star / np.maximum(s[lead] - s[me], 1e-3)) ** 2
+        return idm_acceleration(v[me], v0_ext[me] if v0 is None else v0, s[lead] - s[me], v[lead],
+                                0.5 * (length[me] + length[lead]), *self._idm)
 
     # ------------------------------------------------------------------ step
     def step(self, ego: EgoPose, dt: float) -> TrafficState:
@@ -515,9 +479,8 @@ class IDMMobilTraffic(TrafficBackend):
         a_self_new = a[4 * k:6 * k]
         a_of_old = np.where(has_fo, a[6 * k:7 * k], 0.0)[rows]
         a_of_new = np.where(has_fo, a[7 * k:], 0.0)[rows]
-        valid &= ~(has_nf & (a_nf_new < -float(mob["max_braking_imposed"])))  # the ego (nf = n) is protected too
-        p = float(mob["politeness"])
-        gain = a_self_new - acc_old[cand2] + p * (a_nf_new - a_nf_old + a_of_new - a_of_old)
+        valid &= ~has_nf | mobil_safe(a_nf_new, float(mob["max_braking_imposed"]))  # the ego (nf = n) is protected too
+        gain = mobil_incentive(a_self_new, acc_old[cand2], a_nf_new, a_nf_old, a_of_new, a_of_old, float(mob["politeness"]))
         gain[:k] += float(mob["keep_right_bias"])
         ok = valid & (gain > float(mob["min_acc_gain"]))
         right, left = ok[:k], ok[k:] & (gain[k:] > np.where(ok[:k], gain[:k], -np.inf))
