@@ -3,9 +3,14 @@
 The task core (:class:`~edsac_envs.core.task.DrivingTask`: road, dynamic bicycle ego, sensors, observation, reward,
 failures) is fed by the vectorised numpy IDM + MOBIL backend (:class:`~edsac_envs.traffic.idm_mobil.IDMMobilTraffic`).
 highway-env's hooks are kept (``default_config``, ``_reset``, ``_rewards`` -> ``info["rewards"]``, ``_reward``,
-``_is_terminated``, ``_is_truncated``, ``_info``), but ``configure`` deep-merges and rejects unknown keys
-(``edsac_envs.config.merge_config``), and ``step``/``reset``/``render`` are our own: highway-env's per-vehicle object
-simulation and its viewer (which needs its ``RoadNetwork``) would undo the vectorised design.
+``_is_terminated``, ``_is_truncated``, ``_info``), but ``configure`` deep-merges and rejects unknown keys and ill-typed
+values (``edsac_envs.config.merge_config`` with the declared types of :meth:`EDSACHighwayEnv.config_types`), and
+``step``/``reset``/``render`` are our own: highway-env's per-vehicle object simulation and its viewer (which needs its
+``RoadNetwork``) would undo the vectorised design.
+
+Config: :meth:`EDSACHighwayEnv.shared_config` holds the keys both envs share (frequencies, road, the backend-agnostic
+``traffic`` keys, start, rendering, the task core's sections); each env adds its backend's sections
+(:meth:`EDSACHighwayEnv.backend_config`: here ``traffic.idm`` and ``traffic.mobil``; the SUMO env: ``sumo``).
 
 Usage::
 
@@ -41,13 +46,17 @@ import copy
 from typing import Any
 
 import numpy as np
-from edsac_envs.config import merge_config
+from edsac_envs.config import Nullable, extend_config, merge_config
 from edsac_envs.core.road import Road
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
-from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
+from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_backend_config
+from edsac_envs.traffic.placement import TrafficPlacer
+from edsac_envs.traffic.population import TRAFFIC_CONFIG_TYPES, shared_traffic_config
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
+
+__all__ = ["EDSACHighwayEnv"]
 
 
 class EDSACHighwayEnv(AbstractEnv):
@@ -73,8 +82,16 @@ class EDSACHighwayEnv(AbstractEnv):
     # ------------------------------------------------------------------ config
     @classmethod
     def default_config(cls) -> dict:
-        """Defaults (units in comments). Nested sections are deep-merged; unknown keys raise ``KeyError``."""
-        cfg = super().default_config()
+        """Defaults (units in comments): :meth:`shared_config` plus :meth:`backend_config`.
+
+        Nested sections are deep-merged; unknown keys raise ``KeyError``, ill-typed values ``ConfigTypeError``.
+        """
+        return extend_config(cls.shared_config(), cls.backend_config())
+
+    @classmethod
+    def shared_config(cls) -> dict:
+        """The keys every E-DSAC highway env has, whatever its traffic backend (units in comments)."""
+        cfg = AbstractEnv.default_config()
         for key in ("observation", "action", "other_vehicles_type", "neighbour_vehicles_connected_lanes"):
             cfg.pop(key, None)  # highway-env's factories are not used (custom spaces below)
         for key in ("manual_control", "real_time_rendering", "show_trajectories", "render_agent", "offscreen_rendering"):
@@ -94,7 +111,7 @@ class EDSACHighwayEnv(AbstractEnv):
                     "curvature_profile": None,  # [[length_m, curvature_1_per_m], ...] overrides generation
                     "seed": 0,  # road generation seed; None = a new road from the env RNG every reset
                 },
-                "traffic": default_traffic_config(),
+                "traffic": shared_traffic_config(),
                 "start_lane": None,  # None = random
                 "start_speed_kmh": None,  # None = uniform in the start lane's range
                 "screen_width": 900,  # px
@@ -107,9 +124,35 @@ class EDSACHighwayEnv(AbstractEnv):
         cfg.update(default_task_config())
         return cfg
 
+    @classmethod
+    def backend_config(cls) -> dict:
+        """The traffic backend's own keys, added to :meth:`shared_config`: the numpy backend's ``traffic.idm`` and
+        ``traffic.mobil`` sections (``edsac_envs.traffic.idm``)."""
+        return {"traffic": default_backend_config()}
+
+    @classmethod
+    def config_types(cls) -> dict:
+        """Declared types of the keys whose default is ``None`` (``edsac_envs.config.Nullable``), shared and backend's."""
+        shared = {
+            "road": {"curvature_profile": Nullable(list), "seed": Nullable(int)},
+            "traffic": dict(TRAFFIC_CONFIG_TYPES),
+            "start_lane": Nullable(int),
+            "start_speed_kmh": Nullable(float),
+        }
+        return extend_config(shared, cls.backend_config_types())
+
+    @classmethod
+    def backend_config_types(cls) -> dict:
+        """Declared types of the backend's nullable keys (none for the numpy backend)."""
+        return {}
+
     def configure(self, config: dict | None) -> None:
-        """Deep-merge ``config`` into the current config (``KeyError`` names any unknown key, nested ones too)."""
-        self.config = merge_config(self.config, config)
+        """Deep-merge ``config`` into the current config.
+
+        :param config: overrides; ``KeyError`` names any unknown key (nested ones too), ``ConfigTypeError`` any value
+            of the wrong type (``None``-default keys: their declared types, :meth:`config_types`)
+        """
+        self.config = merge_config(self.config, config, types=self.config_types())
 
     def define_spaces(self) -> None:
         """Observation space per ``observation_mode``; action ``Box([-pi/9, -4], [pi/9, 2])`` = [dxi, acc_x_exp]."""
@@ -120,6 +163,7 @@ class EDSACHighwayEnv(AbstractEnv):
 
     # ------------------------------------------------------------------ scene
     def _make_road(self) -> Road:
+        """The road of the ``road`` section: a given ``curvature_profile``, else generated from ``seed`` (or the env RNG)."""
         rc = self.config["road"]
         kwargs = {
             "n_lanes": int(rc["lanes_count"]),
@@ -179,6 +223,14 @@ class EDSACHighwayEnv(AbstractEnv):
         backend = IDMMobilTraffic(self.config["traffic"])
         return backend, backend.reset(road, ego, rng)
 
+    def _traffic_placer(self) -> TrafficPlacer:
+        """The initial traffic of a backend that inserts a given start (the SUMO env): the numpy backend's.
+
+        Its slot grid, warm-up and ego fit with this env's ``traffic`` section (``traffic.idm`` / ``traffic.mobil``
+        default where the env has none), so a seed starts both envs from the same vehicles and ego.
+        """
+        return IDMMobilTraffic(self.config["traffic"])
+
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Reset; ``options`` may hold ``"config"`` (merged first) and ``"start_lane"`` (this episode only)."""
         super(AbstractEnv, self).reset(seed=seed, options=options)
@@ -229,9 +281,11 @@ class EDSACHighwayEnv(AbstractEnv):
         return float(self._result.reward)
 
     def _is_terminated(self) -> bool:
+        """A failure (collision, off_road, lane_change_too_soon) ends the episode."""
         return self._result.failure is not None
 
     def _is_truncated(self) -> bool:
+        """``max_episode_steps`` reached, or the ego within ``traffic.window_ahead`` of the road's end."""
         end = self.edsac_road.length - float(self.config["traffic"]["window_ahead"])
         return self.steps >= int(self.config["max_episode_steps"]) or self.task.s >= end
 
@@ -263,6 +317,7 @@ class EDSACHighwayEnv(AbstractEnv):
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
+        """Close the renderer and the traffic backend."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -271,6 +326,7 @@ class EDSACHighwayEnv(AbstractEnv):
         super().close()
 
     def __deepcopy__(self, memo: dict) -> EDSACHighwayEnv:
+        """A copy of the env and its episode state (without the renderer and viewer)."""
         cls = self.__class__
         result = cls.__new__(cls)
         memo[id(self)] = result

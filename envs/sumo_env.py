@@ -9,8 +9,10 @@ handling (deep merge, unknown keys raise ``KeyError``) are the very same code. U
     env = gym.make("edsac/SumoHighway-v0", config={"traffic": {"vehicles_count": 30}, "sumo": {"lateral_resolution": 0.8}})
     obs, info = env.reset(seed=0, options={"start_lane": 0})
 
-Config: every key of ``edsac/Highway-v0`` with the same meaning, except the IDM/MOBIL parameters (``traffic.idm``,
-``traffic.mobil``), which do not exist here (SUMO drives its traffic with Krauss + SL2015), plus a ``sumo`` section:
+Config: the shared keys of ``edsac/Highway-v0`` (:meth:`EDSACHighwayEnv.shared_config`) with the same meaning; the
+numpy backend's IDM/MOBIL sections (``traffic.idm``, ``traffic.mobil``) do not exist here (SUMO drives its traffic
+with Krauss + SL2015; the initial traffic's warm-up uses the IDM/MOBIL defaults); this backend adds a ``sumo``
+section (:func:`default_sumo_config`, nullable keys typed by :data:`SUMO_CONFIG_TYPES`):
 
 * ``ego_driver``: ``"policy"`` (default; the action drives the bicycle ego, whose pose is pushed into SUMO each
   frame) or ``"sumo"`` (SUMO's own Krauss + SL2015 driver moves the ego, the paper's rule-based baseline; see
@@ -24,9 +26,10 @@ Config: every key of ``edsac/Highway-v0`` with the same meaning, except the IDM/
 * ``edge_length`` (m), ``recycle_every`` (steps), ``extra_args`` (extra SUMO options), ``sumo_home``,
   ``sumo_binary``, ``cache_dir`` (network cache, default ``~/.cache/edsac_envs/sumo``).
 
-Traffic: drawn at reset exactly as the numpy backend draws it (same RNG stream, so a seed gives the same initial
-vehicles, ego and road as ``edsac/Highway-v0``), then simulated by SUMO in the same window, recycled; SUMO's
-``--seed`` comes from the env's RNG, so a seed fixes the whole episode.
+Traffic: drawn at reset exactly as the numpy backend draws it (the env hands the SUMO backend the numpy backend as its
+placer, :meth:`EDSACHighwayEnv._traffic_placer`: same RNG stream, so a seed gives the same initial vehicles, ego and
+road as ``edsac/Highway-v0``), then simulated by SUMO in the same window, recycled; SUMO's ``--seed`` comes from the
+env's RNG, so a seed fixes the whole episode.
 
 libsumo runs **one simulation per process**: the first ``SumoHighwayEnv`` of a process takes it, every further one
 opened while it is held runs its own ``sumo`` subprocess through TraCI (``env.unwrapped.session.api`` says which),
@@ -47,10 +50,11 @@ and road departure are always decided by the task core; SUMO's own collision lis
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import numpy as np
-from edsac_envs.config import extend_config
+from edsac_envs.config import Nullable
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import wrap_angle
 from edsac_envs.core.task import DrivingTask
@@ -61,7 +65,7 @@ from edsac_envs.traffic.sumo import EgoReading, SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, EgoTypeSpec, NetworkSpec, SumoNetwork, build_network
 from edsac_envs.traffic.sumo_session import SumoSession, find_sumo
 
-__all__ = ["SumoHighwayEnv", "default_sumo_config"]
+__all__ = ["SUMO_CONFIG_TYPES", "SumoHighwayEnv", "default_sumo_config"]
 
 EGO_DRIVERS = ("policy", "sumo")
 
@@ -79,6 +83,16 @@ def default_sumo_config() -> dict[str, Any]:
         "sumo_binary": None,  # None = <sumo_home>/bin/sumo
         "cache_dir": None,  # None = $EDSAC_SUMO_CACHE or ~/.cache/edsac_envs/sumo
     }
+
+
+SUMO_CONFIG_TYPES: dict[str, Any] = {
+    "lateral_resolution": Nullable(float),
+    "context_radius": Nullable(float),
+    "sumo_home": Nullable(os.PathLike),
+    "sumo_binary": Nullable(os.PathLike),
+    "cache_dir": Nullable(os.PathLike),
+}
+"""Declared types of the nullable keys of :func:`default_sumo_config` (``edsac_envs.config.Nullable``)."""
 
 
 class _SumoDrivenTask(DrivingTask):
@@ -151,12 +165,15 @@ class SumoHighwayEnv(EDSACHighwayEnv):
 
     # ------------------------------------------------------------------ config
     @classmethod
-    def default_config(cls) -> dict:
-        """The highway env's defaults without the IDM/MOBIL parameters, plus the ``sumo`` section."""
-        cfg = super().default_config()
-        for key in ("idm", "mobil"):
-            cfg["traffic"].pop(key, None)  # SUMO's Krauss + SL2015 drive the traffic
-        return extend_config(cfg, {"sumo": default_sumo_config()})
+    def backend_config(cls) -> dict:
+        """This backend's keys, added to the shared config: the ``sumo`` section (SUMO's Krauss + SL2015 drive the
+        traffic, so there is no ``traffic.idm`` / ``traffic.mobil``)."""
+        return {"sumo": default_sumo_config()}
+
+    @classmethod
+    def backend_config_types(cls) -> dict:
+        """Declared types of the ``sumo`` section's nullable keys."""
+        return {"sumo": dict(SUMO_CONFIG_TYPES)}
 
     def set_ego_driver(self, driver: str) -> None:
         """Who drives the ego from the next reset on: ``"policy"`` (the action) or ``"sumo"`` (SUMO's driver model).
@@ -169,6 +186,7 @@ class SumoHighwayEnv(EDSACHighwayEnv):
 
     # ------------------------------------------------------------------ SUMO plumbing
     def _context_radius(self) -> float:
+        """Radius of the context subscription (m): ``sumo.context_radius``, else what covers the sensors' reach."""
         sc = self.config["sumo"]
         if sc["context_radius"] is not None:
             return float(sc["context_radius"])
@@ -198,7 +216,7 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         return SumoTraffic(self.session, self.network, dict(tc), step_length=1.0 / float(self.config["simulation_frequency"]),
                            context_radius=self._context_radius(), lateral_resolution=sc["lateral_resolution"],
                            max_speed_lat=road.lane_width / (0.5 * (lo + hi)), recycle_every=int(sc["recycle_every"]),
-                           extra_args=[str(a) for a in sc["extra_args"]])
+                           extra_args=[str(a) for a in sc["extra_args"]], placer=self._traffic_placer())
 
     def _reset(self) -> None:
         """The highway env's reset (road, task, ego, traffic draws) with the traffic inserted into SUMO."""
@@ -214,7 +232,12 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         return task_class(road, self.config)
 
     def _start_traffic(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> tuple[SumoTraffic, TrafficState]:
-        """Reuse the running simulation (reload), drawing the traffic with the numpy backend's code and seeds."""
+        """Reuse the running simulation (reload), inserting the traffic the numpy backend's placer draws.
+
+        :param road: the episode's road
+        :param ego: the ego's requested initial pose
+        :param rng: the env's generator
+        """
         if self._sumo_backend is None or self._net_road is not road:
             self._sumo_backend = self._build_backend(road)
             self._net_road = road

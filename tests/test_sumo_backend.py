@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from edsac_envs.core.road import Road
 from edsac_envs.core.traffic_interface import EgoPose
-from edsac_envs.traffic.idm_mobil import TYPE_LENGTH
+from edsac_envs.traffic.population import TYPE_LENGTH
 from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, NetworkSpec, build_network
 from edsac_envs.traffic.sumo_session import SumoNotFoundError, SumoSession, find_sumo

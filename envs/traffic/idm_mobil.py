@@ -20,38 +20,37 @@ positive to the left) as flat numpy arrays; one step costs O(n log n) (a single 
   over a duration drawn from ``lane_change_duration`` (s), so D_lat and side gaps are continuous. Heading = road
   heading + atan(d_dot / v).
 * **Window and recycling**: ``vehicles_count`` vehicles (or ``vehicles_density`` veh/km/lane) are placed in
-  [s_ego - window_behind, s_ego + window_ahead]; a vehicle that falls behind the window is moved to its front end, one
-  that runs ahead of it to its back end (new id, new type, size and preferred speed), when the landing spot has at
-  least ``spawn_gap`` m of free space to both neighbours in a random allowed lane; otherwise it retries next step.
+  [s_ego - window_behind, s_ego + window_ahead] (the shared initial draw,
+  :func:`~edsac_envs.traffic.population.draw_initial_vehicles`); a vehicle that falls behind the window is moved to
+  its front end, one that runs ahead of it to its back end (new id, new type, size and preferred speed), when the
+  landing spot has at least ``spawn_gap`` m of free space to both neighbours in a random allowed lane; otherwise it
+  retries next step.
+
+Config: the ``traffic`` section is the backend-agnostic keys of
+:func:`~edsac_envs.traffic.population.shared_traffic_config` plus this backend's ``idm`` and ``mobil`` sections
+(:func:`default_backend_config`); :func:`default_traffic_config` is the whole section.
+
+The backend is also a :class:`~edsac_envs.traffic.placement.TrafficPlacer` (:meth:`IDMMobilTraffic.place`): the
+gymnasium envs give it to the SUMO backend, which inserts the warmed-up traffic it returns.
 
 All randomness comes from the generator given to :meth:`IDMMobilTraffic.reset`.
 """
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from edsac_envs.config import extend_config
 from edsac_envs.core.road import Road
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
-from edsac_envs.traffic.population import TRUCK, TYPE_LENGTH, TYPE_MAX_SPEED, TYPE_WIDTH, VEHICLE_TYPES, Population
 
-from .idm import (
-    IDMParameters,
-    default_idm_config,
-    default_mobil_config,
-    idm_acceleration,
-    idm_desired_gap,
-    mobil_incentive,
-    mobil_safe,
-)
+from .idm import IDMParameters, default_idm_config, default_mobil_config, idm_acceleration, mobil_incentive, mobil_safe
+from .placement import Placement, fit_ego
+from .population import TRUCK, Population, draw_initial_vehicles, shared_traffic_config, vehicle_count
 
-__all__ = [
-    "TRUCK", "TYPE_LENGTH", "TYPE_MAX_SPEED", "TYPE_WIDTH", "VEHICLE_TYPES", "IDMMobilTraffic", "default_traffic_config",
-    "idm_acceleration",
-]
+__all__ = ["IDMMobilTraffic", "default_backend_config", "default_traffic_config", "idm_acceleration"]
 
 WARMUP_DT = 0.1
 """Step of the traffic warm-up before an episode (s)."""
@@ -61,23 +60,14 @@ _NOBODY = (np.inf, 0.0, 0.0, 1.0)
 is infinite and the interaction term exactly 0, so lookups need no masking."""
 
 
+def default_backend_config() -> dict[str, Any]:
+    """The keys this backend adds to the ``traffic`` section: ``idm`` and ``mobil`` (units in their comments)."""
+    return {"idm": default_idm_config(), "mobil": default_mobil_config()}
+
+
 def default_traffic_config() -> dict[str, Any]:
-    """The ``traffic`` config section (units in comments)."""
-    return {
-        "vehicles_count": None,  # vehicles in the window; when set, overrides vehicles_density
-        "vehicles_density": 10.0,  # veh/km/lane (used when vehicles_count is None)
-        "window_behind": 250.0,  # m
-        "window_ahead": 450.0,  # m
-        "vehicle_mix": {"car_small": 0.3, "car_medium": 0.35, "car_large": 0.1, "truck": 0.15, "motorcycle": 0.1},
-        "truck_lanes": [0, 1],
-        "spawn_gap": 20.0,  # m of free space (bumper to bumper) required at spawn
-        "speed_factor_mean": 1.0,  # preferred speed = lane upper limit x N(mean, std), clipped to the lane's range
-        "speed_factor_std": 0.1,
-        "warmup_time": 20.0,  # s of traffic simulated before the episode starts (no start-up transient)
-        "lane_change_duration": [3.0, 5.0],  # s, uniform
-        "idm": default_idm_config(),
-        "mobil": default_mobil_config(),
-    }
+    """The whole ``traffic`` section of this backend: the shared keys plus :func:`default_backend_config`."""
+    return extend_config(shared_traffic_config(), default_backend_config())
 
 
 class IDMMobilTraffic(TrafficBackend):
@@ -110,19 +100,11 @@ class IDMMobilTraffic(TrafficBackend):
         self._window = (float(self.config["window_behind"]), float(self.config["window_ahead"]))
 
     def vehicle_count(self, road: Road) -> int:
-        """Number of simulated vehicles for ``road`` (from the count or the density)."""
-        cfg = self.config
-        count, density = cfg["vehicles_count"], cfg["vehicles_density"]
-        if count is not None:
-            if isinstance(count, bool) or not isinstance(count, numbers.Integral):
-                raise ValueError(f"traffic.vehicles_count must be an int or None, got {count!r}")
-            return int(count)
-        if density is not None and (isinstance(density, bool) or not isinstance(density, numbers.Real)):
-            raise ValueError(f"traffic.vehicles_density must be a number (veh/km/lane) or None, got {density!r}")
-        if density is None:
-            raise ValueError("traffic.vehicles_count and traffic.vehicles_density are both None: set one of them")
-        window_km = (float(cfg["window_behind"]) + float(cfg["window_ahead"])) / 1000.0
-        return round(float(cfg["vehicles_density"]) * window_km * road.n_lanes)
+        """Number of simulated vehicles for ``road`` (see :func:`~edsac_envs.traffic.population.vehicle_count`).
+
+        :param road: the road (its lane count)
+        """
+        return vehicle_count(self.config, road.n_lanes)
 
     def _allowed(self, kind: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
         """(n, n_lanes) bool: lanes each vehicle may use (truck lanes; preferred speed >= the lane's lower limit)."""
@@ -132,12 +114,19 @@ class IDMMobilTraffic(TrafficBackend):
         return ok & np.where((kind == TRUCK)[:, None], self._truck_ok[None, :], True)
 
     def _draw(self, kind: np.ndarray, lane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Length, width and preferred speed (m, m, m/s) of new vehicles (see :class:`Population`)."""
+        """Length, width and preferred speed (m, m, m/s) of new vehicles (see :class:`Population`).
+
+        :param kind: type indices (k,)
+        :param lane: lane indices (k,)
+        """
         assert self.rng is not None and self.road is not None
         return self.population.draw(self.rng, kind, lane, self.road.speed_lower, self.road.speed_upper)
 
     def _draw_kind(self, k: int) -> np.ndarray:
-        """Vehicle types of ``k`` new vehicles, drawn from ``vehicle_mix``."""
+        """Vehicle types of ``k`` new vehicles, drawn from ``vehicle_mix``.
+
+        :param k: number of vehicles
+        """
         assert self.rng is not None
         return self.population.draw_kind(self.rng, k)
 
@@ -145,7 +134,9 @@ class IDMMobilTraffic(TrafficBackend):
         """Start an episode: populate the window, warm the traffic up, fit the ego into its lane.
 
         1. ``vehicles_count`` vehicles (or ``vehicles_density`` veh/km/lane) on a jittered slot grid in
-           ``[s_ego - window_behind, s_ego + window_ahead]``, each no faster than its gap allows (``(gap - s0) / T``);
+           ``[s_ego - window_behind, s_ego + window_ahead]``
+           (:func:`~edsac_envs.traffic.population.draw_initial_vehicles`), each no faster than its gap allows
+           (``(gap - s0) / T``);
         2. ``warmup_time`` s of IDM + MOBIL in steps of :data:`WARMUP_DT` around a *ghost* ego that occupies no lane
            and moves with the traffic's mean speed, so the episode starts from settled traffic, not from the grid;
         3. the ego is fitted into its lane next to the ghost's final position with the traffic's safe-gap rule
@@ -158,34 +149,8 @@ class IDMMobilTraffic(TrafficBackend):
         self.road, self.rng = road, rng
         cfg = self.config
         self._set_road(road)
-        n = self.vehicle_count(road)
-        if n < 0:
-            raise ValueError(f"traffic.vehicles_count must be >= 0, got {n}")
-        behind, ahead = float(cfg["window_behind"]), float(cfg["window_ahead"])
-        spacing = float(cfg["spawn_gap"]) + 6.0
-        n_slots = max(int((behind + ahead) // spacing), 1)
-        slot_s = ego.s - behind + (np.arange(n_slots) + 0.5) * spacing
-        lanes = np.repeat(np.arange(road.n_lanes), n_slots)
-        s_all = np.tile(slot_s, road.n_lanes)
-        free = np.flatnonzero((s_all > 0.0) & (s_all < road.length))
-        kind = self._draw_kind(n)
-        order = rng.permutation(free)
-        truck_lanes = np.isin(lanes[order], np.asarray(cfg["truck_lanes"], dtype=np.int64))
-        n_truck = int((kind == TRUCK).sum())
-        truck_slots = order[truck_lanes][:n_truck]
-        other_slots = np.setdiff1d(order, truck_slots, assume_unique=True)
-        other_slots = order[np.isin(order, other_slots)][: n - truck_slots.shape[0]]
-        if truck_slots.shape[0] < n_truck or other_slots.shape[0] < n - n_truck:
-            raise ValueError(
-                f"traffic.vehicles_count = {n} does not fit in the window ({free.shape[0]} free slots of {spacing:.0f} m): "
-                "lower it or enlarge traffic.window_behind / window_ahead"
-            )
-        slots = np.empty(n, dtype=np.int64)
-        slots[kind == TRUCK] = truck_slots
-        slots[kind != TRUCK] = other_slots
-        lane = lanes[slots]
-        s = s_all[slots] + (rng.random(n) - 0.5) * (spacing - float(cfg["spawn_gap"]))
-        length, width, v_pref = self._draw(kind, lane)
+        s, lane, kind, length, width, v_pref = draw_initial_vehicles(self.population, cfg, road, ego.s, rng)
+        n = int(s.shape[0])
         self.s, self.d, self.lane = s, road.lane_center(lane).astype(np.float64), lane.astype(np.int64)
         self.length, self.width, self.kind, self.v_pref = length, width, kind, v_pref
         self.speed = np.minimum(v_pref, road.speed_upper[lane])
@@ -234,12 +199,8 @@ class IDMMobilTraffic(TrafficBackend):
                 search: float = 100.0) -> tuple[float, float]:
         """A safe start ``(s, speed)`` (m, m/s) for an ego of ``ego_length`` m in ``lane`` near ``s_hint``.
 
-        The traffic's safe-gap rule (IDM's desired gap ``d*(v, dv) = s0 + v T + v max(dv, 0) / (2 sqrt(a b))``, so
-        neither the ego nor its new follower starts in IDM's braking regime): the ego's bumper gap to its leader is at
-        least ``d*(v, v - v_leader)`` and the follower's gap to the ego at least ``d*(v_f, v_f - v)``. Among the gaps of
-        the lane within ``search`` m of ``s_hint``, the start maximises ``v - |s - s_hint| / 20 m`` with ``v`` at most
-        ``v_wanted`` (in 0.5 m/s steps), keeping up to 10 m of margin on both sides. If no gap fits (a jammed lane),
-        the lane's vehicles within 60 m of ``s_hint`` are removed and the fit is repeated.
+        The traffic's safe-gap rule, :func:`~edsac_envs.traffic.placement.fit_ego`, among the vehicles centred in
+        ``lane`` or changing into or out of it; the vehicles it clears from a jammed lane are removed.
 
         :param lane: the ego's lane (0 = rightmost)
         :param s_hint: preferred centre arc length (m)
@@ -247,38 +208,32 @@ class IDMMobilTraffic(TrafficBackend):
         :param ego_length: the ego's body length (m)
         :param search: half width of the searched stretch of road (m)
         """
-        acc_max, decel, time_gap, jam, _ = self._idm
-        v_grid = np.arange(max(float(v_wanted), 0.0), -1e-9, -0.5)  # (K,) wanted speed first
-        for attempt in range(2):
-            occ = self._lane_occupants(lane)
-            occ = occ[np.abs(self.s[occ] - s_hint) < search + 200.0]
-            occ = occ[np.argsort(self.s[occ])]
-            s_o, v_o, l_o = self.s[occ], self.speed[occ], self.length[occ]
-            # Gap j lies between vehicle j - 1 (follower) and vehicle j (leader); the ends are open.
-            fs = np.concatenate(([-np.inf], s_o + 0.5 * l_o))  # follower front bumpers
-            fv = np.concatenate(([0.0], v_o))
-            ls = np.concatenate((s_o - 0.5 * l_o, [np.inf]))  # leader rear bumpers
-            lv = np.concatenate((v_o, [0.0]))
-            v = v_grid[:, None]
-            req_f = idm_desired_gap(v, np.maximum(v - lv[None, :], 0.0), 0.0, acc_max, decel, time_gap, jam)  # (K, gaps)
-            req_b = idm_desired_gap(fv, np.maximum(fv[None, :] - v, 0.0), 0.0, acc_max, decel, time_gap, jam)
-            lo = fs[None, :] + req_b + 0.5 * ego_length
-            hi = ls[None, :] - req_f - 0.5 * ego_length
-            lo_w, hi_w = np.maximum(lo, s_hint - search), np.minimum(hi, s_hint + search)
-            ok = hi_w >= lo_w
-            if ok.any():
-                margin = np.minimum(10.0, 0.5 * (hi_w - lo_w))
-                with np.errstate(invalid="ignore"):
-                    pos = np.clip(s_hint, lo_w + margin, hi_w - margin)
-                score = np.where(ok, v - np.abs(pos - s_hint) / 20.0, -np.inf)
-                k, j = np.unravel_index(int(np.argmax(score)), score.shape)
-                return float(pos[k, j]), float(v_grid[k])
-            if attempt == 0:
-                self._remove(occ[np.abs(s_o - s_hint) < 60.0])
-        return float(s_hint), 0.0
+        occ = self._lane_occupants(lane)
+        s, v, cleared = fit_ego(self.s[occ], self.speed[occ], self.length[occ], s_hint, v_wanted, ego_length, self._idm,
+                                search)
+        self._remove(occ[cleared])
+        return s, v
+
+    def placement(self) -> Placement:
+        """The current vehicles and the ego's fitted start as a :class:`~edsac_envs.traffic.placement.Placement` (copies)."""
+        return Placement(self.s.copy(), self.lane.copy(), self.kind.copy(), self.length.copy(), self.width.copy(),
+                         self.v_pref.copy(), self.ego_start)
+
+    def place(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> Placement:
+        """:meth:`reset` (slot grid, warm-up, ego fit), then the resulting :meth:`placement` (the TrafficPlacer protocol).
+
+        :param road: the episode's road
+        :param ego: the requested ego pose
+        :param rng: the episode's generator
+        """
+        self.reset(road, ego, rng)
+        return self.placement()
 
     def _remove(self, idx: np.ndarray) -> None:
-        """Delete vehicles ``idx`` from the simulation (arrays compacted)."""
+        """Delete vehicles ``idx`` from the simulation (arrays compacted).
+
+        :param idx: vehicle indices
+        """
         if idx.size == 0:
             return
         keep = np.ones(self.n, dtype=bool)

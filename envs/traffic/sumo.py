@@ -1,10 +1,12 @@
 """SUMO through libsumo as a :class:`~edsac_envs.core.traffic_interface.TrafficBackend` (SUMO facts: docs/library_facts.md).
 
 Per episode (``reset``): the running simulation is reloaded (``libsumo.load`` with ``--seed`` drawn from the env's RNG,
-no new process). The vehicles are drawn exactly as the numpy backend draws them (``IDMMobilTraffic.reset`` with the
-same ``traffic`` config and the env's RNG: slot grid in ``[s_ego - window_behind, s_ego + window_ahead]``, type mix,
-per-vehicle length/width, preferred speed within the lane's range) and inserted front-most first with
-``departSpeed="max"`` (so all enter in the first step). Each vehicle's preferred speed becomes its SUMO ``maxSpeed``
+no new process). The vehicles and the ego's start come from a :class:`~edsac_envs.traffic.placement.Placement` made by
+the backend's placer (a :class:`~edsac_envs.traffic.placement.TrafficPlacer` given at construction, drawing from the
+env's RNG: the gymnasium env gives the numpy backend's draw, warm-up and ego fit, so a seed starts both envs from the
+same traffic; without one, :class:`~edsac_envs.traffic.placement.GridPlacer`: the same slot grid and ego fit, no
+warm-up), or from a placement passed to ``reset``; they are inserted front-most first with ``departSpeed="max"`` (so
+all enter in the first step). Each vehicle's preferred speed becomes its SUMO ``maxSpeed``
 with speedFactor 1, so its desired speed on a lane is ``min(v_pref, lane limit)`` as in the IDM backend; lanes whose
 minimum it cannot reach are closed to it through its vehicle class (sumo#15055, see ``sumo_network``).
 
@@ -41,10 +43,11 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.core.frenet import ArcProjector
+from edsac_envs.core.road import Road
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 
-from .idm_mobil import IDMMobilTraffic
-from .population import VEHICLE_TYPES
+from .placement import GridPlacer, Placement, TrafficPlacer
+from .population import TRUCK, VEHICLE_TYPES, Population, shared_traffic_config
 from .sumo_network import SLOW_CLASSES, SumoNetwork
 from .sumo_session import SumoSession
 
@@ -54,7 +57,6 @@ __all__ = ["EgoReading", "SumoSimulationError", "SumoTraffic"]
 _CMD_GET_VEHICLE_VARIABLE = 0xA4
 _VAR_SPEED, _VAR_POSITION, _VAR_ANGLE, _VAR_SPEED_LAT, _VAR_ACCELERATION, _VAR_TYPE = 0x40, 0x42, 0x43, 0x32, 0x72, 0x4F
 EGO_ID = "ego"
-_TRUCK = VEHICLE_TYPES.index("truck")
 
 
 class SumoSimulationError(RuntimeError):
@@ -91,8 +93,9 @@ class SumoTraffic(TrafficBackend):
 
     :param session: the SUMO session (libsumo, or TraCI for further simulations of the process)
     :param network: the built network, types (``VEHICLE_TYPES`` order) and routes
-    :param traffic_config: the env's ``traffic`` section (``vehicles_count`` / ``vehicles_density``, ``window_behind``,
-        ``window_ahead``, ``vehicle_mix``, ``truck_lanes``, ``warmup_time``, ...), as for the numpy backend
+    :param traffic_config: the env's ``traffic`` section (the keys of
+        :func:`~edsac_envs.traffic.population.shared_traffic_config`; missing ones take its defaults): ``window_behind``,
+        ``window_ahead``, ``spawn_gap`` (m), ``vehicle_mix``, ``truck_lanes``, speed factors for the recycled vehicles
     :param step_length: SUMO step (s); must equal the env's dt
     :param context_radius: radius of the context subscription around the ego's front bumper (m); cover the sensors
     :param lateral_resolution: SL2015 sublane width (m); ``None`` = no sublane model (instantaneous lane changes)
@@ -100,6 +103,8 @@ class SumoTraffic(TrafficBackend):
     :param recycle_every: steps between window checks
     :param ego_mode: ``"external"`` (bicycle ego pushed into SUMO) or ``"sumo"`` (SUMO drives the ego)
     :param extra_args: additional SUMO command-line options
+    :param placer: makes each episode's initial traffic and ego start; ``None`` = a
+        :class:`~edsac_envs.traffic.placement.GridPlacer` on ``traffic_config``
     """
 
     VEHICLE_TYPES: tuple[str, ...] = VEHICLE_TYPES
@@ -116,6 +121,7 @@ class SumoTraffic(TrafficBackend):
         recycle_every: int = 5,
         ego_mode: str = "external",
         extra_args: Sequence[str] = (),
+        placer: TrafficPlacer | None = None,
     ) -> None:
         if ego_mode not in ("external", "sumo"):
             raise ValueError(f"ego_mode must be 'external' or 'sumo', got {ego_mode!r}")
@@ -123,8 +129,9 @@ class SumoTraffic(TrafficBackend):
             raise ValueError(f"the network's vehicle types {network.type_ids} must be {VEHICLE_TYPES} (in that order)")
         self.session = session
         self.net = network
-        self.placer = IDMMobilTraffic(traffic_config)  # draws the initial traffic exactly as the numpy backend
-        self.config = self.placer.config
+        self.config: dict[str, Any] = {**shared_traffic_config(), **dict(traffic_config or {})}
+        self.population = Population(self.config)  # the draws of recycled vehicles, as the numpy backend's
+        self.placer: TrafficPlacer = GridPlacer(self.config) if placer is None else placer
         self.window_behind = float(self.config["window_behind"])
         self.window_ahead = float(self.config["window_ahead"])
         self.step_length = float(step_length)
@@ -144,7 +151,7 @@ class SumoTraffic(TrafficBackend):
         self.max_speed_lat = float(max_speed_lat)
         self._base_args = args + list(extra_args)
         self._needs_restart = False
-        self._road: Any = None
+        self._road: Road | None = None
         self._rng: np.random.Generator | None = None
         self._steps = 0
         self._next_id = 0
@@ -162,9 +169,19 @@ class SumoTraffic(TrafficBackend):
         self.ego_length = 4.8
         self.last_seed = -1
         self.ego_start: tuple[float, float] | None = None
-        """``(s, speed)`` (m, m/s) of the ego's fitted start in the last reset (see ``IDMMobilTraffic.fit_ego``)."""
+        """``(s, speed)`` (m, m/s) of the ego's fitted start in the last reset (see ``placement.fit_ego``)."""
 
     # ------------------------------------------------------------------ lifecycle
+    @property
+    def road(self) -> Road:
+        """The road of the current episode (set by :meth:`reset`).
+
+        :raises RuntimeError: before the first reset
+        """
+        if self._road is None:
+            raise RuntimeError("SumoTraffic has no road before reset()")
+        return self._road
+
     def sumo_args(self, seed: int) -> list[str]:
         """The SUMO options of an episode with SUMO random seed ``seed`` (without the binary)."""
         return [*self._base_args, "--seed", str(int(seed))]
@@ -177,7 +194,7 @@ class SumoTraffic(TrafficBackend):
         """End the simulation (idempotent)."""
         self.session.close()
 
-    def reset(self, road: Any, ego: EgoPose, rng: np.random.Generator, placed: IDMMobilTraffic | None = None,
+    def reset(self, road: Road, ego: EgoPose, rng: np.random.Generator, placement: Placement | None = None,
               ) -> TrafficState:
         """Reload SUMO with a seed from ``rng``, insert traffic around ``ego`` and return it after one SUMO step.
 
@@ -187,17 +204,14 @@ class SumoTraffic(TrafficBackend):
         :param road: the task core's :class:`~edsac_envs.core.road.Road`
         :param ego: the ego's initial pose
         :param rng: the env's generator (every draw of the episode comes from it or from SUMO's ``--seed``)
-        :param placed: an already reset numpy backend whose vehicles to insert (the env passes the one its parent
-            class drew, so both envs start from the same traffic); ``None`` = draw here with the same code
+        :param placement: the vehicles to insert and the ego's start; ``None`` = the placer's, drawn from ``rng``
         :raises SumoSimulationError: if SUMO fails
         """
         self._road, self._rng = road, rng
         if self._proj is None or self._proj.road is not road:
             self._proj = ArcProjector(road)
         self.ego_length = float(ego.length)
-        if placed is None:
-            self.placer.reset(road, ego, rng)  # the same draws, warm-up and ego fit as the numpy backend
-            placed = self.placer
+        placed = self.placer.place(road, ego, rng) if placement is None else placement
         self.ego_start = placed.ego_start
         if self.ego_start is not None:  # insert the ego where the placer fitted it in (the env places it there too)
             s_e, v_e = self.ego_start
@@ -218,7 +232,7 @@ class SumoTraffic(TrafficBackend):
             self._lc_locked = False
             self._owed_front = self._owed_back = 0
             p = placed
-            self.n_vehicles = int(p.n)
+            self.n_vehicles = p.n
             self.insert(p.s, p.lane, p.kind, p.length, p.width, p.v_pref)
             self._add_ego(ego)
             lib.simulationStep()
@@ -264,7 +278,7 @@ class SumoTraffic(TrafficBackend):
 
     def _add_ego(self, ego: EgoPose) -> None:
         lib = self.session.libsumo
-        lane = int(self._road.lane_index(ego.d))
+        lane = int(self.road.lane_index(ego.d))
         k, pos = self.net.locate(np.array([ego.s + 0.5 * ego.length]), np.array([lane]))
         lib.vehicle.add(EGO_ID, self.net.route_id(int(k[0])), typeID="ego", departLane=str(lane),
                         departPos=f"{float(pos[0]):.3f}", departSpeed=f"{max(ego.speed, 0.0):.3f}")
@@ -304,7 +318,7 @@ class SumoTraffic(TrafficBackend):
         if self.ego_mode == "external":
             return float(ego.s)
         r = self.ego_reading()
-        s, _ = self._road.to_frenet(r.x, r.y)
+        s, _ = self.road.to_frenet(r.x, r.y)
         return float(s)
 
     # ------------------------------------------------------------------ traffic
@@ -314,11 +328,11 @@ class SumoTraffic(TrafficBackend):
         Allowed lanes are a prefix ``0..k`` (lower limits grow to the left); ``k = -1`` cannot happen for vehicles drawn
         within a lane's range.
         """
-        road = self._road
+        road = self.road
         ok = v_pref[:, None] >= road.speed_lower[None, :] - 1e-9  # (n, n_lanes)
         first_bad = np.where(ok.all(axis=1), road.n_lanes, np.argmin(ok, axis=1))
         top = np.maximum(first_bad - 1, 0)
-        return np.where(kind == _TRUCK, np.minimum(top, self._truck_top()), top)
+        return np.where(kind == TRUCK, np.minimum(top, self._truck_top()), top)
 
     def _truck_top(self) -> int:
         return int(max(int(v) for v in self.config["truck_lanes"]))
@@ -328,11 +342,11 @@ class SumoTraffic(TrafficBackend):
 
         :return: lane, kind, length (m), width (m), preferred speed (m/s)
         """
-        rng, road = self._rng, self._road
+        rng, road = self._rng, self.road
         assert rng is not None
-        pop = self.placer.population
+        pop = self.population
         kind = pop.draw_kind(rng, k)
-        top = np.where(kind == _TRUCK, self._truck_top(), road.n_lanes - 1)
+        top = np.where(kind == TRUCK, self._truck_top(), road.n_lanes - 1)
         lane = np.minimum(np.floor(rng.random(k) * (top + 1)).astype(np.int64), top)
         length, width, v_pref = pop.draw(rng, kind, lane, road.speed_lower, road.speed_upper)
         return lane, kind, length, width, v_pref
@@ -352,7 +366,7 @@ class SumoTraffic(TrafficBackend):
         :param v_pref: preferred speeds (m/s)
         """
         lib = self.session.libsumo
-        road = self._road
+        road = self.road
         s, lane, kind = np.asarray(s, float), np.asarray(lane, np.int64), np.asarray(kind, np.int64)
         length, width, v_pref = np.asarray(length, float), np.asarray(width, float), np.asarray(v_pref, float)
         front = s + 0.5 * length
@@ -372,7 +386,7 @@ class SumoTraffic(TrafficBackend):
             self._width_of = np.concatenate([self._width_of, np.zeros(grow + 64)])
             self._s_of = np.concatenate([self._s_of, np.zeros(grow + 64)])
         self._kind_of[ids], self._length_of[ids], self._width_of[ids], self._s_of[ids] = kind, length, width, s
-        full_top = np.where(kind == _TRUCK, self._truck_top(), road.n_lanes - 1)
+        full_top = np.where(kind == TRUCK, self._truck_top(), road.n_lanes - 1)
         veh = lib.vehicle
         for i in range(n):  # insertion only (reset and recycling), never in the per-step observation path
             vid = str(int(ids[i]))
@@ -395,7 +409,7 @@ class SumoTraffic(TrafficBackend):
         those without a free spot, and vehicles SUMO could not insert, are retried at the next pass.
         """
         lib = self.session.libsumo
-        road = self._road
+        road = self.road
         rng = self._rng
         assert rng is not None
         subs = lib.vehicle.getAllSubscriptionResults()
