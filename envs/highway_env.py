@@ -47,9 +47,11 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.config import Nullable, extend_config, merge_config
+from edsac_envs.core.observation import observation_space
 from edsac_envs.core.road import Road
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
+from edsac_envs.rendering import Renderer
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_backend_config
 from edsac_envs.traffic.placement import TrafficPlacer
 from edsac_envs.traffic.population import TRAFFIC_CONFIG_TYPES, shared_traffic_config
@@ -75,7 +77,7 @@ class EDSACHighwayEnv(AbstractEnv):
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
         self._road_key: str | None = None
-        self._renderer: Any = None
+        self._renderer: Renderer | None = None
         self.task = None  # type: ignore[assignment]
         super().__init__(config=config, render_mode=render_mode)
 
@@ -156,8 +158,6 @@ class EDSACHighwayEnv(AbstractEnv):
 
     def define_spaces(self) -> None:
         """Observation space per ``observation_mode``; action ``Box([-pi/9, -4], [pi/9, 2])`` = [dxi, acc_x_exp]."""
-        from edsac_envs.core.observation import observation_space
-
         self.observation_space = observation_space(self.config["observation_mode"], int(self.config["max_observed_vehicles"]))
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
 
@@ -310,8 +310,6 @@ class EDSACHighwayEnv(AbstractEnv):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from edsac_envs.rendering import Renderer
-
             self._renderer = Renderer(self.config, human=self.render_mode == "human")
         frame = self._renderer.draw(self.task)
         return frame if self.render_mode == "rgb_array" else None

@@ -25,6 +25,7 @@ class Renderer:
 
     def __init__(self, config: dict, human: bool = False) -> None:
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+        # Function level: only rendering needs pygame, and its support banner is silenced by the variable set first.
         import pygame
 
         self.pg = pygame

@@ -29,6 +29,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib.metadata import version
 
 import numpy as np
 
@@ -86,7 +87,7 @@ DEFAULT_VEHICLE_TYPES: tuple[VehicleTypeSpec, ...] = (
     VehicleTypeSpec("truck", "truck", 13.0, 2.48, 25.0, 1.0, 4.0, 7.0, 0.4, 1.5, 3.0),
     VehicleTypeSpec("motorcycle", "motorcycle", 2.15, 0.8, 55.0, 4.0, 7.0, 10.0, 0.5, 0.9),
 )
-"""The traffic mix in ``edsac_envs.traffic.idm_mobil.VEHICLE_TYPES`` order (ids equal), Krauss/SL2015 behaviour as in
+"""The traffic mix in ``edsac_envs.traffic.population.VEHICLE_TYPES`` order (ids equal), Krauss/SL2015 behaviour as in
 docs/library_facts.md (SUMO vehicle types). Sizes here are the means of the numpy backend's ranges; the SUMO backend sets
 each vehicle's own length, width and top speed (its preferred speed) at insertion."""
 
@@ -339,9 +340,8 @@ def build_network(
 
 
 def _sumo_version() -> str:
+    """The installed eclipse-sumo wheel's version (part of the network cache key), ``"unknown"`` without the wheel."""
     try:
-        from importlib.metadata import version
-
         return version("eclipse-sumo")
     except Exception:  # pragma: no cover - not a wheel install
         return "unknown"

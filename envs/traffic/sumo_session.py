@@ -94,6 +94,7 @@ def find_sumo(sumo_home: str | None = None, sumo_binary: str | None = None) -> S
         tried.append(f"config sumo_home={sumo_home!r}")
     else:
         try:
+            # Optional here (SUMO may come from $SUMO_HOME instead), so imported only where the wheel is looked for.
             import sumo as _sumo_wheel  # the eclipse-sumo wheel
 
             if hasattr(_sumo_wheel, "SUMO_HOME"):
@@ -131,6 +132,7 @@ def import_libsumo() -> ModuleType:
     """
     try:
         with contextlib.redirect_stdout(io.StringIO()):
+            # Function level: heavy, prints a banner at import, and only the SUMO env needs it (not the numpy env).
             import libsumo
     except ImportError as exc:  # pragma: no cover - depends on the installation
         raise SumoNotFoundError("libsumo is not installed (`pip install libsumo`); edsac/SumoHighway-v0 needs it.") from exc
@@ -143,6 +145,7 @@ def import_traci() -> ModuleType:
     :raises SumoInstanceError: if traci is not installed (a process can then run only libsumo's one simulation)
     """
     try:
+        # Function level: only needed for a process's second and further SUMO simulations.
         import traci
     except ImportError as exc:  # pragma: no cover - depends on the installation
         raise SumoInstanceError(
