@@ -29,6 +29,7 @@ import gymnasium as gym
 import numpy as np
 from edsac_envs.core import VEHICLE_SCALE
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_edsac import DSAC, EDSAC
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
@@ -39,6 +40,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     competence,
     evaluate_fixed_seeds,
 )
+from sb3_edsac.harness.registry import algo_class
 
 ENV_ID = "edsac/Highway-v0"
 
@@ -57,6 +59,25 @@ def learning_rates(lr: str) -> dict[str, Any]:
                          float(lr))
 
 
+PRESETS: tuple[str, ...] = ("esac", "etd3", "eddpg")
+"""The paper appendix's encoding versions of SB3's algorithms (one learning rate for every optimizer)."""
+TD3_NOISE_STD = 0.1
+"""E-TD3 / E-DDPG exploration: Gaussian, std in units of the action half-range (the zoo configs' ``noise_std``)."""
+
+
+def make_preset(args: argparse.Namespace, env: gym.Env, common: dict[str, Any]) -> Any:
+    """E-SAC / E-TD3 / E-DDPG with the run's settings; DSAC-only ones (``variant``, ``n_steps`` > 1 on Dict) refused."""
+    if args.lr == "table2":
+        raise SystemExit(f"--lr table2: {args.algo} has one learning rate (SB3); give a constant")
+    if args.n_steps != 1:
+        raise SystemExit(f"--n-steps {args.n_steps}: SB3's {args.algo.upper()[1:]} has no n-step buffer for Dict observations")
+    kwargs = {k: v for k, v in common.items() if k not in ("variant", "n_steps")}
+    if args.algo != "esac":
+        n = int(np.prod(env.action_space.shape))
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n), TD3_NOISE_STD * np.ones(n))
+    return algo_class(args.algo)("MultiInputPolicy", env, learning_rate=float(args.lr), **kwargs)
+
+
 def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
     """The learner of this run (E-DSAC, E-DSAC (M = 6) or DSAC on the fixed-permutation state)."""
     common = dict(
@@ -64,6 +85,8 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         batch_size=args.batch_size, train_freq=args.train_freq, gradient_steps=args.gradient_steps, tau=args.tau,
         buffer_size=args.steps + 1, n_steps=args.n_steps,
     )
+    if args.algo in PRESETS:
+        return make_preset(args, env, common)
     rates = learning_rates(args.lr)
     if args.algo == "edsac":
         return EDSAC("MultiInputPolicy", env, **common, **rates)
@@ -95,8 +118,7 @@ def run(args: argparse.Namespace) -> None:
     env = Monitor(gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS}), str(out / "monitor.csv"),
                   override_existing=not args.resume)
     if args.resume and (out / "model.zip").exists():
-        cls = DSAC if args.algo == "dsac" else EDSAC
-        model = cls.load(out / "model.zip", env=env)
+        model = algo_class(args.algo).load(out / "model.zip", env=env)
         if (out / "replay_buffer.pkl").exists():
             model.load_replay_buffer(out / "replay_buffer.pkl")
         reset = False
@@ -183,7 +205,7 @@ def bundle(args: argparse.Namespace) -> None:
     dst.mkdir(parents=True, exist_ok=True)
     shutil.copy(src / "model.zip", dst / "model.zip")
     shutil.copy(src / "evaluations.jsonl", dst / "evaluations.jsonl")
-    model = (DSAC if cfg["algo"] == "dsac" else EDSAC).load(dst / "model.zip", device="cpu")
+    model = algo_class(cfg["algo"]).load(dst / "model.zip", device="cpu")
     ev = evaluate_fixed_seeds(model, EVAL_SEEDS)
     settings = {"variant": cfg["variant"], "reward_scale": cfg["reward_scale"], "learning_starts": cfg["learning_starts"],
                 "batch_size": cfg["batch_size"], "train_freq": cfg["train_freq"], "gradient_steps": cfg["gradient_steps"],
@@ -279,7 +301,7 @@ def main(argv: list[str] | None = None) -> None:
     sub = ap.add_subparsers(required=True)
     r = sub.add_parser("run", help="train one seed with periodic fixed-seed evaluation")
     r.add_argument("--out", required=True, help="study folder (one seed_<k>/ per seed)")
-    r.add_argument("--algo", choices=["edsac", "edsac_m6", "dsac"], default="edsac")
+    r.add_argument("--algo", choices=["edsac", "edsac_m6", "dsac", *PRESETS], default="edsac")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--steps", type=int, default=100_000, help="env steps")
     r.add_argument("--eval-every", type=int, default=5_000, help="env steps between evaluations")
