@@ -6,7 +6,10 @@ highway-env's hooks are kept (``default_config``, ``_reset``, ``_rewards`` -> ``
 ``_is_terminated``, ``_is_truncated``, ``_info``), but ``configure`` deep-merges and rejects unknown keys and ill-typed
 values (``edsac_envs.config.merge_config`` with the declared types of :meth:`EDSACHighwayEnv.config_types`), and
 ``step``/``reset``/``render`` are our own: highway-env's per-vehicle object simulation and its viewer (which needs its
-``RoadNetwork``) would undo the vectorised design.
+``RoadNetwork``) would undo the vectorised design. There is no highway-env ``Road`` (``self.road`` stays ``None``), so
+``AbstractEnv``'s methods that edit its vehicles (``simplify``, ``change_vehicles``, ``set_preferred_lane``,
+``set_route_at_intersection``, ``set_vehicle_field``, ``call_vehicle_method``, ``randomize_behavior``,
+``to_finite_mdp``) and ``get_available_actions`` (discrete actions only) raise ``NotImplementedError`` saying so.
 
 Config: :meth:`EDSACHighwayEnv.shared_config` holds the keys both envs share (frequencies, road, the backend-agnostic
 ``traffic`` keys, start, rendering, the task core's sections); each env adds its backend's sections
@@ -43,7 +46,7 @@ Decisions where the paper is silent (also see ``edsac_envs.core.task``):
 from __future__ import annotations
 
 import copy
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from edsac_envs.config import Nullable, extend_config, merge_config
@@ -60,6 +63,11 @@ from highway_env.envs.common.abstract import AbstractEnv
 
 __all__ = ["EDSACHighwayEnv"]
 
+_TRAFFIC_BY_CONFIG = ("the traffic's behaviour is set by the config (traffic.idm / traffic.mobil on edsac/Highway-v0, "
+                      "the sumo section on edsac/SumoHighway-v0)")
+_SCENE_BY_TASK = ("read or build scenes on the task core instead (env.unwrapped.task.traffic, task.set_traffic, "
+                  "task.make_traffic)")
+
 
 class EDSACHighwayEnv(AbstractEnv):
     """The paper's multi-lane highway task with numpy IDM + MOBIL traffic.
@@ -70,6 +78,8 @@ class EDSACHighwayEnv(AbstractEnv):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
+    config: dict[str, Any]
+    time: float  # s since the reset (highway-env starts it at the int 0)
     task: DrivingTask
     backend: TrafficBackend
     edsac_road: Road
@@ -303,6 +313,91 @@ class EDSACHighwayEnv(AbstractEnv):
             "observed": int(t.observed.size),
             "action": np.asarray(action, dtype=np.float32) if action is not None else None,
         }
+
+    # ------------------------------------------------------------------ highway-env's road and vehicle methods
+    def _no_highway_road(self, method: str, instead: str) -> NotImplementedError:
+        """The error of an ``AbstractEnv`` method that needs highway-env's ``Road`` of vehicle objects.
+
+        :param method: the method's name
+        :param instead: what to use instead
+        """
+        return NotImplementedError(
+            f"{type(self).__name__}.{method}: this env has no highway-env road (self.road is None; the traffic is the "
+            f"backend's vehicle arrays, env.unwrapped.task.traffic, a TrafficState); {instead}"
+        )
+
+    def simplify(self) -> NoReturn:
+        """Not available (highway-env's road is needed): the observation already holds only the sensed vehicles.
+
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("simplify", "the observation already holds only the sensed vehicles, nearest first "
+                                                "(max_observed_vehicles)")
+
+    def change_vehicles(self, vehicle_class_path: str) -> NoReturn:
+        """Not available (highway-env's vehicle classes do not drive this traffic).
+
+        :param vehicle_class_path: ignored
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("change_vehicles", _TRAFFIC_BY_CONFIG)
+
+    def set_preferred_lane(self, preferred_lane: int | None = None) -> NoReturn:
+        """Not available (no highway-env vehicles with routes).
+
+        :param preferred_lane: ignored
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("set_preferred_lane", _TRAFFIC_BY_CONFIG)
+
+    def set_route_at_intersection(self, _to: str) -> NoReturn:
+        """Not available (a highway without intersections, no highway-env routes).
+
+        :param _to: ignored
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("set_route_at_intersection", "the highway has no intersections")
+
+    def set_vehicle_field(self, args: tuple[str, object]) -> NoReturn:
+        """Not available (no highway-env vehicle objects).
+
+        :param args: ignored
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("set_vehicle_field", _SCENE_BY_TASK)
+
+    def call_vehicle_method(self, args: tuple[str, tuple[object]]) -> NoReturn:
+        """Not available (no highway-env vehicle objects).
+
+        :param args: ignored
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("call_vehicle_method", _SCENE_BY_TASK)
+
+    def randomize_behavior(self) -> NoReturn:
+        """Not available (no highway-env ``IDMVehicle`` objects).
+
+        :raises NotImplementedError: always
+        """
+        instead = f"preferred speeds are drawn per vehicle already (traffic.speed_factor_mean / std); {_TRAFFIC_BY_CONFIG}"
+        raise self._no_highway_road("randomize_behavior", instead)
+
+    def to_finite_mdp(self) -> NoReturn:
+        """Not available: highway-env's finite MDP needs its lanes and discrete meta-actions.
+
+        :raises NotImplementedError: always
+        """
+        raise self._no_highway_road("to_finite_mdp", "finite_mdp also needs discrete meta-actions, and the E-DSAC action "
+                                                     "is continuous (a Box of [dxi (rad), acc_x_exp (m/s^2)])")
+
+    def get_available_actions(self) -> NoReturn:
+        """Not available: the action space is continuous, there are no discrete meta-actions to list.
+
+        :raises NotImplementedError: always
+        """
+        raise NotImplementedError(f"{type(self).__name__}.get_available_actions: the action space is a continuous Box "
+                                  "([dxi (rad), acc_x_exp (m/s^2)]), there are no discrete meta-actions; use "
+                                  "env.action_space")
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:

@@ -186,7 +186,7 @@ def test_vector_envs_with_two_subprocesses() -> None:
         obs = sb3.reset()
         for _ in range(5):
             obs, _, _, _ = sb3.step(np.zeros((2, 2), dtype=np.float32))
-        assert obs["ego"].shape == (2, 20)
+        assert isinstance(obs, dict) and obs["ego"].shape == (2, 20)
     finally:
         sb3.close()
     assert mp.active_children() == []  # no worker (and so no SUMO) left behind
@@ -239,3 +239,13 @@ def test_render_rgb_array(make) -> None:
     frame = env.render()
     cfg = env.unwrapped.config
     assert frame.shape == (cfg["screen_height"], cfg["screen_width"], 3) and frame.std() > 0
+
+
+def test_highway_env_road_methods_refuse_with_the_sumo_env_name(make) -> None:
+    env = make().unwrapped
+    env.reset(seed=0)
+    with pytest.raises(NotImplementedError, match=r"SumoHighwayEnv\.simplify: .*no highway-env road"):
+        env.simplify()
+    with pytest.raises(NotImplementedError, match=r"SumoHighwayEnv\.randomize_behavior: .*sumo section"):
+        env.randomize_behavior()
+    env.step(np.zeros(2, dtype=np.float32))  # still running
