@@ -300,7 +300,7 @@ class IDMMobilDriver:
         p, mob = self.params, self._mobil
         road, e = task.road, task.ego
         target = self._target.get(key, task.lane)
-        if abs(task.d - road.lane_center(target)) > 1.5 * road.lane_width:
+        if abs(task.d - float(road.lane_center(target))) > 1.5 * road.lane_width:
             target = task.lane  # a new episode started elsewhere: re-sync
         t_now = task.t_lanekeep
         acc_cur, _ = self._idm(task, task.lane)

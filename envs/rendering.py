@@ -84,11 +84,11 @@ class Renderer:
             observed = np.zeros(len(t), dtype=bool)
             observed[task.observed] = True
             visible = np.all((corners > -50) & (corners < np.array([self.w + 50, self.h + 50])), axis=(1, 2))
-            for i in np.flatnonzero(visible):  # rendering only, not the step hot path
-                color = (60, 60, 60) if t.kind[i] == 3 else (200, 200, 200)
-                pg.draw.polygon(surf, color, corners[i].tolist())
-                if observed[i]:
-                    pg.draw.polygon(surf, (230, 30, 30), corners[i].tolist(), 2)
+            for j in np.flatnonzero(visible):  # rendering only, not the step hot path
+                color = (60, 60, 60) if t.kind[j] == 3 else (200, 200, 200)
+                pg.draw.polygon(surf, color, corners[j].tolist())
+                if observed[j]:
+                    pg.draw.polygon(surf, (230, 30, 30), corners[j].tolist(), 2)
         ego = self._tf(task.ego_corners(), ox, oy, rot)
         pg.draw.polygon(surf, (40, 90, 230), ego.tolist())
         if self.human and self.window is not None:

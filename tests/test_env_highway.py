@@ -51,9 +51,11 @@ def _rollout(seed: int, n: int = 60) -> tuple[list, list]:
     env = make()
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(123)
+    box = env.action_space
+    assert isinstance(box, gym.spaces.Box)
     obs_list, rewards = [obs["vehicles"].copy()], []
     for _ in range(n):
-        obs, r, term, trunc, info = env.step(rng.uniform(env.action_space.low, env.action_space.high) * 0.1)
+        obs, r, term, trunc, info = env.step(rng.uniform(box.low, box.high) * 0.1)
         obs_list.append(obs["vehicles"].copy())
         rewards.append((r, info["failure"]))
         if term or trunc:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 
@@ -27,8 +28,19 @@ DEFAULT_NOISE_STD: tuple[float, ...] = (
 )
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi) (rad)."""
+@overload
+def wrap_angle(a: float) -> float: ...
+
+
+@overload
+def wrap_angle(a: np.ndarray) -> np.ndarray: ...
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles to [-pi, pi) (rad).
+
+    :param a: angles (rad), an array or a scalar (the result has the same kind)
+    """
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 

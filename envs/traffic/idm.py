@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, overload
 
 import numpy as np
 
@@ -141,9 +141,20 @@ def idm_acceleration(
     return free - acc_max * (d_star / np.maximum(gap_cc, 1e-3)) ** 2
 
 
-def mobil_incentive(a_self_new: np.ndarray, a_self_old: np.ndarray, a_nf_new: np.ndarray | float,
+@overload
+def mobil_incentive(a_self_new: np.ndarray, a_self_old: np.ndarray | float, a_nf_new: np.ndarray | float,
                     a_nf_old: np.ndarray | float, a_of_new: np.ndarray | float, a_of_old: np.ndarray | float,
-                    politeness: float) -> np.ndarray:
+                    politeness: float) -> np.ndarray: ...
+
+
+@overload
+def mobil_incentive(a_self_new: float, a_self_old: float, a_nf_new: float, a_nf_old: float, a_of_new: float,
+                    a_of_old: float, politeness: float) -> float: ...
+
+
+def mobil_incentive(a_self_new: np.ndarray | float, a_self_old: np.ndarray | float, a_nf_new: np.ndarray | float,
+                    a_nf_old: np.ndarray | float, a_of_new: np.ndarray | float, a_of_old: np.ndarray | float,
+                    politeness: float) -> np.ndarray | float:
     """MOBIL's incentive ``a_self_new - a_self_old + p (a_nf_new - a_nf_old + a_of_new - a_of_old)`` (m/s^2).
 
     The caller adds the keep-right bias and compares with the threshold (``min_acc_gain``).

@@ -151,7 +151,7 @@ class IDMMobilTraffic(TrafficBackend):
         self._set_road(road)
         s, lane, kind, length, width, v_pref = draw_initial_vehicles(self.population, cfg, road, ego.s, rng)
         n = int(s.shape[0])
-        self.s, self.d, self.lane = s, road.lane_center(lane).astype(np.float64), lane.astype(np.int64)
+        self.s, self.d, self.lane = s, np.asarray(road.lane_center(lane), dtype=np.float64), lane.astype(np.int64)
         self.length, self.width, self.kind, self.v_pref = length, width, kind, v_pref
         self.speed = np.minimum(v_pref, road.speed_upper[lane])
         self.target = self.lane.copy()
@@ -288,8 +288,8 @@ class IDMMobilTraffic(TrafficBackend):
             return []
         road = self.road
         assert road is not None
-        lo = road.lane_index(ego.d - 0.5 * ego.width)
-        hi = road.lane_index(ego.d + 0.5 * ego.width)
+        lo = int(road.lane_index(ego.d - 0.5 * ego.width))
+        hi = int(road.lane_index(ego.d + 0.5 * ego.width))
         return [lo] if lo == hi else [lo, hi]
 
     def _neighbours(
@@ -475,7 +475,7 @@ class IDMMobilTraffic(TrafficBackend):
         s_new = np.where(out_back[out], ego.s + ahead - rng.random(k) * 30.0, ego.s - behind + rng.random(k) * 30.0)
         length, width, v_pref = self._draw(kind, lane)
         # Free-space check against the current traffic (excluding the vehicles being recycled) and the ego (last column).
-        ego_lane = road.lane_index(ego.d)
+        ego_lane = int(road.lane_index(ego.d))
         keep = np.ones(self.n + 1, dtype=bool)
         keep[out] = False
         keep[self.n] = not self._ghost
