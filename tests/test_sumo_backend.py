@@ -1,4 +1,5 @@
-"""The SUMO traffic backend on real libsumo: session guard, binary discovery, network cache, ego coupling, faults.
+"""The SUMO traffic backend on real libsumo: session guard, binary discovery, network cache, ego coupling, placement,
+faults.
 
 Tiny scenes (a 4 km road, <= 40 vehicles, <= 300 steps). Every test closes its simulation (libsumo: one per process;
 further sessions run on TraCI).
@@ -13,7 +14,9 @@ import numpy as np
 import pytest
 from edsac_envs.core.road import Road
 from edsac_envs.core.traffic_interface import EgoPose
-from edsac_envs.traffic.population import TYPE_LENGTH
+from edsac_envs.traffic.idm_mobil import IDMMobilTraffic
+from edsac_envs.traffic.placement import Placement
+from edsac_envs.traffic.population import TYPE_LENGTH, TYPE_WIDTH, VEHICLE_TYPES
 from edsac_envs.traffic.sumo import SumoSimulationError, SumoTraffic
 from edsac_envs.traffic.sumo_network import DEFAULT_VEHICLE_TYPES, NetworkSpec, build_network
 from edsac_envs.traffic.sumo_session import SumoNotFoundError, SumoSession, find_sumo
@@ -35,14 +38,18 @@ def network(road: Road, cache_dir: str):
     return build_network(spec, find_sumo(), DEFAULT_VEHICLE_TYPES, cache_dir=cache_dir)
 
 
+TRAFFIC = {"window_behind": 400.0, "window_ahead": 400.0}
+
+
 def make_backend(network, n_vehicles: int = 30, **kw) -> SumoTraffic:
-    traffic = {"vehicles_count": n_vehicles, "window_behind": 400.0, "window_ahead": 400.0}
-    return SumoTraffic(SumoSession(find_sumo()), network, traffic, **kw)
+    """A backend with the default placer (slot grid and ego fit, no warm-up) unless ``placer`` is given."""
+    return SumoTraffic(SumoSession(find_sumo()), network, {**TRAFFIC, "vehicles_count": n_vehicles}, **kw)
 
 
-def pose(road: Road, s: float, d: float, v: float) -> EgoPose:
-    x, y, h = road.to_world(s, d)
-    return EgoPose(float(x), float(y), float(h), v, 4.8, 1.85, s, d)
+def pose(road: Road, s: float, d: float | np.ndarray, v: float) -> EgoPose:
+    """The ego's pose at arc length ``s`` (m), offset ``d`` (m), speed ``v`` (m/s)."""
+    x, y, h = road.to_world(s, float(d))
+    return EgoPose(float(x), float(y), float(h), v, 4.8, 1.85, s, float(d))
 
 
 def test_find_sumo_errors_name_the_key(tmp_path) -> None:
@@ -188,7 +195,8 @@ def test_recycling_keeps_the_window_populated(road: Road, network) -> None:
     try:
         s, d, v = 500.0, road.lane_center(3), 33.0
         be.reset(road, pose(road, s, d, v), np.random.default_rng(5))
-        s = be.ego_start[0]  # the ego was fitted in after the traffic warm-up, ahead of the requested s
+        assert be.ego_start is not None
+        s = be.ego_start[0]  # the placer fitted the ego into a gap of its lane, near the requested s
         veh = be.session.libsumo.vehicle
         n0 = veh.getIDCount()
         for _ in range(300):  # 1 km: more than the 400 m behind-window
@@ -223,3 +231,40 @@ def test_forced_simulator_error_then_recovery(road: Road, network) -> None:
     finally:
         be.close()
 
+
+
+def test_a_given_placement_is_inserted_as_is(road: Road, network) -> None:
+    be = make_backend(network, n_vehicles=0)
+    try:
+        s, lane = np.array([1530.0, 1560.0, 1480.0]), np.array([1, 2, 0])
+        kind = np.array([0, 1, VEHICLE_TYPES.index("truck")])
+        length, width = TYPE_LENGTH[kind].mean(axis=1), TYPE_WIDTH[kind].mean(axis=1)
+        placement = Placement(s, lane, kind, length, width, np.full(3, 25.0), ego_start=(1500.0, 24.0))
+        traffic = be.reset(road, pose(road, 1400.0, road.lane_center(1), 30.0), np.random.default_rng(0), placement)
+        assert be.ego_start == (1500.0, 24.0) and be.n_vehicles == 3
+        assert traffic.s is not None and traffic.d is not None  # the backend projects to Frenet itself
+        got, want = np.argsort(traffic.s), np.argsort(s)  # inserted front-most first: ids in that order
+        np.testing.assert_allclose(traffic.s[got], s[want], atol=0.3)  # lane positions on the curved SUMO lanes
+        np.testing.assert_allclose(traffic.d[got], road.lane_center(lane[want]), atol=0.05)
+        np.testing.assert_allclose(traffic.length[got], length[want])
+        np.testing.assert_array_equal(traffic.kind[got], kind[want])
+        fx, _ = be.session.libsumo.vehicle.getPosition("ego")
+        x, _, h = road.to_world(1500.0, road.lane_center(1))
+        assert fx == pytest.approx(float(x) + 2.4 * math.cos(float(h)), abs=1e-3)  # the ego at its placed start
+    finally:
+        be.close()
+
+
+def test_the_numpy_backend_as_placer_gives_its_warmed_up_start(road: Road, network) -> None:
+    """What the env does: the SUMO backend inserts the numpy backend's start (slot grid, warm-up, ego fit)."""
+    traffic = {**TRAFFIC, "vehicles_count": 25}
+    placer = IDMMobilTraffic(traffic)
+    be = make_backend(network, n_vehicles=25, placer=placer)
+    try:
+        ego = pose(road, 1500.0, road.lane_center(1), 27.0)
+        be.reset(road, ego, np.random.default_rng(3))
+        reference = IDMMobilTraffic(traffic).place(road, ego, np.random.default_rng(3))
+        assert be.ego_start == reference.ego_start and be.n_vehicles == reference.n
+        assert be.placer is placer and placer.placement().s.tolist() == reference.s.tolist()
+    finally:
+        be.close()

@@ -1,0 +1,113 @@
+"""Config assembly and validation: shared sections plus each backend's own, declared types of nullable keys.
+
+No SUMO simulation is started: the SUMO env's config is checked through its class methods.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import edsac_envs  # noqa: F401  (registers the ids)
+import gymnasium as gym
+import pytest
+from edsac_envs.config import ConfigTypeError, Nullable, merge_config
+from edsac_envs.core.road import Road
+from edsac_envs.highway_env import EDSACHighwayEnv
+from edsac_envs.sumo_env import SumoHighwayEnv, default_sumo_config
+from edsac_envs.traffic.idm import default_idm_config, default_mobil_config
+from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_traffic_config
+from edsac_envs.traffic.population import shared_traffic_config
+
+
+def leaves(cfg: dict[str, Any], path: str = "") -> dict[str, Any]:
+    """Dotted path -> value of every non-dict entry."""
+    out: dict[str, Any] = {}
+    for k, v in cfg.items():
+        name = f"{path}.{k}" if path else k
+        out.update(leaves(v, name) if isinstance(v, dict) else {name: v})
+    return out
+
+
+@pytest.mark.parametrize("env_class", [EDSACHighwayEnv, SumoHighwayEnv])
+def test_every_none_default_key_has_a_declared_type(env_class: type[EDSACHighwayEnv]) -> None:
+    defaults, types = leaves(env_class.default_config()), leaves(env_class.config_types())
+    nullable = {k for k, v in defaults.items() if v is None}
+    assert nullable <= set(types), sorted(nullable - set(types))
+    assert set(types) <= set(defaults) and all(isinstance(t, Nullable) for t in types.values())
+
+
+def test_each_env_adds_its_backend_section_to_the_shared_config() -> None:
+    shared = leaves(EDSACHighwayEnv.shared_config())
+    assert shared == leaves(SumoHighwayEnv.shared_config())
+    numpy_keys = set(leaves(EDSACHighwayEnv.default_config())) - set(shared)
+    sumo_keys = set(leaves(SumoHighwayEnv.default_config())) - set(shared)
+    assert numpy_keys == {f"traffic.idm.{k}" for k in default_idm_config()} | {f"traffic.mobil.{k}" for k in
+                                                                                 default_mobil_config()}
+    assert sumo_keys == {f"sumo.{k}" for k in default_sumo_config()}
+    assert EDSACHighwayEnv.default_config()["traffic"] == default_traffic_config()
+    assert set(EDSACHighwayEnv.shared_config()["traffic"]) == set(shared_traffic_config())
+
+
+@pytest.mark.parametrize("override,key", [
+    ({"traffic": {"vehicles_count": "many"}}, "traffic.vehicles_count"),
+    ({"traffic": {"vehicles_count": 2.5}}, "traffic.vehicles_count"),
+    ({"traffic": {"vehicles_count": True}}, "traffic.vehicles_count"),
+    ({"traffic": {"vehicles_density": "dense"}}, "traffic.vehicles_density"),
+    ({"road": {"seed": "zero"}}, "road.seed"),
+    ({"road": {"curvature_profile": 3}}, "road.curvature_profile"),
+    ({"start_lane": 1.5}, "start_lane"),
+    ({"start_speed_kmh": "fast"}, "start_speed_kmh"),
+    ({"start_lane": {"lane": 1}}, "start_lane"),
+])
+def test_ill_typed_nullable_keys_name_the_key(override: dict, key: str) -> None:
+    with pytest.raises(ConfigTypeError, match=f"'{re.escape(key)}' must be None or"):
+        gym.make("edsac/Highway-v0", config=override)
+
+
+def test_nullable_keys_take_none_or_their_type() -> None:
+    env: Any = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 12}, "start_speed_kmh": 80,
+                                                "road": {"length": 6000.0}})
+    cfg = env.unwrapped.config
+    assert cfg["traffic"]["vehicles_count"] == 12 and cfg["start_speed_kmh"] == 80.0
+    assert isinstance(cfg["start_speed_kmh"], float)
+    env.unwrapped.configure({"traffic": {"vehicles_count": None}, "start_speed_kmh": None})
+    assert cfg is not env.unwrapped.config and env.unwrapped.config["traffic"]["vehicles_count"] is None
+    with pytest.raises(ConfigTypeError, match=r"traffic\.vehicles_count"):  # still typed after a None
+        env.unwrapped.configure({"traffic": {"vehicles_count": "many"}})
+    env.close()
+
+
+def test_sumo_section_types_without_starting_sumo() -> None:
+    base, types = SumoHighwayEnv.default_config(), SumoHighwayEnv.config_types()
+    merged = merge_config(base, {"sumo": {"context_radius": 120, "cache_dir": Path("/tmp/x"), "sumo_home": None}},
+                          types=types)
+    assert merged["sumo"]["context_radius"] == 120.0 and merged["sumo"]["cache_dir"] == Path("/tmp/x")
+    for bad, key in (({"context_radius": "far"}, "sumo.context_radius"), ({"cache_dir": 3}, "sumo.cache_dir"),
+                     ({"lateral_resolution": "fine"}, "sumo.lateral_resolution")):
+        with pytest.raises(ConfigTypeError, match=re.escape(key)):
+            merge_config(base, {"sumo": bad}, types=types)
+    with pytest.raises(KeyError, match=r"traffic\.idm"):  # the numpy backend's section does not exist on SUMO
+        merge_config(base, {"traffic": {"idm": {"acc_max": 2.0}}}, types=types)
+
+
+def test_nullable_marker() -> None:
+    assert Nullable(int) == Nullable(int) and Nullable(int) != Nullable(float) and repr(Nullable(str)) == "Nullable(str)"
+    assert Nullable(os.PathLike).check("k", "a/b") == "a/b"
+    with pytest.raises(TypeError, match="Nullable takes"):
+        Nullable(dict)
+    # Keys whose default is None and that are not declared still accept anything (the old rule).
+    assert merge_config({"x": None}, {"x": {"any": "thing"}}) == {"x": {"any": "thing"}}
+
+
+def test_backend_vehicle_count_reads_the_validated_config() -> None:
+    """The type checks live in the config now; the backend only computes the count."""
+    cfg = default_traffic_config()
+    road = Road([(6000.0, 0.0)])
+    assert IDMMobilTraffic({**cfg, "vehicles_count": 7}).vehicle_count(road) == 7
+    with pytest.raises(ValueError, match="both None"):
+        IDMMobilTraffic({**cfg, "vehicles_count": None, "vehicles_density": None}).vehicle_count(road)
+    with pytest.raises(ValueError, match=">= 0"):
+        IDMMobilTraffic({**cfg, "vehicles_count": -1}).vehicle_count(road)
