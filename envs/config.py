@@ -57,12 +57,18 @@ class Nullable:
         self.kind = kind
 
     def __repr__(self) -> str:
+        """``Nullable(<kind>)``."""
         return f"Nullable({self.kind.__name__})"
 
     def __eq__(self, other: object) -> bool:
+        """Equal markers declare the same kind.
+
+        :param other: the other object
+        """
         return isinstance(other, Nullable) and other.kind is self.kind
 
     def __hash__(self) -> int:
+        """Hash of the declared kind."""
         return hash((Nullable, self.kind))
 
     def check(self, name: str, value: Any) -> Any:

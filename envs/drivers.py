@@ -182,7 +182,11 @@ class IDMMobilDriver:
 
     # ------------------------------------------------------------------ policy
     def _in_lane(self, task: DrivingTask, lane: int) -> np.ndarray:
-        """(n,) bool: the vehicles whose body overlaps ``lane`` (centre within half a lane plus half their width)."""
+        """(n,) bool: the vehicles whose body overlaps ``lane`` (centre within half a lane plus half their width).
+
+        :param task: the task core
+        :param lane: lane index
+        """
         road, t = task.road, task.traffic
         return np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
 
@@ -199,7 +203,11 @@ class IDMMobilDriver:
                                       np.array([half_lengths]), *self._idm_params)[0])
 
     def _leader(self, task: DrivingTask, lane: int) -> int:
-        """Traffic index of the nearest vehicle overlapping ``lane`` ahead of the ego's centre (-1 none)."""
+        """Traffic index of the nearest vehicle overlapping ``lane`` ahead of the ego's centre (-1 none).
+
+        :param task: the task core
+        :param lane: lane index
+        """
         if len(task.traffic) == 0:
             return -1
         ahead = self._in_lane(task, lane) & (task.traffic_s > task.s)
@@ -209,7 +217,11 @@ class IDMMobilDriver:
         return int(cand[np.argmin(task.traffic_s[cand])])
 
     def _follower(self, task: DrivingTask, lane: int) -> int:
-        """Traffic index of the nearest vehicle overlapping ``lane`` at or behind the ego's centre (-1 none)."""
+        """Traffic index of the nearest vehicle overlapping ``lane`` at or behind the ego's centre (-1 none).
+
+        :param task: the task core
+        :param lane: lane index
+        """
         if len(task.traffic) == 0:
             return -1
         behind = self._in_lane(task, lane) & (task.traffic_s <= task.s)
@@ -219,7 +231,11 @@ class IDMMobilDriver:
         return int(cand[np.argmax(task.traffic_s[cand])])
 
     def _idm(self, task: DrivingTask, lane: int) -> tuple[float, int]:
-        """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none)."""
+        """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none).
+
+        :param task: the task core
+        :param lane: lane index (its upper limit is v0)
+        """
         e, t = task.ego, task.traffic
         v0 = float(task.road.speed_upper[lane])
         lead = self._leader(task, lane)
@@ -229,7 +245,13 @@ class IDMMobilDriver:
                            0.5 * (t.length[lead] + e.params.length)), lead
 
     def _follower_acc(self, task: DrivingTask, lane: int, f: int, lead: int) -> float:
-        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` behind vehicle ``lead`` (-1: none), v0 the lane's limit."""
+        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` behind vehicle ``lead`` (-1: none), v0 the lane's limit.
+
+        :param task: the task core
+        :param lane: the lane (its upper limit is v0)
+        :param f: the follower's traffic index
+        :param lead: its leader's traffic index, -1 for none
+        """
         t = task.traffic
         v0 = float(task.road.speed_upper[lane])
         if lead < 0:
@@ -238,7 +260,12 @@ class IDMMobilDriver:
                            0.5 * (t.length[f] + t.length[lead]))
 
     def _alongside(self, task: DrivingTask, lane: int, margin: float = 2.0) -> bool:
-        """Whether a vehicle in ``lane`` overlaps the ego longitudinally (bumper gap below ``margin`` m, either side)."""
+        """Whether a vehicle in ``lane`` overlaps the ego longitudinally (bumper gap below ``margin`` m, either side).
+
+        :param task: the task core
+        :param lane: lane index
+        :param margin: bumper gap below which a vehicle is alongside (m)
+        """
         e, t = task.ego, task.traffic
         if len(t) == 0:
             return False
@@ -246,13 +273,22 @@ class IDMMobilDriver:
         return bool(np.any(self._in_lane(task, lane) & (gap < margin)))
 
     def _behind_ego(self, task: DrivingTask, lane: int, f: int) -> float:
-        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` with the ego as its leader, v0 the lane's limit."""
+        """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` with the ego as its leader, v0 the lane's limit.
+
+        :param task: the task core
+        :param lane: the lane (its upper limit is v0)
+        :param f: the vehicle's traffic index
+        """
         e, t = task.ego, task.traffic
         v0 = float(task.road.speed_upper[lane])
         return self._accel(t.speed[f], v0, task.s - task.traffic_s[f], e.u, 0.5 * (t.length[f] + e.params.length))
 
     def _follower_braking(self, task: DrivingTask, lane: int) -> float:
-        """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none, -inf if too close)."""
+        """IDM acceleration of the follower in ``lane`` if the ego were its leader (m/s^2; 0 if none, -inf if too close).
+
+        :param task: the task core
+        :param lane: lane index
+        """
         e, t = task.ego, task.traffic
         f = self._follower(task, lane)
         if f < 0:

@@ -217,7 +217,10 @@ class EDSACHighwayEnv(AbstractEnv):
         self.task.set_traffic(traffic)
 
     def _make_task(self, road: Road) -> DrivingTask:
-        """The episode's task core (hook: another backend may drive the ego differently)."""
+        """The episode's task core (hook: another backend may drive the ego differently).
+
+        :param road: the episode's road
+        """
         return DrivingTask(road, self.config)
 
     def _start_traffic(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> tuple[TrafficBackend, TrafficState]:
@@ -242,7 +245,11 @@ class EDSACHighwayEnv(AbstractEnv):
         return IDMMobilTraffic(self.config["traffic"])
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        """Reset; ``options`` may hold ``"config"`` (merged first) and ``"start_lane"`` (this episode only)."""
+        """Reset; ``options`` may hold ``"config"`` (merged first) and ``"start_lane"`` (this episode only).
+
+        :param seed: seed of the env's generator (road if ``road.seed`` is None, start, traffic, sensor noise)
+        :param options: ``{"config": overrides, "start_lane": lane}``, both optional
+        """
         super(AbstractEnv, self).reset(seed=seed, options=options)
         options = dict(options or {})
         unknown = set(options) - {"config", "start_lane"}
@@ -264,7 +271,10 @@ class EDSACHighwayEnv(AbstractEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
-        """Clip the action (non-finite -> ``ValueError``), simulate, observe, reward, check failures."""
+        """Clip the action (non-finite -> ``ValueError``), simulate, observe, reward, check failures.
+
+        :param action: ``[dxi (rad per policy step), acc_x_exp (m/s^2)]``
+        """
         if self.task is None:
             raise RuntimeError("call reset() before step()")
         frames = max(int(self.config["simulation_frequency"] // self.config["policy_frequency"]), 1)
@@ -283,11 +293,17 @@ class EDSACHighwayEnv(AbstractEnv):
         return obs, reward, terminated, truncated, info
 
     def _rewards(self, action: Any) -> dict[str, float]:
-        """The paper's reward terms of the last evaluated state: ``speed``, ``smooth``, ``rule``, ``safe``."""
+        """The paper's reward terms of the last evaluated state: ``speed``, ``smooth``, ``rule``, ``safe``.
+
+        :param action: unused (the terms of the last evaluation)
+        """
         return {k: float(v) for k, v in self._result.terms.items()}
 
     def _reward(self, action: Any) -> float:
-        """failure_reward on failure, else the sum of the terms (paper eq. (reward_function))."""
+        """failure_reward on failure, else the sum of the terms (paper eq. (reward_function)).
+
+        :param action: unused (the reward of the last evaluation)
+        """
         return float(self._result.reward)
 
     def _is_terminated(self) -> bool:
@@ -300,7 +316,11 @@ class EDSACHighwayEnv(AbstractEnv):
         return self.steps >= int(self.config["max_episode_steps"]) or self.task.s >= end
 
     def _info(self, obs: Any, action: Any = None) -> dict:
-        """``rewards`` (per term), ``failure``, and diagnostics (speed m/s, lane, s m, observed count, action)."""
+        """``rewards`` (per term), ``failure``, and diagnostics (speed m/s, lane, s m, observed count, action).
+
+        :param obs: the observation (unused)
+        :param action: the applied action, or ``None``
+        """
         t = self.task
         return {
             "rewards": self._rewards(action),
@@ -419,7 +439,10 @@ class EDSACHighwayEnv(AbstractEnv):
         super().close()
 
     def __deepcopy__(self, memo: dict) -> EDSACHighwayEnv:
-        """A copy of the env and its episode state (without the renderer and viewer)."""
+        """A copy of the env and its episode state (without the renderer and viewer).
+
+        :param memo: deepcopy's memo
+        """
         cls = self.__class__
         result = cls.__new__(cls)
         memo[id(self)] = result

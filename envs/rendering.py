@@ -39,6 +39,13 @@ class Renderer:
         self.surface = pygame.Surface((self.w, self.h))
 
     def _tf(self, xy: np.ndarray, ox: float, oy: float, rot: float) -> np.ndarray:
+        """World points -> screen pixels (..., 2): centred on ``(ox, oy)``, rotated by ``-rot``, scaled.
+
+        :param xy: world points (..., 2) (m)
+        :param ox: view centre x (m)
+        :param oy: view centre y (m)
+        :param rot: view rotation (rad): the road heading at the ego
+        """
         c, s = math.cos(-rot), math.sin(-rot)
         dx, dy = xy[..., 0] - ox, xy[..., 1] - oy
         u = (dx * c - dy * s) * self.scale + self.center[0]
@@ -46,7 +53,10 @@ class Renderer:
         return np.stack([u, v], axis=-1)
 
     def draw(self, task: Any) -> np.ndarray:
-        """Render one frame; returns it as an (H, W, 3) uint8 array."""
+        """Render one frame; returns it as an (H, W, 3) uint8 array.
+
+        :param task: the task core whose road, traffic, ego and sensors to draw
+        """
         pg, surf, road, e = self.pg, self.surface, task.road, task.ego
         rot = float(task.road_heading)
         ox, oy = e.x, e.y
@@ -98,5 +108,6 @@ class Renderer:
         return np.transpose(pg.surfarray.array3d(surf), (1, 0, 2)).copy()
 
     def close(self) -> None:
+        """Close the window (human mode)."""
         if self.human:
             self.pg.display.quit()

@@ -227,7 +227,10 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         super()._reset()
 
     def _make_task(self, road: Road) -> DrivingTask:
-        """In SUMO-driver mode the ego's step reads SUMO's driver instead of integrating the action."""
+        """In SUMO-driver mode the ego's step reads SUMO's driver instead of integrating the action.
+
+        :param road: the episode's road
+        """
         task_class = _SumoDrivenTask if self.config["sumo"]["ego_driver"] == "sumo" else DrivingTask
         return task_class(road, self.config)
 
@@ -281,4 +284,9 @@ class SumoHighwayEnv(EDSACHighwayEnv):
         super().close()
 
     def __deepcopy__(self, memo: dict) -> SumoHighwayEnv:
+        """Refused: libsumo holds one simulation per process.
+
+        :param memo: deepcopy's memo
+        :raises TypeError: always
+        """
         raise TypeError("SumoHighwayEnv cannot be deep-copied: libsumo holds one simulation per process")

@@ -91,7 +91,12 @@ class SensorModel:
         self.config = config or SensorConfig()
 
     def origin(self, ex: float, ey: float, ephi: float) -> tuple[float, float]:
-        """Sensor origin in world coordinates (m)."""
+        """Sensor origin in world coordinates (m).
+
+        :param ex: ego centre x (m)
+        :param ey: ego centre y (m)
+        :param ephi: ego heading (rad)
+        """
         off = self.config.origin_offset
         return ex + off * math.cos(ephi), ey + off * math.sin(ephi)
 
@@ -140,7 +145,9 @@ class SensorModel:
 
         :param dist: centre distances from the sensor origin (m), shape (k,)
         :param bearing: centre bearings from the sensor origin (rad, world frame)
-        :param heading: headings (rad); ``length``, ``width``: box sizes (m)
+        :param heading: headings (rad)
+        :param length: box lengths (m)
+        :param width: box widths (m)
         """
         # Own interval [lo, hi] relative to the centre bearing, from the 4 corners in the bearing-aligned frame (the
         # centre at (dist, 0)): atan2 there is the corner's angle from the centre ray, so no wrapping is needed.

@@ -181,6 +181,17 @@ class DrivingTask:
         zero ``v_y`` is replaced by the steady-state lateral speed; ``phi_rel=None`` aligns the *velocity* with the
         road (heading = road heading - atan(v_y / u), the sideslip; 0 on straights);
         ``t_lanekeep`` defaults to ``initial_lanekeep_time``.
+
+        :param s: arc length along the reference line (m)
+        :param d: lateral offset (m, positive to the left)
+        :param speed: longitudinal speed u (m/s)
+        :param phi_rel: heading relative to the road (rad); ``None`` = velocity along the road
+        :param v_y: lateral speed (m/s)
+        :param yaw_rate: yaw rate (rad/s); ``None`` = steady cornering
+        :param xi: steering wheel angle (rad); ``None`` = steady cornering
+        :param acc_x: longitudinal acceleration (m/s^2)
+        :param acc_y: lateral acceleration (m/s^2)
+        :param t_lanekeep: time since the last lane change (s); ``None`` = ``initial_lanekeep_time``
         """
         x, y, th = self.road.to_world(s, d)
         kappa = float(self.road.curvature_at(s))
@@ -205,6 +216,9 @@ class DrivingTask:
 
         Solves the fixed point of the discrete model (docs/vehicle_model.md), which is the linear bicycle model's steady
         state: w = u kappa and the 2x2 system for (v, delta).
+
+        :param u: longitudinal speed (m/s)
+        :param kappa: path curvature (1/m)
         """
         p = self.ego.params
         w = u * kappa
@@ -217,7 +231,10 @@ class DrivingTask:
         return w, float(v), float(delta) * p.steering_ratio
 
     def set_traffic(self, traffic: TrafficState) -> None:
-        """Replace the surrounding traffic (projects it to Frenet unless the state carries ``s``/``d``)."""
+        """Replace the surrounding traffic (projects it to Frenet unless the state carries ``s``/``d``).
+
+        :param traffic: the vehicles around the ego
+        """
         self.traffic = traffic
         if traffic.s is not None and traffic.d is not None:
             self.traffic_s, self.traffic_d = traffic.s, traffic.d
@@ -236,7 +253,16 @@ class DrivingTask:
         phi_rel: np.ndarray | float = 0.0,
         kind: np.ndarray | int = 0,
     ) -> TrafficState:
-        """Build a :class:`TrafficState` from Frenet poses (m), speeds (m/s), sizes (m), relative headings (rad)."""
+        """Build a :class:`TrafficState` from Frenet poses (m), speeds (m/s), sizes (m), relative headings (rad).
+
+        :param s: arc lengths (m)
+        :param d: lateral offsets (m)
+        :param speed: speeds (m/s)
+        :param length: body lengths (m)
+        :param width: body widths (m)
+        :param phi_rel: headings relative to the road (rad)
+        :param kind: type indices
+        """
         s = np.atleast_1d(np.asarray(s, dtype=np.float64))
         n = s.shape[0]
         d = np.broadcast_to(np.asarray(d, dtype=np.float64), (n,)).copy()
@@ -258,6 +284,7 @@ class DrivingTask:
     def clip_action(action: Any) -> np.ndarray:
         """Validate and clip an action to ``[ACTION_LOW, ACTION_HIGH]`` (float64, shape (2,)).
 
+        :param action: ``[dxi (rad per policy step), acc_x_exp (m/s^2)]``
         :raises ValueError: wrong shape or non-finite entries
         """
         a = np.asarray(action, dtype=np.float64).reshape(-1)
@@ -270,7 +297,12 @@ class DrivingTask:
         return np.array((min(max(dxi, lo0), hi0), min(max(acc, lo1), hi1)))
 
     def step_ego(self, dxi: float, acc_x_exp: float, dt: float) -> None:
-        """Advance the ego by one frame of ``dt`` s and update its Frenet pose, lane and t_lanekeep."""
+        """Advance the ego by one frame of ``dt`` s and update its Frenet pose, lane and t_lanekeep.
+
+        :param dxi: steering wheel increment of this frame (rad)
+        :param acc_x_exp: expected longitudinal acceleration (m/s^2)
+        :param dt: frame length (s)
+        """
         e = self.ego
         e.step(dxi, acc_x_exp, dt)
         self.s, self.d, self.road_heading = self.road.frenet_one(e.x, e.y, self.s + e.u * dt)
@@ -307,7 +339,10 @@ class DrivingTask:
 
     # ------------------------------------------------------------------ observation
     def ego_features(self, m: int) -> np.ndarray:
-        """x_else in the paper's order (docs/task.md; physical units), given the number ``m`` of observed vehicles."""
+        """x_else in the paper's order (docs/task.md; physical units), given the number ``m`` of observed vehicles.
+
+        :param m: number of observed vehicles
+        """
         e, road = self.ego, self.road
         phi_rel = (e.phi - self.road_heading + math.pi) % _TWO_PI - math.pi  # wrap_angle on a Python float
         hl, hw = 0.5 * e.params.length, 0.5 * e.params.width
@@ -325,7 +360,10 @@ class DrivingTask:
         return out
 
     def vehicle_features(self, idx: np.ndarray) -> np.ndarray:
-        """True (noise-free) features (k, 6) of the vehicles ``idx``: D_long, D_lat, dv, Phi_other, L, W."""
+        """True (noise-free) features (k, 6) of the vehicles ``idx``: D_long, D_lat, dv, Phi_other, L, W.
+
+        :param idx: traffic indices (k,)
+        """
         t = self.traffic
         s = self.traffic_s[idx]
         out = np.empty((idx.shape[0], 6))
@@ -342,6 +380,8 @@ class DrivingTask:
         """Detect the vehicles, keep the nearest ``N_max``, add noise (if enabled and ``rng`` given), pack.
 
         Side effects: ``observed`` (indices into the traffic) and ``observed_true`` (their noise-free features).
+
+        :param rng: generator of the sensor noise; ``None`` = no noise
         """
         t, e = self.traffic, self.ego
         idx, self._dist = self.sensors.detect(e.x, e.y, e.phi, t.x, t.y, t.heading, t.length, t.width)
@@ -360,6 +400,8 @@ class DrivingTask:
         """R_speed, R_smooth, R_rule, R_safe (docs/task.md) of the current state.
 
         Call after :meth:`observe` (R_safe uses its observed set). ``action`` defaults to the last applied one.
+
+        :param action: the applied action ``[dxi (rad), acc_x_exp (m/s^2)]``; ``None`` = the last one
         """
         e = self.ego
         a = self.last_action if action is None else self.clip_action(action)
@@ -407,7 +449,11 @@ class DrivingTask:
         return None
 
     def evaluate(self, rng: np.random.Generator | None = None, action: np.ndarray | None = None) -> StepResult:
-        """Observation, reward, reward terms and failure of the current state (rng: sensor noise; None = no noise)."""
+        """Observation, reward, reward terms and failure of the current state (rng: sensor noise; None = no noise).
+
+        :param rng: generator of the sensor noise; ``None`` = no noise
+        :param action: the applied action; ``None`` = the last one
+        """
         obs = self.observe(rng)
         terms = self.reward_terms(action)
         failure = self.failure()

@@ -95,7 +95,10 @@ class IDMMobilTraffic(TrafficBackend):
 
     # ------------------------------------------------------------------ setup
     def _set_road(self, road: Road) -> None:
-        """Per-episode constants: the lanes trucks may use, the window bounds (m)."""
+        """Per-episode constants: the lanes trucks may use, the window bounds (m).
+
+        :param road: the episode's road
+        """
         self._truck_ok = self.population.truck_lane_mask(road.n_lanes)
         self._window = (float(self.config["window_behind"]), float(self.config["window_ahead"]))
 
@@ -107,7 +110,11 @@ class IDMMobilTraffic(TrafficBackend):
         return vehicle_count(self.config, road.n_lanes)
 
     def _allowed(self, kind: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
-        """(n, n_lanes) bool: lanes each vehicle may use (truck lanes; preferred speed >= the lane's lower limit)."""
+        """(n, n_lanes) bool: lanes each vehicle may use (truck lanes; preferred speed >= the lane's lower limit).
+
+        :param kind: type indices (n,)
+        :param v_pref: preferred speeds (n,) (m/s)
+        """
         road = self.road
         assert road is not None
         ok = v_pref[:, None] >= road.speed_lower[None, :] - 1e-9
@@ -191,7 +198,10 @@ class IDMMobilTraffic(TrafficBackend):
         return self.state()
 
     def _lane_occupants(self, lane: int) -> np.ndarray:
-        """Indices of the vehicles in ``lane``: centred in it, or changing into or out of it."""
+        """Indices of the vehicles in ``lane``: centred in it, or changing into or out of it.
+
+        :param lane: lane index
+        """
         occ = (self.lane == lane) | (self.changing & ((self.target == lane) | (self.lane_from == lane)))
         return occ.nonzero()[0]
 
@@ -249,7 +259,18 @@ class IDMMobilTraffic(TrafficBackend):
         length: np.ndarray | float = 5.0, width: np.ndarray | float = 2.0, kind: np.ndarray | int = 1,
         rng: np.random.Generator | None = None,
     ) -> TrafficState:
-        """Replace the traffic by explicit vehicles (for tests and scripted scenarios); units m, m/s."""
+        """Replace the traffic by explicit vehicles (for tests and scripted scenarios); units m, m/s.
+
+        :param road: the road
+        :param s: arc lengths (m)
+        :param d: lateral offsets (m)
+        :param speed: speeds (m/s)
+        :param v_pref: preferred speeds (m/s)
+        :param length: body lengths (m)
+        :param width: body widths (m)
+        :param kind: type indices
+        :param rng: generator of later draws; ``None`` = ``default_rng(0)``
+        """
         self.road = road
         self._set_road(road)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -274,6 +295,9 @@ class IDMMobilTraffic(TrafficBackend):
         """Rows s, speed, length, v0 (4, n + 2) of the vehicles, the ego (column n) and the sentinel (column n + 1 = -1).
 
         ``v0`` is the vehicles' desired speed; the ego's is its own speed (>= 1 m/s), the sentinel's see ``_NOBODY``.
+
+        :param ego: the ego's pose
+        :param v0: the vehicles' desired speeds (n,) (m/s)
         """
         n = self.n
         ext = np.empty((4, n + 2))
@@ -283,7 +307,10 @@ class IDMMobilTraffic(TrafficBackend):
         return ext
 
     def _ego_lanes(self, ego: EgoPose) -> list[int]:
-        """Lanes the ego's body overlaps (scalar math: one vehicle)."""
+        """Lanes the ego's body overlaps (scalar math: one vehicle).
+
+        :param ego: the ego's pose
+        """
         if self._ghost:
             return []
         road = self.road
@@ -302,6 +329,9 @@ class IDMMobilTraffic(TrafficBackend):
         run off the end. The leader of an entry (first entry strictly ahead in its lane) is what ``_leader`` returns for
         the entry's own (lane, s), for all entries with one ``searchsorted``.
 
+        :param ego: the ego's pose (its lanes)
+        :param ext: the extended arrays of :meth:`_extended`
+        :param ci: indices of the lane-changing vehicles
         :return: sorted keys, their owners (vehicle index, n = ego, -1 = sentinel) and lanes; then in *unsorted* order
             the owners and the leader owner of each entry (-1 = none): ``[:n]`` are the vehicles in their own lanes,
             ``[n:n + ci.size]`` ``ci`` in their target/origin lanes
@@ -322,13 +352,27 @@ class IDMMobilTraffic(TrafficBackend):
 
     @staticmethod
     def _leader(keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Owner index of the first entry strictly ahead of (lane, s), or -1 (keys end with the +inf sentinel)."""
+        """Owner index of the first entry strictly ahead of (lane, s), or -1 (keys end with the +inf sentinel).
+
+        :param keys: sorted keys ``lane * 1e6 + s``
+        :param owner: their owners
+        :param key_lane: their lanes
+        :param lane: queried lanes
+        :param s: queried arc lengths (m)
+        """
         pos = np.searchsorted(keys, lane * _BIG + s, side="right")
         return np.where(key_lane[pos] == lane, owner[pos], -1)
 
     @staticmethod
     def _follower(keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Owner index of the last entry strictly behind (lane, s), or -1."""
+        """Owner index of the last entry strictly behind (lane, s), or -1.
+
+        :param keys: sorted keys ``lane * 1e6 + s``
+        :param owner: their owners
+        :param key_lane: their lanes
+        :param lane: queried lanes
+        :param s: queried arc lengths (m)
+        """
         pos = np.searchsorted(keys, lane * _BIG + s, side="left") - 1
         return np.where(key_lane[pos] == lane, owner[pos], -1)  # pos = -1 reads the sentinel (lane -1): no follower
 
@@ -337,6 +381,11 @@ class IDMMobilTraffic(TrafficBackend):
 
         One call serves all pairs of a step (own and target lanes, MOBIL's hypotheses): numpy's per-call cost, not the
         arithmetic, dominates at these sizes. ``v0`` overrides the desired speeds of ``me``.
+
+        :param ext: the extended arrays (s, speed, length, v0) of :meth:`_extended`
+        :param me: columns of the followers
+        :param lead: columns of their leaders (-1: none)
+        :param v0: desired speeds of ``me`` (m/s); ``None`` = theirs
         """
         s, v, length, v0_ext = ext
         return idm_acceleration(v[me], v0_ext[me] if v0 is None else v0, s[lead] - s[me], v[lead],
@@ -344,7 +393,11 @@ class IDMMobilTraffic(TrafficBackend):
 
     # ------------------------------------------------------------------ step
     def step(self, ego: EgoPose, dt: float) -> TrafficState:
-        """Advance all vehicles by ``dt`` s (IDM, MOBIL decisions, lane-change motion, recycling)."""
+        """Advance all vehicles by ``dt`` s (IDM, MOBIL decisions, lane-change motion, recycling).
+
+        :param ego: the ego's new pose
+        :param dt: time step (s)
+        """
         road = self.road
         assert road is not None and self.rng is not None
         n = self.n
@@ -398,6 +451,14 @@ class IDMMobilTraffic(TrafficBackend):
         Rows ``[0, k)`` of the side arrays are the moves to the right (lane - 1), rows ``[k, 2k)`` to the left; the right
         move wins ties (it is tested first, the left one must be strictly better). All IDM hypotheses go through one
         :meth:`_acc` call.
+
+        :param keys: sorted occupancy keys (see :meth:`_neighbours`)
+        :param owner: their owners
+        :param key_lane: their lanes
+        :param ext: the extended arrays
+        :param acc_old: the vehicles' current accelerations (m/s^2)
+        :param lead_old: their current leaders (columns of ``ext``)
+        :param mob: the ``traffic.mobil`` section
         """
         road = self.road
         assert road is not None and self.rng is not None
@@ -452,7 +513,10 @@ class IDMMobilTraffic(TrafficBackend):
             self.lc_duration[go] = float(lo) + self.rng.random(go.size) * (float(hi) - float(lo))
 
     def _recycle(self, ego: EgoPose) -> None:
-        """Move vehicles that left the window to its other end (if the landing spot is free)."""
+        """Move vehicles that left the window to its other end (if the landing spot is free).
+
+        :param ego: the ego's pose (the window's centre)
+        """
         cfg = self.config
         road, rng = self.road, self.rng
         assert road is not None and rng is not None

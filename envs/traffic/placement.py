@@ -79,7 +79,17 @@ class TrafficPlacer(Protocol):
 
 def _fit_in_gaps(s_o: np.ndarray, v_o: np.ndarray, l_o: np.ndarray, s_hint: float, v_grid: np.ndarray,
                  ego_length: float, idm: IDMParameters, search: float) -> tuple[float, float] | None:
-    """The best start ``(s, speed)`` among the gaps between the vehicles ``s_o`` (sorted by s), or ``None``."""
+    """The best start ``(s, speed)`` among the gaps between the vehicles ``s_o`` (sorted by s), or ``None``.
+
+    :param s_o: the lane's vehicles' arc lengths, sorted (m)
+    :param v_o: their speeds (m/s)
+    :param l_o: their lengths (m)
+    :param s_hint: preferred ego arc length (m)
+    :param v_grid: start speeds to try, best first (m/s)
+    :param ego_length: the ego's length (m)
+    :param idm: the IDM parameters
+    :param search: half width of the searched stretch (m)
+    """
     acc_max, decel, time_gap, jam, _ = idm
     # Gap j lies between vehicle j - 1 (follower) and vehicle j (leader); the ends are open.
     fs = np.concatenate(([-np.inf], s_o + 0.5 * l_o))  # follower front bumpers

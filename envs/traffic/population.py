@@ -132,11 +132,18 @@ class Population:
             )
 
     def draw_kind(self, rng: np.random.Generator, k: int) -> np.ndarray:
-        """Types of ``k`` new vehicles (indices into ``VEHICLE_TYPES``), drawn from the mix."""
+        """Types of ``k`` new vehicles (indices into ``VEHICLE_TYPES``), drawn from the mix.
+
+        :param rng: the episode's generator
+        :param k: number of vehicles
+        """
         return self.mix_cdf.searchsorted(rng.random(k), side="right").astype(np.int64)
 
     def truck_lane_mask(self, n_lanes: int) -> np.ndarray:
-        """(n_lanes,) bool: the lanes trucks may use."""
+        """(n_lanes,) bool: the lanes trucks may use.
+
+        :param n_lanes: lanes of the road
+        """
         ok = np.zeros(n_lanes, dtype=bool)
         ok[[lane for lane in self.truck_lanes if 0 <= lane < n_lanes]] = True
         return ok

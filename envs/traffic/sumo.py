@@ -84,7 +84,10 @@ class EgoReading:
 
 
 def _nav_angle(heading: float) -> float:
-    """World heading (rad, CCW from +x) -> SUMO navigational angle (deg, 0 = north, clockwise)."""
+    """World heading (rad, CCW from +x) -> SUMO navigational angle (deg, 0 = north, clockwise).
+
+    :param heading: world heading (rad)
+    """
     return (90.0 - math.degrees(heading)) % 360.0
 
 
@@ -183,7 +186,10 @@ class SumoTraffic(TrafficBackend):
         return self._road
 
     def sumo_args(self, seed: int) -> list[str]:
-        """The SUMO options of an episode with SUMO random seed ``seed`` (without the binary)."""
+        """The SUMO options of an episode with SUMO random seed ``seed`` (without the binary).
+
+        :param seed: SUMO's ``--seed``
+        """
         return [*self._base_args, "--seed", str(int(seed))]
 
     def mark_broken(self) -> None:
@@ -271,12 +277,20 @@ class SumoTraffic(TrafficBackend):
 
     # ------------------------------------------------------------------ ego
     def _push_ego(self, ego: EgoPose) -> None:
+        """Move SUMO's ego to ``ego`` (``moveToXY`` of its front-bumper centre, navigational angle).
+
+        :param ego: the ego's pose (centre)
+        """
         c, s = math.cos(ego.heading), math.sin(ego.heading)
         half = 0.5 * ego.length
         self.session.libsumo.vehicle.moveToXY(EGO_ID, "", -1, ego.x + half * c, ego.y + half * s, _nav_angle(ego.heading),
                                               keepRoute=2)
 
     def _add_ego(self, ego: EgoPose) -> None:
+        """Insert the ego at ``ego`` with its mode's speed/lane-change settings and the context subscription.
+
+        :param ego: the ego's initial pose (centre)
+        """
         lib = self.session.libsumo
         lane = int(self.road.lane_index(ego.d))
         k, pos = self.net.locate(np.array([ego.s + 0.5 * ego.length]), np.array([lane]))
@@ -308,13 +322,19 @@ class SumoTraffic(TrafficBackend):
                           float(res[_VAR_SPEED_LAT]), float(res[_VAR_ACCELERATION]))
 
     def lock_ego_lane_changes(self, locked: bool) -> None:
-        """SUMO-driver mode: switch the ego's autonomous lane changes off (``laneChangeMode`` 512) or back on (1621)."""
+        """SUMO-driver mode: switch the ego's autonomous lane changes off (``laneChangeMode`` 512) or back on (1621).
+
+        :param locked: ``True`` = no autonomous lane change
+        """
         if locked != self._lc_locked:
             self.session.libsumo.vehicle.setLaneChangeMode(EGO_ID, 512 if locked else 1621)
             self._lc_locked = locked
 
     def ego_s(self, ego: EgoPose) -> float:
-        """Arc length of the ego (m): the pose's own in external mode, SUMO's in ``"sumo"`` mode."""
+        """Arc length of the ego (m): the pose's own in external mode, SUMO's in ``"sumo"`` mode.
+
+        :param ego: the ego's pose (external mode)
+        """
         if self.ego_mode == "external":
             return float(ego.s)
         r = self.ego_reading()
@@ -327,6 +347,9 @@ class SumoTraffic(TrafficBackend):
 
         Allowed lanes are a prefix ``0..k`` (lower limits grow to the left); ``k = -1`` cannot happen for vehicles drawn
         within a lane's range.
+
+        :param kind: type indices
+        :param v_pref: preferred speeds (m/s)
         """
         road = self.road
         ok = v_pref[:, None] >= road.speed_lower[None, :] - 1e-9  # (n, n_lanes)
@@ -335,11 +358,13 @@ class SumoTraffic(TrafficBackend):
         return np.where(kind == TRUCK, np.minimum(top, self._truck_top()), top)
 
     def _truck_top(self) -> int:
+        """Highest lane trucks may use (the largest of ``traffic.truck_lanes``)."""
         return int(max(int(v) for v in self.config["truck_lanes"]))
 
     def _draw_recycled(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """New vehicles as the numpy backend draws them: kind from the mix, random allowed lane, size, preferred speed.
 
+        :param k: number of vehicles
         :return: lane, kind, length (m), width (m), preferred speed (m/s)
         """
         rng, road = self._rng, self.road
@@ -407,6 +432,8 @@ class SumoTraffic(TrafficBackend):
         Replacements (drawn as the numpy backend draws them) land in a 30 m band at the window's front (or back, for
         vehicles that ran ahead of it) in a lane with ``traffic.spawn_gap`` metres of free space to the vehicles there;
         those without a free spot, and vehicles SUMO could not insert, are retried at the next pass.
+
+        :param s_ego: the ego's arc length (m), the window's centre
         """
         lib = self.session.libsumo
         road = self.road
@@ -469,6 +496,10 @@ class SumoTraffic(TrafficBackend):
             self.insert(s_new[placed], lane[placed], kind[placed], length[placed], width[placed], v_pref[placed])
 
     def _after_step(self) -> TrafficState:
+        """Check SUMO's state after a step (teleports, lost ego) and read the traffic around the ego.
+
+        :raises SumoSimulationError: teleported vehicles or no ego
+        """
         lib = self.session.libsumo
         if lib.simulation.getStartingTeleportNumber() > 0:
             raise SumoSimulationError(f"SUMO teleported vehicles {lib.simulation.getStartingTeleportIDList()}")

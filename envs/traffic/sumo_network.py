@@ -178,7 +178,10 @@ class SumoNetwork:
         return k, np.maximum(pos, 0.0)
 
     def route_id(self, edge_index: int) -> str:
-        """Id of the route that starts on edge ``edge_index`` and runs to the end of the road."""
+        """Id of the route that starts on edge ``edge_index`` and runs to the end of the road.
+
+        :param edge_index: index of the first edge
+        """
         return f"r{int(edge_index)}"
 
 
@@ -191,7 +194,11 @@ def default_cache_dir() -> str:
 
 
 def _cuts(points: np.ndarray, edge_length: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of the polyline points where edges start/end, and the arc length of every point."""
+    """Indices of the polyline points where edges start/end, and the arc length of every point.
+
+    :param points: reference line (N, 2) (m)
+    :param edge_length: approximate edge length (m)
+    """
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     n_edges = max(1, round(s[-1] / edge_length))
@@ -203,11 +210,18 @@ def _cuts(points: np.ndarray, edge_length: float) -> tuple[np.ndarray, np.ndarra
 
 
 def _fmt(points: np.ndarray) -> str:
+    """SUMO's shape string ``x,y x,y ...`` (mm precision).
+
+    :param points: (N, 2) points (m)
+    """
     return " ".join(f"{x:.3f},{y:.3f}" for x, y in points)
 
 
 def _plain_xml(spec: NetworkSpec) -> tuple[str, str, np.ndarray]:
-    """Nodes and edges files (plain XML) and each edge's start arc length."""
+    """Nodes and edges files (plain XML) and each edge's start arc length.
+
+    :param spec: what the network is built from
+    """
     pts = np.asarray(spec.points, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
         raise ValueError(f"reference points must have shape (N>=2, 2), got {pts.shape}")
@@ -237,6 +251,12 @@ def _plain_xml(spec: NetworkSpec) -> tuple[str, str, np.ndarray]:
 
 
 def _routes_xml(types: Sequence[VehicleTypeSpec], ego: EgoTypeSpec, n_edges: int) -> str:
+    """The routes file: the vehicle types, the ego's type and one route from each edge to the road's end.
+
+    :param types: the traffic's vehicle types
+    :param ego: the ego's type
+    :param n_edges: number of edges
+    """
     out = ["<routes>"]
     for t in types:
         # Desired speeds come per vehicle (maxSpeed = its preferred speed, set at insertion): no speedFactor spread.
@@ -263,6 +283,12 @@ _NETCONVERT_ARGS = ("--no-turnarounds", "true", "--offset.disable-normalization"
 
 
 def _lane_lengths(net_file: str, n_edges: int, n_lanes: int) -> np.ndarray:
+    """Length of every lane (n_edges, n_lanes) (m), read from the built network.
+
+    :param net_file: the built ``.net.xml``
+    :param n_edges: number of edges
+    :param n_lanes: lanes per edge
+    """
     lengths = np.zeros((n_edges, n_lanes))
     for _, el in ET.iterparse(net_file):
         if el.tag == "lane":

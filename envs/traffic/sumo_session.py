@@ -73,6 +73,11 @@ class SumoPaths:
 
 
 def _exe(folder: str, name: str) -> str | None:
+    """Path of the executable ``name`` in ``folder``, or ``None``.
+
+    :param folder: folder to look in
+    :param name: executable name (``.exe`` tried too)
+    """
     for cand in (os.path.join(folder, name), os.path.join(folder, name + ".exe")):
         if os.path.isfile(cand) and os.access(cand, os.X_OK):
             return cand
@@ -245,6 +250,7 @@ class TraciHandle:
         inner, fatal = conn._sendExact, self.FatalTraCIError
 
         def send_exact() -> Any:  # every TraCI command goes through here
+            """traci's command sender, with a lost socket raised as ``FatalTraCIError``."""
             try:
                 return inner()
             except OSError as err:
@@ -265,6 +271,10 @@ class TraciHandle:
             finalizer()
 
     def __getattr__(self, name: str) -> Any:
+        """traci's attribute ``name`` (its domains and functions), as libsumo's.
+
+        :param name: attribute of traci
+        """
         if name.startswith("_"):
             raise AttributeError(name)
         conn = self.__dict__.get("_conn")
@@ -335,6 +345,7 @@ class SumoSession:
         return self._libsumo if self.api == LIBSUMO else self._traci_handle()
 
     def _traci_handle(self) -> TraciHandle:
+        """The TraCI handle of this session (created on first use)."""
         if self._traci is None:
             self._traci = TraciHandle(import_traci())
         return self._traci
