@@ -268,3 +268,11 @@ def test_the_numpy_backend_as_placer_gives_its_warmed_up_start(road: Road, netwo
         assert be.placer is placer and placer.placement().s.tolist() == reference.s.tolist()
     finally:
         be.close()
+
+
+def test_sumo_vehicle_types_follow_the_shared_type_table() -> None:
+    """SUMO's vTypes are the shared types in order, with default sizes inside the type's ranges (each vehicle gets
+    its own drawn size at insertion; the vType sizes are only SUMO's defaults)."""
+    assert tuple(t.id for t in DEFAULT_VEHICLE_TYPES) == VEHICLE_TYPES
+    for k, t in enumerate(DEFAULT_VEHICLE_TYPES):
+        assert TYPE_LENGTH[k, 0] <= t.length <= TYPE_LENGTH[k, 1] and TYPE_WIDTH[k, 0] <= t.width <= TYPE_WIDTH[k, 1]
