@@ -68,7 +68,7 @@ def bare_loop(env: Any, steps: int, seed: int, episode_len: int) -> dict[str, fl
     :param episode_len: steps between (untimed) re-insertions of the traffic, the env run's mean episode length, so
         both loops simulate the same traffic states (fresh traffic is denser than a long-run window)
     """
-    from edsac_envs.traffic.base import EgoPose
+    from edsac_envs.core import EgoPose
 
     be = env.backend
     road = env.task.road

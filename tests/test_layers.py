@@ -83,3 +83,23 @@ def test_importing_the_plugin_loads_no_harness_or_env(module: str) -> None:
     code = (f"import sys, {module}; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', 'edsac_envs', "
             "'rl_zoo3', 'highway_env', 'libsumo'))]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def env_files(folder: str, pattern: str = "*.py") -> list[Path]:
+    return sorted((ENVS / folder).glob(pattern))
+
+
+def env_imports(files: list[Path]) -> dict[Path, set[str]]:
+    """Imports of files under envs/, named as the installed package ``edsac_envs`` (envs/ is its folder)."""
+    return {p.relative_to(REPO): {m.replace("envs.", "edsac_envs.", 1) if m.startswith("envs.") else m
+                                  for m in imported_modules(p, package_of(p))} for p in files}
+
+
+def test_env_core_never_imports_the_backends_or_the_envs() -> None:
+    forbidden = ("edsac_envs.traffic", "edsac_envs.highway_env", "edsac_envs.sumo_env", "edsac_envs.drivers")
+    assert offending_in(env_imports(env_files("core")), forbidden) == {}
+
+
+def test_sumo_backend_never_imports_the_numpy_backend() -> None:
+    files = [*env_files("traffic", "sumo*.py"), ENVS / "sumo_env.py", ENVS / "sumo_driver.py"]
+    assert offending_in(env_imports(files), ("edsac_envs.traffic.idm_mobil",)) == {}
