@@ -85,12 +85,14 @@ def build(name: str, env: Any, batch_size: int, learning_starts: int = 0) -> Bas
         if name == "E-DSAC (M=6)":
             extractor["nearest_k"] = 6
         threads = 2 if name.endswith("2T") else None
-        return EDSAC("MultiInputPolicy", env, policy_kwargs=dict(features_extractor_kwargs=extractor), torch_threads=threads,
-                     **common)
+        return EDSAC(
+            "MultiInputPolicy", env, policy_kwargs=dict(features_extractor_kwargs=extractor), torch_threads=threads, **common
+        )
     kwargs: dict[str, Any] = dict(net_arch=NET, activation_fn=th.nn.GELU)
     if name == "SAC-FP":
-        return SAC("MultiInputPolicy", env, policy_kwargs=dict(kwargs, features_extractor_class=FixedPermutationExtractor),
-                   **common)
+        return SAC(
+            "MultiInputPolicy", env, policy_kwargs=dict(kwargs, features_extractor_class=FixedPermutationExtractor), **common
+        )
     kwargs["share_features_extractor"] = True
     kwargs["features_extractor_class"] = FixedPermutationExtractor if name == "DSAC-FP" else CombinedExtractor
     if name not in ("DSAC-FP", "DSAC-MLP"):
@@ -243,8 +245,11 @@ def feature_net_speed(rounds: int, rows: int = 3000) -> dict[str, Any]:
             for _ in range(20):
                 call(*variant)
             ms[name].append((time.perf_counter() - t0) * 1000 / 20)
-    return {"ms_per_call_median": {n: statistics.median(v) for n, v in ms.items()}, "ms_rounds": ms,
-            "compile_seconds": compile_s}
+    return {
+        "ms_per_call_median": {n: statistics.median(v) for n, v in ms.items()},
+        "ms_rounds": ms,
+        "compile_seconds": compile_s,
+    }
 
 
 def main() -> None:
@@ -259,8 +264,12 @@ def main() -> None:
     th.set_num_threads(args.threads)
     command = "python " + " ".join(sys.argv)
     load = {"start": [round(x, 2) for x in os.getloadavg()]}
-    payload: dict[str, Any] = {"command": command, "machine": machine(), "load_average": load,
-                               "native_bf16_cpu": fast_path.native_bf16("cpu")}
+    payload: dict[str, Any] = {
+        "command": command,
+        "machine": machine(),
+        "load_average": load,
+        "native_bf16_cpu": fast_path.native_bf16("cpu"),
+    }
 
     if args.feature_net:
         payload["feature_net"] = result = feature_net_speed(args.rounds)
@@ -284,7 +293,8 @@ def main() -> None:
     payload["matmul_gflop_per_update"] = {n: f / 1e9 for n, f in flops.items()}
     if args.profile:
         payload["profile_ms_per_update"] = {
-            name: profile_updates(model, args.profile, args.batch_size) for name, model in models.items()
+            name: profile_updates(model, args.profile, args.batch_size)
+            for name, model in models.items()
             if name.startswith("E-DSAC") or name == "DSAC-FP"
         }
     del models
@@ -316,8 +326,10 @@ def report(payload: dict[str, Any]) -> None:
     learn = payload.get("learn_steps_per_s_median", {})
     flops = payload["matmul_gflop_per_update"]
     peak = payload["gemm_peak_gflops"]
-    print(f"GEMM peak (4096^3 torch.mm): float32 {peak['float32']:.0f} GFLOP/s, bf16 {peak['bfloat16']:.0f} GFLOP/s; "
-          f"load average {payload['load_average']}")
+    print(
+        f"GEMM peak (4096^3 torch.mm): float32 {peak['float32']:.0f} GFLOP/s, bf16 {peak['bfloat16']:.0f} GFLOP/s; "
+        f"load average {payload['load_average']}"
+    )
     print("| model | updates/s | vs DSAC-FP | learn env steps/s | vs E-DSAC fp32 | matmul GFLOP/update | % of GEMM peak |")
     print("|---|---|---|---|---|---|---|")
     for name in flops:
@@ -327,12 +339,13 @@ def report(payload: dict[str, Any]) -> None:
         ref = learn.get("E-DSAC fp32", float("nan"))
         dtype = "bfloat16" if "fast" in name or name == "E-DSAC (M=6)" else "float32"
         frac = 100 * flops[name] * u / peak[dtype]  # GFLOP/update x updates/s vs GFLOP/s
-        print(f"| {name} | {u:.1f} | {u / fp:.2f}x | {s:.1f} | {s / ref:.2f}x | {flops[name]:.2f} | "
-              f"{frac:.0f}% ({dtype}) |")
+        print(f"| {name} | {u:.1f} | {u / fp:.2f}x | {s:.1f} | {s / ref:.2f}x | {flops[name]:.2f} | {frac:.0f}% ({dtype}) |")
     for name, shares in payload.get("profile_ms_per_update", {}).items():
         total = sum(v for k, v in shares.items() if not k.startswith("("))
-        print(f"profile {name}: {total:.1f} ms/update: " + ", ".join(
-            f"{k} {v:.1f} ms ({100 * v / total:.0f}%)" for k, v in sorted(shares.items(), key=lambda kv: -kv[1])))
+        print(
+            f"profile {name}: {total:.1f} ms/update: "
+            + ", ".join(f"{k} {v:.1f} ms ({100 * v / total:.0f}%)" for k, v in sorted(shares.items(), key=lambda kv: -kv[1]))
+        )
 
 
 if __name__ == "__main__":

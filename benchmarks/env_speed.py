@@ -44,10 +44,17 @@ def ours(n: int) -> gym.Env:
 
 
 def theirs(n: int) -> gym.Env:
-    return gym.make("highway-v0", config={
-        "lanes_count": 4, "vehicles_count": n, "simulation_frequency": 10, "policy_frequency": 10,
-        "action": {"type": "ContinuousAction"}, "duration": 1000,
-    })
+    return gym.make(
+        "highway-v0",
+        config={
+            "lanes_count": 4,
+            "vehicles_count": n,
+            "simulation_frequency": 10,
+            "policy_frequency": 10,
+            "action": {"type": "ContinuousAction"},
+            "duration": 1000,
+        },
+    )
 
 
 def main() -> None:
@@ -57,8 +64,10 @@ def main() -> None:
     p.add_argument("--vehicles", type=int, nargs="+", default=[25, 50, 100])
     p.add_argument("--repeats", type=int, default=3, help="measurements per env and vehicle count; the best is reported")
     args = p.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
-          f"numpy {np.__version__}, highway-env {highway_env.__version__ if hasattr(highway_env, '__version__') else '?'}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}, "
+        f"numpy {np.__version__}, highway-env {highway_env.__version__ if hasattr(highway_env, '__version__') else '?'}"
+    )
     print("| vehicles | edsac/Highway-v0 CPU steps/s (wall) | highway-v0 CPU steps/s (wall) | ratio (CPU) | ours ms/step |")
     print("|---|---|---|---|---|")
     for n in args.vehicles:
@@ -68,8 +77,10 @@ def main() -> None:
             o_runs.append(measure(o_env, args.steps))
             h_runs.append(measure(h_env, args.hw_steps))
         (o_cpu, o_wall), (h_cpu, h_wall) = max(o_runs), max(h_runs)
-        print(f"| {n} | {o_cpu:.0f} ({o_wall:.0f}) | {h_cpu:.1f} ({h_wall:.1f}) | {o_cpu / h_cpu:.0f}x | {1e3 / o_cpu:.3f} |",
-              flush=True)
+        print(
+            f"| {n} | {o_cpu:.0f} ({o_wall:.0f}) | {h_cpu:.1f} ({h_wall:.1f}) | {o_cpu / h_cpu:.0f}x | {1e3 / o_cpu:.3f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -64,9 +64,19 @@ def run(precision: str, seed: int, steps: int) -> dict[str, Any]:
     import edsac_envs  # noqa: F401  (registers edsac/Highway-v0)
 
     env = make_vec_env("edsac/Highway-v0", n_envs=1, seed=seed)
-    model = EDSAC("MultiInputPolicy", env, seed=seed, learning_starts=LEARNING_STARTS, batch_size=256, learning_rate=3e-4,
-                  actor_learning_rate=3e-4, critic_learning_rate=3e-4, ent_coef_learning_rate=3e-4, tau=0.005,
-                  policy_kwargs=dict(features_extractor_kwargs=dict(precision=precision)))
+    model = EDSAC(
+        "MultiInputPolicy",
+        env,
+        seed=seed,
+        learning_starts=LEARNING_STARTS,
+        batch_size=256,
+        learning_rate=3e-4,
+        actor_learning_rate=3e-4,
+        critic_learning_rate=3e-4,
+        ent_coef_learning_rate=3e-4,
+        tau=0.005,
+        policy_kwargs=dict(features_extractor_kwargs=dict(precision=precision)),
+    )
     trace = TrainTrace()
     t0 = time.perf_counter()
     model.learn(steps, callback=trace)
@@ -74,8 +84,15 @@ def run(precision: str, seed: int, steps: int) -> dict[str, Any]:
     returns = [float(info["r"]) for info in model.ep_info_buffer]
     resolved = model.critic.features_extractor.resolved_precision("cpu")
     env.close()
-    return {"precision": precision, "resolved": resolved, "seed": seed, "seconds": seconds, "steps_per_s": steps / seconds,
-            "trace": trace.trace, "last_episode_returns": returns}
+    return {
+        "precision": precision,
+        "resolved": resolved,
+        "seed": seed,
+        "seconds": seconds,
+        "steps_per_s": steps / seconds,
+        "trace": trace.trace,
+        "last_episode_returns": returns,
+    }
 
 
 def windows(trace: list[tuple[int, dict[str, float]]], key: str, window: int, steps: int) -> list[float]:
@@ -132,8 +149,12 @@ def main() -> None:
     ends = [LEARNING_STARTS + (i + 1) * args.window for i in range(len(table[KEYS[0]]["fast_mean"]))]
     print("\n| value | " + " | ".join(f"steps {e - args.window}-{e}" for e in ends) + " |\n|---|" + "---|" * len(ends))
     for key, row in table.items():
-        for label, values in (("fast", row["fast_mean"]), ("fp32", row["fp32_mean"]),
-                              ("fast - fp32", row["fast_minus_fp32"]), ("fp32 seed spread", row["fp32_seed_spread"])):
+        for label, values in (
+            ("fast", row["fast_mean"]),
+            ("fp32", row["fp32_mean"]),
+            ("fast - fp32", row["fast_minus_fp32"]),
+            ("fp32 seed spread", row["fp32_seed_spread"]),
+        ):
             if values:
                 print(f"| {key.split('/')[1]} {label} | " + " | ".join(f"{v:.3g}" for v in values) + " |")
     print("written", write_json("fast_path_parity.json", payload))

@@ -53,10 +53,13 @@ def evaluate(policy: Any, seeds: tuple[int, ...], driver: bool = False) -> dict[
 def learning_rates(lr: str) -> dict[str, Any]:
     """The optimizers' rates of ``--lr``: ``"table2"`` (the paper's cosine schedules) or one constant for all."""
     if lr == "table2":
-        return dict(learning_rate="cos_8e-5_4e-5", critic_learning_rate="cos_8e-5_4e-5", actor_learning_rate="cos_5e-5_4e-5",
-                    ent_coef_learning_rate="cos_1e-4_4e-5")
-    return dict.fromkeys(("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate"),
-                         float(lr))
+        return dict(
+            learning_rate="cos_8e-5_4e-5",
+            critic_learning_rate="cos_8e-5_4e-5",
+            actor_learning_rate="cos_5e-5_4e-5",
+            ent_coef_learning_rate="cos_1e-4_4e-5",
+        )
+    return dict.fromkeys(("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate"), float(lr))
 
 
 PRESETS: tuple[str, ...] = ("esac", "etd3", "eddpg")
@@ -81,9 +84,17 @@ def make_preset(args: argparse.Namespace, env: gym.Env, common: dict[str, Any]) 
 def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
     """The learner of this run (E-DSAC, E-DSAC (M = 6) or DSAC on the fixed-permutation state)."""
     common = dict(
-        variant=args.variant, seed=args.seed, verbose=0, reward_scale=args.reward_scale, learning_starts=args.learning_starts,
-        batch_size=args.batch_size, train_freq=args.train_freq, gradient_steps=args.gradient_steps, tau=args.tau,
-        buffer_size=args.steps + 1, n_steps=args.n_steps,
+        variant=args.variant,
+        seed=args.seed,
+        verbose=0,
+        reward_scale=args.reward_scale,
+        learning_starts=args.learning_starts,
+        batch_size=args.batch_size,
+        train_freq=args.train_freq,
+        gradient_steps=args.gradient_steps,
+        tau=args.tau,
+        buffer_size=args.steps + 1,
+        n_steps=args.n_steps,
     )
     if args.algo in PRESETS:
         return make_preset(args, env, common)
@@ -97,8 +108,12 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
 
     from sb3_edsac.encoders import FixedPermutationExtractor
 
-    kwargs = dict(net_arch=list(PAPER_NET_ARCH), activation_fn=nn.GELU, features_extractor_class=FixedPermutationExtractor,
-                  features_extractor_kwargs=dict(k=6, row_scale=VEHICLE_SCALE.tolist()))
+    kwargs = dict(
+        net_arch=list(PAPER_NET_ARCH),
+        activation_fn=nn.GELU,
+        features_extractor_class=FixedPermutationExtractor,
+        features_extractor_kwargs=dict(k=6, row_scale=VEHICLE_SCALE.tolist()),
+    )
     return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common, **rates)
 
 
@@ -115,8 +130,11 @@ def run(args: argparse.Namespace) -> None:
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
         ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))
-    env = Monitor(gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS}), str(out / "monitor.csv"),
-                  override_existing=not args.resume)
+    env = Monitor(
+        gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS}),
+        str(out / "monitor.csv"),
+        override_existing=not args.resume,
+    )
     if args.resume and (out / "model.zip").exists():
         model = algo_class(args.algo).load(out / "model.zip", env=env)
         if (out / "replay_buffer.pkl").exists():
@@ -127,8 +145,9 @@ def run(args: argparse.Namespace) -> None:
         model = make_model(args, env)
         reset = True
     callback = FixedSeedEvalCallback(out, args.eval_every, args.steps, EVAL_SEEDS, buffer_every=25_000)
-    model.learn(total_timesteps=args.steps - (0 if reset else model.num_timesteps), callback=callback,
-                reset_num_timesteps=reset)
+    model.learn(
+        total_timesteps=args.steps - (0 if reset else model.num_timesteps), callback=callback, reset_num_timesteps=reset
+    )
     model.save(out / "model.zip")
     model.save_replay_buffer(out / "replay_buffer.pkl")
 
@@ -149,20 +168,26 @@ def summarize(args: argparse.Namespace) -> None:
     folder = Path(args.folder)
     ref, runs = load_runs(folder)
     ref_ret = float(np.mean(ref["returns"]))
-    lines = [f"Reference IDM + MOBIL driver on seeds {list(EVAL_SEEDS)}: return {ref_ret:.0f} "
-             f"+- {np.std(ref['returns']):.0f}, "
-             f"speed {np.mean(ref['speed_kmh']):.1f} km/h, failures {sum(f is not None for f in ref['failures'])}/5", "",
-             "| seed | env steps | first 5/5 survived (env steps) | competent at (env steps / wall min) | final return | "
-             "final failures | final speed km/h | best return (steps) |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Reference IDM + MOBIL driver on seeds {list(EVAL_SEEDS)}: return {ref_ret:.0f} "
+        f"+- {np.std(ref['returns']):.0f}, "
+        f"speed {np.mean(ref['speed_kmh']):.1f} km/h, failures {sum(f is not None for f in ref['failures'])}/5",
+        "",
+        "| seed | env steps | first 5/5 survived (env steps) | competent at (env steps / wall min) | final return | "
+        "final failures | final speed km/h | best return (steps) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for seed, recs in runs.items():
         last = recs[-1]
         comp = competence(recs, ref_ret)
         best = max(recs, key=lambda r: np.mean(r["returns"]))
         comp_s = f"{comp['steps']} / {comp['wall_s'] / 60:.0f}" if comp else "not reached"
         alive = next((r["steps"] for r in recs if all(f is None for f in r["failures"])), None)
-        lines.append(f"| {seed} | {last['steps']} | {alive or 'not reached'} | {comp_s} | {np.mean(last['returns']):.0f} | "
-                     f"{sum(f is not None for f in last['failures'])}/5 | {np.mean(last['speed_kmh']):.1f} | "
-                     f"{np.mean(best['returns']):.0f} ({best['steps']}) |")
+        lines.append(
+            f"| {seed} | {last['steps']} | {alive or 'not reached'} | {comp_s} | {np.mean(last['returns']):.0f} | "
+            f"{sum(f is not None for f in last['failures'])}/5 | {np.mean(last['speed_kmh']):.1f} | "
+            f"{np.mean(best['returns']):.0f} ({best['steps']}) |"
+        )
     text = "\n".join(lines)
     print(text)
     (folder / "summary.md").write_text(text + "\n")
@@ -180,8 +205,9 @@ def summarize(args: argparse.Namespace) -> None:
     axes[0].axhline(ref_ret, color="k", ls="--", label="IDM + MOBIL")
     axes[2].axhline(np.mean(ref["speed_kmh"]), color="k", ls="--")
     axes[0].set_yscale("symlog", linthresh=1e4)  # slow early driving scores -1e5 .. -4e5; competence lives near +2e4
-    for ax, title in zip(axes, ("eval return (5 x 500 steps, mean; symlog)", "failures (of 5)", "mean speed (km/h)"),
-                         strict=True):
+    for ax, title in zip(
+        axes, ("eval return (5 x 500 steps, mean; symlog)", "failures (of 5)", "mean speed (km/h)"), strict=True
+    ):
         ax.set_title(title)
         ax.set_xlabel("env steps")
     axes[0].legend()
@@ -207,24 +233,48 @@ def bundle(args: argparse.Namespace) -> None:
     shutil.copy(src / "evaluations.jsonl", dst / "evaluations.jsonl")
     model = algo_class(cfg["algo"]).load(dst / "model.zip", device="cpu")
     ev = evaluate_fixed_seeds(model, EVAL_SEEDS)
-    settings = {"variant": cfg["variant"], "reward_scale": cfg["reward_scale"], "learning_starts": cfg["learning_starts"],
-                "batch_size": cfg["batch_size"], "train_freq": cfg["train_freq"], "gradient_steps": cfg["gradient_steps"],
-                "tau": cfg["tau"], "n_steps": cfg.get("n_steps", 1)}
+    settings = {
+        "variant": cfg["variant"],
+        "reward_scale": cfg["reward_scale"],
+        "learning_starts": cfg["learning_starts"],
+        "batch_size": cfg["batch_size"],
+        "train_freq": cfg["train_freq"],
+        "gradient_steps": cfg["gradient_steps"],
+        "tau": cfg["tau"],
+        "n_steps": cfg.get("n_steps", 1),
+    }
     settings.update(learning_rates(cfg["lr"]))
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "")
     card = {
-        "algo": cfg["algo"], "env": ENV_ID, "seed": cfg["seed"], "env_steps": records[-1]["steps"],
-        "updates": records[-1]["updates"], "wall_minutes": records[-1]["wall_s"] / 60.0, "command": cfg["command"],
-        "machine": f"{cpu}, 1 torch thread of 2 shared vCPUs", "settings": settings,
+        "algo": cfg["algo"],
+        "env": ENV_ID,
+        "seed": cfg["seed"],
+        "env_steps": records[-1]["steps"],
+        "updates": records[-1]["updates"],
+        "wall_minutes": records[-1]["wall_s"] / 60.0,
+        "command": cfg["command"],
+        "machine": f"{cpu}, 1 torch thread of 2 shared vCPUs",
+        "settings": settings,
         "evaluation": {"seeds": list(EVAL_SEEDS), "episode_steps": EPISODE_STEPS, **ev},
-        "reference_idm": ref, "python": platform.python_version(), "torch": __import__("torch").__version__,
+        "reference_idm": ref,
+        "python": platform.python_version(),
+        "torch": __import__("torch").__version__,
         "source": str(src),
     }
     (dst / "card.json").write_text(json.dumps(card, indent=1))
     rows = "\n".join(
         f"| {s} | {r:.0f} | {f or '-'} | {v:.1f} | {n} | {rr:.0f} | {rf or '-'} |"
-        for s, r, f, v, n, rr, rf in zip(EVAL_SEEDS, ev["returns"], ev["failures"], ev["speed_kmh"], ev["lengths"],
-                                         ref["returns"], ref["failures"], strict=True))
+        for s, r, f, v, n, rr, rf in zip(
+            EVAL_SEEDS,
+            ev["returns"],
+            ev["failures"],
+            ev["speed_kmh"],
+            ev["lengths"],
+            ref["returns"],
+            ref["failures"],
+            strict=True,
+        )
+    )
     text = f"""# Model card: E-DSAC on edsac/Highway-v0 (bundled checkpoint)
 
 E-DSAC (`sb3_edsac.EDSAC`: DSAC-{settings["variant"]} over the ESC set encoder trained by the critic loss; 5 x 128
@@ -264,20 +314,25 @@ def compare(args: argparse.Namespace) -> None:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    lines = [f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations | final failures | "
-             "final speed km/h | best evaluation return (mean over seeds) |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations | final failures | "
+        "final speed km/h | best evaluation return (mean over seeds) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ref_ret = None
     for folder in map(Path, args.folders):
         ref, runs = load_runs(folder)
         ref_ret = float(np.mean(ref["returns"]))
         final = [float(np.mean(r[-1]["returns"])) for r in runs.values()]
-        late = [float(np.mean([np.mean(x["returns"]) for x in r[-args.last:]])) for r in runs.values()]
+        late = [float(np.mean([np.mean(x["returns"]) for x in r[-args.last :]])) for r in runs.values()]
         fails = sum(sum(f is not None for f in r[-1]["failures"]) for r in runs.values())
         speed = float(np.mean([np.mean(r[-1]["speed_kmh"]) for r in runs.values()]))
         best = float(np.mean([max(np.mean(x["returns"]) for x in r) for r in runs.values()]))
-        lines.append(f"| {folder.name} | {', '.join(map(str, runs))} | {np.mean(final):.0f} +- {np.std(final):.0f} | "
-                     f"{np.mean(late):.0f} +- {np.std(late):.0f} | {fails}/{5 * len(runs)} | {speed:.1f} | {best:.0f} |")
+        lines.append(
+            f"| {folder.name} | {', '.join(map(str, runs))} | {np.mean(final):.0f} +- {np.std(final):.0f} | "
+            f"{np.mean(late):.0f} +- {np.std(late):.0f} | {fails}/{5 * len(runs)} | {speed:.1f} | {best:.0f} |"
+        )
         n = min(len(r) for r in runs.values())
         steps = [rec["steps"] for rec in next(iter(runs.values()))[:n]]
         curves = np.array([[np.mean(rec["returns"]) for rec in r[:n]] for r in runs.values()])

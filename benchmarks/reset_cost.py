@@ -51,8 +51,10 @@ def main() -> None:
         cold.append(reset_ms(0.0, args.resets))
         step.append(step_ms(args.steps))
     w, c, s = min(warm), min(cold), min(step)
-    print(f"reset with 20 s warm-up {w:.1f} ms, without {c:.1f} ms (CPU time, best of 3); env step {s:.3f} ms; "
-          f"a 500-step episode {500 * s:.0f} ms + reset: the warm-up adds {100 * (w - c) / (500 * s + c):.0f} %")
+    print(
+        f"reset with 20 s warm-up {w:.1f} ms, without {c:.1f} ms (CPU time, best of 3); env step {s:.3f} ms; "
+        f"a 500-step episode {500 * s:.0f} ms + reset: the warm-up adds {100 * (w - c) / (500 * s + c):.0f} %"
+    )
 
 
 if __name__ == "__main__":

@@ -97,8 +97,15 @@ def bare_loop(env: Any, steps: int, seed: int, episode_len: int) -> dict[str, fl
                 reset()
             s_ego += v * 0.1
             x, y, h = road.to_world(s_ego, d_ego)
-            lib.vehicle.moveToXY("ego", "", -1, float(x) + half * math.cos(h), float(y) + half * math.sin(h),
-                                 (90.0 - math.degrees(float(h))) % 360.0, keepRoute=2)
+            lib.vehicle.moveToXY(
+                "ego",
+                "",
+                -1,
+                float(x) + half * math.cos(h),
+                float(y) + half * math.sin(h),
+                (90.0 - math.degrees(float(h))) % 360.0,
+                keepRoute=2,
+            )
             lib.simulationStep()
             lib.vehicle.setPreviousSpeed("ego", v)
             res = lib.vehicle.getContextSubscriptionResults("ego")
@@ -112,8 +119,14 @@ def bare_loop(env: Any, steps: int, seed: int, episode_len: int) -> dict[str, fl
     n_veh = lib.vehicle.getIDCount() - 1
     be.close()
     cpu -= clock["reset_s"]
-    return {"steps": steps, "cpu_s": cpu, "cpu_steps_per_s": steps / cpu, "ms_per_step": 1e3 * cpu / steps,
-            "episode_len": episode_len, "vehicles_at_end": n_veh}
+    return {
+        "steps": steps,
+        "cpu_s": cpu,
+        "cpu_steps_per_s": steps / cpu,
+        "ms_per_step": 1e3 * cpu / steps,
+        "episode_len": episode_len,
+        "vehicles_at_end": n_veh,
+    }
 
 
 def replay_loop(env: Any, episodes: list[dict[str, Any]]) -> dict[str, float]:
@@ -142,8 +155,9 @@ def replay_loop(env: Any, episodes: list[dict[str, Any]]) -> dict[str, float]:
         sets = 0.0
         c0 = time.process_time()
         for i, (x, y, h, v, s_ego) in enumerate(ep["poses"]):
-            lib.vehicle.moveToXY("ego", "", -1, x + half * math.cos(h), y + half * math.sin(h),
-                                 (90.0 - math.degrees(h)) % 360.0, keepRoute=2)
+            lib.vehicle.moveToXY(
+                "ego", "", -1, x + half * math.cos(h), y + half * math.sin(h), (90.0 - math.degrees(h)) % 360.0, keepRoute=2
+            )
             lib.simulationStep()
             lib.vehicle.setPreviousSpeed("ego", max(v, 0.0))
             if (i + 1) % every == 0:
@@ -159,8 +173,13 @@ def replay_loop(env: Any, episodes: list[dict[str, Any]]) -> dict[str, float]:
         cpu += time.process_time() - c0 - sets
         steps += len(ep["poses"])
     be.close()
-    return {"steps": steps, "cpu_s": cpu, "cpu_steps_per_s": steps / cpu, "ms_per_step": 1e3 * cpu / steps,
-            "context_count_match": match / max(steps, 1)}
+    return {
+        "steps": steps,
+        "cpu_s": cpu,
+        "cpu_steps_per_s": steps / cpu,
+        "ms_per_step": 1e3 * cpu / steps,
+        "context_count_match": match / max(steps, 1),
+    }
 
 
 def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str, float], Any]:
@@ -202,6 +221,7 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
     acc = {"resets": 0, "reset_s": 0.0, "backend_s": 0.0}
     inner = base.backend.step if sumo else None
     if inner is not None:
+
         def timed_step(ego: Any, dt: float) -> Any:
             t0 = time.process_time()
             out = inner(ego, dt)
@@ -224,9 +244,16 @@ def env_loop(env_id: str, config: dict, steps: int, seed: int) -> tuple[dict[str
 
     wall, cpu = _timed(run)
     cpu_steps = cpu - acc["reset_s"]
-    res = {"steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s_incl_resets": steps / wall,
-           "resets": acc["resets"], "reset_ms": 1e3 * acc["reset_s"] / max(acc["resets"], 1),
-           "cpu_steps_per_s": steps / cpu_steps, "ms_per_step": 1e3 * cpu_steps / steps}
+    res = {
+        "steps": steps,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "steps_per_s_incl_resets": steps / wall,
+        "resets": acc["resets"],
+        "reset_ms": 1e3 * acc["reset_s"] / max(acc["resets"], 1),
+        "cpu_steps_per_s": steps / cpu_steps,
+        "ms_per_step": 1e3 * cpu_steps / steps,
+    }
     if inner is not None:
         res["backend_ms_per_step"] = 1e3 * acc["backend_s"] / steps
         base.backend.step = inner
@@ -274,15 +301,27 @@ def traci_vs_libsumo(config: dict, steps: int, seed: int, repeats: int) -> dict[
                         reset_s += time.perf_counter() - t0
                         resets += 1
                 step_s = time.perf_counter() - w0 - reset_s
-                blocks[name].append({"steps_per_s": steps / step_s, "ms_per_step": 1e3 * step_s / steps,
-                                     "resets": resets, "reset_ms": 1e3 * reset_s / max(resets, 1)})
+                blocks[name].append(
+                    {
+                        "steps_per_s": steps / step_s,
+                        "ms_per_step": 1e3 * step_s / steps,
+                        "resets": resets,
+                        "reset_ms": 1e3 * reset_s / max(resets, 1),
+                    }
+                )
             same &= all(np.array_equal(first["libsumo"][key], first["traci"][key]) for key in first["libsumo"])
     finally:
         for env in envs.values():
             env.close()
     best = {name: max(b, key=lambda r: r["steps_per_s"]) for name, b in blocks.items()}
-    return {"steps_per_block": steps, "repeats": repeats, "blocks": blocks, "best": best, "same_episodes": bool(same),
-            "traci_vs_libsumo": best["traci"]["steps_per_s"] / best["libsumo"]["steps_per_s"]}
+    return {
+        "steps_per_block": steps,
+        "repeats": repeats,
+        "blocks": blocks,
+        "best": best,
+        "same_episodes": bool(same),
+        "traci_vs_libsumo": best["traci"]["steps_per_s"] / best["libsumo"]["steps_per_s"],
+    }
 
 
 def main() -> None:
@@ -297,11 +336,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="--traci: interleaved blocks per env (best reported)")
     args = ap.parse_args()
     out: dict[str, Any] = {
-        "command": "python benchmarks/sumo_speed.py " + " ".join(
+        "command": "python benchmarks/sumo_speed.py "
+        + " ".join(
             f"--{k.replace('_', '-')}" + ("" if v is True else f" {' '.join(map(str, v)) if isinstance(v, list) else v}")
-            for k, v in vars(args).items() if v is not None and v is not False and k != "json"),
+            for k, v in vars(args).items()
+            if v is not None and v is not False and k != "json"
+        ),
         "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}, "
-                   f"load avg at start {os.getloadavg()[0]:.2f}",
+        f"load avg at start {os.getloadavg()[0]:.2f}",
         "runs": [],
     }
     for n in args.vehicles:
@@ -319,14 +361,20 @@ def main() -> None:
         hw, henv = env_loop("edsac/Highway-v0", shared, args.steps, args.seed)
         henv.close()
         bare_ms = 1e3 * bare["cpu_s"] / bare["steps"]
-        out["runs"].append({
-            "vehicles": n, "sumo_env": sumo_res, "bare": bare, "bare_replay": replay, "highway_env": hw,
-            "env_overhead_vs_bare": sumo_res["ms_per_step"] / bare_ms - 1.0,
-            "backend_overhead_vs_bare": sumo_res["backend_ms_per_step"] / bare_ms - 1.0,
-            "env_overhead_vs_replay": sumo_res["ms_per_step"] / replay["ms_per_step"] - 1.0,
-            "backend_overhead_vs_replay": sumo_res["backend_ms_per_step"] / replay["ms_per_step"] - 1.0,
-            "sumo_env_vs_highway_env": sumo_res["cpu_steps_per_s"] / hw["cpu_steps_per_s"],
-        })
+        out["runs"].append(
+            {
+                "vehicles": n,
+                "sumo_env": sumo_res,
+                "bare": bare,
+                "bare_replay": replay,
+                "highway_env": hw,
+                "env_overhead_vs_bare": sumo_res["ms_per_step"] / bare_ms - 1.0,
+                "backend_overhead_vs_bare": sumo_res["backend_ms_per_step"] / bare_ms - 1.0,
+                "env_overhead_vs_replay": sumo_res["ms_per_step"] / replay["ms_per_step"] - 1.0,
+                "backend_overhead_vs_replay": sumo_res["backend_ms_per_step"] / replay["ms_per_step"] - 1.0,
+                "sumo_env_vs_highway_env": sumo_res["cpu_steps_per_s"] / hw["cpu_steps_per_s"],
+            }
+        )
     print(json.dumps(out, indent=2))
     if args.json:
         with open(args.json, "w") as f:

@@ -106,9 +106,17 @@ def _episode(env: gym.Env, policy: Any, seed: int, steps: int, start_lane: int |
             failure = info["failure"]
             t_fail = n * dt if failure is not None else None
             break
-    return {"seed": seed, "return": ret, "return_500": ret500, "steps": n, "failure": failure, "t_fail": t_fail,
-            "ego_kmh": 3.6 * float(np.mean(speed)), "observed_kmh": 3.6 * float(np.mean(seen)) if seen else None,
-            "lane_kmh": {k: 3.6 * float(np.mean(v)) for k, v in lanes.items()}}
+    return {
+        "seed": seed,
+        "return": ret,
+        "return_500": ret500,
+        "steps": n,
+        "failure": failure,
+        "t_fail": t_fail,
+        "ego_kmh": 3.6 * float(np.mean(speed)),
+        "observed_kmh": 3.6 * float(np.mean(seen)) if seen else None,
+        "lane_kmh": {k: 3.6 * float(np.mean(v)) for k, v in lanes.items()},
+    }
 
 
 def _make(env_id: str, steps: int, extra: dict | None = None) -> gym.Env:
@@ -126,10 +134,12 @@ def _summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
         for k, v in e["lane_kmh"].items():
             lanes.setdefault(int(k), []).append(v)
     return {
-        "return_500_mean": float(np.mean(r500)), "return_500_std": float(np.std(r500)),
+        "return_500_mean": float(np.mean(r500)),
+        "return_500_std": float(np.std(r500)),
         "return_mean": float(np.mean([e["return"] for e in eps])),
         "ego_kmh": float(np.mean([e["ego_kmh"] for e in eps])),
-        "failures": dict(fails), "failures_total": int(sum(fails.values())),
+        "failures": dict(fails),
+        "failures_total": int(sum(fails.values())),
         "failures_first_10s": int(sum(1 for e in eps if e["t_fail"] is not None and e["t_fail"] <= FIRST_SECONDS)),
         "observed_traffic_kmh": float(np.mean(obs)) if obs else None,
         "lane_traffic_kmh": {k: float(np.mean(v)) for k, v in sorted(lanes.items())},
@@ -153,10 +163,13 @@ def run_policies(backend: str, policies: list[str], n_eps: int) -> dict[str, Any
                     eps.append(_episode(env, policy, seed0 + i, steps, lane))
                 out[protocol][name] = {**_summary(eps), "per_episode": eps, "seconds": time.time() - t0}
                 s = out[protocol][name]
-                print(f"{backend:8s} {protocol:8s} {name:12s} return(500) {s['return_500_mean']:9.0f} +- "
-                      f"{s['return_500_std']:7.0f}  ego {s['ego_kmh']:5.1f} km/h  "
-                      f"traffic {s['observed_traffic_kmh'] or 0:5.1f}  "
-                      f"failures {s['failures']}  first 10 s {s['failures_first_10s']}", flush=True)
+                print(
+                    f"{backend:8s} {protocol:8s} {name:12s} return(500) {s['return_500_mean']:9.0f} +- "
+                    f"{s['return_500_std']:7.0f}  ego {s['ego_kmh']:5.1f} km/h  "
+                    f"traffic {s['observed_traffic_kmh'] or 0:5.1f}  "
+                    f"failures {s['failures']}  first 10 s {s['failures_first_10s']}",
+                    flush=True,
+                )
             finally:
                 env.close()
     return out
@@ -189,27 +202,36 @@ def run_starts(backend: str, resets: int) -> dict[str, Any]:
                     break
                 if truncated:
                     break
-        res.update(driver_failures_first_10s=dict(driver_fail), brake_collisions_with_leader=dict(brake_leader),
-                   brake_other_failures=dict(brake_other))
+        res.update(
+            driver_failures_first_10s=dict(driver_fail),
+            brake_collisions_with_leader=dict(brake_leader),
+            brake_other_failures=dict(brake_other),
+        )
     finally:
         env.close()
-    print(f"{backend:8s} starts ({resets} resets): driver failures in 10 s {dict(driver_fail)}; braking at -4 m/s^2: "
-          f"with a leader {dict(brake_leader)}, other {dict(brake_other)}", flush=True)
+    print(
+        f"{backend:8s} starts ({resets} resets): driver failures in 10 s {dict(driver_fail)}; braking at -4 m/s^2: "
+        f"with a leader {dict(brake_leader)}, other {dict(brake_other)}",
+        flush=True,
+    )
     return res
 
 
 def markdown(results: dict[str, Any]) -> str:
-    lines = ["| backend | protocol | policy | return / 500 steps | ego km/h | observed traffic km/h | failures "
-             "| in first 10 s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| backend | protocol | policy | return / 500 steps | ego km/h | observed traffic km/h | failures | in first 10 s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for backend, res in results["backends"].items():
         for protocol in ("episodes", "protocol"):
             for name, s in res[protocol].items():
                 fails = ", ".join(f"{k} {v}" for k, v in s["failures"].items()) or "0"
-                lines.append(f"| {backend} | {protocol} | {name} | {s['return_500_mean']:.0f} +- {s['return_500_std']:.0f} | "
-                             f"{s['ego_kmh']:.1f} | {s['observed_traffic_kmh'] or float('nan'):.1f} | "
-                             f"{fails} / {s['episodes']} | "
-                             f"{s['failures_first_10s']} |")
+                lines.append(
+                    f"| {backend} | {protocol} | {name} | {s['return_500_mean']:.0f} +- {s['return_500_std']:.0f} | "
+                    f"{s['ego_kmh']:.1f} | {s['observed_traffic_kmh'] or float('nan'):.1f} | "
+                    f"{fails} / {s['episodes']} | "
+                    f"{s['failures_first_10s']} |"
+                )
     return "\n".join(lines)
 
 

@@ -83,8 +83,9 @@ class Nullable:
         if self.kind is os.PathLike:
             if value is None or isinstance(value, str | os.PathLike):
                 return value
-            raise ConfigTypeError(f"config key '{name}' must be None or a path (str or os.PathLike), got "
-                                  f"{type(value).__name__}: {value!r}")
+            raise ConfigTypeError(
+                f"config key '{name}' must be None or a path (str or os.PathLike), got {type(value).__name__}: {value!r}"
+            )
         return _checked(name, self._PROTOTYPES[self.kind], value, nullable=True)
 
 
@@ -121,8 +122,9 @@ def _checked(name: str, default: Any, value: Any, nullable: bool = False) -> Any
     return value
 
 
-def merge_config(base: Mapping[str, Any], override: Mapping[str, Any] | None, path: str = "",
-                 types: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def merge_config(
+    base: Mapping[str, Any], override: Mapping[str, Any] | None, path: str = "", types: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """Return a deep copy of ``base`` with ``override`` merged in recursively.
 
     :param base: the defaults (defines the allowed keys)

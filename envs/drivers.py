@@ -90,8 +90,12 @@ class IDMMobilDriver:
     ) -> None:
         self.env = env
         self.sub = list(env.envs) if hasattr(env, "envs") else None
-        given = dict(min_acc_gain=min_acc_gain, max_braking_imposed=max_braking_imposed, keep_right_bias=keep_right_bias,
-                     politeness=politeness)
+        given = dict(
+            min_acc_gain=min_acc_gain,
+            max_braking_imposed=max_braking_imposed,
+            keep_right_bias=keep_right_bias,
+            politeness=politeness,
+        )
         self.mobil_overrides: dict[str, float] = {k: float(v) for k, v in given.items() if v is not None}
         self.params = dict(min_lanekeep_time=min_lanekeep_time, lateral_gain=lateral_gain, heading_gain=heading_gain)
         self._idm_params = self.idm_parameters(None)
@@ -168,8 +172,11 @@ class IDMMobilDriver:
         :return: ``(actions, state)``; actions of shape (2,) for a gymnasium env, (n_envs, 2) for a VecEnv
         """
         envs = [self.env] if self.sub is None else self.sub
-        starts = np.zeros(len(envs), dtype=bool) if episode_start is None else np.broadcast_to(
-            np.asarray(episode_start, dtype=bool).reshape(-1), (len(envs),))
+        starts = (
+            np.zeros(len(envs), dtype=bool)
+            if episode_start is None
+            else np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (len(envs),))
+        )
         actions = []
         for i, e in enumerate(envs):
             base = e.unwrapped
@@ -199,8 +206,16 @@ class IDMMobilDriver:
         :param v_front: leader speed (m/s; 0 for none)
         :param half_lengths: (L_self + L_front) / 2 (m)
         """
-        return float(idm_acceleration(np.array([v]), np.array([v0]), np.array([gap]), np.array([v_front]),
-                                      np.array([half_lengths]), *self._idm_params)[0])
+        return float(
+            idm_acceleration(
+                np.array([v]),
+                np.array([v0]),
+                np.array([gap]),
+                np.array([v_front]),
+                np.array([half_lengths]),
+                *self._idm_params,
+            )[0]
+        )
 
     def _leader(self, task: DrivingTask, lane: int) -> int:
         """Traffic index of the nearest vehicle overlapping ``lane`` ahead of the ego's centre (-1 none).
@@ -241,8 +256,9 @@ class IDMMobilDriver:
         lead = self._leader(task, lane)
         if lead < 0:
             return self._accel(e.u, v0, np.inf, 0.0, 0.0), -1
-        return self._accel(e.u, v0, task.traffic_s[lead] - task.s, t.speed[lead],
-                           0.5 * (t.length[lead] + e.params.length)), lead
+        return self._accel(
+            e.u, v0, task.traffic_s[lead] - task.s, t.speed[lead], 0.5 * (t.length[lead] + e.params.length)
+        ), lead
 
     def _follower_acc(self, task: DrivingTask, lane: int, f: int, lead: int) -> float:
         """IDM acceleration (m/s^2) of vehicle ``f`` in ``lane`` behind vehicle ``lead`` (-1: none), v0 the lane's limit.
@@ -256,8 +272,9 @@ class IDMMobilDriver:
         v0 = float(task.road.speed_upper[lane])
         if lead < 0:
             return self._accel(t.speed[f], v0, np.inf, 0.0, 0.0)
-        return self._accel(t.speed[f], v0, task.traffic_s[lead] - task.traffic_s[f], t.speed[lead],
-                           0.5 * (t.length[f] + t.length[lead]))
+        return self._accel(
+            t.speed[f], v0, task.traffic_s[lead] - task.traffic_s[f], t.speed[lead], 0.5 * (t.length[f] + t.length[lead])
+        )
 
     def _alongside(self, task: DrivingTask, lane: int, margin: float = 2.0) -> bool:
         """Whether a vehicle in ``lane`` overlaps the ego longitudinally (bumper gap below ``margin`` m, either side).
@@ -341,9 +358,14 @@ class IDMMobilDriver:
         t_now = task.t_lanekeep
         acc_cur, _ = self._idm(task, task.lane)
         acc = acc_cur
-        if (target != task.lane and abs(task.d - float(road.lane_center(task.lane))) <= ABORT_OFFSET
-                and (self._alongside(task, target)
-                     or not mobil_safe(self._follower_braking(task, target), mob["max_braking_imposed"]))):
+        if (
+            target != task.lane
+            and abs(task.d - float(road.lane_center(task.lane))) <= ABORT_OFFSET
+            and (
+                self._alongside(task, target)
+                or not mobil_safe(self._follower_braking(task, target), mob["max_braking_imposed"])
+            )
+        ):
             # The gap closed (someone moved in beside) while the ego can still stop short of the lane line: abort.
             # Later, its lateral momentum would carry its centre across the line and back within 3 s.
             target = task.lane

@@ -63,10 +63,13 @@ from highway_env.envs.common.abstract import AbstractEnv
 
 __all__ = ["EDSACHighwayEnv"]
 
-_TRAFFIC_BY_CONFIG = ("the traffic's behaviour is set by the config (traffic.idm / traffic.mobil on edsac/Highway-v0, "
-                      "the sumo section on edsac/SumoHighway-v0)")
-_SCENE_BY_TASK = ("read or build scenes on the task core instead (env.unwrapped.task.traffic, task.set_traffic, "
-                  "task.make_traffic)")
+_TRAFFIC_BY_CONFIG = (
+    "the traffic's behaviour is set by the config (traffic.idm / traffic.mobil on edsac/Highway-v0, "
+    "the sumo section on edsac/SumoHighway-v0)"
+)
+_SCENE_BY_TASK = (
+    "read or build scenes on the task core instead (env.unwrapped.task.traffic, task.set_traffic, task.make_traffic)"
+)
 
 
 class EDSACHighwayEnv(AbstractEnv):
@@ -183,8 +186,9 @@ class EDSACHighwayEnv(AbstractEnv):
         if rc["curvature_profile"] is not None:
             return Road([tuple(p) for p in rc["curvature_profile"]], **kwargs)  # type: ignore[arg-type]
         rng = self.np_random if rc["seed"] is None else np.random.default_rng(int(rc["seed"]))
-        return Road.generate(rng, length=float(rc["length"]), min_radius=float(rc["min_radius"]),
-                             max_radius=float(rc["max_radius"]), **kwargs)  # type: ignore[arg-type]
+        return Road.generate(
+            rng, length=float(rc["length"]), min_radius=float(rc["min_radius"]), max_radius=float(rc["max_radius"]), **kwargs
+        )  # type: ignore[arg-type]
 
     def _reset(self) -> None:
         """Build (or reuse) the road, the task and the traffic, then place the ego and the traffic."""
@@ -351,8 +355,9 @@ class EDSACHighwayEnv(AbstractEnv):
 
         :raises NotImplementedError: always
         """
-        raise self._no_highway_road("simplify", "the observation already holds only the sensed vehicles, nearest first "
-                                                "(max_observed_vehicles)")
+        raise self._no_highway_road(
+            "simplify", "the observation already holds only the sensed vehicles, nearest first (max_observed_vehicles)"
+        )
 
     def change_vehicles(self, vehicle_class_path: str) -> NoReturn:
         """Not available (highway-env's vehicle classes do not drive this traffic).
@@ -407,17 +412,22 @@ class EDSACHighwayEnv(AbstractEnv):
 
         :raises NotImplementedError: always
         """
-        raise self._no_highway_road("to_finite_mdp", "finite_mdp also needs discrete meta-actions, and the E-DSAC action "
-                                                     "is continuous (a Box of [dxi (rad), acc_x_exp (m/s^2)])")
+        raise self._no_highway_road(
+            "to_finite_mdp",
+            "finite_mdp also needs discrete meta-actions, and the E-DSAC action "
+            "is continuous (a Box of [dxi (rad), acc_x_exp (m/s^2)])",
+        )
 
     def get_available_actions(self) -> NoReturn:
         """Not available: the action space is continuous, there are no discrete meta-actions to list.
 
         :raises NotImplementedError: always
         """
-        raise NotImplementedError(f"{type(self).__name__}.get_available_actions: the action space is a continuous Box "
-                                  "([dxi (rad), acc_x_exp (m/s^2)]), there are no discrete meta-actions; use "
-                                  "env.action_space")
+        raise NotImplementedError(
+            f"{type(self).__name__}.get_available_actions: the action space is a continuous Box "
+            "([dxi (rad), acc_x_exp (m/s^2)]), there are no discrete meta-actions; use "
+            "env.action_space"
+        )
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:

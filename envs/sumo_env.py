@@ -135,8 +135,18 @@ class _SumoDrivenTask(DrivingTask):
         s, d = road.to_frenet(r.x, r.y)
         lane_before, t_keep = self.lane, self.t_lanekeep + dt
         th = float(road.heading_at(float(s)))
-        self.set_ego(float(s), float(d), u, phi_rel=float(wrap_angle(r.heading - th)), v_y=0.0, yaw_rate=w, xi=xi,
-                     acc_x=r.acceleration, acc_y=u * w, t_lanekeep=t_keep)
+        self.set_ego(
+            float(s),
+            float(d),
+            u,
+            phi_rel=float(wrap_angle(r.heading - th)),
+            v_y=0.0,
+            yaw_rate=w,
+            xi=xi,
+            acc_x=r.acceleration,
+            acc_y=u * w,
+            t_lanekeep=t_keep,
+        )
         if self.lane != lane_before:
             self.t_lanekeep = 0.0
             return t_keep < self.min_lanekeep_time
@@ -206,17 +216,35 @@ class SumoHighwayEnv(EDSACHighwayEnv):
             raise ValueError(f"traffic.truck_lanes must be the rightmost lanes 0..k for SUMO permissions, got {truck}")
         if self.session is None:
             self.session = SumoSession(find_sumo(sc["sumo_home"], sc["sumo_binary"]))
-        spec = NetworkSpec(road.reference_points(10.0), road.lane_width, tuple(float(v) for v in road.speed_upper),
-                           tuple(float(v) for v in road.speed_lower), truck_max_lane=truck[-1] if truck else -1,
-                           edge_length=float(sc["edge_length"]))
+        spec = NetworkSpec(
+            road.reference_points(10.0),
+            road.lane_width,
+            tuple(float(v) for v in road.speed_upper),
+            tuple(float(v) for v in road.speed_lower),
+            truck_max_lane=truck[-1] if truck else -1,
+            edge_length=float(sc["edge_length"]),
+        )
         ec = self.config["ego"]
-        self.network = build_network(spec, self.session.paths, DEFAULT_VEHICLE_TYPES,
-                                     EgoTypeSpec(length=float(ec["length"]), width=float(ec["width"])), sc["cache_dir"])
+        self.network = build_network(
+            spec,
+            self.session.paths,
+            DEFAULT_VEHICLE_TYPES,
+            EgoTypeSpec(length=float(ec["length"]), width=float(ec["width"])),
+            sc["cache_dir"],
+        )
         lo, hi = (float(v) for v in tc["lane_change_duration"])
-        return SumoTraffic(self.session, self.network, dict(tc), step_length=1.0 / float(self.config["simulation_frequency"]),
-                           context_radius=self._context_radius(), lateral_resolution=sc["lateral_resolution"],
-                           max_speed_lat=road.lane_width / (0.5 * (lo + hi)), recycle_every=int(sc["recycle_every"]),
-                           extra_args=[str(a) for a in sc["extra_args"]], placer=self._traffic_placer())
+        return SumoTraffic(
+            self.session,
+            self.network,
+            dict(tc),
+            step_length=1.0 / float(self.config["simulation_frequency"]),
+            context_radius=self._context_radius(),
+            lateral_resolution=sc["lateral_resolution"],
+            max_speed_lat=road.lane_width / (0.5 * (lo + hi)),
+            recycle_every=int(sc["recycle_every"]),
+            extra_args=[str(a) for a in sc["extra_args"]],
+            placer=self._traffic_placer(),
+        )
 
     def _reset(self) -> None:
         """The highway env's reset (road, task, ego, traffic draws) with the traffic inserted into SUMO."""

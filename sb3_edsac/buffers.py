@@ -30,8 +30,15 @@ __all__ = ["NStepDictReplayBuffer", "n_step_dict_buffer", "n_step_targets"]
 
 
 def n_step_targets(
-    rewards: np.ndarray, dones: np.ndarray, timeouts: np.ndarray, pos: int, buffer_size: int, batch_inds: np.ndarray,
-    env_indices: np.ndarray, n_steps: int, gamma: float,
+    rewards: np.ndarray,
+    dones: np.ndarray,
+    timeouts: np.ndarray,
+    pos: int,
+    buffer_size: int,
+    batch_inds: np.ndarray,
+    env_indices: np.ndarray,
+    n_steps: int,
+    gamma: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """n-step returns of the sampled transitions, vectorised over the batch.
 
@@ -86,8 +93,15 @@ class NStepDictReplayBuffer(DictReplayBuffer):
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
         returns, discounts, last, dones = n_step_targets(
-            self._normalize_reward(self.rewards, env), self.dones, self.timeouts, self.pos, self.buffer_size, batch_inds,
-            env_indices, self.n_steps, self.gamma,
+            self._normalize_reward(self.rewards, env),
+            self.dones,
+            self.timeouts,
+            self.pos,
+            self.buffer_size,
+            batch_inds,
+            env_indices,
+            self.n_steps,
+            self.gamma,
         )
         obs = self._normalize_obs({k: v[batch_inds, env_indices, :] for k, v in self.observations.items()}, env)
         next_obs = self._normalize_obs({k: v[last, env_indices, :] for k, v in self.next_observations.items()}, env)

@@ -20,8 +20,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 __all__ = ["ProgressLine", "train_progress_line"]
 
 
-def train_progress_line(steps: int, total: int, steps_per_s: float, returns: Iterable[float] = (),
-                        label: str = "train") -> str:
+def train_progress_line(
+    steps: int, total: int, steps_per_s: float, returns: Iterable[float] = (), label: str = "train"
+) -> str:
     """Format one training progress line (a pure function of its arguments).
 
     ``"[train] 1000/5000 steps, last-10 mean return -12.34, 250.0 steps/s, ETA 16 s"``; the return reads ``n/a``
@@ -56,8 +57,15 @@ class ProgressLine(BaseCallback):
     :param verbose: SB3 callback verbosity (unused by the line itself)
     """
 
-    def __init__(self, every_s: float = 30.0, n_returns: int = 10, sink: Callable[[str], None] | None = None,
-                 label: str = "train", clock: Callable[[], float] = time.perf_counter, verbose: int = 0) -> None:
+    def __init__(
+        self,
+        every_s: float = 30.0,
+        n_returns: int = 10,
+        sink: Callable[[str], None] | None = None,
+        label: str = "train",
+        clock: Callable[[], float] = time.perf_counter,
+        verbose: int = 0,
+    ) -> None:
         super().__init__(verbose)
         if not every_s > 0:
             raise ValueError(f"every_s must be > 0, got {every_s}")

@@ -45,8 +45,15 @@ class RewardScaleMixin:
 
     reward_scale: float = 1.0
 
-    def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
-                          dones: np.ndarray, infos: list[dict[str, Any]]) -> None:
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
         """SB3's ``_store_transition`` with ``reward * reward_scale`` (the episode bookkeeping reads ``infos``)."""
         scale = float(getattr(self, "reward_scale", 1.0))
         if scale != 1.0:

@@ -146,9 +146,7 @@ class SequenceSetToyEnv(SetToyEnv):
     :param max_steps: episode length (truncation)
     """
 
-    def __init__(
-        self, d1: int = 3, d2: int = 2, min_vehicles: int = 0, max_vehicles: int = 5, max_steps: int = 20
-    ) -> None:
+    def __init__(self, d1: int = 3, d2: int = 2, min_vehicles: int = 0, max_vehicles: int = 5, max_steps: int = 20) -> None:
         super().__init__(
             n_max=max_vehicles, d1=d1, d2=d2, min_vehicles=min_vehicles, max_vehicles=max_vehicles, max_steps=max_steps
         )

@@ -11,5 +11,3 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import torch as th
 
 th.set_num_threads(1)
-
-

@@ -25,8 +25,9 @@ from sb3_edsac.harness.analysis.plot import main as plot_main
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
 
-@pytest.mark.parametrize(("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622),
-                                              (30, 2.0423), (120, 1.9799)])
+@pytest.mark.parametrize(
+    ("df", "expected"), [(1, 12.7062), (2, 4.3027), (3, 3.1824), (4, 2.7764), (9, 2.2622), (30, 2.0423), (120, 1.9799)]
+)
 def test_t_quantile_matches_tables(df: int, expected: float) -> None:
     assert t_quantile(0.975, df) == pytest.approx(expected, abs=1e-4)
     assert t_quantile(0.025, df) == pytest.approx(-expected, abs=1e-4)
@@ -45,8 +46,16 @@ def test_mean_ci_iqm_bootstrap() -> None:
         bootstrap_ci([1.0], "median")
 
 
-def write_run(root: Path, algo: str, env: str, n: int, seed: int, returns: list[float], status: str | None = "done",
-              steps: list[int] | None = None) -> Path:
+def write_run(
+    root: Path,
+    algo: str,
+    env: str,
+    n: int,
+    seed: int,
+    returns: list[float],
+    status: str | None = "done",
+    steps: list[int] | None = None,
+) -> Path:
     """A zoo run folder with ``evaluations.npz`` (2 episodes per evaluation: return - 1 and return + 1, length 50).
 
     :param root: the ``-f`` folder
@@ -69,7 +78,8 @@ def write_run(root: Path, algo: str, env: str, n: int, seed: int, returns: list[
     else:  # a plain rl_zoo3 run: env and seed only in args.yml (an OrderedDict dumped by PyYAML)
         (run / env.replace("/", "-")).mkdir()
         (run / env.replace("/", "-") / "args.yml").write_text(
-            f"!!python/object/apply:collections.OrderedDict\n- - - env\n    - {env}\n  - - seed\n    - {seed}\n")
+            f"!!python/object/apply:collections.OrderedDict\n- - - env\n    - {env}\n  - - seed\n    - {seed}\n"
+        )
     return run
 
 
@@ -95,8 +105,11 @@ def test_load_curves_and_tables(tmp_path: Path) -> None:
     assert e["ci_low"].iloc[0] == pytest.approx(11.0 - 12.7062 * math.sqrt(2.0) / math.sqrt(2), abs=1e-3)
 
     finals = final_returns(table, last_k=1)
-    assert finals.set_index(["algo", "seed"])["final_return"].to_dict() == {("dsac", 0): 2.0, ("edsac", 0): 30.0,
-                                                                           ("edsac", 1): 22.0}
+    assert finals.set_index(["algo", "seed"])["final_return"].to_dict() == {
+        ("dsac", 0): 2.0,
+        ("edsac", 0): 30.0,
+        ("edsac", 1): 22.0,
+    }
     assert final_returns(table, last_k=2).set_index(["algo", "seed"])["final_return"][("edsac", 0)] == 25.0
     stats = final_table(finals, n_boot=200)
     row = stats[stats["algo"] == "edsac"].iloc[0]

@@ -20,8 +20,7 @@ ACT = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
 
 def dict_buffer(size: int, n_envs: int, n_steps: int, gamma: float) -> NStepDictReplayBuffer:
-    return NStepDictReplayBuffer(size, spaces.Dict({"x": BOX}), ACT, device="cpu", n_envs=n_envs, n_steps=n_steps,
-                                 gamma=gamma)
+    return NStepDictReplayBuffer(size, spaces.Dict({"x": BOX}), ACT, device="cpu", n_envs=n_envs, n_steps=n_steps, gamma=gamma)
 
 
 def test_hand_built_returns_discounts_and_done_flags() -> None:
@@ -30,13 +29,20 @@ def test_hand_built_returns_discounts_and_done_flags() -> None:
     # Episode A: steps 0..2, terminated at 2. Episode B: steps 3..5, truncated (timeout) at 5. Then steps 6, 7 open.
     for t in range(8):
         done = t in (2, 5)
-        buf.add({"x": np.full((1, 3), t, np.float32)}, {"x": np.full((1, 3), t + 1, np.float32)}, np.zeros((1, 1)),
-                np.array([t + 1.0]), np.array([done]), [{"TimeLimit.truncated": t == 5}])
+        buf.add(
+            {"x": np.full((1, 3), t, np.float32)},
+            {"x": np.full((1, 3), t + 1, np.float32)},
+            np.zeros((1, 1)),
+            np.array([t + 1.0]),
+            np.array([done]),
+            [{"TimeLimit.truncated": t == 5}],
+        )
     s = buf._get_samples(np.array([0, 1, 2, 3, 4, 6, 7]))
     r = s.rewards.numpy().ravel()
     d = s.discounts.numpy().ravel()
-    np.testing.assert_allclose(r, [1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3, 4 + 0.5 * 5 + 0.25 * 6, 5 + 0.5 * 6,
-                                   7 + 0.5 * 8, 8])
+    np.testing.assert_allclose(
+        r, [1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3, 4 + 0.5 * 5 + 0.25 * 6, 5 + 0.5 * 6, 7 + 0.5 * 8, 8]
+    )
     np.testing.assert_allclose(d, [0.125, 0.25, 0.5, 0.125, 0.25, 0.25, 0.5])
     # Terminated: no bootstrap; truncated and the still-open newest step: bootstrap.
     np.testing.assert_array_equal(s.dones.numpy().ravel(), [1, 1, 1, 0, 0, 0, 0])
@@ -73,8 +79,16 @@ def test_dsac_with_dict_observations_uses_nstep_buffer_and_reloads_it(tmp_path: 
     env = SetToyEnv()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # SB3's "n_steps is ignored" warning would be wrong here
-        model = DSAC("MultiInputPolicy", env, n_steps=3, learning_starts=20, batch_size=16, buffer_size=500,
-                     policy_kwargs=dict(net_arch=[16]), seed=0)
+        model = DSAC(
+            "MultiInputPolicy",
+            env,
+            n_steps=3,
+            learning_starts=20,
+            batch_size=16,
+            buffer_size=500,
+            policy_kwargs=dict(net_arch=[16]),
+            seed=0,
+        )
         assert isinstance(model.replay_buffer, NStepDictReplayBuffer) and model.replay_buffer.n_steps == 3
         model.learn(60)
         model.save(tmp_path / "m.zip")

@@ -19,8 +19,18 @@ def card() -> dict[str, Any]:
 
 
 def test_card_is_complete_and_traceable(card: dict[str, Any]) -> None:
-    for key in ("algo", "env", "seed", "env_steps", "wall_minutes", "command", "machine", "settings", "evaluation",
-                "reference_idm"):
+    for key in (
+        "algo",
+        "env",
+        "seed",
+        "env_steps",
+        "wall_minutes",
+        "command",
+        "machine",
+        "settings",
+        "evaluation",
+        "reference_idm",
+    ):
         assert key in card, key
     ev = card["evaluation"]
     assert len(ev["seeds"]) == len(ev["returns"]) == len(ev["failures"]) == len(ev["speed_kmh"]) > 0

@@ -65,8 +65,18 @@ def call_plausibly(env: EDSACHighwayEnv, name: str) -> Any:
 
 def test_the_walk_covers_the_road_based_methods() -> None:
     names = set(public_members())
-    assert {"simplify", "change_vehicles", "set_preferred_lane", "set_route_at_intersection", "set_vehicle_field",
-            "call_vehicle_method", "randomize_behavior", "to_finite_mdp", "reset", "step"} <= names
+    assert {
+        "simplify",
+        "change_vehicles",
+        "set_preferred_lane",
+        "set_route_at_intersection",
+        "set_vehicle_field",
+        "call_vehicle_method",
+        "randomize_behavior",
+        "to_finite_mdp",
+        "reset",
+        "step",
+    } <= names
 
 
 @pytest.mark.parametrize("name", public_members())

@@ -44,32 +44,37 @@ def test_each_env_adds_its_backend_section_to_the_shared_config() -> None:
     assert shared == leaves(SumoHighwayEnv.shared_config())
     numpy_keys = set(leaves(EDSACHighwayEnv.default_config())) - set(shared)
     sumo_keys = set(leaves(SumoHighwayEnv.default_config())) - set(shared)
-    assert numpy_keys == {f"traffic.idm.{k}" for k in default_idm_config()} | {f"traffic.mobil.{k}" for k in
-                                                                                 default_mobil_config()}
+    assert numpy_keys == {f"traffic.idm.{k}" for k in default_idm_config()} | {
+        f"traffic.mobil.{k}" for k in default_mobil_config()
+    }
     assert sumo_keys == {f"sumo.{k}" for k in default_sumo_config()}
     assert EDSACHighwayEnv.default_config()["traffic"] == default_traffic_config()
     assert set(EDSACHighwayEnv.shared_config()["traffic"]) == set(shared_traffic_config())
 
 
-@pytest.mark.parametrize("override,key", [
-    ({"traffic": {"vehicles_count": "many"}}, "traffic.vehicles_count"),
-    ({"traffic": {"vehicles_count": 2.5}}, "traffic.vehicles_count"),
-    ({"traffic": {"vehicles_count": True}}, "traffic.vehicles_count"),
-    ({"traffic": {"vehicles_density": "dense"}}, "traffic.vehicles_density"),
-    ({"road": {"seed": "zero"}}, "road.seed"),
-    ({"road": {"curvature_profile": 3}}, "road.curvature_profile"),
-    ({"start_lane": 1.5}, "start_lane"),
-    ({"start_speed_kmh": "fast"}, "start_speed_kmh"),
-    ({"start_lane": {"lane": 1}}, "start_lane"),
-])
+@pytest.mark.parametrize(
+    "override,key",
+    [
+        ({"traffic": {"vehicles_count": "many"}}, "traffic.vehicles_count"),
+        ({"traffic": {"vehicles_count": 2.5}}, "traffic.vehicles_count"),
+        ({"traffic": {"vehicles_count": True}}, "traffic.vehicles_count"),
+        ({"traffic": {"vehicles_density": "dense"}}, "traffic.vehicles_density"),
+        ({"road": {"seed": "zero"}}, "road.seed"),
+        ({"road": {"curvature_profile": 3}}, "road.curvature_profile"),
+        ({"start_lane": 1.5}, "start_lane"),
+        ({"start_speed_kmh": "fast"}, "start_speed_kmh"),
+        ({"start_lane": {"lane": 1}}, "start_lane"),
+    ],
+)
 def test_ill_typed_nullable_keys_name_the_key(override: dict, key: str) -> None:
     with pytest.raises(ConfigTypeError, match=f"'{re.escape(key)}' must be None or"):
         gym.make("edsac/Highway-v0", config=override)
 
 
 def test_nullable_keys_take_none_or_their_type() -> None:
-    env: Any = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 12}, "start_speed_kmh": 80,
-                                                "road": {"length": 6000.0}})
+    env: Any = gym.make(
+        "edsac/Highway-v0", config={"traffic": {"vehicles_count": 12}, "start_speed_kmh": 80, "road": {"length": 6000.0}}
+    )
     cfg = env.unwrapped.config
     assert cfg["traffic"]["vehicles_count"] == 12 and cfg["start_speed_kmh"] == 80.0
     assert isinstance(cfg["start_speed_kmh"], float)
@@ -82,11 +87,13 @@ def test_nullable_keys_take_none_or_their_type() -> None:
 
 def test_sumo_section_types_without_starting_sumo() -> None:
     base, types = SumoHighwayEnv.default_config(), SumoHighwayEnv.config_types()
-    merged = merge_config(base, {"sumo": {"context_radius": 120, "cache_dir": Path("/tmp/x"), "sumo_home": None}},
-                          types=types)
+    merged = merge_config(base, {"sumo": {"context_radius": 120, "cache_dir": Path("/tmp/x"), "sumo_home": None}}, types=types)
     assert merged["sumo"]["context_radius"] == 120.0 and merged["sumo"]["cache_dir"] == Path("/tmp/x")
-    for bad, key in (({"context_radius": "far"}, "sumo.context_radius"), ({"cache_dir": 3}, "sumo.cache_dir"),
-                     ({"lateral_resolution": "fine"}, "sumo.lateral_resolution")):
+    for bad, key in (
+        ({"context_radius": "far"}, "sumo.context_radius"),
+        ({"cache_dir": 3}, "sumo.cache_dir"),
+        ({"lateral_resolution": "fine"}, "sumo.lateral_resolution"),
+    ):
         with pytest.raises(ConfigTypeError, match=re.escape(key)):
             merge_config(base, {"sumo": bad}, types=types)
     with pytest.raises(KeyError, match=r"traffic\.idm"):  # the numpy backend's section does not exist on SUMO

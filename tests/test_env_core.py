@@ -133,8 +133,11 @@ def test_occlusion_hidden_behind_vs_beside():
     task.set_ego(1000.0, -1.875, 30.0)
     # Truck 20 m ahead in the ego lane hides the car 50 m ahead in the same lane; a car beside it is visible.
     traffic = task.make_traffic(
-        s=[1020.0, 1050.0, 1050.0], d=[-1.875, -1.875, 1.875], speed=[30.0, 30.0, 30.0],
-        length=[12.0, 4.5, 4.5], width=[2.5, 1.8, 1.8],
+        s=[1020.0, 1050.0, 1050.0],
+        d=[-1.875, -1.875, 1.875],
+        speed=[30.0, 30.0, 30.0],
+        length=[12.0, 4.5, 4.5],
+        width=[2.5, 1.8, 1.8],
     )
     task.set_traffic(traffic)
     task.observe(None)
@@ -162,8 +165,7 @@ def test_camera_fov_vs_lidar_range():
     # 90 m ahead but 30 m to the side is impossible on the road; use a lateral offset via d and a wide road instead:
     # 85 m ahead, 40 m left (bearing 25 deg > 19 deg) -> outside the camera FOV and the lidar range -> not observed.
     # 70 m behind -> inside the lidar range -> observed. 105 m ahead -> beyond both -> not observed.
-    task.set_traffic(task.make_traffic(s=[1090.0, 1085.0, 930.0, 1105.0], d=[-1.875, 38.125, -5.625, 1.875],
-                                       speed=[30.0] * 4))
+    task.set_traffic(task.make_traffic(s=[1090.0, 1085.0, 930.0, 1105.0], d=[-1.875, 38.125, -5.625, 1.875], speed=[30.0] * 4))
     task.observe(None)
     assert set(task.observed.tolist()) == {0, 2}
     task.sensors.config.camera_range = 0.0
@@ -202,13 +204,27 @@ def test_noise_has_the_configured_std():
 def test_ego_vector_order_and_values():
     road = curvy_road()
     task = quiet_task(road)
-    task.set_ego(250.0, -1.875 + 0.3, 25.0, phi_rel=0.01, v_y=0.2, yaw_rate=0.05, xi=0.1, acc_x=0.5, acc_y=0.4,
-                 t_lanekeep=2.0)
+    task.set_ego(250.0, -1.875 + 0.3, 25.0, phi_rel=0.01, v_y=0.2, yaw_rate=0.05, xi=0.1, acc_x=0.5, acc_y=0.4, t_lanekeep=2.0)
     task.set_traffic(task.make_traffic(s=[260.0], d=[1.875], speed=[20.0]))
     ego = task.observe(None)["ego"]
     reach = 2.4 * math.sin(0.01) + 0.9 * math.cos(0.01)
-    expected = [25.0, 0.2, 0.05, 0.01, 0.1, 0.5, 0.4, 0.3, 7.5 - (-1.575 + reach), -1.575 - reach + 7.5, 1.0,
-                100 / 3.6 - 25.0, 25.0 - 80 / 3.6, 2.0, 1.0]
+    expected = [
+        25.0,
+        0.2,
+        0.05,
+        0.01,
+        0.1,
+        0.5,
+        0.4,
+        0.3,
+        7.5 - (-1.575 + reach),
+        -1.575 - reach + 7.5,
+        1.0,
+        100 / 3.6 - 25.0,
+        25.0 - 80 / 3.6,
+        2.0,
+        1.0,
+    ]
     np.testing.assert_allclose(ego[:15], expected, rtol=1e-5, atol=1e-6)
     # Road direction change ahead: the arc starts at s = 300 with kappa 1/1500.
     np.testing.assert_allclose(ego[15:], [0.0, 0.0, 0.0, 0.0, 0.0], atol=1e-7)
@@ -260,8 +276,9 @@ def test_reward_smooth_term():
     task.set_ego(1000.0, 1.875, 30.0, phi_rel=0.02, v_y=0.1, yaw_rate=0.03, xi=0.2, acc_x=0.5, acc_y=0.3)
     task.ego.xi_exp = 0.25
     res = _evaluate(task, action=(0.05, 1.0))
-    expected = -(0.5**2) - 5 * (1.0 - 0.5) ** 2 - 80 * 0.25**2 - 300 * 0.05**2 - 500 * 0.02**2 - 30 * 0.1**2 \
-        - 500 * 0.03**2 - 0.3**2
+    expected = (
+        -(0.5**2) - 5 * (1.0 - 0.5) ** 2 - 80 * 0.25**2 - 300 * 0.05**2 - 500 * 0.02**2 - 30 * 0.1**2 - 500 * 0.03**2 - 0.3**2
+    )
     assert res.terms["smooth"] == pytest.approx(expected)
 
 
@@ -316,15 +333,19 @@ def test_failure_collision_with_rotated_boxes():
     res = _evaluate(task)
     assert res.failure == "collision" and res.reward == -5000.0
     # Rotated neighbour: axis-aligned boxes would overlap, the rotated ones do not (SAT).
-    assert boxes_overlap_one(0, 0, 0, 4, 2, np.array([3.0]), np.array([2.2]), np.array([0.0]),
-                             np.array([4.0]), np.array([2.0]))[0] is np.False_
-    assert boxes_overlap_one(0, 0, 0, 4, 2, np.array([3.0]), np.array([1.9]), np.array([0.0]),
-                             np.array([4.0]), np.array([2.0]))[0]
+    assert (
+        boxes_overlap_one(0, 0, 0, 4, 2, np.array([3.0]), np.array([2.2]), np.array([0.0]), np.array([4.0]), np.array([2.0]))[
+            0
+        ]
+        is np.False_
+    )
+    assert boxes_overlap_one(
+        0, 0, 0, 4, 2, np.array([3.0]), np.array([1.9]), np.array([0.0]), np.array([4.0]), np.array([2.0])
+    )[0]
     # A 45 deg box whose corner pokes into the reference box vs one that misses it diagonally.
     h = np.array([math.pi / 4])
     assert boxes_overlap_one(0, 0, 0, 2, 2, np.array([2.3]), np.array([0.0]), h, np.array([2.0]), np.array([2.0]))[0]
-    assert not boxes_overlap_one(0, 0, 0, 2, 2, np.array([2.0]), np.array([2.0]), h, np.array([2.0]),
-                                 np.array([2.0]))[0]
+    assert not boxes_overlap_one(0, 0, 0, 2, 2, np.array([2.0]), np.array([2.0]), h, np.array([2.0]), np.array([2.0]))[0]
     # Near miss beside: no collision.
     task.set_traffic(task.make_traffic(s=[1000.0], d=[0.0], speed=[30.0], width=1.8))
     assert _evaluate(task).failure is None

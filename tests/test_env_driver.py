@@ -41,8 +41,11 @@ def _wants_left(env: Any, driver: IDMMobilDriver, follower_gap: float | None = N
 
 def test_driver_reads_the_env_mobil_section_and_overrides() -> None:
     env = _env({"min_acc_gain": 0.5, "politeness": 0.25})
-    expected = {**{k: float(v) for k, v in default_mobil_config().items() if k in MOBIL_KEYS},
-                "min_acc_gain": 0.5, "politeness": 0.25}
+    expected = {
+        **{k: float(v) for k, v in default_mobil_config().items() if k in MOBIL_KEYS},
+        "min_acc_gain": 0.5,
+        "politeness": 0.25,
+    }
     assert IDMMobilDriver.mobil_parameters(env) == expected
     assert IDMMobilDriver.mobil_parameters(env, {"min_acc_gain": 0.1})["min_acc_gain"] == 0.1
     assert IDMMobilDriver.mobil_parameters(None) == {k: float(default_mobil_config()[k]) for k in MOBIL_KEYS}
@@ -73,8 +76,9 @@ def test_driver_incentive_is_the_traffic_formula() -> None:
     u, v0_1, v0_2 = task.ego.u, task.road.speed_upper[1], task.road.speed_upper[2]
 
     def acc(v: float, v0: float, gap: float = np.inf, v_front: float = 0.0, hl: float = 0.0) -> float:
-        return float(idm_acceleration(np.array([v]), np.array([v0]), np.array([gap]), np.array([v_front]),
-                                      np.array([hl]), *idm)[0])
+        return float(
+            idm_acceleration(np.array([v]), np.array([v0]), np.array([gap]), np.array([v_front]), np.array([hl]), *idm)[0]
+        )
 
     hl = 0.5 * (4.8 + task.ego.params.length)
     a_nf_new = acc(25.0, v0_2, 80.0, u, hl)

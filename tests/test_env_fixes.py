@@ -136,8 +136,18 @@ def _idm_expected(task, time_gap: float, gap: float = 60.0) -> float:
 
     idm = default_traffic_config()["idm"]
     u = np.array([task.ego.u])
-    a = idm_acceleration(u, np.array([task.road.speed_upper[task.lane]]), np.array([gap]), u, np.array([4.8]),
-                         idm["acc_max"], idm["decel_comfort"], time_gap, idm["jam_distance"], idm["delta"])
+    a = idm_acceleration(
+        u,
+        np.array([task.road.speed_upper[task.lane]]),
+        np.array([gap]),
+        u,
+        np.array([4.8]),
+        idm["acc_max"],
+        idm["decel_comfort"],
+        time_gap,
+        idm["jam_distance"],
+        idm["delta"],
+    )
     return float(np.clip(a[0], -4.0, 2.0))
 
 
@@ -155,8 +165,9 @@ def test_driver_uses_each_sub_env_idm_parameters_in_a_vec_env():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     def make(time_gap: float):
-        return lambda: gym.make("edsac/Highway-v0",
-                                config={**EMPTY, "traffic": {"vehicles_count": 0, "idm": {"time_gap": time_gap}}})
+        return lambda: gym.make(
+            "edsac/Highway-v0", config={**EMPTY, "traffic": {"vehicles_count": 0, "idm": {"time_gap": time_gap}}}
+        )
 
     venv = DummyVecEnv([make(1.0), make(2.5)])
     driver = IDMMobilDriver(venv)
@@ -235,8 +246,13 @@ def test_steering_increment_is_spread_over_the_frames():
 
 
 # ---------------------------------------------------------------- no leftover highway-env keys
-HIGHWAY_ENV_LEFTOVERS = {"manual_control": True, "real_time_rendering": True, "show_trajectories": True,
-                         "render_agent": False, "offscreen_rendering": True}
+HIGHWAY_ENV_LEFTOVERS = {
+    "manual_control": True,
+    "real_time_rendering": True,
+    "show_trajectories": True,
+    "render_agent": False,
+    "offscreen_rendering": True,
+}
 """highway-env ``AbstractEnv`` keys (with non-default values) that the E-DSAC envs do not implement."""
 
 
@@ -251,8 +267,11 @@ def test_unimplemented_highway_env_keys_are_rejected(env_id, key):
 
 
 def test_rendering_works_without_the_highway_env_keys():
-    env = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 5}, "road": {"length": 6000.0},
-                                               "screen_width": 200, "screen_height": 80}, render_mode="rgb_array")
+    env = gym.make(
+        "edsac/Highway-v0",
+        config={"traffic": {"vehicles_count": 5}, "road": {"length": 6000.0}, "screen_width": 200, "screen_height": 80},
+        render_mode="rgb_array",
+    )
     env.reset(seed=0)
     env.step(np.zeros(2, dtype=np.float32))
     assert env.render().shape == (80, 200, 3)
@@ -360,8 +379,15 @@ def test_valid_sumo_configs_still_pass(config):
 
 
 def test_valid_configs_build_and_step_the_env():
-    env = gym.make("edsac/Highway-v0", config={"road": {"length": 6000, "seed": None}, "traffic": {"vehicles_count": 5},
-                                               "start_speed_kmh": 90, "reward": {"v_max_kmh": 100}})
+    env = gym.make(
+        "edsac/Highway-v0",
+        config={
+            "road": {"length": 6000, "seed": None},
+            "traffic": {"vehicles_count": 5},
+            "start_speed_kmh": 90,
+            "reward": {"v_max_kmh": 100},
+        },
+    )
     env.reset(seed=0, options={"config": {"road": {"length": 6500.5}}})
     _, r, _, _, _ = env.step(np.zeros(2, dtype=np.float32))
     assert np.isfinite(r) and env.unwrapped.config["road"]["length"] == 6500.5

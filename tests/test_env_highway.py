@@ -147,10 +147,23 @@ def test_idm_matches_highway_env_idm_vehicle():
 
     road = Road([(10000.0, 0.0)], n_lanes=1, speed_ranges_kmh=((0.0, 180.0),))
     idm = {**IDMMobilTraffic().config["idm"], "time_gap": IDMVehicle.TIME_WANTED}  # highway-env's 1.5 s, not our 1.0 s
-    traffic = IDMMobilTraffic({"mobil": {**IDMMobilTraffic().config["mobil"], "enabled": False}, "idm": idm,
-                               "window_behind": 1e5, "window_ahead": 1e5})
-    traffic.set_vehicles(road, s=np.array([0.0, 40.0]), d=0.0, speed=np.array([30.0, 25.0]),
-                         v_pref=np.array([30.0, 20.0]), length=5.0, width=2.0)
+    traffic = IDMMobilTraffic(
+        {
+            "mobil": {**IDMMobilTraffic().config["mobil"], "enabled": False},
+            "idm": idm,
+            "window_behind": 1e5,
+            "window_ahead": 1e5,
+        }
+    )
+    traffic.set_vehicles(
+        road,
+        s=np.array([0.0, 40.0]),
+        d=0.0,
+        speed=np.array([30.0, 25.0]),
+        v_pref=np.array([30.0, 20.0]),
+        length=5.0,
+        width=2.0,
+    )
     far = EgoPose(x=-5e4, y=0.0, heading=0.0, speed=0.0, length=5.0, width=2.0, s=-5e4, d=0.0)
     ours, theirs = [], []
     for _ in range(steps):
@@ -190,8 +203,16 @@ def test_sb3_sac_smoke_run():
     from stable_baselines3 import SAC
 
     env = make(config={"traffic": {"vehicles_count": 10}})
-    model = SAC("MultiInputPolicy", env, learning_starts=50, batch_size=32, buffer_size=500,
-                policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        learning_starts=50,
+        batch_size=32,
+        buffer_size=500,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
     model.learn(200)
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)

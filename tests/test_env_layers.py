@@ -86,12 +86,14 @@ def test_function_level_imports_are_optional_modules_with_a_reason(path: Path) -
         if not lazy:
             continue
         assert name.split(".")[0] in LAZY_OK, f"{path.name}:{line} imports {name} inside a function"
-        context = lines[max(line - 3, 0):line]  # the import's line and the two above it
+        context = lines[max(line - 3, 0) : line]  # the import's line and the two above it
         assert any("#" in text for text in context), f"{path.name}:{line}: say why {name} is imported lazily"
 
 
 def test_importing_the_core_loads_no_backend_or_env() -> None:
-    code = ("import sys, edsac_envs.core, edsac_envs.core.task; "
-            "bad = [m for m in sys.modules if m.startswith(('edsac_envs.traffic', 'edsac_envs.highway_env', "
-            "'edsac_envs.sumo_env', 'edsac_envs.drivers', 'sb3_edsac'))]; assert not bad, bad")
+    code = (
+        "import sys, edsac_envs.core, edsac_envs.core.task; "
+        "bad = [m for m in sys.modules if m.startswith(('edsac_envs.traffic', 'edsac_envs.highway_env', "
+        "'edsac_envs.sumo_env', 'edsac_envs.drivers', 'sb3_edsac'))]; assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)

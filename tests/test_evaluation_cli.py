@@ -34,20 +34,48 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "eval"
-    rc = main(["--policy", f"edsac={model_zip}", "--policy", "rule", "--policy", "random", "--policy", "zero",
-               "--episodes", "2", "--duration", "2", "--out", str(out), "--disturbance", "--disturbance-angles", "-50",
-               "--disturbance-start", "0.5", "--disturbance-episode", "1.5", "--video", "gif", "--video-seconds", "1"])
+    rc = main(
+        [
+            "--policy",
+            f"edsac={model_zip}",
+            "--policy",
+            "rule",
+            "--policy",
+            "random",
+            "--policy",
+            "zero",
+            "--episodes",
+            "2",
+            "--duration",
+            "2",
+            "--out",
+            str(out),
+            "--disturbance",
+            "--disturbance-angles",
+            "-50",
+            "--disturbance-start",
+            "0.5",
+            "--disturbance-episode",
+            "1.5",
+            "--video",
+            "gif",
+            "--video-seconds",
+            "1",
+        ]
+    )
     assert rc == 0
     captured = capsys.readouterr()
     assert str(out.resolve()) in captured.out
     # progress on stderr: each policy's first and last episode always report (2 episodes: both)
     progress = [line for line in captured.err.splitlines() if line.startswith("[evaluate]")]
-    assert [line.split(",")[0] for line in progress] == [f"[evaluate] {p}: {i}/2 episodes"
-                                                         for p in ("edsac", "idm", "random", "zero") for i in (1, 2)]
+    assert [line.split(",")[0] for line in progress] == [
+        f"[evaluate] {p}: {i}/2 episodes" for p in ("edsac", "idm", "random", "zero") for i in (1, 2)
+    ]
     assert all(line.endswith(", ETA 0.0 s") for line in progress[1::2])
     episodes = _rows(out / "episodes.csv")
-    assert [(r["policy"], r["episode"]) for r in episodes] == [(p, str(i)) for p in ("edsac", "idm", "random", "zero")
-                                                               for i in range(2)]
+    assert [(r["policy"], r["episode"]) for r in episodes] == [
+        (p, str(i)) for p in ("edsac", "idm", "random", "zero") for i in range(2)
+    ]
     for r in episodes:
         assert 0.0 < float(r["duration_s"]) <= 2.0 and float(r["ego_speed_kmh"]) > 0.0
         assert r["failure"] in ("none", "collision", "off_road", "lane_change_too_soon")
@@ -66,10 +94,38 @@ def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, cap
 @pytest.mark.xdist_group("sumo")
 def test_evaluate_sumo_env(model_zip: Path, tmp_path: Path) -> None:
     out = tmp_path / "sumo"
-    rc = main(["--env", "edsac/SumoHighway-v0", "--policy", "rule", "--policy", "idm", "--policy", "random",
-               "--policy", str(model_zip), "--episodes", "1", "--duration", "2", "--out", str(out), "--no-plots",
-               "--video", "mp4", "--video-seconds", "0.5", "--disturbance", "--disturbance-angles", "-35",
-               "--disturbance-start", "0.5", "--disturbance-episode", "1"])
+    rc = main(
+        [
+            "--env",
+            "edsac/SumoHighway-v0",
+            "--policy",
+            "rule",
+            "--policy",
+            "idm",
+            "--policy",
+            "random",
+            "--policy",
+            str(model_zip),
+            "--episodes",
+            "1",
+            "--duration",
+            "2",
+            "--out",
+            str(out),
+            "--no-plots",
+            "--video",
+            "mp4",
+            "--video-seconds",
+            "0.5",
+            "--disturbance",
+            "--disturbance-angles",
+            "-35",
+            "--disturbance-start",
+            "0.5",
+            "--disturbance-episode",
+            "1",
+        ]
+    )
     assert rc == 0
     episodes = _rows(out / "episodes.csv")
     assert [r["policy"] for r in episodes] == ["sumo", "idm", "random", "edsac_tiny"]
@@ -111,8 +167,20 @@ def test_evaluate_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main(["--policy", "rule", "--env-config", "{not json", "--out", str(tmp_path)]) == 2
     assert "--env-config" in capsys.readouterr().err
     with pytest.raises(KeyError, match="vehicles_cont"):
-        main(["--policy", "rule", "--env-config", '{"traffic": {"vehicles_cont": 3}}', "--episodes", "1",
-              "--duration", "0.2", "--out", str(tmp_path)])
+        main(
+            [
+                "--policy",
+                "rule",
+                "--env-config",
+                '{"traffic": {"vehicles_cont": 3}}',
+                "--episodes",
+                "1",
+                "--duration",
+                "0.2",
+                "--out",
+                str(tmp_path),
+            ]
+        )
     env = gym.make("edsac/Highway-v0")
     with pytest.raises(ValueError, match="needs edsac/SumoHighway-v0"):
         make_policy("sumo", env)

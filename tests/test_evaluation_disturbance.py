@@ -60,8 +60,9 @@ def _trace(d: np.ndarray, failure: str | None = None) -> EpisodeTrace:
     centers = (-5.625, -1.875, 1.875, 5.625)
     lane = np.floor(d / 3.75 + 2).clip(0, 3).astype(int)
     d_center = d - np.asarray(centers)[lane]
-    return EpisodeTrace.from_arrays(d=d, lane=lane, d_center=d_center, failure=failure, disturbance=(10, 20),
-                                    lane_centers=centers)
+    return EpisodeTrace.from_arrays(
+        d=d, lane=lane, d_center=d_center, failure=failure, disturbance=(10, 20), lane_centers=centers
+    )
 
 
 def test_disturbance_metrics_known_answers() -> None:

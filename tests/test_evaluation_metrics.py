@@ -23,8 +23,9 @@ def test_speeds_are_step_means_in_kmh_and_ignore_missing_leaders() -> None:
     n = 11
     leader = np.full(n, np.nan)
     leader[:4] = 20.0  # 72 km/h on 4 steps, no leader afterwards
-    tr = EpisodeTrace.from_arrays(speed=np.linspace(20.0, 30.0, n), leader_speed=leader,
-                                  traffic_speed=np.full(n, 10.0), lane=np.zeros(n))
+    tr = EpisodeTrace.from_arrays(
+        speed=np.linspace(20.0, 30.0, n), leader_speed=leader, traffic_speed=np.full(n, 10.0), lane=np.zeros(n)
+    )
     m = episode_metrics(tr)
     assert m["ego_speed_kmh"] == pytest.approx(25.0 * 3.6)
     assert m["leader_speed_kmh"] == pytest.approx(72.0)
@@ -68,8 +69,9 @@ def test_comfort_metrics() -> None:
     n = 21
     acc = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
     xi = 0.01 * np.arange(n)  # rad, +0.01 per 0.1 s step = 0.1 rad/s
-    tr = EpisodeTrace.from_arrays(acc_x=acc, acc_y=np.full(n, 0.5), yaw_rate=np.full(n, math.radians(2.0)), xi=xi,
-                                  lane=np.zeros(n))
+    tr = EpisodeTrace.from_arrays(
+        acc_x=acc, acc_y=np.full(n, 0.5), yaw_rate=np.full(n, math.radians(2.0)), xi=xi, lane=np.zeros(n)
+    )
     m = episode_metrics(tr)
     assert m["rms_acc_x"] == pytest.approx(1.0)
     assert m["rms_acc_y"] == pytest.approx(0.5)
@@ -87,8 +89,7 @@ def test_step_quantities_leader_and_follower_in_the_ego_lane() -> None:
     # lane 1: leader 30 m ahead (L 5), a farther one, follower 20 m behind (L 4); lane 2: a closer car (ignored)
     s = np.array([530.0, 560.0, 480.0, 510.0])
     d = np.array([c1, c1, c1, c2])
-    task.set_traffic(task.make_traffic(s, d, speed=np.array([20.0, 30.0, 27.0, 40.0]),
-                                       length=np.array([5.0, 5.0, 4.0, 4.0])))
+    task.set_traffic(task.make_traffic(s, d, speed=np.array([20.0, 30.0, 27.0, 40.0]), length=np.array([5.0, 5.0, 4.0, 4.0])))
     task.observe(None)
     q = step_quantities(task)
     assert q["leader_gap"] == pytest.approx(30.0 - (4.8 + 5.0) / 2)

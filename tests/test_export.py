@@ -98,8 +98,9 @@ def test_canonical_ranks_match_the_training_sort() -> None:
     order = canonical_order(rows, real, (0, 1))
     ranks = canonical_ranks(rows, real, (0, 1))
     sorted_by_rank = th.empty_like(order).scatter_(1, ranks, th.arange(10).expand(64, 10))
-    assert th.equal(rows.gather(1, sorted_by_rank.unsqueeze(-1).expand(-1, -1, 6)),
-                    rows.gather(1, order.unsqueeze(-1).expand(-1, -1, 6)))
+    assert th.equal(
+        rows.gather(1, sorted_by_rank.unsqueeze(-1).expand(-1, -1, 6)), rows.gather(1, order.unsqueeze(-1).expand(-1, -1, 6))
+    )
 
 
 def test_parity_edsac_trained(env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path) -> None:
@@ -127,13 +128,21 @@ def test_parity_sac_with_esc_extractor(env: gym.Env, observations: dict[str, np.
 def test_parity_other_algorithms(kind: str, env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path) -> None:
     model: BaseAlgorithm
     if kind == "dsac_fixed_permutation":
-        model = DSAC("MultiInputPolicy", env, seed=3,
-                     policy_kwargs={"net_arch": [32], "features_extractor_class": FixedPermutationExtractor})
+        model = DSAC(
+            "MultiInputPolicy",
+            env,
+            seed=3,
+            policy_kwargs={"net_arch": [32], "features_extractor_class": FixedPermutationExtractor},
+        )
     elif kind == "etd3":
         model = ETD3("MultiInputPolicy", env, seed=3, policy_kwargs=SMALL)
     else:
-        model = EDDPG("MultiInputPolicy", env, seed=3, policy_kwargs={**SMALL, "features_extractor_kwargs":
-                                                                       {"net_arch": [32], "pooling": "mean"}})
+        model = EDDPG(
+            "MultiInputPolicy",
+            env,
+            seed=3,
+            policy_kwargs={**SMALL, "features_extractor_kwargs": {"net_arch": [32], "pooling": "mean"}},
+        )
     _scramble(model, seed=3)
     _check(model, observations, tmp_path)
 
@@ -149,8 +158,7 @@ def test_parity_detects_a_wrong_module(env: gym.Env, observations: dict[str, np.
     assert parity_check(model, module, observations) > 1e-3
 
 
-def test_parity_of_a_file_detects_a_stale_export(env: gym.Env, observations: dict[str, np.ndarray],
-                                                 tmp_path: Path) -> None:
+def test_parity_of_a_file_detects_a_stale_export(env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path) -> None:
     """A file is loaded with the runner's DeployedPolicy and compared: a file of other weights must fail the check."""
     model = EDSAC("MultiInputPolicy", env, seed=4, policy_kwargs=SMALL)
     _scramble(model, seed=4)
@@ -167,8 +175,10 @@ def test_runner_keys_are_the_module_inputs() -> None:
 
 
 def test_importing_the_deploy_package_loads_no_harness_or_env() -> None:
-    code = ("import sys, sb3_edsac.deploy; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', "
-            "'edsac_envs'))]; assert not bad, bad")
+    code = (
+        "import sys, sb3_edsac.deploy; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', "
+        "'edsac_envs'))]; assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 
@@ -178,8 +188,9 @@ def test_build_rejects_non_set_observations() -> None:
         build_deployable(model)
 
 
-def test_runner_subprocess_without_stable_baselines3(env: gym.Env, observations: dict[str, np.ndarray],
-                                                     tmp_path: Path) -> None:
+def test_runner_subprocess_without_stable_baselines3(
+    env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path
+) -> None:
     model = ETD3("MultiInputPolicy", env, seed=5, policy_kwargs=SMALL)
     _scramble(model, seed=5)
     assert export_model(model, tmp_path, observations=observations).ok
@@ -199,15 +210,29 @@ def test_runner_subprocess_without_stable_baselines3(env: gym.Env, observations:
     )
     for suffix in ("pt", "onnx"):
         out = tmp_path / f"actions_{suffix}.npz"
-        proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / f"policy.{suffix}"), "--obs",
-                               str(tmp_path / "obs.npz"), "--out", str(out)], capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                code,
+                str(tmp_path / f"policy.{suffix}"),
+                "--obs",
+                str(tmp_path / "obs.npz"),
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False
         np.testing.assert_allclose(np.load(out)["actions"], expected, atol=1e-5)
 
 
-def test_runner_file_runs_without_the_repository_on_the_path(env: gym.Env, observations: dict[str, np.ndarray],
-                                                             tmp_path: Path) -> None:
+def test_runner_file_runs_without_the_repository_on_the_path(
+    env: gym.Env, observations: dict[str, np.ndarray], tmp_path: Path
+) -> None:
     """The runner copied to a bare folder, run as ``python deploy_runner.py`` with only site-packages on the path.
 
     ``-S`` skips ``site`` and with it the editable install's finder, and ``PYTHONPATH`` holds only site-packages (numpy,
@@ -228,13 +253,25 @@ def test_runner_file_runs_without_the_repository_on_the_path(env: gym.Env, obser
     bare_env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     bare_env["PYTHONPATH"] = os.pathsep.join(site_packages)
     assert importlib.util.find_spec("sb3_edsac") is not None  # here it is importable ...
-    probe = subprocess.run([sys.executable, "-S", "-c", "import importlib.util as u; print(u.find_spec('sb3_edsac'))"],
-                           cwd=target, env=bare_env, capture_output=True, text=True, timeout=60)
+    probe = subprocess.run(
+        [sys.executable, "-S", "-c", "import importlib.util as u; print(u.find_spec('sb3_edsac'))"],
+        cwd=target,
+        env=bare_env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert probe.stdout.strip() == "None", probe  # ... there it is not
     for name in ("policy.pt", "policy.onnx"):
         out = target / f"actions_{name}.npz"
-        proc = subprocess.run([sys.executable, "-S", "deploy_runner.py", name, "--obs", "obs.npz", "--out", out.name],
-                              cwd=target, env=bare_env, capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-S", "deploy_runner.py", name, "--obs", "obs.npz", "--out", out.name],
+            cwd=target,
+            env=bare_env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False
         actions = np.load(out)["actions"]

@@ -85,6 +85,7 @@ def record_dtypes(model: EDSAC) -> tuple[dict[int, set[th.dtype]], list]:
     seen: dict[int, set[th.dtype]] = {}
     handles = []
     for module in model.policy.modules():
+
         def hook(m, _inp, out):
             outs = out if isinstance(out, tuple) else (out,)
             seen.setdefault(id(m), set()).update(o.dtype for o in outs if isinstance(o, th.Tensor))
@@ -172,8 +173,15 @@ def test_bf16_touches_only_the_feature_net_and_only_inside_updates(native, monke
     h_layers = ids(online) | ids(target)
     assert ids(online) <= set(seen) and ids(target) <= set(seen)  # the online pass (with gradient) and the target pass
     assert all(seen[i] == {th.bfloat16} for i in h_layers)  # (no gradient) both ran in bf16, every layer
-    heads = [model.critic.q_networks[0], model.critic_target.q_networks[0], model.actor.latent_pi, model.actor.mu,
-             model.actor.log_std, model.actor_target.latent_pi, model.critic.features_extractor]
+    heads = [
+        model.critic.q_networks[0],
+        model.critic_target.q_networks[0],
+        model.actor.latent_pi,
+        model.actor.mu,
+        model.actor.log_std,
+        model.actor_target.latent_pi,
+        model.critic.features_extractor,
+    ]
     assert all(id(m) in seen for m in heads)
     others = {i: d for i, d in seen.items() if i not in h_layers}
     assert all(d == {th.float32} for d in others.values())  # pooled state, critic and actor heads: float32
@@ -226,8 +234,15 @@ def test_bf16_features_ignore_padding_and_match_float32(native):
 
 def _one_step(precision: str) -> tuple[dict[str, th.Tensor], dict[str, float]]:
     """Parameter steps of one SGD update of the same model on the same batch and noise, by parameter group."""
-    model = make_edsac(precision, policy_delay=1, learning_rate=1e-2, actor_learning_rate=1e-2, critic_learning_rate=1e-2,
-                       ent_coef_learning_rate=1e-2, policy_kwargs={"optimizer_class": th.optim.SGD})
+    model = make_edsac(
+        precision,
+        policy_delay=1,
+        learning_rate=1e-2,
+        actor_learning_rate=1e-2,
+        critic_learning_rate=1e-2,
+        ent_coef_learning_rate=1e-2,
+        policy_kwargs={"optimizer_class": th.optim.SGD},
+    )
     th.manual_seed(123)  # the same initial weights for both precisions
     with th.no_grad():
         for p in model.policy.parameters():
@@ -296,8 +311,11 @@ def test_keywords_round_trip_through_save_and_load(tmp_path: Path, native):
 def test_zoo_style_policy_kwargs_carry_the_precision(tmp_path: Path, native):
     native(True)
     config = yaml.safe_load((Path(__file__).resolve().parents[1] / "zoo_configs" / "edsac.yml").read_text())
-    text, n = re.subn(r"features_extractor_kwargs=dict\(", "features_extractor_kwargs=dict(precision='fp32', ",
-                      config["edsac/Highway-v0"]["policy_kwargs"])
+    text, n = re.subn(
+        r"features_extractor_kwargs=dict\(",
+        "features_extractor_kwargs=dict(precision='fp32', ",
+        config["edsac/Highway-v0"]["policy_kwargs"],
+    )
     assert n == 1, text
     policy_kwargs = eval(text, {"nn": nn, "dict": dict})  # what the zoo does with the YAML string
     policy_kwargs["net_arch"] = [16]

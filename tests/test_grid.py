@@ -12,9 +12,21 @@ from sb3_edsac.harness import cli, grid, zoo
 from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS
 
 ENV = "edsac/Highway-v0"
-TINY = ["-n", "300", "--eval-freq", "150", "--eval-episodes", "1", "--device", "cpu", "-params", "learning_starts:100",
-        "batch_size:32", "buffer_size:2000",
-        "policy_kwargs:dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16]))"]
+TINY = [
+    "-n",
+    "300",
+    "--eval-freq",
+    "150",
+    "--eval-episodes",
+    "1",
+    "--device",
+    "cpu",
+    "-params",
+    "learning_starts:100",
+    "batch_size:32",
+    "buffer_size:2000",
+    "policy_kwargs:dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16]))",
+]
 
 
 PROGRESS = re.compile(r"\[grid\] runs done (\d+) / running (\d+) / failed (\d+) of (\d+), elapsed (\d+) s")
@@ -42,14 +54,33 @@ def _progress(err: str) -> list[tuple[int, ...]]:
 @pytest.mark.xdist_group("ray")
 def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     logs = tmp_path / "logs"
-    argv = ["grid", "--algos", "edsac", "esac", "--envs", ENV, "--seeds", "0", "1", "-f", str(logs), "--num-cpus", "2",
-            "--progress-every", "0.2", "--", *TINY]
+    argv = [
+        "grid",
+        "--algos",
+        "edsac",
+        "esac",
+        "--envs",
+        ENV,
+        "--seeds",
+        "0",
+        "1",
+        "-f",
+        str(logs),
+        "--num-cpus",
+        "2",
+        "--progress-every",
+        "0.2",
+        "--",
+        *TINY,
+    ]
     assert cli.main(argv) == 0
     assert _ray_stopped()
     progress = _progress(capsys.readouterr().err)
     assert progress[0] == (0, 0, 0, 4, 0) and progress[-1][:4] == (4, 0, 0, 4)
-    assert all(total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
-               for done, running, failed, total, _ in progress)
+    assert all(
+        total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
+        for done, running, failed, total, _ in progress
+    )
     for column in (0, 4):  # done and elapsed never go back
         assert [p[column] for p in progress] == sorted(p[column] for p in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
@@ -60,8 +91,12 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
 
     table = pd.read_csv(logs / "grid_results.csv")
     assert list(table.columns) == TIDY_COLUMNS
-    assert table.groupby(["algo", "seed"]).size().to_dict() == {("edsac", 0): 2, ("edsac", 1): 2, ("esac", 0): 2,
-                                                                 ("esac", 1): 2}
+    assert table.groupby(["algo", "seed"]).size().to_dict() == {
+        ("edsac", 0): 2,
+        ("edsac", 1): 2,
+        ("esac", 0): 2,
+        ("esac", 1): 2,
+    }
     assert sorted(table["step"].unique()) == [150, 300] and table["eval_return"].notna().all()
     assert (table["env"] == ENV).all() and (table["episode_length"] >= 1).all()
 
@@ -109,8 +144,9 @@ def test_grid_failure_is_reported_and_retried(tmp_path: Path, capsys: pytest.Cap
 
 
 def test_build_points_and_commands(tmp_path: Path) -> None:
-    points = grid.build_points(["edsac", "dsac"], [ENV, "Pendulum-v1"], [0, 1, 2],
-                               [["small", "batch_size:64"], ["big", "batch_size:512"]])
+    points = grid.build_points(
+        ["edsac", "dsac"], [ENV, "Pendulum-v1"], [0, 1, 2], [["small", "batch_size:64"], ["big", "batch_size:512"]]
+    )
     assert len(points) == 2 * 2 * 3 * 2 and len({p.key for p in points}) == 24
     cmd = grid.point_command(points[0], tmp_path, ["-n", "10", "-params", "gamma:0.9", "batch_size:32"])
     i = cmd.index("-params")

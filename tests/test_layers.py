@@ -77,11 +77,15 @@ def test_envs_never_import_the_plugin() -> None:
     assert offending(list(ENVS.rglob("*.py")), ("sb3_edsac",)) == {}
 
 
-@pytest.mark.parametrize("module", ["sb3_edsac", "sb3_edsac.dsac", "sb3_edsac.edsac", "sb3_edsac.presets",
-                                    "sb3_edsac.wrappers", "sb3_edsac.callbacks"])
+@pytest.mark.parametrize(
+    "module",
+    ["sb3_edsac", "sb3_edsac.dsac", "sb3_edsac.edsac", "sb3_edsac.presets", "sb3_edsac.wrappers", "sb3_edsac.callbacks"],
+)
 def test_importing_the_plugin_loads_no_harness_or_env(module: str) -> None:
-    code = (f"import sys, {module}; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', 'edsac_envs', "
-            "'rl_zoo3', 'highway_env', 'libsumo'))]; assert not bad, bad")
+    code = (
+        f"import sys, {module}; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', 'edsac_envs', "
+        "'rl_zoo3', 'highway_env', 'libsumo'))]; assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -91,8 +95,12 @@ def env_files(folder: str, pattern: str = "*.py") -> list[Path]:
 
 def env_imports(files: list[Path]) -> dict[Path, set[str]]:
     """Imports of files under envs/, named as the installed package ``edsac_envs`` (envs/ is its folder)."""
-    return {p.relative_to(REPO): {m.replace("envs.", "edsac_envs.", 1) if m.startswith("envs.") else m
-                                  for m in imported_modules(p, package_of(p))} for p in files}
+    return {
+        p.relative_to(REPO): {
+            m.replace("envs.", "edsac_envs.", 1) if m.startswith("envs.") else m for m in imported_modules(p, package_of(p))
+        }
+        for p in files
+    }
 
 
 def test_env_core_never_imports_the_backends_or_the_envs() -> None:

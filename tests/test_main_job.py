@@ -18,10 +18,27 @@ def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsy
     assert str(out.resolve()) in printed.out
     assert "reproduced" in printed.out and "NOT reproduced" not in printed.out
     assert "[evaluate] edsac: 1/1 episodes" in printed.err  # progress lines of the protocol
-    for name in ("summary.md", "summary.csv", "episodes.csv", "lane_changes.csv", "disturbances.csv", "speeds.png",
-                 "gap_joint.png", "lane_change_before_after.png", "trajectory_edsac.png", "state_action_edsac.png",
-                 "disturbances.png", "episode_edsac.mp4", "learning_curve.png", "model.zip", "exported/policy.pt",
-                 "exported/policy.onnx", "sumo/summary.md", "sumo/episodes.csv", "from_scratch/evaluations.jsonl"):
+    for name in (
+        "summary.md",
+        "summary.csv",
+        "episodes.csv",
+        "lane_changes.csv",
+        "disturbances.csv",
+        "speeds.png",
+        "gap_joint.png",
+        "lane_change_before_after.png",
+        "trajectory_edsac.png",
+        "state_action_edsac.png",
+        "disturbances.png",
+        "episode_edsac.mp4",
+        "learning_curve.png",
+        "model.zip",
+        "exported/policy.pt",
+        "exported/policy.onnx",
+        "sumo/summary.md",
+        "sumo/episodes.csv",
+        "from_scratch/evaluations.jsonl",
+    ):
         assert (out / name).stat().st_size > 0, name
     with (out / "episodes.csv").open() as f:
         assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "rule", "random"]

@@ -81,8 +81,16 @@ def _check_paper_rule_structure(model) -> None:
 @pytest.mark.parametrize(("cls", "base"), ALGOS)
 def test_learn_and_save_load_round_trip(cls, base, tmp_path):
     env = _env()
-    model = cls("MultiInputPolicy", env, policy_kwargs=SMALL, learning_starts=50, batch_size=16, buffer_size=1000, seed=0,
-                reward_scale=0.5)
+    model = cls(
+        "MultiInputPolicy",
+        env,
+        policy_kwargs=SMALL,
+        learning_starts=50,
+        batch_size=16,
+        buffer_size=1000,
+        seed=0,
+        reward_scale=0.5,
+    )
     assert isinstance(model, base) and isinstance(model.actor.features_extractor, ESCExtractor)
     before = _params(model.critic.features_extractor)
     model.learn(300)
@@ -151,16 +159,20 @@ def test_which_loss_reaches_the_encoder(cls, base, mode):
     assert all(p.grad is not None for n, p in model.actor.named_parameters() if "features_extractor" not in n)
     in_critic_opt = _ids(critic_encoder.parameters()) <= _optimized(model.critic.optimizer)
     in_actor_opt = _ids(actor_encoder.parameters()) <= _optimized(model.actor.optimizer)
-    assert (in_critic_opt, in_actor_opt) == {"critic": (True, False), "actor": (base is not SAC, True),
-                                            "separate": (True, True)}[mode]
+    assert (in_critic_opt, in_actor_opt) == {
+        "critic": (True, False),
+        "actor": (base is not SAC, True),
+        "separate": (True, True),
+    }[mode]
 
 
 @pytest.mark.parametrize(("cls", "base"), ALGOS)
 def test_one_gradient_step_moves_the_encoder_by_the_critic_gradient_only(cls, base):
     lr, tau = 0.05, 0.3
     # Deterministic targets for TD3 (DDPG has no delay and no target smoothing already); a fixed alpha for SAC.
-    extra = {SAC: {"ent_coef": 0.1}, TD3: {"policy_delay": 1, "target_policy_noise": 0.0, "target_noise_clip": 0.0},
-             DDPG: {}}[base]
+    extra = {SAC: {"ent_coef": 0.1}, TD3: {"policy_delay": 1, "target_policy_noise": 0.0, "target_noise_clip": 0.0}, DDPG: {}}[
+        base
+    ]
     model = _filled(cls, policy_kwargs={**SMALL, "optimizer_class": th.optim.SGD}, learning_rate=lr, tau=tau, **extra)
     before = copy.deepcopy(model.policy)  # keeps the sharing: actor and critic of the copy read one encoder
     encoder = model.critic.features_extractor
@@ -196,8 +208,9 @@ def test_one_gradient_step_moves_the_encoder_by_the_critic_gradient_only(cls, ba
             next_q = next_q - 0.1 * next_log_prob.reshape(-1, 1)
     else:
         with th.no_grad():
-            next_q = th.cat(before.critic_target(data.next_observations, before.actor_target(data.next_observations)),
-                            dim=1).min(dim=1, keepdim=True)[0]
+            next_q = th.cat(
+                before.critic_target(data.next_observations, before.actor_target(data.next_observations)), dim=1
+            ).min(dim=1, keepdim=True)[0]
     target = data.rewards + (1 - data.dones) * model.gamma * next_q
     loss = sum(F.mse_loss(q, target) for q in before.critic(data.observations, data.actions))
     loss = 0.5 * loss if base is SAC else loss
@@ -233,8 +246,9 @@ def test_sb3_options_reproduce_sb3(cls, base, mode):
     # Built and trained one after the other: the seed resets the global generators when a model is built.
     ours = cls("MultiInputPolicy", _env(), policy_kwargs={**SMALL, "encoder_training": mode}, **kwargs)
     ours.learn(150)
-    sb3_kwargs = esc_policy_kwargs(SMALL["features_extractor_kwargs"], net_arch=SMALL["net_arch"],
-                                   share_features_extractor=mode == "actor")
+    sb3_kwargs = esc_policy_kwargs(
+        SMALL["features_extractor_kwargs"], net_arch=SMALL["net_arch"], share_features_extractor=mode == "actor"
+    )
     theirs = base("MultiInputPolicy", _env(), policy_kwargs=sb3_kwargs, **kwargs)
     theirs.learn(150)
     assert type(theirs.policy).__name__ == "MultiInputPolicy" and type(ours.policy) is not type(theirs.policy)
@@ -266,8 +280,7 @@ def test_encoder_training_values():
 @pytest.mark.parametrize(("cls", "base"), ALGOS)
 def test_reward_scale_scales_the_buffer_not_the_monitor(cls, base):
     env = Monitor(_env(max_steps=10))
-    model = cls("MultiInputPolicy", env, policy_kwargs=SMALL, reward_scale=0.25, learning_starts=100,
-                buffer_size=100, seed=0)
+    model = cls("MultiInputPolicy", env, policy_kwargs=SMALL, reward_scale=0.25, learning_starts=100, buffer_size=100, seed=0)
     model.learn(30)
     raw = np.array(env.get_episode_rewards())
     assert raw.shape == (3,) and np.all(raw < 0)

@@ -51,8 +51,14 @@ def test_keys_are_the_zoo_keys_and_the_loader_names() -> None:
 @pytest.mark.parametrize("key", list(EXPECTED))
 def test_every_key_loads_a_model_saved_by_its_algorithm(tmp_path: Path, key: str) -> None:
     cls, detected = EXPECTED[key]
-    model = cls("MultiInputPolicy", SetToyEnv(n_max=4, d1=3, d2=2, max_steps=5), buffer_size=10, seed=0,
-                policy_kwargs=_small_kwargs(cls), device="cpu")
+    model = cls(
+        "MultiInputPolicy",
+        SetToyEnv(n_max=4, d1=3, d2=2, max_steps=5),
+        buffer_size=10,
+        seed=0,
+        policy_kwargs=_small_kwargs(cls),
+        device="cpu",
+    )
     model.save(tmp_path / "model.zip")
     assert registry.algo_class(key) is cls
     loaded = registry.algo_class(key).load(tmp_path / "model.zip", device="cpu")

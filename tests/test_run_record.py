@@ -20,8 +20,14 @@ HARNESS = Path(__file__).resolve().parents[1] / "sb3_edsac" / "harness"
 def test_write_then_read_round_trips_and_merges(tmp_path: Path) -> None:
     assert read_run_record(tmp_path) is None  # a plain zoo run: no record
     write_run_record(tmp_path, algo="edsac", env="edsac/Highway-v0", seed=3, status="running", run_key=None, argv=["-n"])
-    assert read_run_record(tmp_path) == {"algo": "edsac", "env": "edsac/Highway-v0", "seed": 3, "status": "running",
-                                         "run_key": None, "argv": ["-n"]}
+    assert read_run_record(tmp_path) == {
+        "algo": "edsac",
+        "env": "edsac/Highway-v0",
+        "seed": 3,
+        "status": "running",
+        "run_key": None,
+        "argv": ["-n"],
+    }
     write_run_record(tmp_path, status="done", num_timesteps=300)  # merged: the start fields stay
     record = read_run_record(tmp_path)
     assert record is not None and record["status"] == "done" and record["num_timesteps"] == 300
@@ -58,15 +64,17 @@ def test_grid_and_analysis_read_what_the_writer_wrote(tmp_path: Path) -> None:
     for n, (status, started) in enumerate([("failed", 1.0), ("done", 2.0)], start=1):
         run = tmp_path / "edsac" / f"edsac-Highway-v0_{n}"
         run.mkdir(parents=True)
-        np.savez(run / "evaluations.npz", timesteps=np.array([100]), results=np.array([[float(n)]]),
-                 ep_lengths=np.array([[10]]))
-        write_run_record(run, algo="edsac", env=env, seed=0, tag="", run_key=f"edsac|{env}|0|", status=status,
-                         started=started)
+        np.savez(
+            run / "evaluations.npz", timesteps=np.array([100]), results=np.array([[float(n)]]), ep_lengths=np.array([[10]])
+        )
+        write_run_record(run, algo="edsac", env=env, seed=0, tag="", run_key=f"edsac|{env}|0|", status=status, started=started)
         runs[status] = run
     scanned = grid.scan_records(tmp_path)
     assert list(scanned) == [f"edsac|{env}|0|"]
-    assert [(r["status"], r["path"]) for r in scanned[f"edsac|{env}|0|"]] == [("failed", str(runs["failed"])),
-                                                                             ("done", str(runs["done"]))]
+    assert [(r["status"], r["path"]) for r in scanned[f"edsac|{env}|0|"]] == [
+        ("failed", str(runs["failed"])),
+        ("done", str(runs["done"])),
+    ]
     table = load_runs(tmp_path)  # the failed attempt is left out
     assert table["run"].tolist() == [str(runs["done"])] and table["eval_return"].tolist() == [2.0]
 

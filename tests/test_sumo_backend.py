@@ -232,7 +232,6 @@ def test_forced_simulator_error_then_recovery(road: Road, network) -> None:
         be.close()
 
 
-
 def test_a_given_placement_is_inserted_as_is(road: Road, network) -> None:
     be = make_backend(network, n_vehicles=0)
     try:

@@ -106,8 +106,16 @@ def test_identical_reward_and_observation_for_the_same_scene(make) -> None:
     # (1) a constructed scene, driven through the shared core of both envs
     for task in (ts, th):
         task.set_ego(s=2500.0, d=-1.875, speed=27.0, phi_rel=0.01, v_y=0.1, t_lanekeep=1.0)
-        task.set_traffic(task.make_traffic(s=[2515.0, 2480.0, 2530.0], d=[-1.875, 1.875, -5.625], speed=[25.0, 30.0, 22.0],
-                                           length=[4.5, 4.8, 12.0], width=[1.8, 1.9, 2.5], kind=[1, 1, 3]))
+        task.set_traffic(
+            task.make_traffic(
+                s=[2515.0, 2480.0, 2530.0],
+                d=[-1.875, 1.875, -5.625],
+                speed=[25.0, 30.0, 22.0],
+                length=[4.5, 4.8, 12.0],
+                width=[1.8, 1.9, 2.5],
+                kind=[1, 1, 3],
+            )
+        )
     rs, rh = ts.evaluate(None, action=np.array([0.01, 0.5])), th.evaluate(None, action=np.array([0.01, 0.5]))
     for key in rs.observation:
         np.testing.assert_array_equal(rs.observation[key], rh.observation[key])
@@ -115,8 +123,18 @@ def test_identical_reward_and_observation_for_the_same_scene(make) -> None:
     # (2) the traffic SUMO produced, fed to the highway env's core
     sumo.step(np.zeros(2, dtype=np.float32))
     e = ts.ego
-    th.set_ego(ts.s, ts.d, e.u, phi_rel=float(e.phi - ts.road_heading), v_y=e.v, yaw_rate=e.w, xi=e.xi, acc_x=e.acc_x,
-               acc_y=e.acc_y, t_lanekeep=ts.t_lanekeep)
+    th.set_ego(
+        ts.s,
+        ts.d,
+        e.u,
+        phi_rel=float(e.phi - ts.road_heading),
+        v_y=e.v,
+        yaw_rate=e.w,
+        xi=e.xi,
+        acc_x=e.acc_x,
+        acc_y=e.acc_y,
+        t_lanekeep=ts.t_lanekeep,
+    )
     th.set_traffic(ts.traffic)
     th.last_action = ts.last_action
     rs, rh = ts.evaluate(None), th.evaluate(None)

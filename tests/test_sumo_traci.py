@@ -56,8 +56,7 @@ def _gone(pid: int) -> bool:
     return False
 
 
-def _lockstep(a: gym.Env, b: gym.Env, seed: int, n: int, policy: Callable[[dict, np.random.Generator], np.ndarray]
-              ) -> int:
+def _lockstep(a: gym.Env, b: gym.Env, seed: int, n: int, policy: Callable[[dict, np.random.Generator], np.ndarray]) -> int:
     """Reset both envs with ``seed`` and step them alternately with the same actions; asserts the same episode.
 
     :return: the largest number of vehicles the observation held (so the comparison is not about an empty road)
@@ -167,8 +166,15 @@ def test_train_env_and_eval_callback_env_in_one_process(tmp_path) -> None:
     try:
         assert train.get_attr("session")[0].api == "libsumo" and evaluation.get_attr("session")[0].api == "traci"
         callback = EvalCallback(evaluation, eval_freq=100, n_eval_episodes=1, log_path=str(tmp_path), verbose=0)
-        model = EDSAC("MultiInputPolicy", train, learning_starts=100, batch_size=32, buffer_size=1000, seed=0,
-                      policy_kwargs=dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16])))
+        model = EDSAC(
+            "MultiInputPolicy",
+            train,
+            learning_starts=100,
+            batch_size=32,
+            buffer_size=1000,
+            seed=0,
+            policy_kwargs=dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16])),
+        )
         model.learn(300, callback=callback)
         assert model.num_timesteps == 300
         assert callback.evaluations_timesteps == [100, 200, 300]

@@ -79,9 +79,31 @@ def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, ext
     :param extra: further arguments (``-params`` entries continue the ones given here)
     :return: the newest run folder of ``algo`` on ``env``
     """
-    argv = ["train", "--algo", algo, "--env", env, "-n", str(n), "--seed", str(seed), "-f", str(root),
-            "--eval-freq", str(n // 2), "--eval-episodes", "1", "--device", "cpu", "-params", "learning_starts:100",
-            "batch_size:32", "buffer_size:2000", f"policy_kwargs:{small_policy_kwargs(algo, env)}", *extra]
+    argv = [
+        "train",
+        "--algo",
+        algo,
+        "--env",
+        env,
+        "-n",
+        str(n),
+        "--seed",
+        str(seed),
+        "-f",
+        str(root),
+        "--eval-freq",
+        str(n // 2),
+        "--eval-episodes",
+        "1",
+        "--device",
+        "cpu",
+        "-params",
+        "learning_starts:100",
+        "batch_size:32",
+        "buffer_size:2000",
+        f"policy_kwargs:{small_policy_kwargs(algo, env)}",
+        *extra,
+    ]
     assert cli.main(argv) == 0
     dirs = run_dirs(root, algo, env)
     assert dirs, f"no run folder for {algo} on {env}"
@@ -89,8 +111,10 @@ def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, ext
 
 
 def test_import_does_not_need_rl_zoo3() -> None:
-    code = ("import sys, sb3_edsac, sb3_edsac.harness.cli, sb3_edsac.harness.zoo, sb3_edsac.harness.grid; "
-            "assert 'rl_zoo3' not in sys.modules")
+    code = (
+        "import sys, sb3_edsac, sb3_edsac.harness.cli, sb3_edsac.harness.zoo, sb3_edsac.harness.grid; "
+        "assert 'rl_zoo3' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -125,8 +149,30 @@ def test_train_and_enjoy(tmp_path: Path, algo: str, env: str) -> None:
 
     reward_log = tmp_path / "enjoy"
     steps = 210 if env == "Pendulum-v1" else 120
-    assert cli.main(["enjoy", "--algo", algo, "--env", env, "-f", str(tmp_path), "--exp-id", "1", "-n", str(steps),
-                     "--no-render", "--deterministic", "--device", "cpu", "--reward-log", str(reward_log)]) == 0
+    assert (
+        cli.main(
+            [
+                "enjoy",
+                "--algo",
+                algo,
+                "--env",
+                env,
+                "-f",
+                str(tmp_path),
+                "--exp-id",
+                "1",
+                "-n",
+                str(steps),
+                "--no-render",
+                "--deterministic",
+                "--device",
+                "cpu",
+                "--reward-log",
+                str(reward_log),
+            ]
+        )
+        == 0
+    )
     monitor = list(reward_log.glob("*monitor.csv"))
     assert monitor, "enjoy wrote no monitor file"
     rows = monitor[0].read_text().strip().splitlines()[2:]  # header comment + column names
@@ -193,13 +239,39 @@ def test_optimize_edsac_with_journal_storage(tmp_path: Path) -> None:
     from optuna.storages.journal import JournalFileBackend
 
     storage = tmp_path / "study.log"
-    argv = ["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "200", "-f", str(tmp_path), "-optimize",
-            "--n-trials", "1", "--n-evaluations", "1", "--eval-episodes", "1", "--storage", str(storage),
-            "--study-name", "t", "--sampler", "random", "--pruner", "none", "--device", "cpu", "-params",
-            "learning_starts:50", f"policy_kwargs:{SMALL}"]
+    argv = [
+        "train",
+        "--algo",
+        "edsac",
+        "--env",
+        HIGHWAY,
+        "-n",
+        "200",
+        "-f",
+        str(tmp_path),
+        "-optimize",
+        "--n-trials",
+        "1",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--storage",
+        str(storage),
+        "--study-name",
+        "t",
+        "--sampler",
+        "random",
+        "--pruner",
+        "none",
+        "--device",
+        "cpu",
+        "-params",
+        "learning_starts:50",
+        f"policy_kwargs:{SMALL}",
+    ]
     assert cli.main(argv) == 0
-    study = optuna.load_study(study_name="t",
-                              storage=optuna.storages.JournalStorage(JournalFileBackend(str(storage))))
+    study = optuna.load_study(study_name="t", storage=optuna.storages.JournalStorage(JournalFileBackend(str(storage))))
     trial = study.trials[0]
     assert trial.state == optuna.trial.TrialState.COMPLETE
     assert {"critic_lr", "actor_lr", "alpha_lr", "policy_delay", "tau"} <= set(trial.params)
@@ -242,8 +314,9 @@ def test_prepare_argv() -> None:
     assert args[args.index("--vec-env") + 1] == "subproc"  # libsumo: one simulation per process
     assert args[args.index("--eval-freq") + 1] == "20000" and args[args.index("--eval-episodes") + 1] == "5"
     assert args[args.index("--save-freq") + 1] == str(zoo.DEFAULT_SAVE_FREQ)  # long runs checkpoint by default
-    mine = zoo.prepare_argv("train", ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", "x.yml",
-                                      "--gym-packages", "foo"])
+    mine = zoo.prepare_argv(
+        "train", ["--algo", "sac", "--env", "Pendulum-v1", "--conf-file", "x.yml", "--gym-packages", "foo"]
+    )
     assert mine.count("--conf-file") == 1 and "--eval-freq" not in mine
     assert mine[mine.index("--gym-packages") + 1 : mine.index("--gym-packages") + 3] == ["edsac_envs", "foo"]
     assert "--conf-file" not in zoo.prepare_argv("train", ["--algo", "ppo", "--env", "Pendulum-v1"])
@@ -272,9 +345,18 @@ def test_yaml_configs() -> None:
     edsac = yaml.safe_load((REPO / "zoo_configs" / "edsac.yml").read_text())[HIGHWAY]
     # Table II
     assert (edsac["batch_size"], edsac["gamma"], edsac["tau"], edsac["policy_delay"], edsac["target_entropy"]) == (
-        256, 0.99, 0.001, 2, -2.0)
-    assert (edsac["critic_learning_rate"], edsac["encoder_learning_rate"], edsac["actor_learning_rate"],
-            edsac["ent_coef_learning_rate"]) == ("cos_8e-5_4e-5", "cos_8e-5_4e-5", "cos_5e-5_4e-5", "cos_1e-4_4e-5")
+        256,
+        0.99,
+        0.001,
+        2,
+        -2.0,
+    )
+    assert (
+        edsac["critic_learning_rate"],
+        edsac["encoder_learning_rate"],
+        edsac["actor_learning_rate"],
+        edsac["ent_coef_learning_rate"],
+    ) == ("cos_8e-5_4e-5", "cos_8e-5_4e-5", "cos_5e-5_4e-5", "cos_1e-4_4e-5")
     assert isinstance(edsac["n_timesteps"], float)
     m6 = yaml.safe_load((REPO / "zoo_configs" / "edsac_m6.yml").read_text())[HIGHWAY]
     assert "nearest_k=6" in m6["policy_kwargs"] and "nearest_k" not in edsac["policy_kwargs"]

@@ -23,8 +23,16 @@ def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: np.nd
 
 
 def boxes_overlap_one(
-    x0: float, y0: float, h0: float, l0: float, w0: float,
-    x: np.ndarray, y: np.ndarray, h: np.ndarray, length: np.ndarray, width: np.ndarray,
+    x0: float,
+    y0: float,
+    h0: float,
+    l0: float,
+    w0: float,
+    x: np.ndarray,
+    y: np.ndarray,
+    h: np.ndarray,
+    length: np.ndarray,
+    width: np.ndarray,
 ) -> np.ndarray:
     """Whether the box (x0, y0, h0, l0, w0) overlaps each of n boxes; SAT on the 4 face normals, vectorised.
 

@@ -29,8 +29,26 @@ from gymnasium import spaces
 
 VEHICLE_FEATURES: tuple[str, ...] = ("D_long", "D_lat", "dv", "Phi_other", "L_other", "W_other")
 EGO_FEATURES: tuple[str, ...] = (
-    "v_ego", "v_y", "yaw_rate", "Phi_ego", "xi", "acc_x", "acc_y", "D_center", "D_left", "D_right", "N_lane",
-    "v_upper_minus_v_ego", "v_ego_minus_v_lower", "t_lanekeep", "M", "Phi_10", "Phi_20", "Phi_30", "Phi_40", "Phi_50",
+    "v_ego",
+    "v_y",
+    "yaw_rate",
+    "Phi_ego",
+    "xi",
+    "acc_x",
+    "acc_y",
+    "D_center",
+    "D_left",
+    "D_right",
+    "N_lane",
+    "v_upper_minus_v_ego",
+    "v_ego_minus_v_lower",
+    "t_lanekeep",
+    "M",
+    "Phi_10",
+    "Phi_20",
+    "Phi_30",
+    "Phi_40",
+    "Phi_50",
 )
 LOOKAHEAD_M: tuple[float, ...] = (10.0, 20.0, 30.0, 40.0, 50.0)
 _T_LANEKEEP = EGO_FEATURES.index("t_lanekeep")
@@ -43,8 +61,7 @@ T_LANEKEEP_CLIP = 6.0  # s, t_lanekeep is clipped here before scaling (the obser
 VEHICLE_SCALE = np.array([DISTANCE_SCALE, LATERAL_SCALE, 10.0, 0.1, 10.0, 2.5], dtype=np.float32)
 """Divisors of the vehicle features: m, m, m/s, rad, m, m."""
 EGO_SCALE = np.array(
-    [SPEED_SCALE, 1.0, 0.1, 0.1, math.pi, 2.0, 2.0, 1.875, 7.5, 7.5, 3.0, 10.0, 10.0, T_LANEKEEP_SCALE, 20.0]
-    + [0.05] * 5,
+    [SPEED_SCALE, 1.0, 0.1, 0.1, math.pi, 2.0, 2.0, 1.875, 7.5, 7.5, 3.0, 10.0, 10.0, T_LANEKEEP_SCALE, 20.0] + [0.05] * 5,
     dtype=np.float32,
 )
 """Divisors of the ego features, in ``EGO_FEATURES`` order (m/s, m/s, rad/s, rad, rad, m/s^2, m/s^2, m, m, m, -, m/s,
@@ -64,15 +81,15 @@ def observation_space(mode: str, n_max: int) -> spaces.Dict:
         )
     if mode == "sequence":
         return spaces.Dict(
-            {"vehicles": spaces.Sequence(spaces.Box(-np.inf, np.inf, (len(VEHICLE_FEATURES),), np.float32), stack=True),
-             "ego": ego}
+            {
+                "vehicles": spaces.Sequence(spaces.Box(-np.inf, np.inf, (len(VEHICLE_FEATURES),), np.float32), stack=True),
+                "ego": ego,
+            }
         )
     raise ValueError(f"observation_mode must be 'dict' or 'sequence', got {mode!r}")
 
 
-def pack_observation(
-    vehicles: np.ndarray, ego: np.ndarray, mode: str, n_max: int, normalize: bool
-) -> dict[str, np.ndarray]:
+def pack_observation(vehicles: np.ndarray, ego: np.ndarray, mode: str, n_max: int, normalize: bool) -> dict[str, np.ndarray]:
     """Build the observation dict from physical ``vehicles`` (M, 6) (M <= n_max, nearest first) and ``ego`` (20,)."""
     m = vehicles.shape[0]
     if normalize:

@@ -37,8 +37,14 @@ def r_smooth(
 ) -> float:
     """R_smooth = -acc_x^2 - 5 (acc_x_exp - acc_x)^2 - 80 xi_exp^2 - 300 dxi^2 - 500 Phi^2 - 30 v_y^2 - 500 w^2 - acc_y^2."""
     return (
-        -acc_x**2 - 5.0 * (acc_x_exp - acc_x) ** 2 - 80.0 * xi_exp**2 - 300.0 * dxi**2
-        - 500.0 * phi_ego**2 - 30.0 * v_y**2 - 500.0 * yaw_rate**2 - acc_y**2
+        -(acc_x**2)
+        - 5.0 * (acc_x_exp - acc_x) ** 2
+        - 80.0 * xi_exp**2
+        - 300.0 * dxi**2
+        - 500.0 * phi_ego**2
+        - 30.0 * v_y**2
+        - 500.0 * yaw_rate**2
+        - acc_y**2
     )
 
 
@@ -48,14 +54,23 @@ def r_rule(d_center: float, d_left: float, d_right: float, v_ego: float, v_lower
     under = v_lower - v_ego
     # Scalars: plain math (sgn(a) a^2 = a^2 where a >= 0, else 0); numpy's per-call cost dominates otherwise.
     return float(
-        -10.0 * d_center**2 - 40.0 * (1.0 - math.tanh(4.0 * min(d_left, d_right)))
-        - (over**2 if over >= 0 else 0.0) - (under**2 if under >= 0 else 0.0)
+        -10.0 * d_center**2
+        - 40.0 * (1.0 - math.tanh(4.0 * min(d_left, d_right)))
+        - (over**2 if over >= 0 else 0.0)
+        - (under**2 if under >= 0 else 0.0)
     )
 
 
 def r_safe(
-    d_long: np.ndarray, d_lat: np.ndarray, v_other: np.ndarray, l_other: np.ndarray, w_other: np.ndarray,
-    v_ego: float, l_ego: float, w_ego: float, speed_floor: float = 1.0,
+    d_long: np.ndarray,
+    d_lat: np.ndarray,
+    v_other: np.ndarray,
+    l_other: np.ndarray,
+    w_other: np.ndarray,
+    v_ego: float,
+    l_ego: float,
+    w_ego: float,
+    speed_floor: float = 1.0,
 ) -> float:
     """R_safe = 70 - 40 sum(close ahead) - 25 sum(close behind) - 40 sum(close beside) (docs/task.md).
 

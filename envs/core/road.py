@@ -122,8 +122,12 @@ class Road:
         self._xi_samples = (self.x_samples - origin[0]) * self._c0 + (self.y_samples - origin[1]) * self._s0
         self._origin = (float(origin[0]), float(origin[1]))
         # Python-float copies for the scalar per-step projection (frenet_one): list indexing beats numpy scalar access.
-        self._samples_py = (self.x_samples.tolist(), self.y_samples.tolist(), self.heading_samples.tolist(),
-                            self.kappa_samples.tolist())
+        self._samples_py = (
+            self.x_samples.tolist(),
+            self.y_samples.tolist(),
+            self.heading_samples.tolist(),
+            self.kappa_samples.tolist(),
+        )
         # Largest |kappa ds / 2| of any sample interval: below 1e-3 the chord's sinc is its 2-term Taylor series
         # (error < half^4 / 120 < 1e-14 relative, far below the rounding of world coordinates), cheaper than np.sinc.
         self._small_turn = 0.5 * float(np.abs(kappa_int).max()) * self.sample_spacing < 1e-3

@@ -24,7 +24,12 @@ import numpy as np
 _LON_SIGN = np.array([1.0, 1.0, -1.0, -1.0])  # box corners: front-left, front-right, rear-right, rear-left
 _LAT_SIGN = np.array([1.0, -1.0, -1.0, 1.0])
 DEFAULT_NOISE_STD: tuple[float, ...] = (
-    math.sqrt(0.14), math.sqrt(0.14), math.sqrt(0.15), math.radians(1.0), math.sqrt(0.05), math.sqrt(0.05),
+    math.sqrt(0.14),
+    math.sqrt(0.14),
+    math.sqrt(0.15),
+    math.radians(1.0),
+    math.sqrt(0.05),
+    math.sqrt(0.05),
 )
 
 
@@ -102,8 +107,14 @@ class SensorModel:
 
     def detect(
         self,
-        ex: float, ey: float, ephi: float,
-        x: np.ndarray, y: np.ndarray, heading: np.ndarray, length: np.ndarray, width: np.ndarray,
+        ex: float,
+        ey: float,
+        ephi: float,
+        x: np.ndarray,
+        y: np.ndarray,
+        heading: np.ndarray,
+        length: np.ndarray,
+        width: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the observed vehicles and the distances of all vehicles from the sensor origin.
 

@@ -70,8 +70,14 @@ def default_task_config() -> dict[str, Any]:
             "camera_fov_deg": 38.0,  # deg
             "occlusion": True,
             "noise": True,
-            "noise_std": [math.sqrt(0.14), math.sqrt(0.14), math.sqrt(0.15), math.radians(1.0),
-                          math.sqrt(0.05), math.sqrt(0.05)],  # m, m, m/s, rad, m, m
+            "noise_std": [
+                math.sqrt(0.14),
+                math.sqrt(0.14),
+                math.sqrt(0.15),
+                math.radians(1.0),
+                math.sqrt(0.05),
+                math.sqrt(0.05),
+            ],  # m, m, m/s, rad, m, m
             "origin_offset": 0.0,  # m ahead of the ego centre
         },
         "reward": {
@@ -269,9 +275,16 @@ class DrivingTask:
         x, y, th = self.road.to_world(s, d)
         f = lambda a: np.broadcast_to(np.asarray(a, dtype=np.float64), (n,)).copy()  # noqa: E731
         return TrafficState(
-            x=x, y=y, heading=th + f(phi_rel), speed=f(speed), length=f(length), width=f(width),
-            ids=np.arange(n, dtype=np.int64), kind=np.broadcast_to(np.asarray(kind, dtype=np.int64), (n,)).copy(),
-            s=s, d=d,
+            x=x,
+            y=y,
+            heading=th + f(phi_rel),
+            speed=f(speed),
+            length=f(length),
+            width=f(width),
+            ids=np.arange(n, dtype=np.int64),
+            kind=np.broadcast_to(np.asarray(kind, dtype=np.int64), (n,)).copy(),
+            s=s,
+            d=d,
         )
 
     def ego_pose(self) -> EgoPose:
@@ -351,8 +364,23 @@ class DrivingTask:
         d_right = (self.d - reach) + road.half_width
         lo, hi = float(road.speed_lower[self.lane]), float(road.speed_upper[self.lane])
         out = np.empty(len(EGO_FEATURES))
-        out[:15] = (e.u, e.v, e.w, phi_rel, e.xi, e.acc_x, e.acc_y, self.d - road.lane_center(self.lane), d_left, d_right,
-                    float(self.lane), hi - e.u, e.u - lo, self.t_lanekeep, float(m))
+        out[:15] = (
+            e.u,
+            e.v,
+            e.w,
+            phi_rel,
+            e.xi,
+            e.acc_x,
+            e.acc_y,
+            self.d - road.lane_center(self.lane),
+            d_left,
+            d_right,
+            float(self.lane),
+            hi - e.u,
+            e.u - lo,
+            self.t_lanekeep,
+            float(m),
+        )
         heading = road.headings_py((self.s, *(self.s + ahead for ahead in LOOKAHEAD_M)))
         out[15:] = [h - heading[0] for h in heading[1:]]
         # The scalars the reward and failure checks read, as Python floats (numpy scalar arithmetic is slow).
@@ -415,8 +443,9 @@ class DrivingTask:
             "speed": r_speed(e.u, self.v_max),
             "smooth": r_smooth(e.acc_x, acc, e.xi_exp, dxi, phi_rel, e.v, e.w, e.acc_y),
             "rule": r_rule(d_center, d_left, d_right, e.u, e.u - u_minus_lo, up_minus_u + e.u),
-            "safe": r_safe(x[:, 0], x[:, 1], x[:, 2] + e.u, x[:, 4], x[:, 5], e.u, e.params.length, e.params.width,
-                           self.speed_floor),
+            "safe": r_safe(
+                x[:, 0], x[:, 1], x[:, 2] + e.u, x[:, 4], x[:, 5], e.u, e.params.length, e.params.width, self.speed_floor
+            ),
         }
 
     def collided(self) -> np.ndarray:
@@ -429,8 +458,18 @@ class DrivingTask:
         cand = (dist <= reach).nonzero()[0]
         if cand.size == 0:
             return cand
-        hit = boxes_overlap_one(e.x, e.y, e.phi, e.params.length, e.params.width,
-                                t.x[cand], t.y[cand], t.heading[cand], t.length[cand], t.width[cand])
+        hit = boxes_overlap_one(
+            e.x,
+            e.y,
+            e.phi,
+            e.params.length,
+            e.params.width,
+            t.x[cand],
+            t.y[cand],
+            t.heading[cand],
+            t.length[cand],
+            t.width[cand],
+        )
         return cand[hit]
 
     def failure(self) -> str | None:
@@ -463,8 +502,9 @@ class DrivingTask:
     def ego_corners(self) -> np.ndarray:
         """World corners of the ego box (4, 2) (m)."""
         e = self.ego
-        return box_corners(np.array([e.x]), np.array([e.y]), np.array([e.phi]),
-                           np.array([e.params.length]), np.array([e.params.width]))[0]
+        return box_corners(
+            np.array([e.x]), np.array([e.y]), np.array([e.phi]), np.array([e.params.length]), np.array([e.params.width])
+        )[0]
 
 
 __all__ = ["ACTION_HIGH", "ACTION_LOW", "EGO_FEATURES", "DrivingTask", "StepResult", "default_task_config"]

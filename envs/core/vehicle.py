@@ -143,7 +143,9 @@ class EgoVehicle:
     def corners(self) -> np.ndarray:
         """World xy of the body's 4 corners (m), shape (4, 2): front-left, front-right, rear-right, rear-left."""
         return box_corners(
-            np.array([self.x]), np.array([self.y]), np.array([self.phi]),
-            np.array([self.params.length]), np.array([self.params.width]),
+            np.array([self.x]),
+            np.array([self.y]),
+            np.array([self.phi]),
+            np.array([self.params.length]),
+            np.array([self.params.width]),
         )[0]
-

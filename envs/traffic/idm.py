@@ -83,8 +83,13 @@ class IDMParameters(NamedTuple):
 
         :param idm: the section (``acc_max``, ``decel_comfort``, ``time_gap``, ``jam_distance``, ``delta``)
         """
-        return cls(float(idm["acc_max"]), float(idm["decel_comfort"]), float(idm["time_gap"]),
-                   float(idm["jam_distance"]), float(idm["delta"]))
+        return cls(
+            float(idm["acc_max"]),
+            float(idm["decel_comfort"]),
+            float(idm["time_gap"]),
+            float(idm["jam_distance"]),
+            float(idm["delta"]),
+        )
 
 
 def idm_free_acceleration(v: np.ndarray, v0: np.ndarray, acc_max: float, delta: float) -> np.ndarray:
@@ -99,8 +104,9 @@ def idm_free_acceleration(v: np.ndarray, v0: np.ndarray, acc_max: float, delta: 
     return acc_max * (1.0 - (np.square(np.square(ratio)) if delta == 4.0 else np.power(ratio, delta)))
 
 
-def idm_desired_gap(v: np.ndarray, dv: np.ndarray, half_lengths: np.ndarray | float, acc_max: float, decel: float,
-                    time_gap: float, jam: float) -> np.ndarray:
+def idm_desired_gap(
+    v: np.ndarray, dv: np.ndarray, half_lengths: np.ndarray | float, acc_max: float, decel: float, time_gap: float, jam: float
+) -> np.ndarray:
     """IDM's desired distance ``d* = s0 + half_lengths + v T + v dv / (2 sqrt(A B))`` (m).
 
     With ``half_lengths`` = (L_self + L_front) / 2 it is the desired centre distance of :func:`idm_acceleration`; with
@@ -118,8 +124,16 @@ def idm_desired_gap(v: np.ndarray, dv: np.ndarray, half_lengths: np.ndarray | fl
 
 
 def idm_acceleration(
-    v: np.ndarray, v0: np.ndarray, gap_cc: np.ndarray, v_front: np.ndarray, half_lengths: np.ndarray,
-    acc_max: float, decel: float, time_gap: float, jam: float, delta: float,
+    v: np.ndarray,
+    v0: np.ndarray,
+    gap_cc: np.ndarray,
+    v_front: np.ndarray,
+    half_lengths: np.ndarray,
+    acc_max: float,
+    decel: float,
+    time_gap: float,
+    jam: float,
+    delta: float,
 ) -> np.ndarray:
     """IDM acceleration (m/s^2), highway-env form, of vehicles behind leaders ``gap_cc`` m ahead (centre to centre).
 
@@ -142,19 +156,32 @@ def idm_acceleration(
 
 
 @overload
-def mobil_incentive(a_self_new: np.ndarray, a_self_old: np.ndarray | float, a_nf_new: np.ndarray | float,
-                    a_nf_old: np.ndarray | float, a_of_new: np.ndarray | float, a_of_old: np.ndarray | float,
-                    politeness: float) -> np.ndarray: ...
+def mobil_incentive(
+    a_self_new: np.ndarray,
+    a_self_old: np.ndarray | float,
+    a_nf_new: np.ndarray | float,
+    a_nf_old: np.ndarray | float,
+    a_of_new: np.ndarray | float,
+    a_of_old: np.ndarray | float,
+    politeness: float,
+) -> np.ndarray: ...
 
 
 @overload
-def mobil_incentive(a_self_new: float, a_self_old: float, a_nf_new: float, a_nf_old: float, a_of_new: float,
-                    a_of_old: float, politeness: float) -> float: ...
+def mobil_incentive(
+    a_self_new: float, a_self_old: float, a_nf_new: float, a_nf_old: float, a_of_new: float, a_of_old: float, politeness: float
+) -> float: ...
 
 
-def mobil_incentive(a_self_new: np.ndarray | float, a_self_old: np.ndarray | float, a_nf_new: np.ndarray | float,
-                    a_nf_old: np.ndarray | float, a_of_new: np.ndarray | float, a_of_old: np.ndarray | float,
-                    politeness: float) -> np.ndarray | float:
+def mobil_incentive(
+    a_self_new: np.ndarray | float,
+    a_self_old: np.ndarray | float,
+    a_nf_new: np.ndarray | float,
+    a_nf_old: np.ndarray | float,
+    a_of_new: np.ndarray | float,
+    a_of_old: np.ndarray | float,
+    politeness: float,
+) -> np.ndarray | float:
     """MOBIL's incentive ``a_self_new - a_self_old + p (a_nf_new - a_nf_old + a_of_new - a_of_old)`` (m/s^2).
 
     The caller adds the keep-right bias and compares with the threshold (``min_acc_gain``).

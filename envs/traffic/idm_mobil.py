@@ -205,8 +205,9 @@ class IDMMobilTraffic(TrafficBackend):
         occ = (self.lane == lane) | (self.changing & ((self.target == lane) | (self.lane_from == lane)))
         return occ.nonzero()[0]
 
-    def fit_ego(self, lane: int, s_hint: float, v_wanted: float, ego_length: float,
-                search: float = 100.0) -> tuple[float, float]:
+    def fit_ego(
+        self, lane: int, s_hint: float, v_wanted: float, ego_length: float, search: float = 100.0
+    ) -> tuple[float, float]:
         """A safe start ``(s, speed)`` (m, m/s) for an ego of ``ego_length`` m in ``lane`` near ``s_hint``.
 
         The traffic's safe-gap rule, :func:`~edsac_envs.traffic.placement.fit_ego`, among the vehicles centred in
@@ -219,15 +220,23 @@ class IDMMobilTraffic(TrafficBackend):
         :param search: half width of the searched stretch of road (m)
         """
         occ = self._lane_occupants(lane)
-        s, v, cleared = fit_ego(self.s[occ], self.speed[occ], self.length[occ], s_hint, v_wanted, ego_length, self._idm,
-                                search)
+        s, v, cleared = fit_ego(
+            self.s[occ], self.speed[occ], self.length[occ], s_hint, v_wanted, ego_length, self._idm, search
+        )
         self._remove(occ[cleared])
         return s, v
 
     def placement(self) -> Placement:
         """The current vehicles and the ego's fitted start as a :class:`~edsac_envs.traffic.placement.Placement` (copies)."""
-        return Placement(self.s.copy(), self.lane.copy(), self.kind.copy(), self.length.copy(), self.width.copy(),
-                         self.v_pref.copy(), self.ego_start)
+        return Placement(
+            self.s.copy(),
+            self.lane.copy(),
+            self.kind.copy(),
+            self.length.copy(),
+            self.width.copy(),
+            self.v_pref.copy(),
+            self.ego_start,
+        )
 
     def place(self, road: Road, ego: EgoPose, rng: np.random.Generator) -> Placement:
         """:meth:`reset` (slot grid, warm-up, ego fit), then the resulting :meth:`placement` (the TrafficPlacer protocol).
@@ -248,15 +257,38 @@ class IDMMobilTraffic(TrafficBackend):
             return
         keep = np.ones(self.n, dtype=bool)
         keep[idx] = False
-        for name in ("s", "d", "lane", "length", "width", "kind", "v_pref", "speed", "target", "lane_from", "changing",
-                     "d_from", "lc_time", "lc_duration", "d_dot", "ids"):
+        for name in (
+            "s",
+            "d",
+            "lane",
+            "length",
+            "width",
+            "kind",
+            "v_pref",
+            "speed",
+            "target",
+            "lane_from",
+            "changing",
+            "d_from",
+            "lc_time",
+            "lc_duration",
+            "d_dot",
+            "ids",
+        ):
             setattr(self, name, getattr(self, name)[keep])
         self.n = int(keep.sum())
         self._index = np.arange(self.n, dtype=np.int64)
 
     def set_vehicles(
-        self, road: Road, s: np.ndarray, d: np.ndarray, speed: np.ndarray, v_pref: np.ndarray,
-        length: np.ndarray | float = 5.0, width: np.ndarray | float = 2.0, kind: np.ndarray | int = 1,
+        self,
+        road: Road,
+        s: np.ndarray,
+        d: np.ndarray,
+        speed: np.ndarray,
+        v_pref: np.ndarray,
+        length: np.ndarray | float = 5.0,
+        width: np.ndarray | float = 2.0,
+        kind: np.ndarray | int = 1,
         rng: np.random.Generator | None = None,
     ) -> TrafficState:
         """Replace the traffic by explicit vehicles (for tests and scripted scenarios); units m, m/s.
@@ -388,8 +420,9 @@ class IDMMobilTraffic(TrafficBackend):
         :param v0: desired speeds of ``me`` (m/s); ``None`` = theirs
         """
         s, v, length, v0_ext = ext
-        return idm_acceleration(v[me], v0_ext[me] if v0 is None else v0, s[lead] - s[me], v[lead],
-                                0.5 * (length[me] + length[lead]), *self._idm)
+        return idm_acceleration(
+            v[me], v0_ext[me] if v0 is None else v0, s[lead] - s[me], v[lead], 0.5 * (length[me] + length[lead]), *self._idm
+        )
 
     # ------------------------------------------------------------------ step
     def step(self, ego: EgoPose, dt: float) -> TrafficState:
@@ -443,8 +476,14 @@ class IDMMobilTraffic(TrafficBackend):
         return self.state()
 
     def _mobil(
-        self, keys: np.ndarray, owner: np.ndarray, key_lane: np.ndarray, ext: np.ndarray, acc_old: np.ndarray,
-        lead_old: np.ndarray, mob: Mapping[str, Any],
+        self,
+        keys: np.ndarray,
+        owner: np.ndarray,
+        key_lane: np.ndarray,
+        ext: np.ndarray,
+        acc_old: np.ndarray,
+        lead_old: np.ndarray,
+        mob: Mapping[str, Any],
     ) -> None:
         """MOBIL lane-change decisions for every vehicle that is not changing lanes (vectorised over both sides).
 
@@ -488,13 +527,13 @@ class IDMMobilTraffic(TrafficBackend):
         me = np.concatenate((nf_c, nf_c, cand2, fo_c, fo_c))
         lead = np.concatenate((cand2, nl, nl, cand, lead_old[cand]))
         v0 = ext[3, me]
-        v0[4 * k:6 * k] = np.minimum(self.v_pref[cand2], road.speed_upper[tl_c])
+        v0[4 * k : 6 * k] = np.minimum(self.v_pref[cand2], road.speed_upper[tl_c])
         a = self._acc(ext, me, lead, v0)
-        a_nf_new = np.where(has_nf, a[:2 * k], 0.0)
-        a_nf_old = np.where(has_nf, a[2 * k:4 * k], 0.0)
-        a_self_new = a[4 * k:6 * k]
-        a_of_old = np.where(has_fo, a[6 * k:7 * k], 0.0)[rows]
-        a_of_new = np.where(has_fo, a[7 * k:], 0.0)[rows]
+        a_nf_new = np.where(has_nf, a[: 2 * k], 0.0)
+        a_nf_old = np.where(has_nf, a[2 * k : 4 * k], 0.0)
+        a_self_new = a[4 * k : 6 * k]
+        a_of_old = np.where(has_fo, a[6 * k : 7 * k], 0.0)[rows]
+        a_of_new = np.where(has_fo, a[7 * k :], 0.0)[rows]
         valid &= ~has_nf | mobil_safe(a_nf_new, float(mob["max_braking_imposed"]))  # the ego (nf = n) is protected too
         gain = mobil_incentive(a_self_new, acc_old[cand2], a_nf_new, a_nf_old, a_of_new, a_of_old, float(mob["politeness"]))
         gain[:k] += float(mob["keep_right_bias"])
@@ -582,6 +621,14 @@ class IDMMobilTraffic(TrafficBackend):
         x, y, th = road.to_world(self.s, self.d)
         heading = th + np.arctan2(self.d_dot, np.maximum(self.speed, 0.1))
         return TrafficState(
-            x=x, y=y, heading=heading, speed=self.speed.copy(), length=self.length, width=self.width,
-            ids=self.ids.copy(), kind=self.kind.copy(), s=self.s.copy(), d=self.d.copy(),
+            x=x,
+            y=y,
+            heading=heading,
+            speed=self.speed.copy(),
+            length=self.length,
+            width=self.width,
+            ids=self.ids.copy(),
+            kind=self.kind.copy(),
+            s=self.s.copy(),
+            d=self.d.copy(),
         )

@@ -77,8 +77,16 @@ class TrafficPlacer(Protocol):
         ...
 
 
-def _fit_in_gaps(s_o: np.ndarray, v_o: np.ndarray, l_o: np.ndarray, s_hint: float, v_grid: np.ndarray,
-                 ego_length: float, idm: IDMParameters, search: float) -> tuple[float, float] | None:
+def _fit_in_gaps(
+    s_o: np.ndarray,
+    v_o: np.ndarray,
+    l_o: np.ndarray,
+    s_hint: float,
+    v_grid: np.ndarray,
+    ego_length: float,
+    idm: IDMParameters,
+    search: float,
+) -> tuple[float, float] | None:
     """The best start ``(s, speed)`` among the gaps between the vehicles ``s_o`` (sorted by s), or ``None``.
 
     :param s_o: the lane's vehicles' arc lengths, sorted (m)
@@ -113,8 +121,16 @@ def _fit_in_gaps(s_o: np.ndarray, v_o: np.ndarray, l_o: np.ndarray, s_hint: floa
     return float(pos[k, j]), float(v_grid[k])
 
 
-def fit_ego(s: np.ndarray, speed: np.ndarray, length: np.ndarray, s_hint: float, v_wanted: float, ego_length: float,
-            idm: IDMParameters, search: float = 100.0) -> tuple[float, float, np.ndarray]:
+def fit_ego(
+    s: np.ndarray,
+    speed: np.ndarray,
+    length: np.ndarray,
+    s_hint: float,
+    v_wanted: float,
+    ego_length: float,
+    idm: IDMParameters,
+    search: float = 100.0,
+) -> tuple[float, float, np.ndarray]:
     """A safe start ``(s, speed)`` (m, m/s) for an ego of ``ego_length`` m among the vehicles of its lane near ``s_hint``.
 
     The traffic's safe-gap rule (IDM's desired gap ``d*(v, dv) = s0 + v T + v max(dv, 0) / (2 sqrt(a b))``, so

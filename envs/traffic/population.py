@@ -148,8 +148,9 @@ class Population:
         ok[[lane for lane in self.truck_lanes if 0 <= lane < n_lanes]] = True
         return ok
 
-    def draw(self, rng: np.random.Generator, kind: np.ndarray, lane: np.ndarray, speed_lower: np.ndarray,
-             speed_upper: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def draw(
+        self, rng: np.random.Generator, kind: np.ndarray, lane: np.ndarray, speed_lower: np.ndarray, speed_upper: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Length (m), width (m) and preferred speed (m/s) of new vehicles of type ``kind`` entering ``lane``.
 
         Preferred speed = ``clip(upper[lane] * f, lower[lane], min(upper[lane], type cap))`` with
@@ -172,7 +173,11 @@ class Population:
 
 
 def draw_initial_vehicles(
-    population: Population, config: Mapping[str, Any], road: Road, s_center: float, rng: np.random.Generator,
+    population: Population,
+    config: Mapping[str, Any],
+    road: Road,
+    s_center: float,
+    rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The episode's initial vehicles: :func:`vehicle_count` of them on a jittered slot grid around ``s_center``.
 

@@ -142,11 +142,34 @@ class SumoTraffic(TrafficBackend):
         self.recycle_every = max(1, int(recycle_every))
         self.ego_mode = ego_mode
         self.n_vehicles = 0
-        args = ["-n", network.net_file, "-r", network.routes_file, "--step-length", f"{self.step_length}",
-                "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
-                "--collision.action", "warn", "--collision.mingap-factor", "0", "--collision.check-junctions", "true",
-                "--time-to-teleport", "-1", "--default.emergencydecel", "decel", "--begin", "0",
-                "--xml-validation", "never"]
+        args = [
+            "-n",
+            network.net_file,
+            "-r",
+            network.routes_file,
+            "--step-length",
+            f"{self.step_length}",
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
+            "--duration-log.disable",
+            "true",
+            "--collision.action",
+            "warn",
+            "--collision.mingap-factor",
+            "0",
+            "--collision.check-junctions",
+            "true",
+            "--time-to-teleport",
+            "-1",
+            "--default.emergencydecel",
+            "decel",
+            "--begin",
+            "0",
+            "--xml-validation",
+            "never",
+        ]
         # SL2015 needs the sublane model for gradual lane changes: with --lanechange.duration instead, SL2015 vehicles
         # made no lane change at all here (measured, SUMO 1.28); without either, its lane changes are instantaneous.
         if lateral_resolution is not None:
@@ -200,8 +223,13 @@ class SumoTraffic(TrafficBackend):
         """End the simulation (idempotent)."""
         self.session.close()
 
-    def reset(self, road: Road, ego: EgoPose, rng: np.random.Generator, placement: Placement | None = None,
-              ) -> TrafficState:
+    def reset(
+        self,
+        road: Road,
+        ego: EgoPose,
+        rng: np.random.Generator,
+        placement: Placement | None = None,
+    ) -> TrafficState:
         """Reload SUMO with a seed from ``rng``, insert traffic around ``ego`` and return it after one SUMO step.
 
         The insertion step places every vehicle at its drawn position (SUMO does not move a vehicle in the step that
@@ -283,8 +311,9 @@ class SumoTraffic(TrafficBackend):
         """
         c, s = math.cos(ego.heading), math.sin(ego.heading)
         half = 0.5 * ego.length
-        self.session.libsumo.vehicle.moveToXY(EGO_ID, "", -1, ego.x + half * c, ego.y + half * s, _nav_angle(ego.heading),
-                                              keepRoute=2)
+        self.session.libsumo.vehicle.moveToXY(
+            EGO_ID, "", -1, ego.x + half * c, ego.y + half * s, _nav_angle(ego.heading), keepRoute=2
+        )
 
     def _add_ego(self, ego: EgoPose) -> None:
         """Insert the ego at ``ego`` with its mode's speed/lane-change settings and the context subscription.
@@ -294,8 +323,14 @@ class SumoTraffic(TrafficBackend):
         lib = self.session.libsumo
         lane = int(self.road.lane_index(ego.d))
         k, pos = self.net.locate(np.array([ego.s + 0.5 * ego.length]), np.array([lane]))
-        lib.vehicle.add(EGO_ID, self.net.route_id(int(k[0])), typeID="ego", departLane=str(lane),
-                        departPos=f"{float(pos[0]):.3f}", departSpeed=f"{max(ego.speed, 0.0):.3f}")
+        lib.vehicle.add(
+            EGO_ID,
+            self.net.route_id(int(k[0])),
+            typeID="ego",
+            departLane=str(lane),
+            departPos=f"{float(pos[0]):.3f}",
+            departSpeed=f"{max(ego.speed, 0.0):.3f}",
+        )
         if self.ego_mode == "external":
             lib.vehicle.setSpeedMode(EGO_ID, 0)
             lib.vehicle.setLaneChangeMode(EGO_ID, 0)
@@ -304,8 +339,9 @@ class SumoTraffic(TrafficBackend):
             lib.vehicle.setLaneChangeMode(EGO_ID, 512)  # t_lanekeep starts below 3 s: no lane change yet
             self._lc_locked = True
         self._push_ego(ego)  # exact initial pose (also inserts the pending ego there)
-        lib.vehicle.subscribeContext(EGO_ID, _CMD_GET_VEHICLE_VARIABLE, self.context_radius,
-                                     [_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED])
+        lib.vehicle.subscribeContext(
+            EGO_ID, _CMD_GET_VEHICLE_VARIABLE, self.context_radius, [_VAR_POSITION, _VAR_ANGLE, _VAR_SPEED]
+        )
 
     def ego_reading(self) -> EgoReading:
         """The ego as SUMO last simulated it (centre pose, speeds, acceleration); ``"sumo"`` mode only.
@@ -318,8 +354,14 @@ class SumoTraffic(TrafficBackend):
         heading = math.radians(90.0 - res[_VAR_ANGLE])
         fx, fy = res[_VAR_POSITION]
         half = 0.5 * self.ego_length
-        return EgoReading(fx - half * math.cos(heading), fy - half * math.sin(heading), heading, float(res[_VAR_SPEED]),
-                          float(res[_VAR_SPEED_LAT]), float(res[_VAR_ACCELERATION]))
+        return EgoReading(
+            fx - half * math.cos(heading),
+            fy - half * math.sin(heading),
+            heading,
+            float(res[_VAR_SPEED]),
+            float(res[_VAR_SPEED_LAT]),
+            float(res[_VAR_ACCELERATION]),
+        )
 
     def lock_ego_lane_changes(self, locked: bool) -> None:
         """SUMO-driver mode: switch the ego's autonomous lane changes off (``laneChangeMode`` 512) or back on (1621).
@@ -376,8 +418,9 @@ class SumoTraffic(TrafficBackend):
         length, width, v_pref = pop.draw(rng, kind, lane, road.speed_lower, road.speed_upper)
         return lane, kind, length, width, v_pref
 
-    def insert(self, s: np.ndarray, lane: np.ndarray, kind: np.ndarray, length: np.ndarray, width: np.ndarray,
-               v_pref: np.ndarray) -> None:
+    def insert(
+        self, s: np.ndarray, lane: np.ndarray, kind: np.ndarray, length: np.ndarray, width: np.ndarray, v_pref: np.ndarray
+    ) -> None:
         """Add vehicles with centres at arc length ``s`` (m) on ``lane``, front-most first.
 
         Each gets its size (m), its preferred speed as SUMO ``maxSpeed`` (m/s; speedFactor 1) and, when it cannot reach
@@ -415,8 +458,14 @@ class SumoTraffic(TrafficBackend):
         veh = lib.vehicle
         for i in range(n):  # insertion only (reset and recycling), never in the per-step observation path
             vid = str(int(ids[i]))
-            veh.add(vid, self.net.route_id(int(edge[i])), typeID=self.net.type_ids[int(kind[i])],
-                    departLane=str(int(lane[i])), departPos=f"{pos[i]:.2f}", departSpeed="max")
+            veh.add(
+                vid,
+                self.net.route_id(int(edge[i])),
+                typeID=self.net.type_ids[int(kind[i])],
+                departLane=str(int(lane[i])),
+                departPos=f"{pos[i]:.2f}",
+                departSpeed="max",
+            )
             veh.setLength(vid, float(length[i]))
             veh.setWidth(vid, float(width[i]))
             veh.setMaxSpeed(vid, float(v_pref[i]))
@@ -471,8 +520,9 @@ class SumoTraffic(TrafficBackend):
         lane, kind, length, width, v_pref = self._draw_recycled(need)
         at_back = np.arange(need) >= self._owed_front
         band = 30.0  # m, as the numpy backend
-        s_new = np.where(at_back, s_ego - self.window_behind + rng.random(need) * band,
-                         s_ego + self.window_ahead - rng.random(need) * band)
+        s_new = np.where(
+            at_back, s_ego - self.window_behind + rng.random(need) * band, s_ego + self.window_ahead - rng.random(need) * band
+        )
         top = self._allowed_top_lane(kind, v_pref)
         occ_s, occ_l = s[keep], np.asarray(road.lane_index(d[keep]), dtype=np.int64).reshape(-1)
         occ_len = self._length_of[ids[keep]]

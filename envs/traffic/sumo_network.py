@@ -278,8 +278,18 @@ def _routes_xml(types: Sequence[VehicleTypeSpec], ego: EgoTypeSpec, n_edges: int
     return "\n".join(out) + "\n"
 
 
-_NETCONVERT_ARGS = ("--no-turnarounds", "true", "--offset.disable-normalization", "true", "--geometry.min-radius", "100",
-                    "--precision", "3", "--no-warnings", "true")
+_NETCONVERT_ARGS = (
+    "--no-turnarounds",
+    "true",
+    "--offset.disable-normalization",
+    "true",
+    "--geometry.min-radius",
+    "100",
+    "--precision",
+    "3",
+    "--no-warnings",
+    "true",
+)
 
 
 def _lane_lengths(net_file: str, n_edges: int, n_lanes: int) -> np.ndarray:
@@ -336,8 +346,16 @@ def build_network(
                 f.write(edg)
             with open(os.path.join(tmp, "types.rou.xml"), "w") as f:
                 f.write(rou)
-            cmd = [paths.netconvert, "-n", os.path.join(tmp, "road.nod.xml"), "-e", os.path.join(tmp, "road.edg.xml"),
-                   "-o", os.path.join(tmp, "road.net.xml"), *_NETCONVERT_ARGS]
+            cmd = [
+                paths.netconvert,
+                "-n",
+                os.path.join(tmp, "road.nod.xml"),
+                "-e",
+                os.path.join(tmp, "road.edg.xml"),
+                "-o",
+                os.path.join(tmp, "road.net.xml"),
+                *_NETCONVERT_ARGS,
+            ]
             env = {**os.environ, "SUMO_HOME": paths.sumo_home}
             res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
             if res.returncode != 0:
@@ -371,4 +389,3 @@ def _sumo_version() -> str:
         return version("eclipse-sumo")
     except Exception:  # pragma: no cover - not a wheel install
         return "unknown"
-

@@ -238,8 +238,13 @@ class TraciHandle:
         proc = subprocess.Popen([*cmd, "--remote-port", str(port)], stdout=subprocess.DEVNULL)
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # traci prints every connection retry
-                conn = traci.connect(port, numRetries=int(_CONNECT_TIMEOUT_S / _CONNECT_WAIT_S), host="localhost",
-                                     proc=proc, waitBetweenRetries=_CONNECT_WAIT_S)
+                conn = traci.connect(
+                    port,
+                    numRetries=int(_CONNECT_TIMEOUT_S / _CONNECT_WAIT_S),
+                    host="localhost",
+                    proc=proc,
+                    waitBetweenRetries=_CONNECT_WAIT_S,
+                )
         except Exception as exc:
             if proc.poll() is None:
                 proc.kill()

@@ -23,8 +23,9 @@ from sb3_edsac.encoders import ESCExtractor, FixedPermutationExtractor
 __all__ = ["DenseESC", "DenseFixedPermutation", "DictExtractor", "canonical_ranks", "dense_encoder"]
 
 
-def canonical_ranks(rows: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int],
-                    distance_scale: tuple[float, float] = (1.0, 1.0)) -> th.Tensor:
+def canonical_ranks(
+    rows: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int], distance_scale: tuple[float, float] = (1.0, 1.0)
+) -> th.Tensor:
     """Position of every row in the canonical order, via pairwise lexicographic comparison (no sort, ONNX-friendly).
 
     Same order as :func:`sb3_edsac.encoders.sets.canonical_order`: real rows first, then squared distance over the

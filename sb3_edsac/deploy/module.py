@@ -106,8 +106,10 @@ def build_deployable(model: Any) -> DeployablePolicy:
     elif isinstance(actor, TD3Actor):  # TD3, DDPG: mu ends with Tanh (squash_output=True)
         head = copy.deepcopy(actor.mu)
     else:
-        raise TypeError(f"unsupported policy {type(policy).__name__} (actor {type(actor).__name__}): expected a SAC-, "
-                        "DSAC-, TD3- or DDPG-style actor")
+        raise TypeError(
+            f"unsupported policy {type(policy).__name__} (actor {type(actor).__name__}): expected a SAC-, "
+            "DSAC-, TD3- or DDPG-style actor"
+        )
     if not getattr(policy, "squash_output", True):
         raise TypeError("export expects a policy with squashed outputs (SB3 SAC/TD3/DDPG/DSAC)")
     module = DeployablePolicy(dense_encoder(actor.features_extractor, OBS_KEYS), head, act_space.low, act_space.high)

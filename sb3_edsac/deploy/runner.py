@@ -120,8 +120,15 @@ def main(argv: list[str] | None = None) -> int:
     actions = policy(obs["vehicles"], obs["mask"], obs["ego"])
     if args.out:
         np.savez(args.out, actions=actions)
-    print(json.dumps({"n": int(np.atleast_2d(actions).shape[0]), "actions": np.atleast_2d(actions)[:4].tolist(),
-                      "sb3_imported": "stable_baselines3" in sys.modules}))
+    print(
+        json.dumps(
+            {
+                "n": int(np.atleast_2d(actions).shape[0]),
+                "actions": np.atleast_2d(actions)[:4].tolist(),
+                "sb3_imported": "stable_baselines3" in sys.modules,
+            }
+        )
+    )
     return 0
 
 

@@ -89,8 +89,16 @@ def export_onnx(model: Any, path: str | Path, opset: int = 17) -> Path:
     dyn = {k: {0: "batch"} for k in (*OBS_KEYS, "actions")}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        th.onnx.export(module, example_inputs(model), str(path), input_names=list(OBS_KEYS), output_names=["actions"],
-                       dynamic_axes=dyn, opset_version=opset, dynamo=False)
+        th.onnx.export(
+            module,
+            example_inputs(model),
+            str(path),
+            input_names=list(OBS_KEYS),
+            output_names=["actions"],
+            dynamic_axes=dyn,
+            opset_version=opset,
+            dynamo=False,
+        )
     proto = onnx.load(str(path))
     for key, value in export_metadata(model, "onnx").items():
         entry = proto.metadata_props.add()

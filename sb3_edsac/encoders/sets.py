@@ -54,9 +54,7 @@ def _box(observation_space: spaces.Dict, key: str, rank: int, what: str) -> spac
     if not isinstance(space, spaces.Box):
         raise ValueError(f"Observation key {key!r} ({what}) must be a gymnasium.spaces.Box, got {space!r}")
     if len(space.shape) != rank:
-        raise ValueError(
-            f"Observation key {key!r} ({what}) must have rank {rank}, got shape {space.shape}"
-        )
+        raise ValueError(f"Observation key {key!r} ({what}) must have rank {rank}, got shape {space.shape}")
     if not np.issubdtype(space.dtype, np.floating):
         raise ValueError(f"Observation key {key!r} ({what}) must have a float dtype, got {space.dtype}")
     return space
@@ -142,8 +140,9 @@ def check_row_scale(row_scale: Sequence[float] | np.ndarray | None, d1: int) -> 
     return scale
 
 
-def canonical_order(vehicles: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int],
-                    distance_scale: tuple[float, float] = (1.0, 1.0)) -> th.Tensor:
+def canonical_order(
+    vehicles: th.Tensor, real: th.Tensor, distance_columns: tuple[int, int], distance_scale: tuple[float, float] = (1.0, 1.0)
+) -> th.Tensor:
     """Row permutation into the canonical nearest-first order (see the module docstring).
 
     Implemented as stable sorts from the least to the most significant key (one ``argsort`` per key, on the whole

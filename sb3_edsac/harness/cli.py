@@ -52,8 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if args else 2
     command, rest = args[0], args[1:]
     if command not in COMMANDS:
-        print(f"sb3-edsac: unknown command {command!r}; expected one of {', '.join(COMMANDS)}\n\n{_usage()}",
-              file=sys.stderr)
+        print(f"sb3-edsac: unknown command {command!r}; expected one of {', '.join(COMMANDS)}\n\n{_usage()}", file=sys.stderr)
         return 2
     target = COMMANDS[command][0]
     module_name, func_name = target.split(":")

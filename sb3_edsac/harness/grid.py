@@ -103,8 +103,9 @@ def build_points(
         for override in overrides:
             tag, *params = override
             if not tag or ":" in tag or "|" in tag:
-                raise ValueError(f"--override {override!r}: the first value is a tag name (no ':' or '|'), "
-                                 "then key:value entries")
+                raise ValueError(
+                    f"--override {override!r}: the first value is a tag name (no ':' or '|'), then key:value entries"
+                )
             bad = [p for p in params if ":" not in p]
             if bad:
                 raise ValueError(f"--override {tag}: entries must be key:value, got {bad}")
@@ -136,8 +137,9 @@ def _split_params(extra: Sequence[str]) -> tuple[list[str], list[str]]:
     return rest, params
 
 
-def point_command(point: GridPoint, folder: str | Path, extra: Sequence[str] = (), python: str | None = None,
-                  num_threads: int = 1) -> list[str]:
+def point_command(
+    point: GridPoint, folder: str | Path, extra: Sequence[str] = (), python: str | None = None, num_threads: int = 1
+) -> list[str]:
     """The ``sb3-edsac train`` command of one point.
 
     :param point: the grid point
@@ -148,8 +150,25 @@ def point_command(point: GridPoint, folder: str | Path, extra: Sequence[str] = (
     :return: the argument vector
     """
     rest, params = _split_params(extra)
-    cmd = [python or sys.executable, "-m", "sb3_edsac", "train", "--algo", point.algo, "--env", point.env,
-           "--seed", str(point.seed), "-f", str(folder), "--run-key", point.key, "--run-tag", point.tag, *rest]
+    cmd = [
+        python or sys.executable,
+        "-m",
+        "sb3_edsac",
+        "train",
+        "--algo",
+        point.algo,
+        "--env",
+        point.env,
+        "--seed",
+        str(point.seed),
+        "-f",
+        str(folder),
+        "--run-key",
+        point.key,
+        "--run-tag",
+        point.tag,
+        *rest,
+    ]
     if "--num-threads" not in rest:
         cmd += ["--num-threads", str(num_threads)]
     params = params + list(point.params)
@@ -275,8 +294,16 @@ def run_grid(
     for point in points:
         attempts = records.get(point.key, [])
         done = [r for r in attempts if r.get("status") == "done"]
-        row = {"key": point.key, "algo": point.algo, "env": point.env, "seed": point.seed, "tag": point.tag,
-               "attempts": len(attempts), "rc": None, "log": str(logs / f"{point.slug}.log")}
+        row = {
+            "key": point.key,
+            "algo": point.algo,
+            "env": point.env,
+            "seed": point.seed,
+            "tag": point.tag,
+            "attempts": len(attempts),
+            "rc": None,
+            "log": str(logs / f"{point.slug}.log"),
+        }
         if done:
             status[point.key] = {**row, "status": "skipped (done)", "run": done[-1]["path"]}
         elif attempts and not retry_failed:
@@ -302,8 +329,7 @@ def run_grid(
             t0 = time.perf_counter()
             next_line = t0 + progress_every_s
             pending = {
-                task.remote(point_command(p, folder, extra, python, threads), status[p.key]["log"], os.getcwd(),
-                            threads): p
+                task.remote(point_command(p, folder, extra, python, threads), status[p.key]["log"], os.getcwd(), threads): p
                 for p in todo
             }
 
@@ -324,8 +350,12 @@ def run_grid(
                         rc, result = -1, {"error": repr(exc)}
                     latest = scan_records(folder).get(point.key, [])
                     ok = rc == 0 and bool(latest) and latest[-1].get("status") == "done"
-                    status[point.key].update(rc=rc, attempts=len(latest), run=latest[-1]["path"] if latest else None,
-                                             status="done" if ok else "failed")
+                    status[point.key].update(
+                        rc=rc,
+                        attempts=len(latest),
+                        run=latest[-1]["path"] if latest else None,
+                        status="done" if ok else "failed",
+                    )
                     n_done, n_failed = n_done + ok, n_failed + (not ok)
                     if verbose:
                         msg = "done" if ok else f"FAILED (exit {rc}; {_tail(status[point.key]['log'])})"
@@ -337,8 +367,9 @@ def run_grid(
                 emit(line())
         finally:
             ray.shutdown()
-    status_frame = pd.DataFrame(list(status.values()),
-                                columns=["key", "algo", "env", "seed", "tag", "status", "attempts", "rc", "run", "log"])
+    status_frame = pd.DataFrame(
+        list(status.values()), columns=["key", "algo", "env", "seed", "tag", "status", "attempts", "rc", "run", "log"]
+    )
     status_frame.to_csv(folder / "grid_status.csv", index=False)
     finished = status_frame[status_frame["status"].isin(["done", "skipped (done)"])]
     frames = [load_run(r) for r in finished["run"] if (Path(r) / "evaluations.npz").is_file()]
@@ -347,8 +378,10 @@ def run_grid(
     results.to_csv(folder / "grid_results.csv", index=False)
     failed = status_frame[status_frame["status"].str.startswith("failed")]
     if verbose:
-        print(f"grid: {len(status_frame) - len(failed)} finished, {len(failed)} failed; "
-              f"status {folder / 'grid_status.csv'}, results {folder / 'grid_results.csv'}")
+        print(
+            f"grid: {len(status_frame) - len(failed)} finished, {len(failed)} failed; "
+            f"status {folder / 'grid_status.csv'}, results {folder / 'grid_results.csv'}"
+        )
         for row in failed.itertuples():
             print(f"grid: failed {row.key}: log {row.log} (rerun the same command to retry)")
     return status_frame, results
@@ -365,13 +398,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "--" in args_list:
         i = args_list.index("--")
         args_list, extra = args_list[:i], args_list[i + 1 :]
-    parser = argparse.ArgumentParser(prog="sb3-edsac grid", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="sb3-edsac grid", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--algos", nargs="+", required=True, help="zoo algorithm keys (edsac, dsac, sac, ...)")
     parser.add_argument("--envs", nargs="+", required=True, help="env ids (edsac/Highway-v0, Pendulum-v1, ...)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="seeds (paper: five runs)")
-    parser.add_argument("--override", nargs="+", action="append", default=[], metavar="TAG_OR_KEY:VALUE",
-                        help="a tagged hyper-parameter override: TAG key:value ... (repeatable; each is a grid axis value)")
+    parser.add_argument(
+        "--override",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="TAG_OR_KEY:VALUE",
+        help="a tagged hyper-parameter override: TAG key:value ... (repeatable; each is a grid axis value)",
+    )
     parser.add_argument("-f", "--folder", default="logs", help="zoo log folder shared by all runs")
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
     parser.add_argument("--address", default=None, help="Ray cluster address (auto, ray://host:10001); default: local")
@@ -380,8 +420,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--python", default=None, help="interpreter for the runs (default: this one)")
     parser.add_argument("--dry-run", action="store_true", help="print the commands and exit")
     parser.add_argument("--quiet", action="store_true", help="no [grid] progress lines (results and summary still print)")
-    parser.add_argument("--progress-every", type=float, default=5.0, metavar="SECONDS",
-                        help="seconds between two [grid] progress lines (> 0)")
+    parser.add_argument(
+        "--progress-every", type=float, default=5.0, metavar="SECONDS", help="seconds between two [grid] progress lines (> 0)"
+    )
     args = parser.parse_args(args_list)
     try:
         points = build_points(args.algos, args.envs, args.seeds, args.override)
@@ -393,7 +434,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if not args.progress_every > 0:
         parser.error(f"--progress-every must be > 0, got {args.progress_every}")
-    status, _ = run_grid(points, args.folder, extra, args.num_cpus, args.address, args.cpus_per_run,
-                         retry_failed=not args.skip_failed, python=args.python, progress=not args.quiet,
-                         progress_every_s=args.progress_every)
+    status, _ = run_grid(
+        points,
+        args.folder,
+        extra,
+        args.num_cpus,
+        args.address,
+        args.cpus_per_run,
+        retry_failed=not args.skip_failed,
+        python=args.python,
+        progress=not args.quiet,
+        progress_every_s=args.progress_every,
+    )
     return 1 if status["status"].str.startswith("failed").any() else 0

@@ -112,13 +112,36 @@ def _budget(args: argparse.Namespace) -> dict[str, Any]:
     :return: episodes, durations, training and evaluation sizes, parity batch size, seeds and whether to run SUMO
     """
     if args.smoke:
-        return {"episodes": 1, "duration": 10.0, "train_steps": 300, "train_minutes": 5.0, "eval_every": 150,
-                "learning_starts": 100, "batch_size": 32, "net": [32, 32], "video_seconds": 3.0, "disturbance_episode": 8.0,
-                "n_check": 16, "eval_seeds": EVAL_SEEDS[:1], "sumo": args.sumo}
-    return {"episodes": args.episodes, "duration": args.duration, "train_steps": args.train_steps,
-            "train_minutes": args.train_minutes, "eval_every": args.eval_every, "learning_starts": None, "batch_size": None,
-            "net": None, "video_seconds": 30.0, "disturbance_episode": 20.0, "n_check": 256, "eval_seeds": EVAL_SEEDS,
-            "sumo": args.sumo}
+        return {
+            "episodes": 1,
+            "duration": 10.0,
+            "train_steps": 300,
+            "train_minutes": 5.0,
+            "eval_every": 150,
+            "learning_starts": 100,
+            "batch_size": 32,
+            "net": [32, 32],
+            "video_seconds": 3.0,
+            "disturbance_episode": 8.0,
+            "n_check": 16,
+            "eval_seeds": EVAL_SEEDS[:1],
+            "sumo": args.sumo,
+        }
+    return {
+        "episodes": args.episodes,
+        "duration": args.duration,
+        "train_steps": args.train_steps,
+        "train_minutes": args.train_minutes,
+        "eval_every": args.eval_every,
+        "learning_starts": None,
+        "batch_size": None,
+        "net": None,
+        "video_seconds": 30.0,
+        "disturbance_episode": 20.0,
+        "n_check": 256,
+        "eval_seeds": EVAL_SEEDS,
+        "sumo": args.sumo,
+    }
 
 
 def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], seed: int) -> tuple[Any, dict[str, Any]]:
@@ -138,19 +161,27 @@ def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], 
     if budget["net"] is not None:
         kwargs["policy_kwargs"] = {"net_arch": budget["net"], "features_extractor_kwargs": {"net_arch": budget["net"]}}
     env = Monitor(gym.make("edsac/Highway-v0", config={"max_episode_steps": 500}), str(out / "train"))
-    model = EDSAC("MultiInputPolicy", env, seed=seed, verbose=0, buffer_size=int(budget["train_steps"]) + 1, **settings,
-                  **kwargs)
+    model = EDSAC(
+        "MultiInputPolicy", env, seed=seed, verbose=0, buffer_size=int(budget["train_steps"]) + 1, **settings, **kwargs
+    )
     deadline = _Deadline(budget["train_minutes"] * 60.0)
     evals = FixedSeedEvalCallback(out, budget["eval_every"], budget["train_steps"], budget["eval_seeds"], label="scratch")
     t0 = time.perf_counter()
-    model.learn(total_timesteps=budget["train_steps"],
-                callback=CallbackList([deadline, evals, ProgressLine(every_s=30.0, label="train")]))
+    model.learn(
+        total_timesteps=budget["train_steps"],
+        callback=CallbackList([deadline, evals, ProgressLine(every_s=30.0, label="train")]),
+    )
     seconds = time.perf_counter() - t0
     model.save(out / "model.zip")
     env.close()
-    return model, {"timesteps": int(model.num_timesteps), "requested_timesteps": int(budget["train_steps"]),
-                   "seconds": round(seconds, 1), "stopped_by": "time cap" if deadline.hit else "timesteps",
-                   "episodes": len(env.get_episode_rewards()), "settings": settings}
+    return model, {
+        "timesteps": int(model.num_timesteps),
+        "requested_timesteps": int(budget["train_steps"]),
+        "seconds": round(seconds, 1),
+        "stopped_by": "time cap" if deadline.hit else "timesteps",
+        "episodes": len(env.get_episode_rewards()),
+        "settings": settings,
+    }
 
 
 def _records(path: Path) -> list[dict[str, Any]]:
@@ -226,14 +257,21 @@ def main(argv: list[str] | None = None) -> int:
     model = EDSAC.load(model_dir / MODEL_FILE, device="cpu")
     model.save(out / "model.zip")
     ev = card["evaluation"]
-    print(f"[main job] bundled E-DSAC: {card['env_steps']} env steps, seed {card['seed']}, card return "
-          f"{np.mean(ev['returns']):.0f} on {len(ev['seeds'])} fixed seeds ({sum(f is not None for f in ev['failures'])} "
-          f"failures); replaying the card's first episode ...", flush=True)
+    print(
+        f"[main job] bundled E-DSAC: {card['env_steps']} env steps, seed {card['seed']}, card return "
+        f"{np.mean(ev['returns']):.0f} on {len(ev['seeds'])} fixed seeds ({sum(f is not None for f in ev['failures'])} "
+        f"failures); replaying the card's first episode ...",
+        flush=True,
+    )
     replayed, recorded = replay_card_episode(model, card)
     card_ok = math.isclose(replayed["return"], recorded["return"], rel_tol=CARD_RTOL, abs_tol=1e-6) and (
-        replayed["failure"] == recorded["failure"])
-    print(f"[main job] card episode seed {ev['seeds'][0]}: return {replayed['return']:.2f} (card {recorded['return']:.2f}), "
-          f"failure {replayed['failure']} -> {'reproduced' if card_ok else 'NOT reproduced'}", flush=True)
+        replayed["failure"] == recorded["failure"]
+    )
+    print(
+        f"[main job] card episode seed {ev['seeds'][0]}: return {replayed['return']:.2f} (card {recorded['return']:.2f}), "
+        f"failure {replayed['failure']} -> {'reproduced' if card_ok else 'NOT reproduced'}",
+        flush=True,
+    )
 
     notes = [
         f"bundled E-DSAC checkpoint ({model_dir.name}): {card['env_steps']} env steps, seed {card['seed']}, made by "
@@ -247,57 +285,89 @@ def main(argv: list[str] | None = None) -> int:
     ]
     files: dict[str, Path] = {}
     dist = DisturbanceConfig(episode_s=budget["disturbance_episode"], start_s=min(5.0, budget["disturbance_episode"] / 2))
-    config = EvalConfig(env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"],
-                        start_lane=0, seed=1000)
+    config = EvalConfig(
+        env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"], start_lane=0, seed=1000
+    )
     print("[main job] behaviour protocol on edsac/Highway-v0: edsac, rule (IDM + MOBIL), random ...", flush=True)
-    files.update(run_evaluation([("edsac", model), ("rule", "rule"), ("random", "random")], out, config, dist,
-                                video="none", notes=notes))
+    files.update(
+        run_evaluation(
+            [("edsac", model), ("rule", "rule"), ("random", "random")], out, config, dist, video="none", notes=notes
+        )
+    )
     if budget["sumo"]:
-        sumo_config = EvalConfig(env_id="edsac/SumoHighway-v0", n_episodes=budget["episodes"],
-                                 duration_s=budget["duration"], start_lane=0, seed=1000)
+        sumo_config = EvalConfig(
+            env_id="edsac/SumoHighway-v0",
+            n_episodes=budget["episodes"],
+            duration_s=budget["duration"],
+            start_lane=0,
+            seed=1000,
+        )
         print("[main job] behaviour protocol on edsac/SumoHighway-v0: edsac, sumo (SUMO's driver), idm ...", flush=True)
-        sumo_files = run_evaluation([("edsac", model), ("sumo", "sumo"), ("idm", "idm")], out / "sumo", sumo_config,
-                                    None, video="none", notes=notes)
+        sumo_files = run_evaluation(
+            [("edsac", model), ("sumo", "sumo"), ("idm", "idm")], out / "sumo", sumo_config, None, video="none", notes=notes
+        )
         files["sumo_summary"] = sumo_files.get("summary", out / "sumo" / "summary.md")
 
     obs = collect_observations("edsac/Highway-v0", budget["n_check"], seed=args.seed + 500)
     report = export_model(model, out / "exported", observations=obs)
     print(f"[main job] exported: {report.files}; parity max|diff| = {report.max_abs_diff}", flush=True)
 
-    print(f"[main job] training E-DSAC from scratch (<= {budget['train_steps']} steps, <= {budget['train_minutes']:g} "
-          "min) with the checkpoint's settings ...", flush=True)
+    print(
+        f"[main job] training E-DSAC from scratch (<= {budget['train_steps']} steps, <= {budget['train_minutes']:g} "
+        "min) with the checkpoint's settings ...",
+        flush=True,
+    )
     scratch_dir = out / "from_scratch"
     scratch_dir.mkdir(exist_ok=True)
     (scratch_dir / "evaluations.jsonl").unlink(missing_ok=True)
     _, train_record = train_from_scratch(scratch_dir, card, budget, args.seed)
-    print(f"[main job] trained {train_record['timesteps']} steps in {train_record['seconds']} s "
-          f"({train_record['stopped_by']})", flush=True)
+    print(
+        f"[main job] trained {train_record['timesteps']} steps in {train_record['seconds']} s ({train_record['stopped_by']})",
+        flush=True,
+    )
     reference = float(np.mean(card["reference_idm"]["returns"]))
-    files["learning_curve"] = plot_curves(out, _records(model_dir / CURVE_FILE), _records(scratch_dir / "evaluations.jsonl"),
-                                          reference)
+    files["learning_curve"] = plot_curves(
+        out, _records(model_dir / CURVE_FILE), _records(scratch_dir / "evaluations.jsonl"), reference
+    )
 
-    video, _ = record_video(model, out / "episode_edsac.mp4", seed=1000, start_lane=0,
-                            duration_s=budget["video_seconds"], name="edsac")
+    video, _ = record_video(
+        model, out / "episode_edsac.mp4", seed=1000, start_lane=0, duration_s=budget["video_seconds"], name="edsac"
+    )
     files["video_edsac"] = video
     files["model"] = out / "model.zip"
     files.update({f"export_{k}": Path(v) for k, v in report.files.items()})
     wall = time.perf_counter() - t_start
     with (out / "summary.md").open("a") as fh:
-        fh.write(f"\n## From-scratch training of this job\n\n{train_record['timesteps']} env steps in "
-                 f"{train_record['seconds']} s (stopped by {train_record['stopped_by']}); its fixed-seed evaluations are "
-                 f"in from_scratch/evaluations.jsonl and learning_curve.png, next to the bundled checkpoint's curve.\n")
-    (out / "run.json").write_text(json.dumps({
-        "train": {k: v for k, v in train_record.items() if k != "settings"}, "card_episode": {"replayed": replayed,
-        "recorded": recorded, "ok": card_ok}, "export": report.max_abs_diff, "export_ok": report.ok,
-        "float32_noise": report.float32_noise, "wall_seconds": round(wall, 1), "smoke": args.smoke}, indent=2))
+        fh.write(
+            f"\n## From-scratch training of this job\n\n{train_record['timesteps']} env steps in "
+            f"{train_record['seconds']} s (stopped by {train_record['stopped_by']}); its fixed-seed evaluations are "
+            f"in from_scratch/evaluations.jsonl and learning_curve.png, next to the bundled checkpoint's curve.\n"
+        )
+    (out / "run.json").write_text(
+        json.dumps(
+            {
+                "train": {k: v for k, v in train_record.items() if k != "settings"},
+                "card_episode": {"replayed": replayed, "recorded": recorded, "ok": card_ok},
+                "export": report.max_abs_diff,
+                "export_ok": report.ok,
+                "float32_noise": report.float32_noise,
+                "wall_seconds": round(wall, 1),
+                "smoke": args.smoke,
+            },
+            indent=2,
+        )
+    )
     print(f"[main job] done in {wall:.0f} s. Results in {out.resolve()}:")
     for key, path in files.items():
         print(f"  {key}: {path}")
     print(f"  summary: {(out / 'summary.md').resolve()}")
     if not report.format_ok("onnx"):
         # ONNX Runtime's own float32 kernels: a difference at the model's float32 noise is not an export bug.
-        print(f"[main job] warning: ONNX parity {report.max_abs_diff['onnx']:.3g} > {report.tol:g} (the model's own float32 "
-              f"noise is {report.float32_noise:.3g}); the TorchScript export is the reference deployable", file=sys.stderr)
+        print(
+            f"[main job] warning: ONNX parity {report.max_abs_diff['onnx']:.3g} > {report.tol:g} (the model's own float32 "
+            f"noise is {report.float32_noise:.3g}); the TorchScript export is the reference deployable",
+            file=sys.stderr,
+        )
     return 0 if report.format_ok("torchscript") and card_ok else 1
 
 

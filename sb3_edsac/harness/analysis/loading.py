@@ -152,7 +152,14 @@ def final_returns(table: pd.DataFrame, last_k: int = 1) -> pd.DataFrame:
         group = group.sort_values("step")
         tail = group.tail(last_k)
         rows.append(
-            {"algo": algo, "env": env, "tag": tag, "seed": seed, "run": run, "step": int(tail["step"].iloc[-1]),
-             "final_return": float(tail["eval_return"].mean())}
+            {
+                "algo": algo,
+                "env": env,
+                "tag": tag,
+                "seed": seed,
+                "run": run,
+                "step": int(tail["step"].iloc[-1]),
+                "final_return": float(tail["eval_return"].mean()),
+            }
         )
     return pd.DataFrame(rows, columns=["algo", "env", "tag", "seed", "run", "step", "final_return"])

@@ -80,8 +80,18 @@ def learning_curves(table: pd.DataFrame, confidence: float = 0.95) -> pd.DataFra
             if at_step["run"].nunique() < n_runs:
                 continue  # a step not every seed reached
             mean, low, high = mean_ci(at_step["eval_return"].to_numpy(), confidence)
-            rows.append({"env": env, "algo": algo, "tag": tag, "step": int(step), "n": int(n_runs),
-                         "mean": mean, "ci_low": low, "ci_high": high})
+            rows.append(
+                {
+                    "env": env,
+                    "algo": algo,
+                    "tag": tag,
+                    "step": int(step),
+                    "n": int(n_runs),
+                    "mean": mean,
+                    "ci_low": low,
+                    "ci_high": high,
+                }
+            )
     return pd.DataFrame(rows, columns=["env", "algo", "tag", "step", "n", "mean", "ci_low", "ci_high"])
 
 
@@ -97,9 +107,19 @@ def final_table(finals: pd.DataFrame, n_boot: int = 2000, seed: int = 0) -> pd.D
     for (env, algo, tag), group in finals.groupby(_GROUP, sort=True, dropna=False):
         x = group["final_return"].to_numpy(dtype=float)
         est, low, high = bootstrap_ci(x, "iqm", n_boot=n_boot, seed=seed)
-        rows.append({"env": env, "algo": algo, "tag": tag, "n": int(x.size), "mean": float(x.mean()),
-                     "std": float(x.std(ddof=1)) if x.size > 1 else math.nan, "iqm": est, "iqm_low": low,
-                     "iqm_high": high})
+        rows.append(
+            {
+                "env": env,
+                "algo": algo,
+                "tag": tag,
+                "n": int(x.size),
+                "mean": float(x.mean()),
+                "std": float(x.std(ddof=1)) if x.size > 1 else math.nan,
+                "iqm": est,
+                "iqm_low": low,
+                "iqm_high": high,
+            }
+        )
     return pd.DataFrame(rows, columns=["env", "algo", "tag", "n", "mean", "std", "iqm", "iqm_low", "iqm_high"])
 
 
@@ -112,8 +132,10 @@ def to_markdown(stats: pd.DataFrame) -> str:
     lines = ["| env | algorithm | seeds | final return (mean +- std) | IQM [95% bootstrap CI] |", "|---|---|---|---|---|"]
     for row in stats.itertuples(index=False):
         std = "n/a" if math.isnan(row.std) else f"{row.std:.2f}"
-        lines.append(f"| {row.env} | {_label(row.algo, row.tag)} | {row.n} | {row.mean:.2f} +- {std} | "
-                     f"{row.iqm:.2f} [{row.iqm_low:.2f}, {row.iqm_high:.2f}] |")
+        lines.append(
+            f"| {row.env} | {_label(row.algo, row.tag)} | {row.n} | {row.mean:.2f} +- {std} | "
+            f"{row.iqm:.2f} [{row.iqm_low:.2f}, {row.iqm_high:.2f}] |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -139,8 +161,14 @@ def plot_comparison(curves: pd.DataFrame, env: str, algos: Sequence[str], title:
             group = group.sort_values("step")
             label = f"{_label(algo, tag)} (n={int(group['n'].max())})"
             (line,) = ax.plot(group["step"], group["mean"], label=label, lw=1.8)  # type: ignore[attr-defined]
-            ax.fill_between(group["step"], group["ci_low"], group["ci_high"],  # type: ignore[attr-defined]
-                            color=line.get_color(), alpha=0.2, lw=0)
+            ax.fill_between(
+                group["step"],
+                group["ci_low"],
+                group["ci_high"],  # type: ignore[attr-defined]
+                color=line.get_color(),
+                alpha=0.2,
+                lw=0,
+            )
     ax.set_xlabel("environment steps")  # type: ignore[attr-defined]
     ax.set_ylabel("evaluation return (sum of rewards per episode)")  # type: ignore[attr-defined]
     ax.set_title(f"{title} on {env}\n{CI_LABEL}", fontsize=10)  # type: ignore[attr-defined]
@@ -194,8 +222,12 @@ def write_report(
             algos = env_algos if name == "all" else [a for a in COMPARISONS[name] if a in env_algos]
             if not algos or (name != "all" and len(algos) < 2 and len(comparisons) > 1):
                 continue  # nothing to compare in this log set
-            title = {"paper": "E-DSAC vs DSAC (fixed permutation)", "extension": "Encoding RL algorithms",
-                     "baselines": "E-DSAC vs baselines", "all": "All algorithms"}[name]
+            title = {
+                "paper": "E-DSAC vs DSAC (fixed permutation)",
+                "extension": "Encoding RL algorithms",
+                "baselines": "E-DSAC vs baselines",
+                "all": "All algorithms",
+            }[name]
             fig = plot_comparison(curves, env, algos, title)
             for fmt in formats:
                 path = out / f"curves_{name}_{_slug(env)}.{fmt}"
@@ -220,14 +252,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: command-line arguments (see ``sb3-edsac plot --help``)
     :return: 0 on success, 1 when no evaluation was found
     """
-    parser = argparse.ArgumentParser(prog="sb3-edsac plot", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="sb3-edsac plot", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("-f", "--folder", nargs="+", default=["logs"], help="zoo log folder(s) (the -f of train)")
     parser.add_argument("-o", "--output", default="figures", help="output folder")
     parser.add_argument("--algo", nargs="+", default=None, help="only these algorithm keys")
     parser.add_argument("--env", nargs="+", default=None, help="only these env ids")
-    parser.add_argument("--comparison", nargs="+", default=["paper", "extension", "baselines", "all"],
-                        choices=[*COMPARISONS, "all"], help="which comparisons to draw")
+    parser.add_argument(
+        "--comparison",
+        nargs="+",
+        default=["paper", "extension", "baselines", "all"],
+        choices=[*COMPARISONS, "all"],
+        help="which comparisons to draw",
+    )
     parser.add_argument("--format", nargs="+", default=["png", "svg"], help="figure formats")
     parser.add_argument("--last-k", type=int, default=1, help="evaluations averaged per run for the final return")
     parser.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples for the IQM interval")
@@ -241,5 +279,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     print((Path(args.output) / "final_returns.md").read_text())
     print("wrote:\n  " + "\n  ".join(str(f) for f in files))
     return 0
-
-

@@ -27,10 +27,18 @@ __all__ = ["build_parser", "main", "run_evaluation"]
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sb3-edsac evaluate``."""
-    p = argparse.ArgumentParser(prog="sb3-edsac evaluate", description="Driving-behaviour evaluation (paper Sec. IV-D).",
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--policy", action="append", required=True, metavar="[NAME=]SPEC",
-                   help="policy to evaluate (repeatable): a .zip, rule, idm, sumo, random or zero")
+    p = argparse.ArgumentParser(
+        prog="sb3-edsac evaluate",
+        description="Driving-behaviour evaluation (paper Sec. IV-D).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        metavar="[NAME=]SPEC",
+        help="policy to evaluate (repeatable): a .zip, rule, idm, sumo, random or zero",
+    )
     p.add_argument("--algo", default=None, help="algorithm of the zips (default: detected from the zip)")
     p.add_argument("--env", default="edsac/Highway-v0", help="env id (edsac/Highway-v0 or edsac/SumoHighway-v0)")
     p.add_argument("--env-config", default=None, help="env config overrides as JSON (or @file.json)")
@@ -38,8 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=100.0, help="episode length (s)")
     p.add_argument("--start-lane", default="0", help="start lane (0 = rightmost) or 'random'")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (episode i uses seed + i)")
-    p.add_argument("--lane-change-window", type=float, default=0.0,
-                   help="before/after lane-change window (s); 0 = the adjacent steps")
+    p.add_argument(
+        "--lane-change-window", type=float, default=0.0, help="before/after lane-change window (s); 0 = the adjacent steps"
+    )
     p.add_argument("--disturbance", action="store_true", help="also run steering disturbances (paper Fig. 11)")
     p.add_argument("--disturbance-angles", type=float, nargs="+", default=[-50.0, -35.0], help="held wheel angles (deg)")
     p.add_argument("--disturbance-start", type=float, default=5.0, help="onset (s after reset)")
@@ -77,10 +86,19 @@ def _env_config(text: str | None) -> dict[str, Any]:
     return cfg
 
 
-def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, config: Any, disturbance: Any = None,
-                   video: str = "none", video_seconds: float = 20.0, plots: bool = True, algo: str | None = None,
-                   notes: list[str] | None = None, progress: bool | Callable[[str], None] = True,
-                   progress_every_s: float | None = None) -> dict[str, Path]:
+def run_evaluation(
+    policies: list[tuple[str | None, Any]],
+    out: str | Path,
+    config: Any,
+    disturbance: Any = None,
+    video: str = "none",
+    video_seconds: float = 20.0,
+    plots: bool = True,
+    algo: str | None = None,
+    notes: list[str] | None = None,
+    progress: bool | Callable[[str], None] = True,
+    progress_every_s: float | None = None,
+) -> dict[str, Path]:
     """Evaluate every policy with the same protocol and write tables, figures and videos into ``out``.
 
     :param policies: ``(name or None, spec)`` pairs
@@ -106,8 +124,15 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
     results = []
     names: set[str] = set()
     for name, spec in policies:
-        res = evaluate_policy_protocol(spec, config, name=name, disturbance=disturbance, algo=algo, progress=progress,
-                                       progress_every_s=PROGRESS_EVERY_S if progress_every_s is None else progress_every_s)
+        res = evaluate_policy_protocol(
+            spec,
+            config,
+            name=name,
+            disturbance=disturbance,
+            algo=algo,
+            progress=progress,
+            progress_every_s=PROGRESS_EVERY_S if progress_every_s is None else progress_every_s,
+        )
         if res.name in names:
             raise ValueError(f"two policies are named {res.name!r}; name them with --policy NAME=SPEC")
         names.add(res.name)
@@ -127,8 +152,17 @@ def run_evaluation(policies: list[tuple[str | None, Any]], out: str | Path, conf
         from sb3_edsac.harness.evaluation.video import record_video
 
         for (_name, spec), res in zip(policies, results):
-            path, _ = record_video(spec, out / f"episode_{res.name}.{video}", config.env_id, config.seed,
-                                   config.start_lane, video_seconds, config.env_config, name=res.name, algo=algo)
+            path, _ = record_video(
+                spec,
+                out / f"episode_{res.name}.{video}",
+                config.env_id,
+                config.seed,
+                config.start_lane,
+                video_seconds,
+                config.env_config,
+                name=res.name,
+                algo=algo,
+            )
             files[f"video_{res.name}"] = path
     return files
 
@@ -146,21 +180,32 @@ def main(argv: list[str] | None = None) -> int:
     try:
         policies = [_parse_policy(p) for p in args.policy]
         lane = None if str(args.start_lane).lower() == "random" else int(args.start_lane)
-        config = EvalConfig(env_id=args.env, n_episodes=args.episodes, duration_s=args.duration, start_lane=lane,
-                            seed=args.seed, env_config=_env_config(args.env_config),
-                            lane_change_window_s=args.lane_change_window)
+        config = EvalConfig(
+            env_id=args.env,
+            n_episodes=args.episodes,
+            duration_s=args.duration,
+            start_lane=lane,
+            seed=args.seed,
+            env_config=_env_config(args.env_config),
+            lane_change_window_s=args.lane_change_window,
+        )
     except ValueError as exc:
         parser.print_usage(sys.stderr)
         print(f"sb3-edsac evaluate: error: {exc}", file=sys.stderr)
         return 2
     dist = None
     if args.disturbance:
-        dist = DisturbanceConfig(angles_deg=tuple(args.disturbance_angles), start_s=args.disturbance_start,
-                                 duration_s=args.disturbance_duration, episode_s=args.disturbance_episode,
-                                 start_lane=args.disturbance_lane)
+        dist = DisturbanceConfig(
+            angles_deg=tuple(args.disturbance_angles),
+            start_s=args.disturbance_start,
+            duration_s=args.disturbance_duration,
+            episode_s=args.disturbance_episode,
+            start_lane=args.disturbance_lane,
+        )
     t0 = time.perf_counter()
-    files = run_evaluation(policies, args.out, config, dist, args.video, args.video_seconds, not args.no_plots, args.algo,
-                           progress=not args.quiet)
+    files = run_evaluation(
+        policies, args.out, config, dist, args.video, args.video_seconds, not args.no_plots, args.algo, progress=not args.quiet
+    )
     print(f"evaluation done in {time.perf_counter() - t0:.1f} s; results in {Path(args.out).resolve()}")
     for key, path in files.items():
         print(f"  {key}: {path}")

@@ -51,8 +51,9 @@ class SteeringDisturbance(gym.Wrapper):
             raise ValueError(f"angle_deg must be finite, got {angle_deg}")
         cfg = env.unwrapped.config
         if cfg.get("sumo", {}).get("ego_driver", "policy") == "sumo":
-            raise ValueError("SteeringDisturbance needs the env in policy-driver mode "
-                             "(sumo.ego_driver='sumo' ignores actions)")
+            raise ValueError(
+                "SteeringDisturbance needs the env in policy-driver mode (sumo.ego_driver='sumo' ignores actions)"
+            )
         self.dt = 1.0 / float(cfg["policy_frequency"])
         self.angle = math.radians(float(angle_deg))
         self.angle_deg = float(angle_deg)
@@ -104,8 +105,13 @@ def disturbance_metrics(trace: EpisodeTrace, tol: float = 0.3, settle_s: float =
     d = trace.data
     n = len(trace)
     out: dict[str, Any] = {
-        "reached": first < n - 1, "onset_lane": -1, "peak_deviation_m": float("nan"), "return_time_s": float("nan"),
-        "returned_lane": -1, "failure": trace.failure or "none", "failed": trace.failure is not None,
+        "reached": first < n - 1,
+        "onset_lane": -1,
+        "peak_deviation_m": float("nan"),
+        "return_time_s": float("nan"),
+        "returned_lane": -1,
+        "failure": trace.failure or "none",
+        "failed": trace.failure is not None,
     }
     if not out["reached"]:  # the episode ended before the first overridden step
         return out

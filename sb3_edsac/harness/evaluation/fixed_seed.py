@@ -31,8 +31,9 @@ EPISODE_STEPS = 500
 """Steps of an evaluation episode (0.1 s each: the paper's 500-step episodes)."""
 
 
-def evaluate_fixed_seeds(policy: Any, seeds: tuple[int, ...] = EVAL_SEEDS, env_id: str = ENV_ID,
-                         steps: int = EPISODE_STEPS) -> dict[str, list]:
+def evaluate_fixed_seeds(
+    policy: Any, seeds: tuple[int, ...] = EVAL_SEEDS, env_id: str = ENV_ID, steps: int = EPISODE_STEPS
+) -> dict[str, list]:
     """One deterministic episode per seed.
 
     :param policy: an SB3 model (anything with ``predict``), or ``"idm"`` for the IDM + MOBIL reference driver
@@ -90,8 +91,16 @@ class FixedSeedEvalCallback(BaseCallback):
     :param verbose: print the progress lines
     """
 
-    def __init__(self, out: str | Path, every: int, total: int, seeds: tuple[int, ...] = EVAL_SEEDS,
-                 buffer_every: int = 0, label: str | None = None, verbose: int = 1) -> None:
+    def __init__(
+        self,
+        out: str | Path,
+        every: int,
+        total: int,
+        seeds: tuple[int, ...] = EVAL_SEEDS,
+        buffer_every: int = 0,
+        label: str | None = None,
+        verbose: int = 1,
+    ) -> None:
         super().__init__(verbose=verbose)
         self.out = Path(out)
         self.every, self.total, self.seeds, self.buffer_every = int(every), int(total), tuple(seeds), int(buffer_every)
@@ -121,8 +130,13 @@ class FixedSeedEvalCallback(BaseCallback):
         """Evaluate now, append the record and save the model (env steps ``n``)."""
         res = evaluate_fixed_seeds(self.model, self.seeds)
         logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
-        rec = {"steps": int(n), "wall_s": self.wall0 + time.time() - self.t0, **res, "train": logged,
-               "updates": int(getattr(self.model, "_n_updates", 0))}
+        rec = {
+            "steps": int(n),
+            "wall_s": self.wall0 + time.time() - self.t0,
+            **res,
+            "train": logged,
+            "updates": int(getattr(self.model, "_n_updates", 0)),
+        }
         self.out.mkdir(parents=True, exist_ok=True)
         with open(self.out / "evaluations.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
@@ -131,8 +145,10 @@ class FixedSeedEvalCallback(BaseCallback):
             done = (n - self.start_steps) / max(self.total - self.start_steps, 1)
             eta = (time.time() - self.t0) * (1.0 - done) / max(done, 1e-9)
             fails = sum(f is not None for f in res["failures"])
-            print(f"[{self.label}] {n} steps  eval return {np.mean(res['returns']):9.0f}  "
-                  f"failures {fails}/{len(self.seeds)}  speed {np.mean(res['speed_kmh']):5.1f} km/h  "
-                  f"wall {rec['wall_s'] / 60:5.1f} min  ETA {eta / 60:5.1f} min",
-                  flush=True)
+            print(
+                f"[{self.label}] {n} steps  eval return {np.mean(res['returns']):9.0f}  "
+                f"failures {fails}/{len(self.seeds)}  speed {np.mean(res['speed_kmh']):5.1f} km/h  "
+                f"wall {rec['wall_s'] / 60:5.1f} min  ETA {eta / 60:5.1f} min",
+                flush=True,
+            )
         return rec

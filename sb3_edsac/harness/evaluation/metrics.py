@@ -33,8 +33,27 @@ __all__ = [
 ]
 
 TRACE_FIELDS: tuple[str, ...] = (
-    "t", "s", "d", "lane", "speed", "v_y", "yaw_rate", "phi_rel", "xi", "dxi", "acc_x_exp", "acc_x", "acc_y", "d_center",
-    "leader_gap", "leader_speed", "follower_gap", "follower_speed", "traffic_speed", "n_observed", "reward",
+    "t",
+    "s",
+    "d",
+    "lane",
+    "speed",
+    "v_y",
+    "yaw_rate",
+    "phi_rel",
+    "xi",
+    "dxi",
+    "acc_x_exp",
+    "acc_x",
+    "acc_y",
+    "d_center",
+    "leader_gap",
+    "leader_speed",
+    "follower_gap",
+    "follower_speed",
+    "traffic_speed",
+    "n_observed",
+    "reward",
 )
 """Per-step columns of a trace (SI units: s, m, m/s, rad, rad/s, m/s^2; ``lane`` index, ``reward`` per step)."""
 
@@ -51,11 +70,23 @@ def step_quantities(task: Any, gap_range: float = 200.0) -> dict[str, float]:
     e, road = task.ego, task.road
     lane = int(task.lane)
     out = {
-        "s": float(task.s), "d": float(task.d), "lane": float(lane), "speed": float(e.u), "v_y": float(e.v),
-        "yaw_rate": float(e.w), "phi_rel": float(np.angle(np.exp(1j * (e.phi - task.road_heading)))), "xi": float(e.xi),
-        "acc_x": float(e.acc_x), "acc_y": float(e.acc_y), "d_center": float(task.d - float(road.lane_center(lane))),
-        "leader_gap": np.nan, "leader_speed": np.nan, "follower_gap": np.nan, "follower_speed": np.nan,
-        "traffic_speed": np.nan, "n_observed": float(np.asarray(task.observed).size),
+        "s": float(task.s),
+        "d": float(task.d),
+        "lane": float(lane),
+        "speed": float(e.u),
+        "v_y": float(e.v),
+        "yaw_rate": float(e.w),
+        "phi_rel": float(np.angle(np.exp(1j * (e.phi - task.road_heading)))),
+        "xi": float(e.xi),
+        "acc_x": float(e.acc_x),
+        "acc_y": float(e.acc_y),
+        "d_center": float(task.d - float(road.lane_center(lane))),
+        "leader_gap": np.nan,
+        "leader_speed": np.nan,
+        "follower_gap": np.nan,
+        "follower_speed": np.nan,
+        "traffic_speed": np.nan,
+        "n_observed": float(np.asarray(task.observed).size),
     }
     t = task.traffic
     if len(t):
@@ -87,10 +118,16 @@ def traffic_snapshot(task: Any, t: float) -> dict[str, Any]:
     observed = np.zeros(len(tr), dtype=bool)
     observed[np.asarray(task.observed, dtype=np.int64)] = True
     return {
-        "t": float(t), "ego_s": float(task.s), "ego_d": float(task.d), "ego_length": float(task.ego.params.length),
-        "ego_width": float(task.ego.params.width), "s": np.asarray(task.traffic_s, float).copy(),
-        "d": np.asarray(task.traffic_d, float).copy(), "length": np.asarray(tr.length, float).copy(),
-        "width": np.asarray(tr.width, float).copy(), "observed": observed,
+        "t": float(t),
+        "ego_s": float(task.s),
+        "ego_d": float(task.d),
+        "ego_length": float(task.ego.params.length),
+        "ego_width": float(task.ego.params.width),
+        "s": np.asarray(task.traffic_s, float).copy(),
+        "d": np.asarray(task.traffic_d, float).copy(),
+        "length": np.asarray(tr.length, float).copy(),
+        "width": np.asarray(tr.width, float).copy(),
+        "observed": observed,
     }
 
 
@@ -179,12 +216,18 @@ def lane_change_events(trace: EpisodeTrace, window_s: float = 0.0) -> list[dict[
     events = []
     for j, k in enumerate(steps):
         lo, hi = max(k - w, bounds[j]), min(k + w, bounds[j + 2])
-        events.append({
-            "t": float(d["t"][k]), "step": int(k), "from_lane": int(d["lane"][k - 1]), "to_lane": int(d["lane"][k]),
-            "gap_before": _nanmean(d["leader_gap"][lo:k]), "gap_after": _nanmean(d["leader_gap"][k:hi]),
-            "leader_speed_before": _nanmean(d["leader_speed"][lo:k]) * 3.6,
-            "leader_speed_after": _nanmean(d["leader_speed"][k:hi]) * 3.6,
-        })
+        events.append(
+            {
+                "t": float(d["t"][k]),
+                "step": int(k),
+                "from_lane": int(d["lane"][k - 1]),
+                "to_lane": int(d["lane"][k]),
+                "gap_before": _nanmean(d["leader_gap"][lo:k]),
+                "gap_after": _nanmean(d["leader_gap"][k:hi]),
+                "leader_speed_before": _nanmean(d["leader_speed"][lo:k]) * 3.6,
+                "leader_speed_after": _nanmean(d["leader_speed"][k:hi]) * 3.6,
+            }
+        )
     return events
 
 
@@ -205,8 +248,11 @@ def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0
     events = lane_change_events(trace, window_s)
     lane = np.asarray(d["lane"]).astype(int)
     out: dict[str, Any] = {
-        "policy": trace.policy, "episode": trace.episode, "seed": trace.seed,
-        "duration_s": float(len(trace) - 1) * dt, "steps": len(trace) - 1,
+        "policy": trace.policy,
+        "episode": trace.episode,
+        "seed": trace.seed,
+        "duration_s": float(len(trace) - 1) * dt,
+        "steps": len(trace) - 1,
         "failure": trace.failure or "none",
         "return": float(np.nansum(d["reward"][1:])),
         "ego_speed_kmh": _nanmean(d["speed"]) * 3.6,

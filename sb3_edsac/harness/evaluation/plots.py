@@ -60,8 +60,14 @@ def plot_speeds(results: Sequence[EvaluationResult], path: str | Path) -> Path:
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    series = {lab: [_finite(e[col] for e in r.episodes) for r in results] for lab, col in
-              (("ego", "ego_speed_kmh"), ("preceding vehicle", "leader_speed_kmh"), ("observed traffic", "traffic_speed_kmh"))}
+    series = {
+        lab: [_finite(e[col] for e in r.episodes) for r in results]
+        for lab, col in (
+            ("ego", "ego_speed_kmh"),
+            ("preceding vehicle", "leader_speed_kmh"),
+            ("observed traffic", "traffic_speed_kmh"),
+        )
+    }
     _bar_groups(ax, [r.name for r in results], series, "average speed (km/h)")
     ax.set_title("Average speed (error bars: std over episodes)")
     fig.tight_layout()
@@ -80,8 +86,9 @@ def plot_lane_change(results: Sequence[EvaluationResult], path: str | Path) -> P
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
     names = [r.name for r in results]
     for ax, (key, ylabel) in zip(axes, (("gap", "following distance (m)"), ("leader_speed", "preceding speed (km/h)"))):
-        series = {when: [_finite(ev[f"{key}_{when}"] for ev in r.lane_changes) for r in results]
-                  for when in ("before", "after")}
+        series = {
+            when: [_finite(ev[f"{key}_{when}"] for ev in r.lane_changes) for r in results] for when in ("before", "after")
+        }
         _bar_groups(ax, names, series, ylabel)
     counts = ", ".join(f"{r.name}: {len(r.lane_changes)}" for r in results)
     fig.suptitle(f"Before vs after a lane change (changes: {counts})", fontsize=10)
@@ -127,8 +134,15 @@ def _boxes(ax: Any, s: np.ndarray, d: np.ndarray, length: np.ndarray, width: np.
         ax.add_collection(PatchCollection(rects, **kw))
 
 
-def plot_trajectory(trace: EpisodeTrace, path: str | Path, n_lanes: int = 4, lane_width: float = 3.75,
-                    ahead: float = 110.0, behind: float = 60.0, max_panels: int = 6) -> Path:
+def plot_trajectory(
+    trace: EpisodeTrace,
+    path: str | Path,
+    n_lanes: int = 4,
+    lane_width: float = 3.75,
+    ahead: float = 110.0,
+    behind: float = 60.0,
+    max_panels: int = 6,
+) -> Path:
     """Snapshots of the scene along the road (Frenet: s right, d up) with the perceived vehicles highlighted in red.
 
     Each panel shows the traffic at a snapshot time (grey boxes; red = observed by the sensors), the ego (blue) and its
@@ -155,18 +169,38 @@ def plot_trajectory(trace: EpisodeTrace, path: str | Path, n_lanes: int = 4, lan
         s0 = sn["ego_s"]
         for k in range(n_lanes + 1):
             y = -half + k * lane_width
-            ax.plot([-behind, ahead], [y, y], color="k", lw=1.2 if k in (0, n_lanes) else 0.6,
-                    ls="-" if k in (0, n_lanes) else "--")
+            ax.plot(
+                [-behind, ahead],
+                [y, y],
+                color="k",
+                lw=1.2 if k in (0, n_lanes) else 0.6,
+                ls="-" if k in (0, n_lanes) else "--",
+            )
         rel = sn["s"] - s0
         vis = (rel > -behind - 20) & (rel < ahead + 20)
         obs = sn["observed"] & vis
-        _boxes(ax, rel[vis & ~obs], sn["d"][vis & ~obs], sn["length"][vis & ~obs], sn["width"][vis & ~obs],
-               facecolor="0.75", edgecolor="0.4", lw=0.5)
+        _boxes(
+            ax,
+            rel[vis & ~obs],
+            sn["d"][vis & ~obs],
+            sn["length"][vis & ~obs],
+            sn["width"][vis & ~obs],
+            facecolor="0.75",
+            edgecolor="0.4",
+            lw=0.5,
+        )
         _boxes(ax, rel[obs], sn["d"][obs], sn["length"][obs], sn["width"][obs], facecolor="#f4a0a0", edgecolor="red", lw=1.2)
         near = np.abs(t_tr - sn["t"]) <= 5.0
         ax.plot(s_tr[near] - s0, d_tr[near], color="tab:blue", lw=1.0)
-        _boxes(ax, np.array([0.0]), np.array([sn["ego_d"]]), np.array([sn["ego_length"]]), np.array([sn["ego_width"]]),
-               facecolor="tab:blue", edgecolor="navy")
+        _boxes(
+            ax,
+            np.array([0.0]),
+            np.array([sn["ego_d"]]),
+            np.array([sn["ego_length"]]),
+            np.array([sn["ego_width"]]),
+            facecolor="tab:blue",
+            edgecolor="navy",
+        )
         ax.set_xlim(-behind, ahead)
         ax.set_ylim(-half - 1, half + 1)
         ax.set_aspect("auto")
@@ -208,8 +242,9 @@ def plot_state_action(trace: EpisodeTrace, path: str | Path) -> Path:
     for ax in axes:
         ax.legend(fontsize=7, loc="upper right")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{trace.policy}: episode {trace.episode} (seed {trace.seed}, end: {trace.failure or 'time limit'})",
-                 fontsize=10)
+    fig.suptitle(
+        f"{trace.policy}: episode {trace.episode} (seed {trace.seed}, end: {trace.failure or 'time limit'})", fontsize=10
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -271,8 +306,9 @@ def plot_all(results: Sequence[EvaluationResult], out_dir: str | Path) -> dict[s
             tr = r.traces[0]
             if tr.snapshots:
                 lane_width = abs(tr.lane_centers[1] - tr.lane_centers[0]) if len(tr.lane_centers) > 1 else 3.75
-                files[f"trajectory_{r.name}"] = plot_trajectory(tr, out / f"trajectory_{r.name}.png",
-                                                                n_lanes=len(tr.lane_centers), lane_width=lane_width)
+                files[f"trajectory_{r.name}"] = plot_trajectory(
+                    tr, out / f"trajectory_{r.name}.png", n_lanes=len(tr.lane_centers), lane_width=lane_width
+                )
             files[f"state_action_{r.name}"] = plot_state_action(tr, out / f"state_action_{r.name}.png")
     dist = [t for r in results for t in r.disturbance_traces]
     if dist:

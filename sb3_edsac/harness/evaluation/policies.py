@@ -38,8 +38,9 @@ class RandomPolicy:
         """Restart the action stream (one stream per episode, so every run draws the same actions)."""
         self.rng = np.random.default_rng(seed)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
         a = self.rng.uniform(self.space.low, self.space.high).astype(np.float32)
         return a, state
 
@@ -50,8 +51,9 @@ class ZeroPolicy:
     def __init__(self, action_space: Any) -> None:
         self.shape = action_space.shape
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
         return np.zeros(self.shape, dtype=np.float32), state
 
 
@@ -88,8 +90,9 @@ class PolicyAdapter:
 
     def act(self, obs: Any) -> np.ndarray:
         """The action for ``obs`` (physical units); raises ``ValueError`` on non-finite output."""
-        action, self._state = self.policy.predict(obs, state=self._state, episode_start=np.array([self._start]),
-                                                  deterministic=self.deterministic)
+        action, self._state = self.policy.predict(
+            obs, state=self._state, episode_start=np.array([self._start]), deterministic=self.deterministic
+        )
         self._start = False
         action = np.asarray(action, dtype=np.float32).reshape(-1)
         if not np.all(np.isfinite(action)):
@@ -101,8 +104,9 @@ def _is_sumo_env(env: Any) -> bool:
     return hasattr(env.unwrapped, "set_ego_driver")
 
 
-def make_policy(spec: Any, env: Any, name: str | None = None, algo: str | None = None,
-                deterministic: bool = True) -> PolicyAdapter:
+def make_policy(
+    spec: Any, env: Any, name: str | None = None, algo: str | None = None, deterministic: bool = True
+) -> PolicyAdapter:
     """Resolve ``spec`` (see the module docstring) into a policy bound to ``env``.
 
     The rule-based drivers attach to ``env`` (the SUMO driver switches the env to SUMO-driver mode; it takes effect

@@ -32,8 +32,15 @@ from sb3_edsac.harness.evaluation.metrics import (
 )
 from sb3_edsac.harness.evaluation.policies import PolicyAdapter, make_policy
 
-__all__ = ["DisturbanceConfig", "EvalConfig", "EvaluationResult", "evaluate_policy_protocol", "evaluate_progress_line",
-           "make_env", "run_episode"]
+__all__ = [
+    "DisturbanceConfig",
+    "EvalConfig",
+    "EvaluationResult",
+    "evaluate_policy_protocol",
+    "evaluate_progress_line",
+    "make_env",
+    "run_episode",
+]
 
 #: default seconds between two progress lines of one policy (the first and the last episode always report)
 PROGRESS_EVERY_S = 5.0
@@ -140,8 +147,7 @@ def _progress_sink(progress: bool | Callable[[str], None]) -> Callable[[str], No
     return (lambda line: print(line, file=sys.stderr, flush=True)) if progress else None
 
 
-def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None = None,
-             render_mode: str | None = None) -> Any:
+def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None = None, render_mode: str | None = None) -> Any:
     """Create an evaluation env whose episodes last ``duration_s`` seconds.
 
     :param env_id: gymnasium id
@@ -159,9 +165,17 @@ def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None =
     return gym.make(env_id, config=cfg, render_mode=render_mode)
 
 
-def run_episode(env: Any, policy: PolicyAdapter, seed: int, start_lane: int | None, episode: int = 0,
-                gap_range: float = 200.0, snapshot_every_s: float = 0.0, frames: list | None = None,
-                max_steps: int | None = None) -> EpisodeTrace:
+def run_episode(
+    env: Any,
+    policy: PolicyAdapter,
+    seed: int,
+    start_lane: int | None,
+    episode: int = 0,
+    gap_range: float = 200.0,
+    snapshot_every_s: float = 0.0,
+    frames: list | None = None,
+    max_steps: int | None = None,
+) -> EpisodeTrace:
     """Run one episode and record its trace.
 
     :param env: the env (possibly wrapped, e.g. in :class:`SteeringDisturbance`)
@@ -209,14 +223,28 @@ def run_episode(env: Any, policy: PolicyAdapter, seed: int, start_lane: int | No
             break
     data = {name: np.asarray(v, dtype=float) for name, v in cols.items()}
     road = task.road
-    return EpisodeTrace(data=data, dt=dt, failure=failure, policy=policy.name, seed=seed, episode=episode,
-                        snapshots=snaps, lane_centers=tuple(float(road.lane_center(i)) for i in range(road.n_lanes)))
+    return EpisodeTrace(
+        data=data,
+        dt=dt,
+        failure=failure,
+        policy=policy.name,
+        seed=seed,
+        episode=episode,
+        snapshots=snaps,
+        lane_centers=tuple(float(road.lane_center(i)) for i in range(road.n_lanes)),
+    )
 
 
-def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name: str | None = None,
-                             disturbance: DisturbanceConfig | None = None, algo: str | None = None,
-                             keep_traces: bool = True, progress: bool | Callable[[str], None] = False,
-                             progress_every_s: float = PROGRESS_EVERY_S) -> EvaluationResult:
+def evaluate_policy_protocol(
+    policy: Any,
+    config: EvalConfig | None = None,
+    name: str | None = None,
+    disturbance: DisturbanceConfig | None = None,
+    algo: str | None = None,
+    keep_traces: bool = True,
+    progress: bool | Callable[[str], None] = False,
+    progress_every_s: float = PROGRESS_EVERY_S,
+) -> EvaluationResult:
     """Run the protocol (and optionally the disturbance experiment) for one policy.
 
     :param policy: SB3 model, policy-like object, ``.zip`` path or a builtin name (see
@@ -262,8 +290,9 @@ def evaluate_policy_protocol(policy: Any, config: EvalConfig | None = None, name
     return result
 
 
-def run_disturbances(policy: Any, result: EvaluationResult, cfg: EvalConfig, dcfg: DisturbanceConfig,
-                     algo: str | None = None) -> None:
+def run_disturbances(
+    policy: Any, result: EvaluationResult, cfg: EvalConfig, dcfg: DisturbanceConfig, algo: str | None = None
+) -> None:
     """Append the disturbance episodes of ``policy`` to ``result`` (one per angle and seed).
 
     :param policy: the policy spec (as for :func:`evaluate_policy_protocol`)
@@ -273,16 +302,20 @@ def run_disturbances(policy: Any, result: EvaluationResult, cfg: EvalConfig, dcf
     :param algo: algorithm of a zip
     """
     for angle in dcfg.angles_deg:
-        env = SteeringDisturbance(make_env(cfg.env_id, dcfg.episode_s, cfg.env_config), angle, dcfg.start_s,
-                                  dcfg.duration_s)
+        env = SteeringDisturbance(make_env(cfg.env_id, dcfg.episode_s, cfg.env_config), angle, dcfg.start_s, dcfg.duration_s)
         try:
             adapter = make_policy(policy, env, name=result.name, algo=algo)
             for j in range(dcfg.n_seeds):
                 tr = run_episode(env, adapter, cfg.seed + j, dcfg.start_lane, j, cfg.gap_range)
                 tr.disturbance = (env.start_step, env.end_step)
-                row = {"policy": result.name, "angle_deg": float(angle), "seed": cfg.seed + j,
-                       "start_s": dcfg.start_s, "duration_s": dcfg.duration_s,
-                       **disturbance_metrics(tr, dcfg.tol, dcfg.settle_s)}
+                row = {
+                    "policy": result.name,
+                    "angle_deg": float(angle),
+                    "seed": cfg.seed + j,
+                    "start_s": dcfg.start_s,
+                    "duration_s": dcfg.duration_s,
+                    **disturbance_metrics(tr, dcfg.tol, dcfg.settle_s),
+                }
                 result.disturbances.append(row)
                 result.disturbance_traces.append(tr)
         finally:

@@ -103,8 +103,9 @@ def _pm(m: float, s: float) -> str:
     return "n/a" if not math.isfinite(m) else f"{m:.2f} ± {s:.2f}"
 
 
-def summary_markdown(results: Sequence[EvaluationResult], title: str = "Driving-behaviour evaluation",
-                     notes: Sequence[str] = ()) -> str:
+def summary_markdown(
+    results: Sequence[EvaluationResult], title: str = "Driving-behaviour evaluation", notes: Sequence[str] = ()
+) -> str:
     """The Markdown summary (see the module docstring).
 
     :param results: one result per policy
@@ -118,9 +119,13 @@ def summary_markdown(results: Sequence[EvaluationResult], title: str = "Driving-
     lines += ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for col, label in SUMMARY_METRICS:
         lines.append(f"| {label} | " + " | ".join(_pm(*stats[n][col][:2]) for n in names) + " |")
-    lines += ["", "Episodes, failures by type and time share per lane:", "",
-              "| policy | episodes | failures | collision | off_road | lane_change_too_soon | other | time per lane (%) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Episodes, failures by type and time share per lane:",
+        "",
+        "| policy | episodes | failures | collision | off_road | lane_change_too_soon | other | time per lane (%) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in results:
         fails = [e["failure"] for e in r.episodes]
         known = ("collision", "off_road", "lane_change_too_soon")
@@ -128,31 +133,47 @@ def summary_markdown(results: Sequence[EvaluationResult], title: str = "Driving-
         total = sum(sum(e[k] for k in lane_cols) for e in r.episodes) or 1.0
         share = " / ".join(f"{100 * sum(e[k] for e in r.episodes) / total:.0f}" for k in lane_cols)
         other = sum(f not in (*known, "none") for f in fails)
-        lines.append(f"| {r.name} | {len(fails)} | {sum(f != 'none' for f in fails)} | "
-                     + " | ".join(str(fails.count(k)) for k in known) + f" | {other} | {share} |")
+        lines.append(
+            f"| {r.name} | {len(fails)} | {sum(f != 'none' for f in fails)} | "
+            + " | ".join(str(fails.count(k)) for k in known)
+            + f" | {other} | {share} |"
+        )
     if results:
-        lines += ["", "Speed differences (mean over episodes, km/h; the paper's Sec. IV-D reports E-DSAC +11.46 vs the "
-                  "observed traffic, +2.85 vs the preceding vehicle, +11.10 vs the SUMO rule-based ego):", ""]
+        lines += [
+            "",
+            "Speed differences (mean over episodes, km/h; the paper's Sec. IV-D reports E-DSAC +11.46 vs the "
+            "observed traffic, +2.85 vs the preceding vehicle, +11.10 vs the SUMO rule-based ego):",
+            "",
+        ]
         for r in results:
             s = stats[r.name]
             m = {k: v[0] for k, v in s.items()}
-            lines.append(f"- {r.name}: ego - traffic = {_signed(m['ego_speed_kmh'] - m['traffic_speed_kmh'])}, "
-                         f"ego - preceding = {_signed(m['ego_speed_kmh'] - m['leader_speed_kmh'])}; after a lane change "
-                         f"the following distance changes by {_signed(m['gap_after_m'] - m['gap_before_m'])} m and the "
-                         f"preceding speed by {_signed(m['leader_speed_after_kmh'] - m['leader_speed_before_kmh'])} km/h")
+            lines.append(
+                f"- {r.name}: ego - traffic = {_signed(m['ego_speed_kmh'] - m['traffic_speed_kmh'])}, "
+                f"ego - preceding = {_signed(m['ego_speed_kmh'] - m['leader_speed_kmh'])}; after a lane change "
+                f"the following distance changes by {_signed(m['gap_after_m'] - m['gap_before_m'])} m and the "
+                f"preceding speed by {_signed(m['leader_speed_after_kmh'] - m['leader_speed_before_kmh'])} km/h"
+            )
         for a in names[1:]:
             diff = stats[names[0]]["ego_speed_kmh"][0] - stats[a]["ego_speed_kmh"][0]
             lines.append(f"- {names[0]} - {a} ego speed: {_signed(diff)}")
     dist = [d for r in results for d in r.disturbances]
     if dist:
-        lines += ["", "Steering disturbances (wheel held at the angle, then released):", "",
-                  "| policy | angle (deg) | seed | peak deviation (m) | return within tol (s after release) | "
-                  "returned lane | failure |", "|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Steering disturbances (wheel held at the angle, then released):",
+            "",
+            "| policy | angle (deg) | seed | peak deviation (m) | return within tol (s after release) | "
+            "returned lane | failure |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for d in dist:
             ret = "never" if not math.isfinite(d["return_time_s"]) else f"{d['return_time_s']:.1f}"
             peak = "not reached" if not d["reached"] else f"{d['peak_deviation_m']:.2f}"
-            lines.append(f"| {d['policy']} | {d['angle_deg']:.0f} | {d['seed']} | {peak} | {ret} | {d['returned_lane']} | "
-                         f"{d['failure']} |")
+            lines.append(
+                f"| {d['policy']} | {d['angle_deg']:.0f} | {d['seed']} | {peak} | {ret} | {d['returned_lane']} | "
+                f"{d['failure']} |"
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -36,8 +36,7 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -
         imageio.mimsave(path, [np.asarray(f, dtype=np.uint8) for f in frames], duration=1000.0 / fps, loop=0)
     elif path.suffix == ".mp4":
         # macro_block_size 1: keep the renderer's size (900x300 is not a multiple of 16)
-        with imageio.get_writer(path, fps=fps, codec="libx264", quality=6, macro_block_size=1,
-                                ffmpeg_log_level="error") as w:
+        with imageio.get_writer(path, fps=fps, codec="libx264", quality=6, macro_block_size=1, ffmpeg_log_level="error") as w:
             for f in frames:
                 w.append_data(np.asarray(f, dtype=np.uint8))
     else:
@@ -45,10 +44,19 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -
     return path
 
 
-def record_video(policy: Any, path: str | Path, env_id: str = "edsac/Highway-v0", seed: int = 0,
-                 start_lane: int | None = 0, duration_s: float = 30.0, env_config: dict | None = None,
-                 fps: float | None = None, frame_every: int = 1, name: str | None = None,
-                 algo: str | None = None) -> tuple[Path, EpisodeTrace]:
+def record_video(
+    policy: Any,
+    path: str | Path,
+    env_id: str = "edsac/Highway-v0",
+    seed: int = 0,
+    start_lane: int | None = 0,
+    duration_s: float = 30.0,
+    env_config: dict | None = None,
+    fps: float | None = None,
+    frame_every: int = 1,
+    name: str | None = None,
+    algo: str | None = None,
+) -> tuple[Path, EpisodeTrace]:
     """Run one episode with rendering and write it as a video.
 
     :param policy: any policy spec of :func:`~sb3_edsac.harness.evaluation.policies.make_policy`
@@ -72,5 +80,5 @@ def record_video(policy: Any, path: str | Path, env_id: str = "edsac/Highway-v0"
         freq = float(env.unwrapped.config["policy_frequency"])
     finally:
         env.close()
-    frames = frames[::max(int(frame_every), 1)]
+    frames = frames[:: max(int(frame_every), 1)]
     return write_video(frames, path, fps or freq / max(int(frame_every), 1)), trace

@@ -34,8 +34,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tol", type=float, default=DEFAULT_TOL, help="max abs difference allowed (default 1e-5)")
     args = parser.parse_args(argv)
     model = load_model(args.model, algo=args.algo)
-    report = export_model(model, args.out, args.name, args.format, env_id=args.env, n_check=args.n_check,
-                          seed=args.seed, tol=args.tol)
+    report = export_model(
+        model, args.out, args.name, args.format, env_id=args.env, n_check=args.n_check, seed=args.seed, tol=args.tol
+    )
     for fmt, path in report.files.items():
         print(f"{fmt}: {path}  max|a_export - a_predict| = {report.max_abs_diff[fmt]:.3g} (tol {report.tol:g})")
     print(f"float32 noise of the model itself (predict vs float64 evaluation): {report.float32_noise:.3g}")

@@ -13,8 +13,9 @@ from sb3_edsac.deploy.module import OBS_KEYS
 __all__ = ["collect_observations"]
 
 
-def collect_observations(env_id: str = "edsac/Highway-v0", n: int = 256, seed: int = 0,
-                         env_config: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+def collect_observations(
+    env_id: str = "edsac/Highway-v0", n: int = 256, seed: int = 0, env_config: dict[str, Any] | None = None
+) -> dict[str, np.ndarray]:
     """Real observations for parity checks: random-action rollouts (reset on termination), stacked into a batch.
 
     :param env_id: gymnasium id (``import edsac_envs`` registers the E-DSAC ids)

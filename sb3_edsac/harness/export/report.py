@@ -52,9 +52,17 @@ class ExportReport:
         return fmt in self.max_abs_diff and self.max_abs_diff[fmt] <= self.tol
 
 
-def export_model(model: Any, out_dir: str | Path, name: str = "policy", formats: Sequence[str] = FORMATS,
-                 observations: dict[str, np.ndarray] | None = None, env_id: str = "edsac/Highway-v0",
-                 n_check: int = 256, seed: int = 0, tol: float = DEFAULT_TOL) -> ExportReport:
+def export_model(
+    model: Any,
+    out_dir: str | Path,
+    name: str = "policy",
+    formats: Sequence[str] = FORMATS,
+    observations: dict[str, np.ndarray] | None = None,
+    env_id: str = "edsac/Highway-v0",
+    n_check: int = 256,
+    seed: int = 0,
+    tol: float = DEFAULT_TOL,
+) -> ExportReport:
     """Export ``model`` in ``formats`` and parity-check every file (writes ``<name>.export.json`` with the report).
 
     :param model: the trained model
@@ -74,8 +82,9 @@ def export_model(model: Any, out_dir: str | Path, name: str = "policy", formats:
     out_dir = Path(out_dir)
     if observations is None:
         observations = collect_observations(env_id, n_check, seed)
-    report = ExportReport(n_observations=int(observations["ego"].shape[0]), tol=tol,
-                          float32_noise=float32_noise(model, observations))
+    report = ExportReport(
+        n_observations=int(observations["ego"].shape[0]), tol=tol, float32_noise=float32_noise(model, observations)
+    )
     for fmt in formats:
         path = out_dir / f"{name}.{'pt' if fmt == 'torchscript' else 'onnx'}"
         (export_torchscript if fmt == "torchscript" else export_onnx)(model, path)

@@ -85,11 +85,12 @@ def train(argv: Sequence[str]) -> int:
     import rl_zoo3.train  # optional extra (zoo); register() above reports it missing
 
     zoo_args = prepare_argv("train", args)
-    run = TrainRun(run_key=run_key, tag=run_tag or "", argv=zoo_args, resumed_from=resumed_from,
-                   resume_buffer=resume_buffer)
+    run = TrainRun(run_key=run_key, tag=run_tag or "", argv=zoo_args, resumed_from=resumed_from, resume_buffer=resume_buffer)
     try:
-        with _replaced(rl_zoo3.train, "ExperimentManager", experiment_manager_class(run)), \
-                _replaced(sys, "argv", ["sb3-edsac train", *zoo_args]):
+        with (
+            _replaced(rl_zoo3.train, "ExperimentManager", experiment_manager_class(run)),
+            _replaced(sys, "argv", ["sb3-edsac train", *zoo_args]),
+        ):
             rl_zoo3.train.train()
     except BaseException as exc:
         if run.run_dir is not None:
