@@ -11,7 +11,7 @@ export SDL_AUDIODRIVER ?= dummy
 export PYGAME_HIDE_SUPPORT_PROMPT := 1
 RUN_DIR ?= results/main
 
-.PHONY: install run test lint format benchmarks clean
+.PHONY: install run test lint typecheck format benchmarks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,12 +26,19 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/python -m sb3_edsac.harness.main_job --out $(RUN_DIR)
 
-test: $(STAMP)
-	$(BIN)/ruff check .
+test: lint typecheck
 	$(BIN)/python -m pytest -n 2 --dist loadgroup -q tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+# mypy on sb3_edsac and edsac_envs (setup.cfg [mypy]). edsac_envs is the folder envs/, mapped by the editable
+# install's import hook, which mypy cannot follow: the link below gives mypy_path an edsac_envs/ to find.
+typecheck: $(STAMP)
+	mkdir -p build/mypy
+	ln -sfn ../../envs build/mypy/edsac_envs
+	$(BIN)/mypy
 
 format: $(STAMP)
 	$(BIN)/ruff format .
