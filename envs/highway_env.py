@@ -178,17 +178,21 @@ class EDSACHighwayEnv(AbstractEnv):
     def _make_road(self) -> Road:
         """The road of the ``road`` section: a given ``curvature_profile``, else generated from ``seed`` (or the env RNG)."""
         rc = self.config["road"]
-        kwargs = {
-            "n_lanes": int(rc["lanes_count"]),
-            "lane_width": float(rc["lane_width"]),
-            "speed_ranges_kmh": [tuple(r) for r in rc["speed_ranges_kmh"]],
-        }
+        n_lanes, lane_width = int(rc["lanes_count"]), float(rc["lane_width"])
+        speed_ranges: list[tuple[float, float]] = [tuple(r) for r in rc["speed_ranges_kmh"]]
         if rc["curvature_profile"] is not None:
-            return Road([tuple(p) for p in rc["curvature_profile"]], **kwargs)  # type: ignore[arg-type]
+            profile: list[tuple[float, float]] = [tuple(p) for p in rc["curvature_profile"]]
+            return Road(profile, n_lanes=n_lanes, lane_width=lane_width, speed_ranges_kmh=speed_ranges)
         rng = self.np_random if rc["seed"] is None else np.random.default_rng(int(rc["seed"]))
         return Road.generate(
-            rng, length=float(rc["length"]), min_radius=float(rc["min_radius"]), max_radius=float(rc["max_radius"]), **kwargs
-        )  # type: ignore[arg-type]
+            rng,
+            length=float(rc["length"]),
+            min_radius=float(rc["min_radius"]),
+            max_radius=float(rc["max_radius"]),
+            n_lanes=n_lanes,
+            lane_width=lane_width,
+            speed_ranges_kmh=speed_ranges,
+        )
 
     def _reset(self) -> None:
         """Build (or reuse) the road, the task and the traffic, then place the ego and the traffic."""
