@@ -21,11 +21,16 @@ import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import pandas as pd
 
 from sb3_edsac.harness.analysis.loading import final_returns, load_runs
 from sb3_edsac.harness.analysis.stats import bootstrap_ci, mean_ci
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
 
 __all__ = [
     "CI_LABEL",
@@ -85,7 +90,7 @@ def learning_curves(table: pd.DataFrame, confidence: float = 0.95) -> pd.DataFra
                     "env": env,
                     "algo": algo,
                     "tag": tag,
-                    "step": int(step),
+                    "step": int(cast(int, step)),  # a groupby key: pandas-stubs types it as any Scalar
                     "n": int(n_runs),
                     "mean": mean,
                     "ci_low": low,
@@ -130,6 +135,7 @@ def to_markdown(stats: pd.DataFrame) -> str:
     :return: the table text
     """
     lines = ["| env | algorithm | seeds | final return (mean +- std) | IQM [95% bootstrap CI] |", "|---|---|---|---|---|"]
+    row: Any  # a final_table row: pandas-stubs types its fields as any Scalar, not the columns' str/int/float
     for row in stats.itertuples(index=False):
         std = "n/a" if math.isnan(row.std) else f"{row.std:.2f}"
         lines.append(
@@ -139,7 +145,9 @@ def to_markdown(stats: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot_comparison(curves: pd.DataFrame, env: str, algos: Sequence[str], title: str, ax: object | None = None) -> object:
+def plot_comparison(
+    curves: pd.DataFrame, env: str, algos: Sequence[str], title: str, ax: Axes | None = None
+) -> Figure | SubFigure:
     """Draw the learning curves of ``algos`` on ``env``: mean line, 95% CI band, legend with the seed count.
 
     :param curves: output of :func:`learning_curves`
@@ -147,33 +155,34 @@ def plot_comparison(curves: pd.DataFrame, env: str, algos: Sequence[str], title:
     :param algos: algorithm keys, in legend order (missing ones are skipped)
     :param title: axes title
     :param ax: a matplotlib axes (default: a new figure)
-    :return: the matplotlib figure
+    :return: the matplotlib figure (the axes' figure or subfigure when ``ax`` is given)
     """
     import matplotlib.pyplot as plt
 
+    fig: Figure | SubFigure
     if ax is None:
         fig, ax = plt.subplots(figsize=(7.0, 4.2), constrained_layout=True)
     else:
-        fig = ax.figure  # type: ignore[attr-defined]
+        fig = ax.figure
     sub = curves[curves["env"] == env]
     for algo in algos:
         for tag, group in sub[sub["algo"] == algo].groupby("tag", sort=True, dropna=False):
             group = group.sort_values("step")
             label = f"{_label(algo, tag)} (n={int(group['n'].max())})"
-            (line,) = ax.plot(group["step"], group["mean"], label=label, lw=1.8)  # type: ignore[attr-defined]
+            (line,) = ax.plot(group["step"], group["mean"], label=label, lw=1.8)
             ax.fill_between(
                 group["step"],
                 group["ci_low"],
-                group["ci_high"],  # type: ignore[attr-defined]
+                group["ci_high"],
                 color=line.get_color(),
                 alpha=0.2,
                 lw=0,
             )
-    ax.set_xlabel("environment steps")  # type: ignore[attr-defined]
-    ax.set_ylabel("evaluation return (sum of rewards per episode)")  # type: ignore[attr-defined]
-    ax.set_title(f"{title} on {env}\n{CI_LABEL}", fontsize=10)  # type: ignore[attr-defined]
-    ax.grid(alpha=0.3)  # type: ignore[attr-defined]
-    ax.legend(fontsize=8, loc="best")  # type: ignore[attr-defined]
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation return (sum of rewards per episode)")
+    ax.set_title(f"{title} on {env}\n{CI_LABEL}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
     return fig
 
 
@@ -228,12 +237,12 @@ def write_report(
                 "baselines": "E-DSAC vs baselines",
                 "all": "All algorithms",
             }[name]
-            fig = plot_comparison(curves, env, algos, title)
+            fig = cast("Figure", plot_comparison(curves, env, algos, title))  # no ax given: a new Figure
             for fmt in formats:
                 path = out / f"curves_{name}_{_slug(env)}.{fmt}"
-                fig.savefig(path, dpi=150)  # type: ignore[attr-defined]
+                fig.savefig(path, dpi=150)
                 written.append(path)
-            plt.close(fig)  # type: ignore[arg-type]
+            plt.close(fig)
     md = out / "final_returns.md"
     md.write_text(
         f"Final return per run = mean of its last {last_k} evaluation(s) (each the mean of the evaluation episodes); "

@@ -16,16 +16,24 @@ whether a failure happened.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
 
 from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
 
+if TYPE_CHECKING:
+    from edsac_envs.highway_env import EDSACHighwayEnv
+
 __all__ = ["SteeringDisturbance", "disturbance_metrics"]
 
 _DXI_MAX = math.pi / 9.0  # rad per step, the action bound
+
+
+def _highway(env: gym.Env) -> EDSACHighwayEnv:
+    """The innermost env: the documented edsac/Highway-v0 or edsac/SumoHighway-v0 (SumoHighwayEnv subclasses it)."""
+    return cast("EDSACHighwayEnv", env.unwrapped)  # not checked at run time: any env with config and task works
 
 
 class SteeringDisturbance(gym.Wrapper):
@@ -49,7 +57,7 @@ class SteeringDisturbance(gym.Wrapper):
             raise ValueError(f"need start_s >= 0 and duration_s > 0, got start_s={start_s}, duration_s={duration_s}")
         if not math.isfinite(angle_deg):
             raise ValueError(f"angle_deg must be finite, got {angle_deg}")
-        cfg = env.unwrapped.config
+        cfg = _highway(env).config
         if cfg.get("sumo", {}).get("ego_driver", "policy") == "sumo":
             raise ValueError(
                 "SteeringDisturbance needs the env in policy-driver mode (sumo.ego_driver='sumo' ignores actions)"
@@ -73,12 +81,12 @@ class SteeringDisturbance(gym.Wrapper):
         k = self._k if step is None else step
         return self.start_step <= k < self.end_step
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         policy_action = np.asarray(action, dtype=np.float32).reshape(-1).copy()
         applied = policy_action.copy()
         on = self.active()
         if on:
-            xi = float(self.env.unwrapped.task.ego.xi)
+            xi = float(_highway(self.env).task.ego.xi)
             applied[0] = float(np.clip(self.angle - xi, -_DXI_MAX, _DXI_MAX))
         self._k += 1
         obs, reward, terminated, truncated, info = self.env.step(applied)

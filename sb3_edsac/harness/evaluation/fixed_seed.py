@@ -14,13 +14,14 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import edsac_envs  # noqa: F401  (registers the env ids)
 import gymnasium as gym
 import numpy as np
 from edsac_envs.drivers import IDMMobilDriver
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 __all__ = ["EPISODE_STEPS", "EVAL_SEEDS", "FixedSeedEvalCallback", "competence", "evaluate_fixed_seeds"]
 
@@ -123,14 +124,15 @@ class FixedSeedEvalCallback(BaseCallback):
         if n % self.every == 0:
             self.record(n)
         if self.buffer_every and n % self.buffer_every == 0:
-            self.model.save_replay_buffer(self.out / "replay_buffer.pkl")
+            # buffer_every > 0 is for off-policy models (those with a replay buffer); not checked at run time
+            cast(OffPolicyAlgorithm, self.model).save_replay_buffer(self.out / "replay_buffer.pkl")
         return True
 
     def record(self, n: int) -> dict[str, Any]:
         """Evaluate now, append the record and save the model (env steps ``n``)."""
         res = evaluate_fixed_seeds(self.model, self.seeds)
         logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
-        rec = {
+        rec: dict[str, Any] = {
             "steps": int(n),
             "wall_s": self.wall0 + time.time() - self.t0,
             **res,

@@ -5,7 +5,7 @@ Each function takes evaluation results / traces, writes one PNG and returns its 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ def _plt() -> Any:
     return plt
 
 
-def _finite(x: Sequence[float]) -> np.ndarray:
+def _finite(x: Iterable[float]) -> np.ndarray:
     a = np.asarray(list(x), dtype=float)
     return a[np.isfinite(a)]
 

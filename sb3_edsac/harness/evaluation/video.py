@@ -36,9 +36,11 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -
         imageio.mimsave(path, [np.asarray(f, dtype=np.uint8) for f in frames], duration=1000.0 / fps, loop=0)
     elif path.suffix == ".mp4":
         # macro_block_size 1: keep the renderer's size (900x300 is not a multiple of 16)
-        with imageio.get_writer(path, fps=fps, codec="libx264", quality=6, macro_block_size=1, ffmpeg_log_level="error") as w:
+        # the writer itself, not `as w`: imageio's stubs type __enter__ as returning the base class (no append_data)
+        writer = imageio.get_writer(path, fps=fps, codec="libx264", quality=6, macro_block_size=1, ffmpeg_log_level="error")
+        with writer:
             for f in frames:
-                w.append_data(np.asarray(f, dtype=np.uint8))
+                writer.append_data(np.asarray(f, dtype=np.uint8))
     else:
         raise ValueError(f"video path must end in .gif or .mp4, got {path.name!r}")
     return path
