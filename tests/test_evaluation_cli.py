@@ -187,3 +187,40 @@ def test_evaluate_rejects_bad_input(tmp_path: Path, capsys: pytest.CaptureFixtur
     with pytest.raises(TypeError, match="no predict"):
         make_policy(object(), env)
     env.close()
+
+
+def test_disturbance_seeds_give_one_episode_per_angle_and_seed(tmp_path: Path) -> None:
+    out = tmp_path / "dist"
+    args = [
+        "--policy",
+        "zero",
+        "--episodes",
+        "1",
+        "--duration",
+        "0.5",
+        "--no-plots",
+        "--quiet",
+        "--seed",
+        "7",
+        "--out",
+        str(out),
+        "--disturbance",
+        "--disturbance-angles",
+        "-50",
+        "-35",
+        "--disturbance-start",
+        "0.2",
+        "--disturbance-episode",
+        "0.6",
+        "--disturbance-seeds",
+        "2",
+    ]
+    assert main(args) == 0
+    rows = _rows(out / "disturbances.csv")
+    assert [(r["angle_deg"], r["seed"]) for r in rows] == [("-50.0", "7"), ("-50.0", "8"), ("-35.0", "7"), ("-35.0", "8")]
+
+
+def test_disturbance_seeds_must_be_positive(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit):
+        main(["--policy", "zero", "--disturbance", "--disturbance-seeds", "0"])
+    assert "--disturbance-seeds" in capsys.readouterr().err

@@ -25,6 +25,14 @@ from typing import Any
 __all__ = ["build_parser", "main", "run_evaluation"]
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (the error names the value)."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sb3-edsac evaluate``."""
     p = argparse.ArgumentParser(
@@ -55,6 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-duration", type=float, default=1.0, help="hold time (s)")
     p.add_argument("--disturbance-episode", type=float, default=20.0, help="disturbance episode length (s)")
     p.add_argument("--disturbance-lane", type=int, default=1, help="start lane of the disturbance episodes")
+    p.add_argument(
+        "--disturbance-seeds",
+        type=_positive_int,
+        default=1,
+        help="disturbance episodes per angle (seeds --seed, --seed + 1, ...)",
+    )
     p.add_argument("--video", choices=["none", "gif", "mp4"], default="none", help="record one episode per policy")
     p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -201,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
             duration_s=args.disturbance_duration,
             episode_s=args.disturbance_episode,
             start_lane=args.disturbance_lane,
+            n_seeds=args.disturbance_seeds,
         )
     t0 = time.perf_counter()
     files = run_evaluation(
