@@ -90,7 +90,9 @@ class NStepDictReplayBuffer(DictReplayBuffer):
         self.n_steps = int(n_steps)
         self.gamma = float(gamma)
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> DictReplayBufferSamples:
+    def _get_samples(  # type: ignore[override]  # as SB3's DictReplayBuffer: ReplayBuffer declares ReplayBufferSamples
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
         returns, discounts, last, dones = n_step_targets(
             self._normalize_reward(self.rewards, env),

@@ -85,7 +85,8 @@ class _ReadsCriticEncoder:
     critic's parameters).
     """
 
-    features_extractor: BaseFeaturesExtractor
+    # No features_extractor declaration here: the SB3 actor it is mixed into declares it (BaseModel and BasePolicy
+    # give it different types, which no declaration of a mixin can match).
 
     def _hand_encoder_to_critic(self) -> None:
         encoder = self._modules.pop("features_extractor")  # type: ignore[attr-defined]
@@ -197,10 +198,10 @@ class _EncoderTrainingMixin:
         """The ``"critic"`` networks both algorithms share: one encoder phi held by the critic, the actor reading it,
         the optimizers, and the target critic with its own copy phi' (in eval mode)."""
         encoder = self.make_features_extractor()  # type: ignore[attr-defined]
-        self.critic = self.make_critic(features_extractor=encoder)  # type: ignore[attr-defined]
+        self.critic = self.make_critic(features_extractor=encoder)
         self.actor = self.make_actor(features_extractor=encoder)
         self._make_optimizers(lr_schedule)
-        self.critic_target = self.make_critic(features_extractor=None)  # type: ignore[attr-defined]
+        self.critic_target = self.make_critic(features_extractor=None)
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.set_training_mode(False)
 

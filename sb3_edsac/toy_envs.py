@@ -26,7 +26,9 @@ from gymnasium import spaces
 __all__ = ["SequenceSetToyEnv", "SetToyEnv"]
 
 
-class SetToyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+# Observations are dict[str, np.ndarray]; ObsType says dict[str, Any] because gymnasium types spaces.Dict as a
+# Space[dict[str, Space]], which Env.observation_space (a Space[ObsType]) accepts only with Any values.
+class SetToyEnv(gym.Env[dict[str, Any], np.ndarray]):
     """Toy set-observation env: padded ``vehicles`` ``(n_max, d1)``, ``mask`` ``(n_max,)``, ``ego`` ``(d2,)``.
 
     :param n_max: number of rows N_max

@@ -9,7 +9,7 @@ The formulas implemented are those of ``docs/dsac.md``; comments cite them.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
 import torch as th
@@ -26,6 +26,7 @@ from stable_baselines3.common.type_aliases import (
     Schedule,
 )
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import n_step_dict_buffer
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
@@ -326,7 +327,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
 
     def _setup_lr_schedule(self) -> None:
         # One schedule per optimizer group; strings such as "cos_8e-5_4e-5" are accepted everywhere.
-        self.lr_schedule = as_schedule(self.learning_rate, "learning_rate")  # type: ignore[arg-type]
+        self.lr_schedule = as_schedule(self.learning_rate, "learning_rate")
         critic = (
             self.lr_schedule
             if self.critic_learning_rate is None
@@ -356,7 +357,9 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         self._actor_polyak = self.policy.actor_polyak_pairs()
 
         if self.target_entropy == "auto":
-            self.target_entropy = float(-np.prod(self.env.action_space.shape).astype(np.float32))  # type: ignore[union-attr]
+            env = cast(VecEnv, self.env)  # "auto" is resolved for a model built with an env (a loaded one has a float)
+            shape = cast(tuple[int, ...], env.action_space.shape)  # the action space is a Box, which has a shape
+            self.target_entropy = float(-np.prod(shape).astype(np.float32))
         else:
             self.target_entropy = float(self.target_entropy)
 
@@ -493,7 +496,8 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
                 logs["actor_loss"].append(actor_loss.item())
 
                 if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                    ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + self.target_entropy)).mean()
+                    target_entropy = cast(float, self.target_entropy)  # a float since _setup_model
+                    ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + target_entropy)).mean()
                     self.ent_coef_optimizer.zero_grad()
                     ent_coef_loss.backward()
                     self.ent_coef_optimizer.step()

@@ -18,10 +18,11 @@ SB3's SAC/TD3 with ``share_features_extractor=True`` instead train the shared ex
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
 from stable_baselines3.common.policies import BaseModel, BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import (
@@ -34,6 +35,13 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import Actor
 from torch import nn
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    #: The positional arguments SB3 passes to a policy (the rest come by keyword): a policy subclass that forwards
+    #: ``*args`` typed as this may also pass its own defaults by keyword.
+    PolicyArgs = tuple[spaces.Space, spaces.Box, Schedule]
 
 __all__ = ["CnnPolicy", "DSACActor", "DSACPolicy", "GaussianCritic", "MlpPolicy", "MultiInputPolicy", "smooth_bound"]
 
@@ -143,7 +151,9 @@ class DSACActor(Actor):
     def action_log_prob_from_features(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised squashed action in [-1, 1] and its log-probability (shape ``(batch,)``)."""
         mean_actions, log_std = self.dist_params_from_features(features)
-        return self.action_dist.log_prob_from_params(mean_actions, log_std)
+        # use_sde=False: SB3's Actor built the squashed Gaussian (its attribute's type is the gSDE distribution's)
+        dist = cast(SquashedDiagGaussianDistribution, self.action_dist)
+        return dist.log_prob_from_params(mean_actions, log_std)
 
 
 class GaussianCritic(BaseModel):
@@ -363,7 +373,7 @@ class DSACPolicy(BasePolicy):
         for p in (*self.critic_target.parameters(), *self.actor_target.parameters()):
             p.requires_grad_(False)
 
-    def actor_polyak_pairs(self) -> tuple[list[th.Tensor], list[th.Tensor]]:
+    def actor_polyak_pairs(self) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
         """(online, target) actor parameters to Polyak-average; without the shared extractor (the critic's pass does it)."""
         if not self.share_features_extractor:
             return list(self.actor.parameters()), list(self.actor_target.parameters())
@@ -421,7 +431,9 @@ MlpPolicy = DSACPolicy
 class CnnPolicy(DSACPolicy):
     """:class:`DSACPolicy` with SB3's ``NatureCNN`` extractor by default (image observations)."""
 
-    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Unpack[PolicyArgs], features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any
+    ) -> None:
         super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
 
 
@@ -429,6 +441,9 @@ class MultiInputPolicy(DSACPolicy):
     """:class:`DSACPolicy` with SB3's ``CombinedExtractor`` by default (Dict observations)."""
 
     def __init__(
-        self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any
+        self,
+        *args: Unpack[PolicyArgs],
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        **kwargs: Any,
     ) -> None:
         super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)

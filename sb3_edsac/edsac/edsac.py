@@ -6,15 +6,17 @@ of surrounding vehicles, with the encoder trained by the critic loss (see :mod:`
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
 from sb3_edsac.dsac.dsac import DSAC
 from sb3_edsac.edsac.policies import EDSACPolicy, MultiInputPolicy
 
 __all__ = ["EDSAC"]
+
+SelfEDSAC = TypeVar("SelfEDSAC", bound="EDSAC")
 
 
 class EDSAC(DSAC):
@@ -73,5 +75,20 @@ class EDSAC(DSAC):
             **kwargs,
         )
 
-    def learn(self, *args: Any, tb_log_name: str = "EDSAC", **kwargs: Any) -> EDSAC:
-        return super().learn(*args, tb_log_name=tb_log_name, **kwargs)
+    def learn(
+        self: SelfEDSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "EDSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfEDSAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -7,13 +7,18 @@ the value net, the feature net and the policy (theta', phi', omega'), all Polyak
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from sb3_edsac.dsac.policies import DSACPolicy
 from sb3_edsac.encoders import ESCExtractor
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from sb3_edsac.dsac.policies import PolicyArgs
 
 __all__ = ["PAPER_NET_ARCH", "EDSACPolicy", "MultiInputPolicy"]
 
@@ -38,7 +43,7 @@ class EDSACPolicy(DSACPolicy):
 
     def __init__(
         self,
-        *args: Any,
+        *args: Unpack[PolicyArgs],
         net_arch: list[int] | dict[str, list[int]] | None = None,
         features_extractor_class: type[BaseFeaturesExtractor] = ESCExtractor,
         share_features_extractor: bool = True,

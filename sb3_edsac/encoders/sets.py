@@ -113,7 +113,7 @@ def check_distance_columns(distance_columns: Sequence[int], d1: int) -> tuple[in
     cols = tuple(int(c) for c in distance_columns)
     if len(cols) != 2 or cols[0] == cols[1] or not all(0 <= c < d1 for c in cols):
         raise ValueError(f"distance_columns must be two distinct column indices in [0, {d1}), got {tuple(distance_columns)}")
-    return cols  # type: ignore[return-value]
+    return cols
 
 
 def real_mask(mask: th.Tensor) -> th.Tensor:
