@@ -22,6 +22,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sb3_edsac.harness.evaluation.plots import plot_all
+from sb3_edsac.harness.evaluation.protocol import (
+    PROGRESS_EVERY_S,
+    DisturbanceConfig,
+    EvalConfig,
+    evaluate_policy_protocol,
+)
+from sb3_edsac.harness.evaluation.report import write_tables
+from sb3_edsac.harness.evaluation.video import record_video
+
 __all__ = ["build_parser", "main", "run_evaluation"]
 
 
@@ -130,9 +140,6 @@ def run_evaluation(
         :data:`~sb3_edsac.harness.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
     :return: written files by name
     """
-    from sb3_edsac.harness.evaluation.protocol import PROGRESS_EVERY_S, evaluate_policy_protocol
-    from sb3_edsac.harness.evaluation.report import write_tables
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -159,12 +166,8 @@ def run_evaluation(
     ]
     files = write_tables(results, out, notes=notes)
     if plots:
-        from sb3_edsac.harness.evaluation.plots import plot_all
-
         files.update(plot_all(results, out))
     if video != "none":
-        from sb3_edsac.harness.evaluation.video import record_video
-
         for (_name, spec), res in zip(policies, results):
             path, _ = record_video(
                 spec,
@@ -187,8 +190,6 @@ def main(argv: list[str] | None = None) -> int:
     :param argv: arguments after ``evaluate``
     :return: exit status (0 ok, 2 bad arguments)
     """
-    from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
-
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -26,10 +26,10 @@ __all__ = [
 
 
 def _plt() -> Any:
-    import matplotlib
+    import matplotlib  # optional extra (eval): only the figures need it
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # optional extra (eval); after matplotlib.use, which selects the file backend
 
     return plt
 
@@ -126,8 +126,8 @@ def plot_gap_joint(results: Sequence[EvaluationResult], path: str | Path, max_ga
 
 
 def _boxes(ax: Any, s: np.ndarray, d: np.ndarray, length: np.ndarray, width: np.ndarray, **kw: Any) -> None:
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Rectangle
+    from matplotlib.collections import PatchCollection  # optional extra (eval), as in _plt
+    from matplotlib.patches import Rectangle  # optional extra (eval)
 
     rects = [Rectangle((si - li / 2, di - wi / 2), li, wi) for si, di, li, wi in zip(s, d, length, width)]
     if rects:

@@ -17,6 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from edsac_envs.drivers import IDMMobilDriver
+from edsac_envs.sumo_driver import SumoDriver
+
+from sb3_edsac.harness.evaluation.loading import load_model
 
 __all__ = ["BUILTIN_POLICIES", "PolicyAdapter", "RandomPolicy", "ZeroPolicy", "make_policy", "policy_label"]
 
@@ -128,12 +132,8 @@ def make_policy(
         if key == "sumo":
             if not _is_sumo_env(env):
                 raise ValueError("policy 'sumo' (SUMO's own ego driver) needs edsac/SumoHighway-v0")
-            from edsac_envs.sumo_driver import SumoDriver
-
             return PolicyAdapter(SumoDriver(env), name or "sumo")
         if key == "idm":
-            from edsac_envs.drivers import IDMMobilDriver
-
             return PolicyAdapter(IDMMobilDriver(env), name or "idm")
         if key == "random":
             return PolicyAdapter(RandomPolicy(env.action_space), name or "random")
@@ -142,7 +142,5 @@ def make_policy(
         p = Path(spec)
         if p.suffix != ".zip" and not p.exists() and not p.with_suffix(".zip").exists():
             raise ValueError(f"policy {str(spec)!r} is neither a model file nor one of {BUILTIN_POLICIES}")
-        from sb3_edsac.harness.evaluation.loading import load_model
-
         return PolicyAdapter(load_model(p, algo=algo), label, deterministic)
     return PolicyAdapter(spec, label, deterministic)

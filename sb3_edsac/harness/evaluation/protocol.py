@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import edsac_envs  # noqa: F401  (registers the env ids make_env creates)
+import gymnasium as gym
 import numpy as np
 
 from sb3_edsac.harness.evaluation.disturbance import SteeringDisturbance, disturbance_metrics
@@ -156,9 +158,6 @@ def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None =
     :param render_mode: ``None`` or ``"rgb_array"``
     :return: the env
     """
-    import edsac_envs  # noqa: F401  (registers the ids)
-    import gymnasium as gym
-
     cfg = copy.deepcopy(env_config or {})
     freq = float(cfg.get("policy_frequency", 10))
     cfg["max_episode_steps"] = round(duration_s * freq)

@@ -27,7 +27,7 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -
     :return: the path
     :raises ValueError: no frames or an unsupported suffix
     """
-    import imageio.v2 as imageio
+    import imageio.v2 as imageio  # optional extra (eval): only the videos need it
 
     path = Path(path)
     if not frames:
