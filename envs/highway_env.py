@@ -91,7 +91,7 @@ class EDSACHighwayEnv(AbstractEnv):
     def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
         self._road_key: str | None = None
         self._renderer: Renderer | None = None
-        self.task = None  # type: ignore[assignment]
+        self.task = None  # type: ignore[assignment]  # only until the reset in AbstractEnv.__init__ builds it
         super().__init__(config=config, render_mode=render_mode)
 
     # ------------------------------------------------------------------ config

@@ -35,7 +35,7 @@ import functools
 import os
 import warnings
 from collections.abc import Callable, Iterator
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import torch as th
 
@@ -207,7 +207,7 @@ def learner_threads(torch_threads: int | str | None = None) -> int | None:
             return len(os.sched_getaffinity(0))
         except AttributeError:  # not Linux
             return os.cpu_count() or 1
-    return torch_threads  # type: ignore[return-value]
+    return cast(int | None, torch_threads)  # check_threads gave None, "auto" (handled above) or an int
 
 
 @contextlib.contextmanager
@@ -244,4 +244,4 @@ def learner_update(method: F) -> F:
         with update_scope(getattr(self, "torch_threads", None)):
             return method(self, *args, **kwargs)
 
-    return wrapper  # type: ignore[return-value]
+    return cast(F, wrapper)  # functools.wraps: same call signature as method

@@ -31,6 +31,7 @@ How ``"critic"`` works inside SB3's unchanged ``SAC.train`` / ``TD3.train``:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import torch as th
@@ -89,7 +90,7 @@ class _ReadsCriticEncoder:
     # give it different types, which no declaration of a mixin can match).
 
     def _hand_encoder_to_critic(self) -> None:
-        encoder = self._modules.pop("features_extractor")  # type: ignore[attr-defined]
+        encoder = self._modules.pop("features_extractor")  # type: ignore[attr-defined]  # a mixin of nn.Module
         self.__dict__["features_extractor"] = encoder  # a plain attribute: nn.Module does not track it
 
     def extract_features(self, obs: PyTorchObs, features_extractor: BaseFeaturesExtractor) -> th.Tensor:
@@ -100,7 +101,7 @@ class _ReadsCriticEncoder:
         :return: features, shape ``(batch, features_dim)``
         """
         with th.no_grad():
-            return super().extract_features(obs, features_extractor)  # type: ignore[misc]
+            return super().extract_features(obs, features_extractor)  # type: ignore[misc]  # a mixin of SB3's actor
 
 
 class ESACActor(_ReadsCriticEncoder, sac_policies.Actor):
@@ -166,6 +167,9 @@ class _EncoderTrainingMixin:
     optimizer_class: type[th.optim.Optimizer]
     optimizer_kwargs: dict[str, Any]
     device: th.device
+    # Methods of SB3's BaseModel, which this mixes into:
+    make_features_extractor: Callable[[], BaseFeaturesExtractor]
+    _update_features_extractor: Callable[..., dict[str, Any]]
 
     def __init__(
         self,
@@ -179,14 +183,14 @@ class _EncoderTrainingMixin:
     ) -> None:
         mode = resolve_encoder_training(encoder_training, share_features_extractor)
         self.encoder_training = mode  # before SB3's __init__, which builds the networks
-        super().__init__(  # type: ignore[call-arg]
+        super().__init__(  # type: ignore[call-arg]  # a mixin of SB3's policy (mypy sees object.__init__)
             observation_space, action_space, lr_schedule, share_features_extractor=mode != "separate", **kwargs
         )
 
     def _build(self, lr_schedule: Schedule) -> None:
         """SB3's networks for ``"actor"``/``"separate"``; for ``"critic"`` the critic-owned encoder (see below)."""
         if self.encoder_training != "critic":
-            super()._build(lr_schedule)  # type: ignore[misc]
+            super()._build(lr_schedule)  # type: ignore[misc]  # a mixin of SB3's SAC/TD3 policy
             return
         self._build_critic_owned(lr_schedule)
         self._build_target_actor()
@@ -197,7 +201,7 @@ class _EncoderTrainingMixin:
     def _build_critic_owned(self, lr_schedule: Schedule) -> None:
         """The ``"critic"`` networks both algorithms share: one encoder phi held by the critic, the actor reading it,
         the optimizers, and the target critic with its own copy phi' (in eval mode)."""
-        encoder = self.make_features_extractor()  # type: ignore[attr-defined]
+        encoder = self.make_features_extractor()
         self.critic = self.make_critic(features_extractor=encoder)
         self.actor = self.make_actor(features_extractor=encoder)
         self._make_optimizers(lr_schedule)
@@ -208,7 +212,9 @@ class _EncoderTrainingMixin:
     def _make_optimizers(self, lr_schedule: Schedule) -> None:
         """Actor optimizer over the actor heads; critic optimizer over the critic heads and the encoder (phi)."""
         lr = lr_schedule(1)
-        self.actor.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+        # A concrete optimizer class (Adam by default) takes lr; the base class Optimizer that SB3 declares does not.
+        make_optimizer: Callable[..., th.optim.Optimizer] = self.optimizer_class
+        self.actor.optimizer = make_optimizer(
             [{"params": list(self.actor.parameters()), "name": "actor"}], lr=lr, **self.optimizer_kwargs
         )
         heads = [p for n, p in self.critic.named_parameters() if not n.startswith("features_extractor.")]
@@ -216,7 +222,7 @@ class _EncoderTrainingMixin:
         encoder = list(self.critic.features_extractor.parameters())
         if encoder:  # a FlattenExtractor has none
             groups.append({"params": encoder, "name": "encoder"})
-        self.critic.optimizer = self.optimizer_class(groups, lr=lr, **self.optimizer_kwargs)  # type: ignore[call-arg]
+        self.critic.optimizer = make_optimizer(groups, lr=lr, **self.optimizer_kwargs)
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> Any:
         """The actor; with ``"critic"`` it reads ``features_extractor`` (the critic's encoder), which is required.
@@ -225,10 +231,10 @@ class _EncoderTrainingMixin:
         :return: the actor, on the policy's device
         """
         if self.encoder_training != "critic":
-            return super().make_actor(features_extractor)  # type: ignore[misc]
+            return super().make_actor(features_extractor)  # type: ignore[misc]  # a mixin of SB3's SAC/TD3 policy
         if features_extractor is None:
             raise ValueError("encoder_training='critic': the actor reads the critic's encoder, pass it as features_extractor")
-        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)  # type: ignore[attr-defined]
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features_extractor)
         return self._reader_actor_class(**actor_kwargs).to(self.device)
 
     def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
@@ -238,12 +244,12 @@ class _EncoderTrainingMixin:
         :return: the critic, on the policy's device
         """
         if self.encoder_training != "critic":
-            return super().make_critic(features_extractor)  # type: ignore[misc]
-        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)  # type: ignore[attr-defined]
+            return super().make_critic(features_extractor)  # type: ignore[misc]  # a mixin of SB3's SAC/TD3 policy
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
         return CriticEncoderCritic(**critic_kwargs).to(self.device)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()  # type: ignore[misc]
+        data = super()._get_constructor_parameters()  # type: ignore[misc]  # a mixin of SB3's SAC/TD3 policy
         data.update(encoder_training=self.encoder_training, share_features_extractor=self.share_features_extractor)
         return data
 

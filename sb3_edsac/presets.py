@@ -102,12 +102,14 @@ class _ESCDefaults(RewardScaleMixin):
         aliases: dict[str, type[BasePolicy]] = getattr(self, "policy_aliases", {})
         policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
         merged = _merge(policy_kwargs, isinstance(policy_class, type) and issubclass(policy_class, (ESACPolicy, ETD3Policy)))
-        super().__init__(policy, env, policy_kwargs=merged, **kwargs)  # type: ignore[call-arg]
+        super().__init__(  # type: ignore[call-arg]  # a mixin of SB3's algorithm (mypy sees object.__init__)
+            policy, env, policy_kwargs=merged, **kwargs
+        )
 
     @learner_update  # the fast path inside SB3's own update: bf16 feature net where native, the learner's threads
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SB3's ``train`` in :func:`sb3_edsac.fast_path.update_scope` (``gradient_steps`` updates of ``batch_size``)."""
-        super().train(gradient_steps, batch_size)  # type: ignore[misc]
+        super().train(gradient_steps, batch_size)  # type: ignore[misc]  # a mixin of SB3's algorithm
 
 
 def _merge(policy_kwargs: dict[str, Any] | None, takes_encoder_training: bool) -> dict[str, Any]:

@@ -58,4 +58,6 @@ class RewardScaleMixin:
         scale = float(getattr(self, "reward_scale", 1.0))
         if scale != 1.0:
             reward = np.asarray(reward, dtype=np.float32) * np.float32(scale)
-        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
+        super()._store_transition(  # type: ignore[misc]  # a mixin of SB3's off-policy algorithm
+            replay_buffer, buffer_action, new_obs, reward, dones, infos
+        )

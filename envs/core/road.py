@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -143,7 +144,7 @@ class Road:
         straight_range: tuple[float, float] = (500.0, 3000.0),
         arc_range: tuple[float, float] = (300.0, 1500.0),
         max_heading_change: float = math.radians(45.0),
-        **kwargs: object,
+        **kwargs: Any,
     ) -> Road:
         """Random highway: alternating straights and arcs (radius in [min_radius, max_radius] m), from ``rng``.
 
@@ -179,7 +180,7 @@ class Road:
             heading += kappa * seg
             total += seg
             straight = not straight
-        return cls(profile, **kwargs)  # type: ignore[arg-type]
+        return cls(profile, **kwargs)
 
     # ------------------------------------------------------------------ lanes
     @property

@@ -253,7 +253,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         super().__init__(
             policy,
             env,
-            learning_rate,  # type: ignore[arg-type]
+            learning_rate,  # type: ignore[arg-type]  # SB3 says float | Schedule; _setup_lr_schedule parses strings
             buffer_size,
             learning_starts,
             batch_size,
@@ -456,7 +456,9 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         for _ in range(gradient_steps):
             # Count inside the loop so the delay is right for any gradient_steps (TD3 does the same).
             self._n_updates += 1
-            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            data = self.replay_buffer.sample(  # type: ignore[union-attr]  # SB3's Optional: set by _setup_model
+                batch_size, env=self._vec_normalize_env
+            )
             ent_coef = th.exp(self.log_ent_coef.detach()) if self.log_ent_coef is not None else self.ent_coef_tensor
 
             y_z, y_q = self._targets(data, ent_coef)

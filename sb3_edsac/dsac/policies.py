@@ -18,6 +18,7 @@ SB3's SAC/TD3 with ``share_features_extractor=True`` instead train the shared ex
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, cast
 
 import torch as th
@@ -137,7 +138,7 @@ class DSACActor(Actor):
         """Mean and bounded log-std of the pre-squash Gaussian, from already extracted features."""
         latent_pi = self.latent_pi(features)
         mean_actions = self.mu(latent_pi)
-        log_std = self.log_std(latent_pi)  # type: ignore[operator]
+        log_std = self.log_std(latent_pi)  # type: ignore[operator]  # use_sde=False: an nn.Linear
         if self.log_std_bound == "smooth":
             log_std = smooth_bound(log_std, self.log_std_min, self.log_std_max)
         else:
@@ -356,11 +357,13 @@ class DSACPolicy(BasePolicy):
         groups = [{"params": head_params, "name": "critic"}]
         if encoder_params:
             groups.append({"params": encoder_params, "name": "encoder"})
-        self.critic.optimizer = self.optimizer_class(groups, lr=lr, **self.optimizer_kwargs)  # type: ignore[call-arg]
-        self.actor.optimizer = self.optimizer_class(
+        # A concrete optimizer class (Adam by default) takes lr; the base class Optimizer that SB3 declares does not.
+        make_optimizer: Callable[..., th.optim.Optimizer] = self.optimizer_class
+        self.critic.optimizer = make_optimizer(groups, lr=lr, **self.optimizer_kwargs)
+        self.actor.optimizer = make_optimizer(
             [{"params": actor_params, "name": "actor"}],
             lr=lr,
-            **self.optimizer_kwargs,  # type: ignore[call-arg]
+            **self.optimizer_kwargs,
         )
 
         self.critic_target = self.make_critic(features_extractor=None)

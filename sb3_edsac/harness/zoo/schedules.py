@@ -80,5 +80,5 @@ def install(experiment_manager: type[ExperimentManager]) -> None:
     if hasattr(experiment_manager, ZOO_PREPROCESS_ATTR):
         return
     setattr(experiment_manager, ZOO_PREPROCESS_ATTR, staticmethod(experiment_manager._preprocess_schedules))
-    # rl_zoo3 has no hook for schedules: replacing the method is the integration.
-    experiment_manager._preprocess_schedules = staticmethod(preprocess_schedules)  # type: ignore[method-assign]
+    patched = staticmethod(preprocess_schedules)
+    experiment_manager._preprocess_schedules = patched  # type: ignore[method-assign]  # rl_zoo3 has no hook for schedules
