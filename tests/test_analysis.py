@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from sb3_edsac.harness.analysis import (
     final_table,
     iqm,
     learning_curves,
+    load_fixed_seed_study,
     load_runs,
     mean_ci,
     t_quantile,
@@ -129,3 +131,39 @@ def test_plot_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
     assert len(pd.read_csv(out / "results.csv")) == 27 and "E-DSAC (M = 6)" in (out / "final_returns.md").read_text()
     assert plot_main(["-f", str(tmp_path / "empty"), "-o", str(out)]) == 1
     assert "no evaluations.npz" in capsys.readouterr().out
+
+
+def _fixed_seed_study(root: Path, algo: str, seed_returns: dict[int, list[list[float]]], every: int = 5000) -> Path:
+    """A learning-benchmark folder as ``benchmarks/learning.py run`` writes it (config.json + evaluations.jsonl)."""
+    for seed, evals in seed_returns.items():
+        d = root / f"seed_{seed}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"algo": algo, "seed": seed}))
+        lines = [json.dumps({"steps": every * (i + 1), "returns": r, "lengths": [500] * len(r)}) for i, r in enumerate(evals)]
+        (d / "evaluations.jsonl").write_text("\n".join(lines) + "\n")
+    return root
+
+
+def test_fixed_seed_study_loads_into_the_tidy_table(tmp_path: Path) -> None:
+    study = _fixed_seed_study(tmp_path / "e", "edsac", {0: [[1.0, 3.0], [10.0, 20.0]], 2: [[5.0, 5.0], [7.0, 9.0]]})
+    table = load_fixed_seed_study(study, tag="n5")
+    assert list(table.columns) == TIDY_COLUMNS
+    assert table["seed"].tolist() == [0, 0, 2, 2] and table["step"].tolist() == [5000, 10000, 5000, 10000]
+    np.testing.assert_allclose(table["eval_return"], [2.0, 15.0, 5.0, 8.0])
+    np.testing.assert_allclose(table["eval_return_std"], [1.0, 5.0, 0.0, 1.0])
+    assert set(table["tag"]) == {"n5"} and set(table["algo"]) == {"edsac"}
+    with pytest.raises(FileNotFoundError, match=r"evaluations\.jsonl"):
+        load_fixed_seed_study(tmp_path / "missing")
+
+
+def test_plot_command_reads_fixed_seed_studies_at_one_budget(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    e = _fixed_seed_study(tmp_path / "e", "edsac", {0: [[10.0], [20.0], [999.0]], 1: [[30.0], [40.0]]})
+    d = _fixed_seed_study(tmp_path / "d", "dsac", {0: [[1.0], [3.0]], 1: [[5.0], [7.0]]})
+    out = tmp_path / "fig"
+    rc = plot_main(["-f", "--fixed-seed", str(e), str(d), "-o", str(out), "--format", "png", "--max-step", "10000"])
+    assert rc == 0
+    md = (out / "final_returns.md").read_text()
+    # the 15000-step evaluation of seed 0 (999) is past the budget: finals are 20 and 40, mean 30; DSAC 3 and 7
+    assert "| edsac/Highway-v0 | E-DSAC (M in [1, N]) | 2 | 30.00 +- 14.14 |" in md
+    assert "| edsac/Highway-v0 | DSAC | 2 | 5.00 +- 2.83 |" in md
+    assert (out / "curves_paper_edsac-Highway-v0.png").stat().st_size > 1000

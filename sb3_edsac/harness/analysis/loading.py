@@ -8,6 +8,7 @@ zoo runs, from ``<run>/<EnvName>/args.yml``.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -18,7 +19,11 @@ import yaml
 
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
-__all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_run", "load_runs"]
+__all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_fixed_seed_study", "load_run", "load_runs"]
+
+#: The learning benchmark's per-seed files (``benchmarks/learning.py run``): settings and one JSON line per evaluation.
+FIXED_SEED_CONFIG = "config.json"
+FIXED_SEED_EVALUATIONS = "evaluations.jsonl"
 
 #: Columns of the tidy table. ``eval_return`` / ``episode_length`` are means over the evaluation episodes at ``step``
 #: (returns are sums of env rewards, unitless; lengths in env steps); ``eval_return_std`` is their spread.
@@ -163,3 +168,47 @@ def final_returns(table: pd.DataFrame, last_k: int = 1) -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows, columns=["algo", "env", "tag", "seed", "run", "step", "final_return"])
+
+
+def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/Highway-v0") -> pd.DataFrame:
+    """A learning-benchmark study (``<folder>/seed_<k>/{config.json, evaluations.jsonl}``) as tidy rows.
+
+    Each evaluation line holds the per-episode ``returns`` of the fixed-seed episodes at ``steps``; the algorithm key
+    comes from the seed's ``config.json`` (``algo``), so E-DSAC, DSAC and the presets land in the same comparisons as
+    zoo runs.
+
+    :param folder: the study folder (the ``--out`` of ``benchmarks/learning.py run``)
+    :param tag: label that tells runs of one algorithm apart (e.g. ``"n5"``); ``""`` for none
+    :param env: env id written into the rows (the benchmark evaluates on ``edsac/Highway-v0``)
+    :return: a frame with :data:`TIDY_COLUMNS`
+    :raises FileNotFoundError: when no seed folder has evaluations
+    """
+    folder = Path(folder)
+    frames = []
+    for seed_dir in sorted(folder.glob("seed_*")):
+        log = seed_dir / FIXED_SEED_EVALUATIONS
+        if not log.exists():
+            continue
+        config = json.loads((seed_dir / FIXED_SEED_CONFIG).read_text())
+        records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        returns = [np.asarray(r["returns"], dtype=float) for r in records]
+        frames.append(
+            pd.DataFrame(
+                {
+                    "algo": str(config["algo"]),
+                    "env": env,
+                    "seed": pd.array([int(config["seed"])] * len(records), dtype="Int64"),
+                    "tag": tag,
+                    "run": str(seed_dir),
+                    "step": np.asarray([int(r["steps"]) for r in records], dtype=np.int64),
+                    "eval_return": [float(x.mean()) for x in returns],
+                    "eval_return_std": [float(x.std()) for x in returns],
+                    "episode_length": [float(np.mean(r["lengths"])) for r in records],
+                    "n_episodes": [len(x) for x in returns],
+                },
+                columns=TIDY_COLUMNS,
+            )
+        )
+    if not frames:
+        raise FileNotFoundError(f"{folder}: no seed_*/{FIXED_SEED_EVALUATIONS} (run benchmarks/learning.py run first)")
+    return pd.concat(frames, ignore_index=True)

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import pandas as pd
 
-from sb3_edsac.harness.analysis.loading import final_returns, load_runs
+from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, final_returns, load_fixed_seed_study, load_runs
 from sb3_edsac.harness.analysis.stats import bootstrap_ci, mean_ci
 
 if TYPE_CHECKING:
@@ -157,7 +157,7 @@ def plot_comparison(
     :param ax: a matplotlib axes (default: a new figure)
     :return: the matplotlib figure (the axes' figure or subfigure when ``ax`` is given)
     """
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # optional (notebooks/eval extra): only plotting needs it
 
     fig: Figure | SubFigure
     if ax is None:
@@ -209,7 +209,7 @@ def write_report(
     :return: the files written
     :raises ValueError: for an empty table or an unknown comparison
     """
-    import matplotlib
+    import matplotlib  # optional (notebooks/eval extra): only plotting needs it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -264,7 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="sb3-edsac plot", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("-f", "--folder", nargs="+", default=["logs"], help="zoo log folder(s) (the -f of train)")
+    parser.add_argument("-f", "--folder", nargs="*", default=["logs"], help="zoo log folder(s) (the -f of train)")
     parser.add_argument("-o", "--output", default="figures", help="output folder")
     parser.add_argument("--algo", nargs="+", default=None, help="only these algorithm keys")
     parser.add_argument("--env", nargs="+", default=None, help="only these env ids")
@@ -279,8 +279,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--last-k", type=int, default=1, help="evaluations averaged per run for the final return")
     parser.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples for the IQM interval")
     parser.add_argument("--include-unfinished", action="store_true", help="also use failed/interrupted runs")
+    parser.add_argument(
+        "--fixed-seed",
+        nargs="+",
+        default=[],
+        metavar="[TAG=]FOLDER",
+        help="also learning-benchmark studies (benchmarks/learning.py run --out FOLDER); TAG labels the curve",
+    )
+    parser.add_argument(
+        "--max-step", type=int, default=None, help="drop evaluations after this env step (compare runs at one budget)"
+    )
     args = parser.parse_args(list(argv) if argv is not None else None)
-    table = load_runs(args.folder, args.algo, args.env, include_unfinished=args.include_unfinished)
+    frames = [load_runs(args.folder, args.algo, args.env, include_unfinished=args.include_unfinished)]
+    for spec in args.fixed_seed:
+        tag, _, folder = spec.rpartition("=")
+        frames.append(load_fixed_seed_study(folder, tag=tag))
+    frames = [f for f in frames if len(f)]
+    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=TIDY_COLUMNS)
+    if args.algo is not None:
+        table = table[table["algo"].isin(args.algo)].reset_index(drop=True)
+    if args.max_step is not None:
+        table = table[table["step"] <= args.max_step].reset_index(drop=True)
     if table.empty:
         print(f"sb3-edsac plot: no evaluations.npz under {args.folder} (train with --eval-freq > 0)")
         return 1
