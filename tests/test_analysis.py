@@ -19,6 +19,7 @@ from sb3_edsac.harness.analysis import (
     learning_curves,
     load_fixed_seed_study,
     load_runs,
+    load_study,
     mean_ci,
     t_quantile,
     to_markdown,
@@ -167,3 +168,30 @@ def test_plot_command_reads_fixed_seed_studies_at_one_budget(tmp_path: Path, cap
     assert "| edsac/Highway-v0 | E-DSAC (M in [1, N]) | 2 | 30.00 +- 14.14 |" in md
     assert "| edsac/Highway-v0 | DSAC | 2 | 5.00 +- 2.83 |" in md
     assert (out / "curves_paper_edsac-Highway-v0.png").stat().st_size > 1000
+
+
+def test_study_file_gives_each_comparison_at_its_budget(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _fixed_seed_study(tmp_path / "runs" / "e", "edsac", {0: [[10.0], [20.0], [30.0]]})
+    _fixed_seed_study(tmp_path / "runs" / "s", "esac", {0: [[1.0], [2.0], [3.0]]})
+    _fixed_seed_study(tmp_path / "runs" / "d", "dsac", {0: [[4.0], [5.0], [6.0]]})
+    spec = {
+        "comparisons": {
+            "paper": {"max_step": 15000, "studies": {"edsac": "../runs/e", "dsac": "../runs/d"}},
+            "extension": {"max_step": 5000, "studies": {"edsac": "../runs/e", "esac": "../runs/s"}},
+        }
+    }
+    study = tmp_path / "study" / "runs.json"
+    study.parent.mkdir()
+    study.write_text(json.dumps(spec))
+    tables = load_study(study)
+    assert sorted(tables) == ["extension", "paper"]
+    assert tables["paper"]["step"].max() == 15000 and set(tables["paper"]["algo"]) == {"edsac", "dsac"}
+    assert tables["extension"]["step"].tolist() == [5000, 5000] and set(tables["extension"]["algo"]) == {"edsac", "esac"}
+    out = tmp_path / "fig"
+    assert plot_main(["--study", str(study), "-o", str(out), "--format", "png"]) == 0
+    assert "| E-DSAC (M in [1, N]) | 1 | 10.00 +- n/a |" in (out / "extension" / "final_returns.md").read_text()
+    assert "| E-DSAC (M in [1, N]) | 1 | 30.00 +- n/a |" in (out / "paper" / "final_returns.md").read_text()
+    spec["comparisons"]["paper"]["studies"]["esac"] = "../runs/d"  # a folder holding another algorithm's runs
+    study.write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match=r"paper\.studies\.esac"):
+        load_study(study)

@@ -3,6 +3,7 @@
 - :func:`load_runs`: ``<root>/<algo>/<env>_<N>/evaluations.npz`` -> one row per (run, evaluation) with columns
   algo, env, seed, tag, run, step, eval_return, eval_return_std, episode_length, n_episodes;
 - :func:`load_fixed_seed_study`: the learning benchmark's ``<study>/seed_<k>/evaluations.jsonl`` -> the same columns;
+- :func:`load_study`: a study file's comparisons, each at its budget;
 - :func:`learning_curves`: mean over seeds and a two-sided 95% Student-t interval per step;
 - :func:`final_table`: mean +- std over seeds and IQM with a 95% percentile-bootstrap interval;
 - :func:`write_report` / ``sb3-edsac plot``: PNG/SVG figures and ``final_returns.md``.
@@ -17,6 +18,7 @@ from sb3_edsac.harness.analysis.loading import (
     load_fixed_seed_study,
     load_run,
     load_runs,
+    load_study,
 )
 from sb3_edsac.harness.analysis.plot import COMPARISONS, LABELS, final_table, learning_curves, to_markdown, write_report
 from sb3_edsac.harness.analysis.stats import bootstrap_ci, iqm, mean_ci, t_quantile
@@ -34,6 +36,7 @@ __all__ = [
     "load_fixed_seed_study",
     "load_run",
     "load_runs",
+    "load_study",
     "mean_ci",
     "t_quantile",
     "to_markdown",

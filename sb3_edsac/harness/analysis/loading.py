@@ -19,7 +19,7 @@ import yaml
 
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
-__all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_fixed_seed_study", "load_run", "load_runs"]
+__all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_fixed_seed_study", "load_run", "load_runs", "load_study"]
 
 #: The learning benchmark's per-seed files (``benchmarks/learning.py run``): settings and one JSON line per evaluation.
 FIXED_SEED_CONFIG = "config.json"
@@ -212,3 +212,33 @@ def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/H
     if not frames:
         raise FileNotFoundError(f"{folder}: no seed_*/{FIXED_SEED_EVALUATIONS} (run benchmarks/learning.py run first)")
     return pd.concat(frames, ignore_index=True)
+
+
+def load_study(spec_file: str | Path) -> dict[str, pd.DataFrame]:
+    """The comparisons of a study file: each one's learning-benchmark runs, cut at its env-step budget.
+
+    The file (e.g. ``studies/paper_reproduction/runs.json``) reads
+    ``{"comparisons": {name: {"max_step": int, "studies": {algo: folder}}}}``, folders relative to the file.
+
+    :param spec_file: the study file
+    :return: comparison name -> tidy table (:data:`TIDY_COLUMNS`) of its runs with ``step <= max_step``
+    :raises ValueError: when a comparison lacks ``max_step`` / ``studies`` or a folder holds another algorithm
+    """
+    spec_file = Path(spec_file)
+    comparisons = json.loads(spec_file.read_text()).get("comparisons")
+    if not isinstance(comparisons, dict) or not comparisons:
+        raise ValueError(f"{spec_file}: expected a non-empty 'comparisons' object")
+    tables = {}
+    for name, comparison in comparisons.items():
+        missing = {"max_step", "studies"} - set(comparison)
+        if missing:
+            raise ValueError(f"{spec_file}: comparison {name!r} lacks {sorted(missing)}")
+        frames = []
+        for algo, folder in comparison["studies"].items():
+            frame = load_fixed_seed_study(spec_file.parent / folder)
+            if set(frame["algo"]) != {algo}:
+                raise ValueError(f"{spec_file}: {name}.studies.{algo} = {folder!r} holds runs of {sorted(set(frame['algo']))}")
+            frames.append(frame)
+        table = pd.concat(frames, ignore_index=True)
+        tables[name] = table[table["step"] <= int(comparison["max_step"])].reset_index(drop=True)
+    return tables

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import pandas as pd
 
-from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, final_returns, load_fixed_seed_study, load_runs
+from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, final_returns, load_fixed_seed_study, load_runs, load_study
 from sb3_edsac.harness.analysis.stats import bootstrap_ci, mean_ci
 
 if TYPE_CHECKING:
@@ -289,7 +289,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--max-step", type=int, default=None, help="drop evaluations after this env step (compare runs at one budget)"
     )
+    parser.add_argument(
+        "--study", default=None, help="a study file (runs.json): each of its comparisons into <output>/<name>/"
+    )
     args = parser.parse_args(list(argv) if argv is not None else None)
+    if args.study is not None:
+        for name, study_table in load_study(args.study).items():
+            out = Path(args.output) / name
+            files = write_report(study_table, out, [name], args.format, args.last_k, args.n_boot)
+            print(f"## {name}\n\n" + (out / "final_returns.md").read_text())
+            print("wrote:\n  " + "\n  ".join(str(f) for f in files))
+        return 0
     frames = [load_runs(args.folder, args.algo, args.env, include_unfinished=args.include_unfinished)]
     for spec in args.fixed_seed:
         tag, _, folder = spec.rpartition("=")
