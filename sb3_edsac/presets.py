@@ -32,6 +32,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv
 from torch import nn
 
+from sb3_edsac.buffers import n_step_dict_buffer
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH, ESCExtractor
 from sb3_edsac.fast_path import learner_update
 from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
@@ -105,6 +106,10 @@ class _ESCDefaults(RewardScaleMixin):
         super().__init__(  # type: ignore[call-arg]  # a mixin of SB3's algorithm (mypy sees object.__init__)
             policy, env, policy_kwargs=merged, **kwargs
         )
+
+    def _setup_model(self) -> None:
+        with n_step_dict_buffer(self):  # n_steps > 1 on the set observations: SB3 refuses Dict spaces otherwise
+            super()._setup_model()  # type: ignore[misc]  # a mixin of SB3's algorithm
 
     @learner_update  # the fast path inside SB3's own update: bf16 feature net where native, the learner's threads
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:

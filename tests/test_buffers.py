@@ -11,7 +11,7 @@ import pytest
 from gymnasium import spaces
 from stable_baselines3.common.buffers import NStepReplayBuffer
 
-from sb3_edsac import DSAC
+from sb3_edsac import DSAC, ESAC, ETD3
 from sb3_edsac.buffers import NStepDictReplayBuffer
 from sb3_edsac.toy_envs import SetToyEnv
 
@@ -102,3 +102,23 @@ def test_dsac_with_dict_observations_uses_nstep_buffer_and_reloads_it(tmp_path: 
 def test_rejects_bad_n_steps() -> None:
     with pytest.raises(ValueError, match="n_steps"):
         dict_buffer(8, 1, 0, 0.9)
+
+
+@pytest.mark.parametrize("cls", [ESAC, ETD3])
+def test_presets_take_n_steps_on_set_observations(cls: type) -> None:
+    env = SetToyEnv()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = cls(
+            "MultiInputPolicy",
+            env,
+            n_steps=4,
+            learning_starts=20,
+            batch_size=16,
+            buffer_size=500,
+            seed=0,
+            policy_kwargs=dict(net_arch=[16], features_extractor_kwargs=dict(net_arch=[16])),
+        )
+    assert isinstance(model.replay_buffer, NStepDictReplayBuffer) and model.replay_buffer.n_steps == 4
+    model.learn(60)
+    assert float(model.replay_buffer.sample(16).discounts.min()) >= model.gamma**4 - 1e-6
