@@ -7,10 +7,14 @@
 # Pendulum-v1: plain DSAC-T with the zoo's SAC settings (20k steps, lr 1e-3), as benchmarks/pendulum.py.
 # reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
 # failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
+# n_steps: 5 (not in the paper, whose targets are one-step): 5-step returns on the set observations
+# (sb3_edsac.buffers.NStepDictReplayBuffer); in the learning benchmark they raised E-DSAC's return over 80-100k env
+# steps from 7.2-11.9k to 15.5-15.8k and halved its failures (BENCHMARKS.md). The same for every algorithm.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
   policy: MultiInputPolicy
   reward_scale: 0.01
+  n_steps: 5
   variant: v1
   learning_rate: cos_8e-5_4e-5
   critic_learning_rate: cos_8e-5_4e-5
