@@ -25,6 +25,7 @@ from sb3_edsac.harness.analysis import (
     to_markdown,
 )
 from sb3_edsac.harness.analysis.plot import main as plot_main
+from sb3_edsac.harness.analysis.plot import plot_comparison
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
 
@@ -195,3 +196,11 @@ def test_study_file_gives_each_comparison_at_its_budget(tmp_path: Path, capsys: 
     study.write_text(json.dumps(spec))
     with pytest.raises(ValueError, match=r"paper\.studies\.esac"):
         load_study(study)
+
+
+def test_plot_comparison_ylim_limits_the_return_axis(tmp_path: Path) -> None:
+    table = load_fixed_seed_study(_fixed_seed_study(tmp_path / "e", "edsac", {0: [[-1e6], [10.0]], 1: [[-2e6], [30.0]]}))
+    fig = plot_comparison(learning_curves(table), "edsac/Highway-v0", ["edsac"], "t", ylim=(-50.0, 100.0))
+    assert fig.axes[0].get_ylim() == (-50.0, 100.0)
+    auto = plot_comparison(learning_curves(table), "edsac/Highway-v0", ["edsac"], "t")
+    assert auto.axes[0].get_ylim()[0] < -1e6

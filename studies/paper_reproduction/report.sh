@@ -5,4 +5,4 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PY:-.venv/bin/python}
 $PY -m sb3_edsac plot --study studies/paper_reproduction/runs.json -o studies/paper_reproduction/figures --format png \
-  --last-k 5
+  --last-k 5 --ylim -60000 30000

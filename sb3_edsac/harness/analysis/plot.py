@@ -146,7 +146,12 @@ def to_markdown(stats: pd.DataFrame) -> str:
 
 
 def plot_comparison(
-    curves: pd.DataFrame, env: str, algos: Sequence[str], title: str, ax: Axes | None = None
+    curves: pd.DataFrame,
+    env: str,
+    algos: Sequence[str],
+    title: str,
+    ax: Axes | None = None,
+    ylim: tuple[float, float] | None = None,
 ) -> Figure | SubFigure:
     """Draw the learning curves of ``algos`` on ``env``: mean line, 95% CI band, legend with the seed count.
 
@@ -155,6 +160,7 @@ def plot_comparison(
     :param algos: algorithm keys, in legend order (missing ones are skipped)
     :param title: axes title
     :param ax: a matplotlib axes (default: a new figure)
+    :param ylim: return axis limits (e.g. to look past a deep early dip); ``None``: matplotlib's
     :return: the matplotlib figure (the axes' figure or subfigure when ``ax`` is given)
     """
     import matplotlib.pyplot as plt  # optional (notebooks/eval extra): only plotting needs it
@@ -183,6 +189,8 @@ def plot_comparison(
     ax.set_title(f"{title} on {env}\n{CI_LABEL}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     return fig
 
 
@@ -197,6 +205,7 @@ def write_report(
     formats: Sequence[str] = ("png", "svg"),
     last_k: int = 1,
     n_boot: int = 2000,
+    ylim: tuple[float, float] | None = None,
 ) -> list[Path]:
     """Write figures (one per comparison and env), ``final_returns.md``, ``curves.csv`` and ``results.csv``.
 
@@ -206,6 +215,7 @@ def write_report(
     :param formats: figure formats for matplotlib (``png``, ``svg``, ``pdf``)
     :param last_k: evaluations averaged per run for the final return
     :param n_boot: bootstrap resamples
+    :param ylim: return axis limits of the figures (``None``: automatic)
     :return: the files written
     :raises ValueError: for an empty table or an unknown comparison
     """
@@ -237,7 +247,7 @@ def write_report(
                 "baselines": "E-DSAC vs baselines",
                 "all": "All algorithms",
             }[name]
-            fig = cast("Figure", plot_comparison(curves, env, algos, title))  # no ax given: a new Figure
+            fig = cast("Figure", plot_comparison(curves, env, algos, title, ylim=ylim))  # no ax given: a new Figure
             for fmt in formats:
                 path = out / f"curves_{name}_{_slug(env)}.{fmt}"
                 fig.savefig(path, dpi=150)
@@ -292,11 +302,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--study", default=None, help="a study file (runs.json): each of its comparisons into <output>/<name>/"
     )
+    parser.add_argument(
+        "--ylim", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"), help="return axis limits of the figures"
+    )
     args = parser.parse_args(list(argv) if argv is not None else None)
+    ylim = tuple(args.ylim) if args.ylim else None
     if args.study is not None:
         for name, study_table in load_study(args.study).items():
             out = Path(args.output) / name
-            files = write_report(study_table, out, [name], args.format, args.last_k, args.n_boot)
+            files = write_report(study_table, out, [name], args.format, args.last_k, args.n_boot, ylim)
             print(f"## {name}\n\n" + (out / "final_returns.md").read_text())
             print("wrote:\n  " + "\n  ".join(str(f) for f in files))
         return 0
@@ -313,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if table.empty:
         print(f"sb3-edsac plot: no evaluations.npz under {args.folder} (train with --eval-freq > 0)")
         return 1
-    files = write_report(table, args.output, args.comparison, args.format, args.last_k, args.n_boot)
+    files = write_report(table, args.output, args.comparison, args.format, args.last_k, args.n_boot, ylim)
     print((Path(args.output) / "final_returns.md").read_text())
     print("wrote:\n  " + "\n  ".join(str(f) for f in files))
     return 0
