@@ -204,3 +204,16 @@ def test_plot_comparison_ylim_limits_the_return_axis(tmp_path: Path) -> None:
     assert fig.axes[0].get_ylim() == (-50.0, 100.0)
     auto = plot_comparison(learning_curves(table), "edsac/Highway-v0", ["edsac"], "t")
     assert auto.axes[0].get_ylim()[0] < -1e6
+
+
+def test_study_comparison_of_its_own_draws_every_algorithm_it_holds(tmp_path: Path) -> None:
+    _fixed_seed_study(tmp_path / "runs" / "e", "edsac", {0: [[10.0], [20.0]]})
+    _fixed_seed_study(tmp_path / "runs" / "d", "dsac", {0: [[4.0], [5.0]]})
+    spec = {"comparisons": {"n5": {"max_step": 10000, "studies": {"edsac": "runs/e", "dsac": "runs/d"}}}}
+    study = tmp_path / "runs.json"
+    study.write_text(json.dumps(spec))
+    out = tmp_path / "fig"
+    assert plot_main(["--study", str(study), "-o", str(out), "--format", "png"]) == 0
+    assert (out / "n5" / "curves_all_edsac-Highway-v0.png").stat().st_size > 1000
+    md = (out / "n5" / "final_returns.md").read_text()
+    assert "| E-DSAC (M in [1, N]) | 1 | 20.00 +- n/a |" in md and "| DSAC | 1 | 5.00 +- n/a |" in md

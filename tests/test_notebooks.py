@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import nbformat
+import papermill
 import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
@@ -43,3 +44,21 @@ def test_runs_under_nbmake(path: Path) -> None:
 @pytest.mark.xdist_group("ray")  # starts a local Ray instance: not at the same time as the grid tests
 def test_compare_notebook_runs_under_nbmake() -> None:
     _run_nbmake(next(p for p in NOTEBOOKS if "02_" in p.name))
+
+
+def test_compare_notebook_reads_the_committed_study(tmp_path: Path) -> None:
+    """With STUDY set (its default), notebook 02 plots studies/paper_reproduction from the committed run folders."""
+    repo = NOTEBOOKS[0].parent.parent
+    out = tmp_path / "out"
+    papermill.execute_notebook(
+        str(next(p for p in NOTEBOOKS if "02_" in p.name)),
+        str(tmp_path / "02.ipynb"),
+        cwd=str(repo),
+        kernel_name="python3",
+        parameters={"STUDY": "studies/paper_reproduction/runs.json", "OUT_DIR": str(out), "LAST_K": 5},
+        progress_bar=False,
+    )
+    md = (out / "final_returns.md").read_text()
+    assert "E-DSAC vs DSAC (fixed permutation)" in md and "Encoding RL algorithms" in md
+    assert "| edsac/Highway-v0 | DSAC | 3 |" in md and "| edsac/Highway-v0 | E-DDPG | 1 |" in md
+    assert (out / "curves.png").stat().st_size > 1000

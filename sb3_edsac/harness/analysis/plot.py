@@ -310,7 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.study is not None:
         for name, study_table in load_study(args.study).items():
             out = Path(args.output) / name
-            files = write_report(study_table, out, [name], args.format, args.last_k, args.n_boot, ylim)
+            drawn = [name] if name in COMPARISONS else ["all"]  # a study's own comparison: every algorithm it holds
+            files = write_report(study_table, out, drawn, args.format, args.last_k, args.n_boot, ylim)
             print(f"## {name}\n\n" + (out / "final_returns.md").read_text())
             print("wrote:\n  " + "\n  ".join(str(f) for f in files))
         return 0
