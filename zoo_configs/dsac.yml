@@ -8,8 +8,8 @@
 # reward_scale (not in the paper; the DSAC authors' practice): the critic learns 0.01 x the paper's rewards, so a
 # failure is -50 and a good step +0.3..+0.7 (see BENCHMARKS.md, learning benchmark); logged returns stay raw.
 # n_steps: 5 (not in the paper, whose targets are one-step): 5-step returns on the set observations
-# (sb3_edsac.buffers.NStepDictReplayBuffer). Learning benchmark, E-DSAC, 3 seeds x 100k env steps: mean return over
-# 80-100k 12.2k +- 5.9k vs 9.6k +- 2.3k one-step (2 seeds clearly better, 1 worse), and the only policies that change
+# (sb3_edsac.buffers.NStepDictReplayBuffer). Learning benchmark, E-DSAC, 4 seeds x 100k env steps: mean return over
+# 80-100k 13.3k +- 5.3k vs 9.6k +- 2.3k one-step (3 seeds clearly better, 1 worse), and the only policies that change
 # lanes in the behaviour protocol (BENCHMARKS.md). The same for every algorithm.
 edsac/Highway-v0: &highway
   n_timesteps: !!float 1e6
