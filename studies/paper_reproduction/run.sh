@@ -31,7 +31,8 @@ $PY -m sb3_edsac evaluate --policy edsac="$V1" --policy dsac=$L/dsac_fp/seed_1/m
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac="$V1" --policy rule \
   --episodes 100 --duration 100 --video none --out $B/sumo
 # The learning benchmark's n-step knob (5-step returns, the bundled checkpoint since): the same protocol.
-for s in $SEEDS; do $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 --seed "$s" --steps 100000 --n-steps 5; done
+for s in ${SEEDS} 3; do $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 --seed "$s" --steps 100000 --n-steps 5; done
+for s in $SEEDS; do $PY benchmarks/learning.py run --out $L/dsac_fp_nstep5 --algo dsac --seed "$s" --steps 100000 --n-steps 5; done
 $PY -m sb3_edsac evaluate --policy edsac_n5_s0=$L/edsac_v1_nstep5/seed_0/model.zip \
   --policy edsac_n5_s1=$L/edsac_v1_nstep5/seed_1/model.zip --episodes 100 --duration 100 --disturbance \
   --disturbance-seeds 5 --video none --out $B/highway_nstep5
