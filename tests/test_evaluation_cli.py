@@ -144,15 +144,17 @@ def test_evaluate_progress_line_format() -> None:
 
 
 def test_evaluate_progress_throttle_and_quiet(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    cfg = EvalConfig(n_episodes=3, duration_s=0.3)
+    cfg = EvalConfig(n_episodes=5, duration_s=0.3)
+    ticks = iter(range(100))
+    clock = lambda: 1.5 * next(ticks)  # noqa: E731  (start: 0 s; after episode k: 1.5 k s)
     every: list[str] = []
-    evaluate_policy_protocol("zero", cfg, progress=every.append, progress_every_s=0.0)
-    assert [line.split(",")[0] for line in every] == [f"[evaluate] zero: {i}/3 episodes" for i in (1, 2, 3)]
-    elapsed = [float(line.split(", ")[1].removesuffix(" s")) for line in every]
-    assert elapsed == sorted(elapsed)
+    evaluate_policy_protocol("zero", cfg, progress=every.append, progress_every_s=0.0, clock=clock)
+    assert every == [evaluate_progress_line("zero", i, 5, 1.5 * i) for i in range(1, 6)]
+    ticks = iter(range(100))
     throttled: list[str] = []
-    evaluate_policy_protocol("zero", cfg, progress=throttled.append, progress_every_s=1e9)
-    assert [line.split(",")[0] for line in throttled] == ["[evaluate] zero: 1/3 episodes", "[evaluate] zero: 3/3 episodes"]
+    evaluate_policy_protocol("zero", cfg, progress=throttled.append, progress_every_s=2.5, clock=clock)
+    # first and last episode always; in between only once 2.5 s have passed since the last line (at 4.5 s)
+    assert [line.split(",")[0] for line in throttled] == [f"[evaluate] zero: {i}/5 episodes" for i in (1, 3, 5)]
     evaluate_policy_protocol("zero", cfg)  # the library default is silent
     assert "[evaluate]" not in capsys.readouterr().err
 

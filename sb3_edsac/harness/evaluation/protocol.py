@@ -243,6 +243,7 @@ def evaluate_policy_protocol(
     keep_traces: bool = True,
     progress: bool | Callable[[str], None] = False,
     progress_every_s: float = PROGRESS_EVERY_S,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> EvaluationResult:
     """Run the protocol (and optionally the disturbance experiment) for one policy.
 
@@ -257,6 +258,8 @@ def evaluate_policy_protocol(
         :func:`evaluate_progress_line` lines to stderr, a callable receives each line, ``False`` is silent
     :param progress_every_s: at most one line per this many seconds (s), plus the first and the last episode's
         (0 = a line after every episode)
+    :param clock: seconds since an arbitrary origin, read once before and once after each episode (tests pass a
+        fake one so the throttle is checked without wall-clock time)
     :return: the result
     """
     cfg = config or EvalConfig()
@@ -267,7 +270,7 @@ def evaluate_policy_protocol(
         adapter = make_policy(policy, env, name=name, algo=algo)
         result = EvaluationResult(adapter.name)
         n_lanes = int(env.unwrapped.config["road"]["lanes_count"])
-        t0 = last = time.perf_counter()
+        t0 = last = clock()
         for i in range(cfg.n_episodes):
             snap = cfg.snapshot_every_s if i < cfg.snapshot_episodes else 0.0
             tr = run_episode(env, adapter, cfg.seed + i, cfg.start_lane, i, cfg.gap_range, snap)
@@ -277,7 +280,7 @@ def evaluate_policy_protocol(
                 result.lane_changes.append({"policy": adapter.name, "episode": i, **ev})
             if keep_traces or i < cfg.snapshot_episodes:
                 result.traces.append(tr)
-            now = time.perf_counter()
+            now = clock()
             if emit is not None and (i == 0 or i == cfg.n_episodes - 1 or now - last >= progress_every_s):
                 emit(evaluate_progress_line(adapter.name, i + 1, cfg.n_episodes, now - t0))
                 last = now
