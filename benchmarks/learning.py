@@ -36,9 +36,12 @@ from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.harness.evaluation.fixed_seed import (
     EPISODE_STEPS,
     EVAL_SEEDS,
+    EVALUATIONS_FILE,
+    RUN_CONFIG_FILE,
     FixedSeedEvalCallback,
     competence,
     evaluate_fixed_seeds,
+    read_evaluations,
 )
 from sb3_edsac.harness.registry import algo_class
 
@@ -126,7 +129,7 @@ def run(args: argparse.Namespace) -> None:
     from sb3_edsac import fast_path
 
     cfg["feature_net_precision"] = fast_path.resolve_precision("auto", "cpu")  # what ESC's default "auto" runs in updates
-    (out / "config.json").write_text(json.dumps(cfg, indent=1))
+    (out / RUN_CONFIG_FILE).write_text(json.dumps(cfg, indent=1))
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
         ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))
@@ -141,7 +144,7 @@ def run(args: argparse.Namespace) -> None:
             model.load_replay_buffer(out / "replay_buffer.pkl")
         reset = False
     else:
-        (out / "evaluations.jsonl").unlink(missing_ok=True)
+        (out / EVALUATIONS_FILE).unlink(missing_ok=True)
         model = make_model(args, env)
         reset = True
     callback = FixedSeedEvalCallback(out, args.eval_every, args.steps, EVAL_SEEDS, buffer_every=25_000)
@@ -158,9 +161,9 @@ def load_runs(folder: Path) -> tuple[dict[str, Any], dict[int, list[dict[str, An
     ref = json.loads((folder / "reference.json").read_text())
     runs = {}
     for d in sorted(folder.glob("seed_*")):
-        log = d / "evaluations.jsonl"
-        if log.exists():
-            runs[int(d.name.split("_")[1])] = [json.loads(line) for line in log.read_text().splitlines() if line]
+        records = read_evaluations(d)
+        if records:
+            runs[int(d.name.split("_")[1])] = records
     return ref, runs
 
 
@@ -225,12 +228,12 @@ def bundle(args: argparse.Namespace) -> None:
     import shutil
 
     src, dst = Path(args.seed_dir), Path(args.to)
-    cfg = json.loads((src / "config.json").read_text())
-    records = [json.loads(line) for line in (src / "evaluations.jsonl").read_text().splitlines() if line]
+    cfg = json.loads((src / RUN_CONFIG_FILE).read_text())
+    records = read_evaluations(src)
     ref = json.loads((src.parent / "reference.json").read_text())
     dst.mkdir(parents=True, exist_ok=True)
     shutil.copy(src / "model.zip", dst / "model.zip")
-    shutil.copy(src / "evaluations.jsonl", dst / "evaluations.jsonl")
+    shutil.copy(src / EVALUATIONS_FILE, dst / EVALUATIONS_FILE)
     model = algo_class(cfg["algo"]).load(dst / "model.zip", device="cpu")
     ev = evaluate_fixed_seeds(model, EVAL_SEEDS)
     settings = {

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -39,10 +39,11 @@ def n_step_targets(
     env_indices: np.ndarray,
     n_steps: int,
     gamma: float,
+    normalize_reward: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """n-step returns of the sampled transitions, vectorised over the batch.
 
-    :param rewards: stored rewards, shape (buffer_size, n_envs) (already normalised / scaled as the learner wants them)
+    :param rewards: stored rewards, shape (buffer_size, n_envs) (scaled as they entered the buffer)
     :param dones: stored done flags (terminated or truncated), same shape
     :param timeouts: stored timeout flags (truncation), same shape
     :param pos: the buffer's write position (the newest stored step is ``pos - 1``)
@@ -51,6 +52,7 @@ def n_step_targets(
     :param env_indices: sampled env indices, shape (batch,)
     :param n_steps: n
     :param gamma: discount factor
+    :param normalize_reward: applied to the gathered (batch, n) rewards only (e.g. ``VecNormalize``), not the storage
     :return: ``(returns (batch, 1), discounts gamma^m (batch, 1), last indices (batch,), done flags (batch, 1))``
     """
     idx = (batch_inds[:, None] + np.arange(n_steps)[None, :]) % buffer_size  # (batch, n)
@@ -62,7 +64,8 @@ def n_step_targets(
     last = np.where(ends.any(axis=1), ends.argmax(axis=1), n_steps - 1)
     mask = np.arange(n_steps)[None, :] <= last[:, None]
     powers = gamma ** np.arange(n_steps, dtype=np.float32)[None, :]
-    returns = (rewards[idx, col] * powers * mask).sum(axis=1, keepdims=True).astype(np.float32)
+    window = rewards[idx, col] if normalize_reward is None else normalize_reward(rewards[idx, col])
+    returns = (window * powers * mask).sum(axis=1, keepdims=True).astype(np.float32)
     discounts = (gamma ** mask.sum(axis=1, keepdims=True)).astype(np.float32)
     last_inds = (batch_inds + last) % buffer_size
     final_dones = (dones[last_inds, env_indices] * (1.0 - timeouts[last_inds, env_indices]))[:, None].astype(np.float32)
@@ -95,7 +98,7 @@ class NStepDictReplayBuffer(DictReplayBuffer):
     ) -> DictReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
         returns, discounts, last, dones = n_step_targets(
-            self._normalize_reward(self.rewards, env),
+            self.rewards,
             self.dones,
             self.timeouts,
             self.pos,
@@ -104,6 +107,7 @@ class NStepDictReplayBuffer(DictReplayBuffer):
             env_indices,
             self.n_steps,
             self.gamma,
+            None if env is None else lambda r: self._normalize_reward(r, env),
         )
         obs = self._normalize_obs({k: v[batch_inds, env_indices, :] for k, v in self.observations.items()}, env)
         next_obs = self._normalize_obs({k: v[last, env_indices, :] for k, v in self.next_observations.items()}, env)

@@ -6,10 +6,12 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
 from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_edsac import DSAC, ESAC, ETD3
 from sb3_edsac.buffers import NStepDictReplayBuffer
@@ -51,8 +53,8 @@ def test_hand_built_returns_discounts_and_done_flags() -> None:
     np.testing.assert_array_equal(s.observations["x"].numpy()[:, 0], [0, 1, 2, 3, 4, 6, 7])
 
 
-@pytest.mark.parametrize("n_steps", [1, 3, 5])
-def test_same_samples_as_sb3_nstep_buffer(n_steps: int) -> None:
+@pytest.mark.parametrize("n_steps, normalized", [(1, False), (3, False), (5, False), (3, True)])
+def test_same_samples_as_sb3_nstep_buffer(n_steps: int, normalized: bool) -> None:
     rng = np.random.default_rng(0)
     size, n_envs, gamma = 50, 2, 0.9
     ours = dict_buffer(size, n_envs, n_steps, gamma)
@@ -65,10 +67,14 @@ def test_same_samples_as_sb3_nstep_buffer(n_steps: int) -> None:
         ours.add({"x": obs}, {"x": nxt}, act, rew, done, infos)
         ref.add(obs, nxt, act, rew, done, infos)
     inds = np.arange(ours.buffer_size)  # per env: SB3 divides buffer_size by n_envs
+    norm = None
+    if normalized:  # VecNormalize's reward scaling applies to the sampled rewards in both buffers
+        norm = VecNormalize(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), norm_obs=False, norm_reward=True)
+        norm.ret_rms.var = np.array(4.0)
     np.random.seed(3)
-    a = ours._get_samples(inds)
+    a = ours._get_samples(inds, norm)
     np.random.seed(3)
-    b = ref._get_samples(inds)
+    b = ref._get_samples(inds, norm)
     for name in ("rewards", "discounts", "dones", "actions"):
         np.testing.assert_allclose(getattr(a, name).numpy(), getattr(b, name).numpy(), rtol=1e-6, err_msg=name)
     np.testing.assert_array_equal(a.observations["x"].numpy(), b.observations.numpy())

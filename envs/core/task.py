@@ -36,7 +36,7 @@ from edsac_envs.core.geometry import box_corners, boxes_overlap_one
 from edsac_envs.core.observation import EGO_FEATURES, LOOKAHEAD_M, observation_space, pack_observation
 from edsac_envs.core.reward import r_rule, r_safe, r_smooth, r_speed
 from edsac_envs.core.road import Road
-from edsac_envs.core.sensors import SensorConfig, SensorModel, wrap_angle
+from edsac_envs.core.sensors import DEFAULT_NOISE_STD, SensorConfig, SensorModel, wrap_angle
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
 
@@ -70,14 +70,7 @@ def default_task_config() -> dict[str, Any]:
             "camera_fov_deg": 38.0,  # deg
             "occlusion": True,
             "noise": True,
-            "noise_std": [
-                math.sqrt(0.14),
-                math.sqrt(0.14),
-                math.sqrt(0.15),
-                math.radians(1.0),
-                math.sqrt(0.05),
-                math.sqrt(0.05),
-            ],  # m, m, m/s, rad, m, m
+            "noise_std": list(DEFAULT_NOISE_STD),  # m, m, m/s, rad, m, m
             "origin_offset": 0.0,  # m ahead of the ego centre
         },
         "reward": {

@@ -41,7 +41,13 @@ from stable_baselines3.common.monitor import Monitor
 from sb3_edsac.callbacks import ProgressLine
 from sb3_edsac.edsac import EDSAC
 from sb3_edsac.harness.evaluation.cli import run_evaluation
-from sb3_edsac.harness.evaluation.fixed_seed import EVAL_SEEDS, FixedSeedEvalCallback, evaluate_fixed_seeds
+from sb3_edsac.harness.evaluation.fixed_seed import (
+    EVAL_SEEDS,
+    EVALUATIONS_FILE,
+    FixedSeedEvalCallback,
+    evaluate_fixed_seeds,
+    read_evaluations,
+)
 from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
 from sb3_edsac.harness.evaluation.video import record_video
 from sb3_edsac.harness.export import collect_observations, export_model
@@ -51,7 +57,7 @@ __all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "edsac_highway"
 """The bundled checkpoint: ``model.zip``, ``card.json`` (machine-readable model card), ``MODEL_CARD.md`` and
 ``evaluations.jsonl`` (its learning curve)."""
-MODEL_FILE, CARD_FILE, CURVE_FILE = "model.zip", "card.json", "evaluations.jsonl"
+MODEL_FILE, CARD_FILE = "model.zip", "card.json"
 CARD_RTOL = 1e-3
 """Relative tolerance of the replayed card episode's return: bit-exact on the machine type that made the card (float32
 inference); the slack covers another CPU's float32 kernels rounding differently over a 500-step closed loop."""
@@ -184,15 +190,6 @@ def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], 
     }
 
 
-def _records(path: Path) -> list[dict[str, Any]]:
-    """The records of an ``evaluations.jsonl`` (none when the file does not exist).
-
-    :param path: the JSON-lines file
-    :return: one dict per line
-    """
-    return [json.loads(line) for line in path.read_text().splitlines() if line] if path.exists() else []
-
-
 def plot_curves(out: Path, bundled: list[dict[str, Any]], scratch: list[dict[str, Any]], reference: float) -> Path:
     """The checkpoint's learning curve and the from-scratch run's, on the same fixed seeds (``learning_curve.png``).
 
@@ -319,16 +316,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     scratch_dir = out / "from_scratch"
     scratch_dir.mkdir(exist_ok=True)
-    (scratch_dir / "evaluations.jsonl").unlink(missing_ok=True)
+    (scratch_dir / EVALUATIONS_FILE).unlink(missing_ok=True)
     _, train_record = train_from_scratch(scratch_dir, card, budget, args.seed)
     print(
         f"[main job] trained {train_record['timesteps']} steps in {train_record['seconds']} s ({train_record['stopped_by']})",
         flush=True,
     )
     reference = float(np.mean(card["reference_idm"]["returns"]))
-    files["learning_curve"] = plot_curves(
-        out, _records(model_dir / CURVE_FILE), _records(scratch_dir / "evaluations.jsonl"), reference
-    )
+    files["learning_curve"] = plot_curves(out, read_evaluations(model_dir), read_evaluations(scratch_dir), reference)
 
     video, _ = record_video(
         model, out / "episode_edsac.mp4", seed=1000, start_lane=0, duration_s=budget["video_seconds"], name="edsac"

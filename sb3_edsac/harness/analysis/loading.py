@@ -17,13 +17,10 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from sb3_edsac.harness.evaluation.fixed_seed import EVALUATIONS_FILE, RUN_CONFIG_FILE, read_evaluations
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
 __all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_fixed_seed_study", "load_run", "load_runs", "load_study"]
-
-#: The learning benchmark's per-seed files (``benchmarks/learning.py run``): settings and one JSON line per evaluation.
-FIXED_SEED_CONFIG = "config.json"
-FIXED_SEED_EVALUATIONS = "evaluations.jsonl"
 
 #: Columns of the tidy table. ``eval_return`` / ``episode_length`` are means over the evaluation episodes at ``step``
 #: (returns are sums of env rewards, unitless; lengths in env steps); ``eval_return_std`` is their spread.
@@ -186,11 +183,10 @@ def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/H
     folder = Path(folder)
     frames = []
     for seed_dir in sorted(folder.glob("seed_*")):
-        log = seed_dir / FIXED_SEED_EVALUATIONS
-        if not log.exists():
+        records = read_evaluations(seed_dir)
+        if not records:
             continue
-        config = json.loads((seed_dir / FIXED_SEED_CONFIG).read_text())
-        records = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        config = json.loads((seed_dir / RUN_CONFIG_FILE).read_text())
         returns = [np.asarray(r["returns"], dtype=float) for r in records]
         frames.append(
             pd.DataFrame(
@@ -210,7 +206,7 @@ def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/H
             )
         )
     if not frames:
-        raise FileNotFoundError(f"{folder}: no seed_*/{FIXED_SEED_EVALUATIONS} (run benchmarks/learning.py run first)")
+        raise FileNotFoundError(f"{folder}: no seed_*/{EVALUATIONS_FILE} (run benchmarks/learning.py run first)")
     return pd.concat(frames, ignore_index=True)
 
 

@@ -23,13 +23,36 @@ from edsac_envs.drivers import IDMMobilDriver
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-__all__ = ["EPISODE_STEPS", "EVAL_SEEDS", "FixedSeedEvalCallback", "competence", "evaluate_fixed_seeds"]
+__all__ = [
+    "EPISODE_STEPS",
+    "EVALUATIONS_FILE",
+    "EVAL_SEEDS",
+    "RUN_CONFIG_FILE",
+    "FixedSeedEvalCallback",
+    "competence",
+    "evaluate_fixed_seeds",
+    "read_evaluations",
+]
 
 ENV_ID = "edsac/Highway-v0"
 EVAL_SEEDS: tuple[int, ...] = (1000, 1001, 1002, 1003, 1004)
 """Reset seeds of the fixed evaluation episodes."""
 EPISODE_STEPS = 500
 """Steps of an evaluation episode (0.1 s each: the paper's 500-step episodes)."""
+EVALUATIONS_FILE = "evaluations.jsonl"
+"""One JSON line per evaluation (env steps, wall time, per-episode returns, failures, speeds, lengths, ``train/`` traces)."""
+RUN_CONFIG_FILE = "config.json"
+"""The settings and command of a fixed-seed run folder (written by ``benchmarks/learning.py run``)."""
+
+
+def read_evaluations(folder: str | Path) -> list[dict[str, Any]]:
+    """The evaluation records of a run folder, in order (none when it has no :data:`EVALUATIONS_FILE`).
+
+    :param folder: a folder :class:`FixedSeedEvalCallback` wrote into
+    :return: one dict per evaluation
+    """
+    log = Path(folder) / EVALUATIONS_FILE
+    return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
 
 
 def evaluate_fixed_seeds(
@@ -113,11 +136,9 @@ class FixedSeedEvalCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self.t0 = time.time()
         self.start_steps = self.model.num_timesteps
-        log = self.out / "evaluations.jsonl"
-        if log.exists():  # resumed: keep counting wall time from the last record
-            lines = [line for line in log.read_text().splitlines() if line]
-            if lines:
-                self.wall0 = float(json.loads(lines[-1])["wall_s"])
+        records = read_evaluations(self.out)
+        if records:  # resumed: keep counting wall time from the last record
+            self.wall0 = float(records[-1]["wall_s"])
 
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
@@ -140,7 +161,7 @@ class FixedSeedEvalCallback(BaseCallback):
             "updates": int(getattr(self.model, "_n_updates", 0)),
         }
         self.out.mkdir(parents=True, exist_ok=True)
-        with open(self.out / "evaluations.jsonl", "a") as fh:
+        with open(self.out / EVALUATIONS_FILE, "a") as fh:
             fh.write(json.dumps(rec) + "\n")
         self.model.save(self.out / "model.zip")
         if self.verbose:
