@@ -72,12 +72,10 @@ TD3_NOISE_STD = 0.1
 
 
 def make_preset(args: argparse.Namespace, env: gym.Env, common: dict[str, Any]) -> Any:
-    """E-SAC / E-TD3 / E-DDPG with the run's settings; DSAC-only ones (``variant``, ``n_steps`` > 1 on Dict) refused."""
+    """E-SAC / E-TD3 / E-DDPG with the run's settings (``variant`` is DSAC's only)."""
     if args.lr == "table2":
         raise SystemExit(f"--lr table2: {args.algo} has one learning rate (SB3); give a constant")
-    if args.n_steps != 1:
-        raise SystemExit(f"--n-steps {args.n_steps}: SB3's {args.algo.upper()[1:]} has no n-step buffer for Dict observations")
-    kwargs = {k: v for k, v in common.items() if k not in ("variant", "n_steps")}
+    kwargs = {k: v for k, v in common.items() if k != "variant"}
     if args.algo != "esac":
         n = int(np.prod(env.action_space.shape))
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n), TD3_NOISE_STD * np.ones(n))
@@ -220,92 +218,6 @@ def summarize(args: argparse.Namespace) -> None:
     print(f"wrote {folder / 'summary.md'} and {folder / 'learning_curves.png'}")
 
 
-def bundle(args: argparse.Namespace) -> None:
-    """Copy a seed's final model into the repository's checkpoint folder with its model card (``card.json``,
-    ``MODEL_CARD.md``) and learning curve; the card's evaluation is re-run here from the saved zip (deterministic,
-    float32 inference), so ``tests/test_bundled_model.py`` can replay it."""
-    import platform
-    import shutil
-
-    src, dst = Path(args.seed_dir), Path(args.to)
-    cfg = json.loads((src / RUN_CONFIG_FILE).read_text())
-    records = read_evaluations(src)
-    ref = json.loads((src.parent / "reference.json").read_text())
-    dst.mkdir(parents=True, exist_ok=True)
-    shutil.copy(src / "model.zip", dst / "model.zip")
-    shutil.copy(src / EVALUATIONS_FILE, dst / EVALUATIONS_FILE)
-    model = algo_class(cfg["algo"]).load(dst / "model.zip", device="cpu")
-    ev = evaluate_fixed_seeds(model, EVAL_SEEDS)
-    settings = {
-        "variant": cfg["variant"],
-        "reward_scale": cfg["reward_scale"],
-        "learning_starts": cfg["learning_starts"],
-        "batch_size": cfg["batch_size"],
-        "train_freq": cfg["train_freq"],
-        "gradient_steps": cfg["gradient_steps"],
-        "tau": cfg["tau"],
-        "n_steps": cfg.get("n_steps", 1),
-    }
-    settings.update(learning_rates(cfg["lr"]))
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")), "")
-    card = {
-        "algo": cfg["algo"],
-        "env": ENV_ID,
-        "seed": cfg["seed"],
-        "env_steps": records[-1]["steps"],
-        "updates": records[-1]["updates"],
-        "wall_minutes": records[-1]["wall_s"] / 60.0,
-        "command": cfg["command"],
-        "machine": f"{cpu}, 1 torch thread of 2 shared vCPUs",
-        "settings": settings,
-        "evaluation": {"seeds": list(EVAL_SEEDS), "episode_steps": EPISODE_STEPS, **ev},
-        "reference_idm": ref,
-        "python": platform.python_version(),
-        "torch": __import__("torch").__version__,
-        "source": str(src),
-    }
-    (dst / "card.json").write_text(json.dumps(card, indent=1))
-    rows = "\n".join(
-        f"| {s} | {r:.0f} | {f or '-'} | {v:.1f} | {n} | {rr:.0f} | {rf or '-'} |"
-        for s, r, f, v, n, rr, rf in zip(
-            EVAL_SEEDS,
-            ev["returns"],
-            ev["failures"],
-            ev["speed_kmh"],
-            ev["lengths"],
-            ref["returns"],
-            ref["failures"],
-            strict=True,
-        )
-    )
-    text = f"""# Model card: E-DSAC on edsac/Highway-v0 (bundled checkpoint)
-
-E-DSAC (`sb3_edsac.EDSAC`: DSAC-{settings["variant"]} over the ESC set encoder trained by the critic loss; 5 x 128
-GELU feature, value and policy nets) trained by this project on the calibrated `edsac/Highway-v0` task.
-
-- command: `{cfg["command"]}`
-- seed {cfg["seed"]}, {card["env_steps"]} env steps, {card["updates"]} gradient updates, {card["wall_minutes"]:.0f} min wall
-  time on {card["machine"]}
-- settings (paper-silent knobs chosen by `benchmarks/learning.py`, see BENCHMARKS.md): {json.dumps(settings)}
-- the final model of the run (no checkpoint picking); its learning curve is `evaluations.jsonl`
-
-## Evaluation (deterministic policy, 500-step episodes, fixed seeds; rerun from this zip)
-
-| seed | return | failure | mean speed km/h | steps | IDM + MOBIL return | IDM + MOBIL failure |
-|---|---|---|---|---|---|---|
-{rows}
-
-Mean return {np.mean(ev["returns"]):.0f} (IDM + MOBIL driver {np.mean(ref["returns"]):.0f}), failures
-{sum(f is not None for f in ev["failures"])}/{len(EVAL_SEEDS)} (driver {sum(f is not None for f in ref["failures"])}), mean
-speed {np.mean(ev["speed_kmh"]):.1f} km/h (driver {np.mean(ref["speed_kmh"]):.1f}).
-
-`tests/test_bundled_model.py` replays the first episode of this table; `make run` evaluates the checkpoint with the
-paper's behaviour protocol on both backends.
-"""
-    (dst / "MODEL_CARD.md").write_text(text)
-    print(text)
-
-
 def compare(args: argparse.Namespace) -> None:
     """Studies side by side (same seeds and budget): final and late-training (last ``--last`` evaluations) returns over
     seeds, failures, speed, best return; ``--out`` gets ``comparison.md`` and ``comparison.png`` (mean over seeds,
@@ -354,7 +266,8 @@ def compare(args: argparse.Namespace) -> None:
     print(text)
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line (``run``, ``compare``, ``summarize``); a seed folder is bundled by ``sb3-edsac bundle``."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(required=True)
     r = sub.add_parser("run", help="train one seed with periodic fixed-seed evaluation")
@@ -374,10 +287,6 @@ def main(argv: list[str] | None = None) -> None:
     r.add_argument("--lr", default="3e-4", help="constant rate of every optimizer, or 'table2' (cosine, the paper's)")
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)
-    b = sub.add_parser("bundle", help="copy a seed's final model into the repository with its model card")
-    b.add_argument("seed_dir")
-    b.add_argument("--to", default=str(Path(__file__).resolve().parents[1] / "models" / "edsac_highway"))
-    b.set_defaults(func=bundle)
     c = sub.add_parser("compare", help="several study folders side by side (table + figure)")
     c.add_argument("folders", nargs="+")
     c.add_argument("--out", required=True)
@@ -386,7 +295,11 @@ def main(argv: list[str] | None = None) -> None:
     s = sub.add_parser("summarize", help="table + figure of a study folder")
     s.add_argument("folder")
     s.set_defaults(func=summarize)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     args.func(args)
 

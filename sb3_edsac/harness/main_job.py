@@ -51,13 +51,13 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
 from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
 from sb3_edsac.harness.evaluation.video import record_video
 from sb3_edsac.harness.export import collect_observations, export_model
+from sb3_edsac.harness.model_card import CARD_FILE, MODEL_FILE
 
 __all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
 
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "edsac_highway"
 """The bundled checkpoint: ``model.zip``, ``card.json`` (machine-readable model card), ``MODEL_CARD.md`` and
 ``evaluations.jsonl`` (its learning curve)."""
-MODEL_FILE, CARD_FILE = "model.zip", "card.json"
 CARD_RTOL = 1e-3
 """Relative tolerance of the replayed card episode's return: bit-exact on the machine type that made the card (float32
 inference); the slack covers another CPU's float32 kernels rounding differently over a 500-step closed loop."""

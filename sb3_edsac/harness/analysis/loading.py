@@ -167,35 +167,60 @@ def final_returns(table: pd.DataFrame, last_k: int = 1) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["algo", "env", "tag", "seed", "run", "step", "final_return"])
 
 
-def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/Highway-v0") -> pd.DataFrame:
-    """A learning-benchmark study (``<folder>/seed_<k>/{config.json, evaluations.jsonl}``) as tidy rows.
+def _fixed_seed_runs(folder: Path, include_unfinished: bool) -> list[tuple[Path, dict[str, Any]]]:
+    """The run folders with fixed-seed evaluations under ``folder``, each with its algo, env and seed.
 
-    Each evaluation line holds the per-episode ``returns`` of the fixed-seed episodes at ``steps``; the algorithm key
-    comes from the seed's ``config.json`` (``algo``), so E-DSAC, DSAC and the presets land in the same comparisons as
-    zoo runs.
+    :param folder: a learning-benchmark study folder (``seed_<k>/``), a zoo log root (``<algo>/<run>/``), one algorithm's
+        folder of a zoo log root (``<run>/``) or one run folder
+    :param include_unfinished: keep zoo runs whose record says ``failed`` / ``running`` / ``interrupted``
+    :return: ``(run folder, {"algo", "env", "seed"})`` pairs, sorted by folder
+    """
+    runs = []
+    logs = {log for pattern in ("", "*/", "*/*/") for log in folder.glob(pattern + EVALUATIONS_FILE)}
+    for log in sorted(logs):
+        run_dir = log.parent
+        config_file = run_dir / RUN_CONFIG_FILE
+        if config_file.is_file():  # benchmarks/learning.py run (evaluates on edsac/Highway-v0)
+            config = json.loads(config_file.read_text())
+            runs.append((run_dir, {"algo": str(config["algo"]), "env": "edsac/Highway-v0", "seed": int(config["seed"])}))
+        elif read_run_record(run_dir) is not None:  # sb3-edsac train --fixed-seed-eval (on its training env)
+            meta = _run_meta(run_dir)
+            if include_unfinished or meta["status"] in (None, "done"):
+                runs.append((run_dir, {"algo": meta["algo"], "env": meta["env"], "seed": meta["seed"]}))
+    return runs
 
-    :param folder: the study folder (the ``--out`` of ``benchmarks/learning.py run``)
+
+def load_fixed_seed_study(folder: str | Path, tag: str = "", include_unfinished: bool = False) -> pd.DataFrame:
+    """Fixed-seed evaluations (``evaluations.jsonl``) of a study as tidy rows.
+
+    Two kinds of run folder are read: the learning benchmark's (``<folder>/seed_<k>/`` with ``config.json``, written
+    by ``benchmarks/learning.py run``) and ``sb3-edsac train --fixed-seed-eval`` runs (the zoo layout
+    ``<folder>/<algo>/<run>/`` with a run record, e.g. a grid's log folder). Each evaluation line holds the per-episode
+    ``returns`` of the fixed-seed episodes at ``steps``; the algorithm key and seed come from ``config.json`` or the
+    run record, so E-DSAC, DSAC and the presets land in the same comparisons.
+
+    :param folder: the study folder (the ``--out`` of ``benchmarks/learning.py run``), a zoo log root, one algorithm's
+        folder in it, or one run folder
     :param tag: label that tells runs of one algorithm apart (e.g. ``"n5"``); ``""`` for none
-    :param env: env id written into the rows (the benchmark evaluates on ``edsac/Highway-v0``)
+    :param include_unfinished: keep zoo runs that did not finish (a grid retry would otherwise count one seed twice)
     :return: a frame with :data:`TIDY_COLUMNS`
-    :raises FileNotFoundError: when no seed folder has evaluations
+    :raises FileNotFoundError: when no run folder has evaluations
     """
     folder = Path(folder)
     frames = []
-    for seed_dir in sorted(folder.glob("seed_*")):
-        records = read_evaluations(seed_dir)
+    for run_dir, meta in _fixed_seed_runs(folder, include_unfinished):
+        records = read_evaluations(run_dir)
         if not records:
             continue
-        config = json.loads((seed_dir / RUN_CONFIG_FILE).read_text())
         returns = [np.asarray(r["returns"], dtype=float) for r in records]
         frames.append(
             pd.DataFrame(
                 {
-                    "algo": str(config["algo"]),
-                    "env": env,
-                    "seed": pd.array([int(config["seed"])] * len(records), dtype="Int64"),
+                    "algo": meta["algo"],
+                    "env": meta["env"],
+                    "seed": pd.array([meta["seed"]] * len(records), dtype="Int64"),
                     "tag": tag,
-                    "run": str(seed_dir),
+                    "run": str(run_dir),
                     "step": np.asarray([int(r["steps"]) for r in records], dtype=np.int64),
                     "eval_return": [float(x.mean()) for x in returns],
                     "eval_return_std": [float(x.std()) for x in returns],
@@ -206,7 +231,10 @@ def load_fixed_seed_study(folder: str | Path, tag: str = "", env: str = "edsac/H
             )
         )
     if not frames:
-        raise FileNotFoundError(f"{folder}: no seed_*/{EVALUATIONS_FILE} (run benchmarks/learning.py run first)")
+        raise FileNotFoundError(
+            f"{folder}: no {EVALUATIONS_FILE} in seed_*/ or zoo run folders "
+            "(run benchmarks/learning.py run or sb3-edsac train --fixed-seed-eval first)"
+        )
     return pd.concat(frames, ignore_index=True)
 
 

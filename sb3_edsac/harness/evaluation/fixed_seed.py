@@ -107,12 +107,17 @@ class FixedSeedEvalCallback(BaseCallback):
     """Evaluate every ``every`` env steps on fixed seeds, save the model, log one JSON line, print a progress line.
 
     :param out: folder of ``evaluations.jsonl`` and ``model.zip``
-    :param every: evaluation period (env steps)
+    :param every: evaluation period (env steps): the policy is evaluated after the training round that follows the
+        first env step count at or past each multiple of ``every`` (with several envs or ``train_freq`` > 1 the record's
+        ``steps`` is that rollout's end)
     :param total: the run's total env steps (for the ETA)
     :param seeds: evaluation seeds
     :param buffer_every: also save ``replay_buffer.pkl`` every this many env steps (0 = never; for resuming)
     :param label: prefix of the progress lines
     :param verbose: print the progress lines
+    :param env_id: the env the episodes run on (the training env's id for a run on another ``edsac/`` env)
+    :param save_model: save ``model.zip`` with each evaluation (off where the caller checkpoints, as the zoo does)
+    :raises ValueError: for ``every < 1``
     """
 
     def __init__(
@@ -124,34 +129,56 @@ class FixedSeedEvalCallback(BaseCallback):
         buffer_every: int = 0,
         label: str | None = None,
         verbose: int = 1,
+        env_id: str = ENV_ID,
+        save_model: bool = True,
     ) -> None:
         super().__init__(verbose=verbose)
+        if int(every) < 1:
+            raise ValueError(f"every={every!r}: the evaluation period must be >= 1 env step")
         self.out = Path(out)
         self.every, self.total, self.seeds, self.buffer_every = int(every), int(total), tuple(seeds), int(buffer_every)
         self.label = label or self.out.name
+        self.env_id, self.save_model = env_id, bool(save_model)
         self.t0 = time.time()
         self.wall0 = 0.0
         self.start_steps = 0
+        self._next_eval = self._next_buffer = 0
+        self._pending = False
 
     def _on_training_start(self) -> None:
         self.t0 = time.time()
-        self.start_steps = self.model.num_timesteps
+        self.start_steps = n = self.model.num_timesteps
+        self._next_eval = (n // self.every + 1) * self.every
+        self._next_buffer = (n // self.buffer_every + 1) * self.buffer_every if self.buffer_every else 0
         records = read_evaluations(self.out)
         if records:  # resumed: keep counting wall time from the last record
             self.wall0 = float(records[-1]["wall_s"])
 
     def _on_step(self) -> bool:
+        # Thresholds, not n % every: with k envs num_timesteps moves by k per call and can step over a multiple.
         n = self.model.num_timesteps
-        if n % self.every == 0:
-            self.record(n)
-        if self.buffer_every and n % self.buffer_every == 0:
+        if n >= self._next_eval:
+            self._pending = True  # evaluated once the training round after this rollout ran (_on_rollout_start)
+            self._next_eval = (n // self.every + 1) * self.every
+        if self.buffer_every and n >= self._next_buffer:
             # buffer_every > 0 is for off-policy models (those with a replay buffer); not checked at run time
             cast(OffPolicyAlgorithm, self.model).save_replay_buffer(self.out / "replay_buffer.pkl")
+            self._next_buffer = (n // self.buffer_every + 1) * self.buffer_every
         return True
 
+    def _on_rollout_start(self) -> None:
+        # SB3 trains after each rollout: evaluating here scores the policy with every update of the steps so far,
+        # so the last record is the final model's (a saved zip replays it exactly).
+        if self._pending:
+            self._pending = False
+            self.record(self.model.num_timesteps)
+
+    def _on_training_end(self) -> None:
+        self._on_rollout_start()
+
     def record(self, n: int) -> dict[str, Any]:
-        """Evaluate now, append the record and save the model (env steps ``n``)."""
-        res = evaluate_fixed_seeds(self.model, self.seeds)
+        """Evaluate now, append the record and (``save_model``) save the model (env steps ``n``)."""
+        res = evaluate_fixed_seeds(self.model, self.seeds, env_id=self.env_id)
         logged = {k: float(v) for k, v in self.model.logger.name_to_value.items() if k.startswith("train/")}
         rec: dict[str, Any] = {
             "steps": int(n),
@@ -163,7 +190,8 @@ class FixedSeedEvalCallback(BaseCallback):
         self.out.mkdir(parents=True, exist_ok=True)
         with open(self.out / EVALUATIONS_FILE, "a") as fh:
             fh.write(json.dumps(rec) + "\n")
-        self.model.save(self.out / "model.zip")
+        if self.save_model:
+            self.model.save(self.out / "model.zip")
         if self.verbose:
             done = (n - self.start_steps) / max(self.total - self.start_steps, 1)
             eta = (time.time() - self.t0) * (1.0 - done) / max(done, 1e-9)

@@ -64,16 +64,26 @@ def train(argv: Sequence[str]) -> int:
     in the run record: ``--run-key KEY`` (the grid runner finds finished runs by it) and ``--run-tag TAG`` (a label
     for a hyper-parameter override; analysis groups runs by algo and tag). ``--resume RUN_DIR`` continues the latest
     checkpoint of ``RUN_DIR`` (model, replay buffer, step counter and schedules) up to ``-n`` total steps, in a new
-    run folder whose record names the checkpoint.
+    run folder whose record names the checkpoint. ``--fixed-seed-eval EVERY`` evaluates the deterministic policy every
+    ``EVERY`` env steps on the fixed-seed 500-step episodes of the learning benchmark (on the training env) and appends
+    one line per evaluation to the run folder's ``evaluations.jsonl`` (read by ``sb3-edsac plot --fixed-seed``).
 
     :param argv: command-line arguments after ``train``
     :return: 0 on success
-    :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, or one of our options without a value
+    :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, one of our options without a value, or a
+        ``--fixed-seed-eval`` that is not a positive integer
     """
     args = list(argv)
+    command = ["sb3-edsac", "train", *args]
     run_key = pop_option(args, "--run-key")
     run_tag = pop_option(args, "--run-tag")
     resume = pop_option(args, "--resume")
+    fixed_seed = pop_option(args, "--fixed-seed-eval")
+    fixed_seed_every = None
+    if fixed_seed is not None:
+        if not fixed_seed.isdigit() or int(fixed_seed) < 1:
+            raise SystemExit(f"--fixed-seed-eval {fixed_seed!r}: expected a positive number of env steps")
+        fixed_seed_every = int(fixed_seed)
     resumed_from = resume_buffer = None
     if resume is not None:
         if has_flag(args, "-i", "--trained-agent"):
@@ -85,7 +95,15 @@ def train(argv: Sequence[str]) -> int:
     import rl_zoo3.train  # optional extra (zoo); register() above reports it missing
 
     zoo_args = prepare_argv("train", args)
-    run = TrainRun(run_key=run_key, tag=run_tag or "", argv=zoo_args, resumed_from=resumed_from, resume_buffer=resume_buffer)
+    run = TrainRun(
+        run_key=run_key,
+        tag=run_tag or "",
+        argv=zoo_args,
+        command=command,
+        resumed_from=resumed_from,
+        resume_buffer=resume_buffer,
+        fixed_seed_every=fixed_seed_every,
+    )
     try:
         with (
             _replaced(rl_zoo3.train, "ExperimentManager", experiment_manager_class(run)),

@@ -37,16 +37,21 @@ class TrainRun:
     :param run_key: the grid point's key (``--run-key``), stored in the run record
     :param tag: hyper-parameter override label (``--run-tag``), stored in the run record
     :param argv: the zoo command line, stored in the run record
+    :param command: the user's ``sb3-edsac train`` command line (our options included), stored in the run record
     :param resumed_from: the checkpoint zip given to the zoo as ``-i`` by ``--resume``, else ``None``
     :param resume_buffer: that checkpoint's replay buffer, if it has one
+    :param fixed_seed_every: evaluate on the fixed-seed episodes every this many env steps (``--fixed-seed-eval``),
+        appending to the run folder's ``evaluations.jsonl`` (the learning benchmark's yardstick); ``None``: not at all
     :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
     """
 
     run_key: str | None = None
     tag: str = ""
     argv: list[str] = field(default_factory=list)
+    command: list[str] = field(default_factory=list)
     resumed_from: str | None = None
     resume_buffer: str | None = None
+    fixed_seed_every: int | None = None
     run_dir: str | None = None
 
 
@@ -91,15 +96,31 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
                 started=time.time(),
                 pid=os.getpid(),
                 argv=run.argv,
+                command=run.command,
                 resumed_from=run.resumed_from,
             )
 
         def create_callbacks(self) -> None:
-            """The zoo's callbacks, its checkpoints saving the replay buffer too."""
+            """The zoo's callbacks, its checkpoints saving the replay buffer too, and the fixed-seed evaluation."""
             super().create_callbacks()
             for callback in self.callbacks:
                 if isinstance(callback, CheckpointCallback):
                     callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
+            if run.fixed_seed_every is not None and not self.optimize_hyperparameters:
+                # optional extra (envs): the fixed-seed episodes run on edsac_envs, which a zoo-only install lacks
+                from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback
+
+                self.callbacks.append(
+                    FixedSeedEvalCallback(
+                        self.save_path,
+                        run.fixed_seed_every,
+                        int(self.n_timesteps),
+                        label=os.path.basename(self.save_path),
+                        env_id=self.env_name.gym_id,
+                        save_model=False,  # the zoo's checkpoints and final save keep the models
+                        verbose=max(int(self.verbose), 1),
+                    )
+                )
 
         def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
             """The zoo's ``-i`` model, with the resumed checkpoint's replay buffer when there is one.

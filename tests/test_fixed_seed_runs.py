@@ -1,0 +1,128 @@
+"""Fixed-seed evaluation in zoo runs (``sb3-edsac train --fixed-seed-eval``), the reduced-budget configs, and
+``sb3-edsac bundle`` (a run's final model + model card), through the real CLI, rl_zoo3 and highway env."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+from typing import Any
+
+import edsac_envs  # noqa: F401  (registers the env ids)
+import gymnasium as gym
+import pytest
+import torch
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_edsac import EDSAC
+from sb3_edsac.harness import cli, zoo
+from sb3_edsac.harness.analysis import load_fixed_seed_study
+from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, evaluate_fixed_seeds, read_evaluations
+from sb3_edsac.harness.model_card import bundle_run, run_source
+from test_zoo import HIGHWAY, env_name, run_dirs, tiny_train
+
+REPO = Path(__file__).resolve().parent.parent
+REDUCED = REPO / "zoo_configs" / "reduced_budget"
+
+
+def _learning_benchmark() -> Any:
+    """``benchmarks/learning.py`` as a module (it is a script, not a package)."""
+    spec = importlib.util.spec_from_file_location("learning_benchmark", REPO / "benchmarks" / "learning.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_zoo_run_records_fixed_seed_evaluations_and_bundles(tmp_path: Path) -> None:
+    import rl_zoo3
+
+    run = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--fixed-seed-eval", "150"))
+    records = read_evaluations(run)
+    assert [r["steps"] for r in records] == [150, 300]
+    assert all(len(r["returns"]) == len(r["failures"]) == 5 for r in records)
+    record = json.loads((run / zoo.RUN_RECORD).read_text())
+    assert record["command"][:2] == ["sb3-edsac", "train"] and "--fixed-seed-eval" in record["command"]
+    assert "--fixed-seed-eval" not in record["argv"]  # ours, not the zoo's
+    # The last evaluation is the final model's: the saved zip replays it exactly (deterministic policy, fixed seeds).
+    model: Any = rl_zoo3.ALGOS["edsac"].load(run / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    assert evaluate_fixed_seeds(model)["returns"] == records[-1]["returns"]
+
+    table = load_fixed_seed_study(tmp_path)  # a zoo log root: <root>/<algo>/<run>/evaluations.jsonl
+    assert set(table["algo"]) == {"edsac"} and set(table["seed"]) == {0} and list(table["step"]) == [150, 300]
+    assert set(table["env"]) == {HIGHWAY}
+
+    card = bundle_run(run, tmp_path / "ckpt")
+    # the settings are the run's hyper-parameters (tiny_train's -params overrides included), not a config file's
+    assert (card["settings"]["learning_starts"], card["settings"]["batch_size"]) == (100, 32)
+    assert card["settings"]["n_steps"] == 5 and card["settings"]["reward_scale"] == 0.01
+    assert "--fixed-seed-eval" in card["command"] and card["env_steps"] == 300 and card["seed"] == 0
+    assert card["evaluation"]["returns"] == records[-1]["returns"]
+    assert card["reference_idm"] == evaluate_fixed_seeds("idm")
+    assert (tmp_path / "ckpt" / "evaluations.jsonl").read_text() == (run / "evaluations.jsonl").read_text()
+    env = gym.make(HIGHWAY)
+    learner = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])  # the main job's from-scratch run
+    assert learner.n_steps == 5
+    env.close()
+
+
+def test_fixed_seed_eval_needs_a_positive_period(tmp_path: Path) -> None:
+    for bad in ("0", "-5", "5k"):
+        with pytest.raises(SystemExit, match="--fixed-seed-eval"):
+            cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "-f", str(tmp_path), "--fixed-seed-eval", bad])
+    assert not run_dirs(tmp_path, "edsac", HIGHWAY)  # refused before any run folder exists
+
+
+def test_callback_evaluates_at_each_period_with_several_envs(tmp_path: Path) -> None:
+    """Two envs move the step counter by 2: evaluations at the first count at or past each multiple of 3, none skipped."""
+    env = DummyVecEnv([lambda: gym.make(HIGHWAY)] * 2)
+    small = dict(net_arch=[8], features_extractor_kwargs=dict(net_arch=[8]))
+    model = EDSAC("MultiInputPolicy", env, policy_kwargs=small, learning_starts=100, buffer_size=100, seed=0)
+    callback = FixedSeedEvalCallback(tmp_path, every=3, total=10, seeds=(1000,), verbose=0, save_model=False)
+    model.learn(10, callback=callback)
+    assert [r["steps"] for r in read_evaluations(tmp_path)] == [4, 6, 10]
+    assert not (tmp_path / "model.zip").exists()
+    with pytest.raises(ValueError, match="every"):
+        FixedSeedEvalCallback(tmp_path, every=0, total=10)
+    env.close()
+
+
+@pytest.mark.parametrize("algo", ["edsac", "edsac_m6", "dsac"])
+def test_reduced_budget_configs_build_the_learning_benchmarks_models(tmp_path: Path, algo: str) -> None:
+    """``zoo_configs/reduced_budget/<algo>.yml`` through the zoo and ``benchmarks/learning.py run --n-steps 5`` build the
+    same learner: same hyper-parameters, rates, networks and encoder settings (the yaml must not drift from the
+    benchmark whose numbers it quotes)."""
+    import rl_zoo3
+
+    argv = ["train", "--algo", algo, "--env", HIGHWAY, "--conf-file", str(REDUCED / f"{algo}.yml"), "-n", "4"]
+    assert cli.main([*argv, "--seed", "0", "-f", str(tmp_path), "--eval-freq", "0", "--device", "cpu"]) == 0
+    run = run_dirs(tmp_path, algo, HIGHWAY)[-1]
+    zoo_model: Any = rl_zoo3.ALGOS[algo].load(run / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    learning = _learning_benchmark()
+    args = learning.build_parser().parse_args(["run", "--out", str(tmp_path / "lb"), "--algo", algo, "--n-steps", "5"])
+    env = gym.make(HIGHWAY)
+    bench = learning.make_model(args, env)
+    for key in ("reward_scale", "n_steps", "variant", "learning_starts", "batch_size", "gradient_steps", "gamma", "tau"):
+        assert getattr(zoo_model, key) == getattr(bench, key), key
+    assert (zoo_model.policy_delay, zoo_model.target_entropy) == (bench.policy_delay, bench.target_entropy)
+    assert zoo_model.train_freq.frequency == bench.train_freq.frequency
+    for name in bench.lr_schedules:
+        assert zoo_model.lr_schedules[name](0.5) == pytest.approx(bench.lr_schedules[name](0.5)), name
+    assert repr(zoo_model.policy) == repr(bench.policy)
+    assert {k: v.shape for k, v in zoo_model.policy.state_dict().items()} == {
+        k: v.shape for k, v in bench.policy.state_dict().items()
+    }
+    zoo_enc, bench_enc = zoo_model.policy.critic.features_extractor, bench.policy.critic.features_extractor
+    for attr in ("nearest_k", "distance_scale", "k"):
+        assert getattr(zoo_enc, attr, None) == getattr(bench_enc, attr, None), attr
+    for (name, a), (_, b) in zip(zoo_enc.named_buffers(), bench_enc.named_buffers(), strict=True):
+        assert torch.equal(a, b), name
+    env.close()
+
+
+def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="evaluations.jsonl"):
+        run_source(tmp_path)
+    (tmp_path / "evaluations.jsonl").write_text('{"steps": 1, "wall_s": 0, "returns": [0.0]}\n')
+    with pytest.raises(FileNotFoundError, match="neither"):
+        run_source(tmp_path)
