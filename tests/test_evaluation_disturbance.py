@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from sb3_edsac.harness.evaluation import EpisodeTrace, SteeringDisturbance, disturbance_metrics
-from sb3_edsac.harness.evaluation.protocol import make_env
+from sb3_edsac.harness.evaluation.protocol import (
+    PAPER_TEST_SPEED_KMH,
+    DisturbanceConfig,
+    EvalConfig,
+    EvaluationResult,
+    make_env,
+    run_disturbances,
+)
 
 DXI = 0.01  # rad per step, the "policy" action during the test
 
@@ -45,6 +52,52 @@ def test_wrapper_overrides_exactly_the_configured_steps_and_hands_back() -> None
     np.testing.assert_allclose(np.diff(xi_arr[15:20]), DXI, atol=1e-7)
 
 
+def test_speed_hold_replaces_the_acceleration_command_only() -> None:
+    """The policy asks for full throttle on every step: with the hold the ego stays at 20 km/h (and steers as asked)."""
+    cfg = {"traffic": {"vehicles_count": 0}, "start_speed_kmh": 20.0}
+    speeds = {}
+    for hold in (None, 20.0):
+        env = SteeringDisturbance(make_env("edsac/Highway-v0", 4.0, cfg), start_s=100.0, hold_speed_kmh=hold)
+        try:
+            env.reset(seed=0, options={"start_lane": 1})
+            task = env.unwrapped.task
+            for _ in range(30):
+                _, _, terminated, truncated, info = env.step(np.array([0.0, 2.0], dtype=np.float32))
+                assert not (terminated or truncated)
+                np.testing.assert_allclose(info["policy_action"], [0.0, 2.0])
+                assert task.last_action[0] == 0.0  # the steering passes unchanged
+            speeds[hold] = 3.6 * task.ego.u
+        finally:
+            env.close()
+    assert speeds[20.0] == pytest.approx(20.0, abs=0.5)
+    assert speeds[None] > 35.0  # 2 m/s^2 for 3 s without the hold
+
+
+def test_disturbance_env_config_applies_speed_and_empty_road_without_touching_the_base() -> None:
+    base = {"traffic": {"vehicles_density": 12.0}, "start_lane": 2}
+    cfg = DisturbanceConfig(empty_road=True).env_config(base)
+    assert cfg == {"traffic": {"vehicles_density": 12.0, "vehicles_count": 0}, "start_lane": 2, "start_speed_kmh": 20.0}
+    assert base == {"traffic": {"vehicles_density": 12.0}, "start_lane": 2}
+    assert DisturbanceConfig(hold_speed_kmh=None).env_config(None) == {}
+    assert DisturbanceConfig().hold_speed_kmh == PAPER_TEST_SPEED_KMH == 20.0
+
+
+def test_rule_driver_recovers_under_the_papers_test_conditions() -> None:
+    """-50 / -35 deg held 1 s at 20 km/h (the paper's real-vehicle test): the IDM + MOBIL driver's lateral control
+    brings the car back within 0.3 m of a lane centre, no failure; at its own highway speed it leaves the road."""
+    cfg = EvalConfig(n_episodes=1, duration_s=20.0)
+    paper = EvaluationResult(name="rule")
+    run_disturbances("rule", paper, cfg, DisturbanceConfig(n_seeds=1))
+    assert [r["angle_deg"] for r in paper.disturbances] == [-50.0, -35.0]
+    for row in paper.disturbances:
+        assert row["failure"] == "none" and math.isfinite(row["return_time_s"]) and 0.2 < row["peak_deviation_m"] < 1.5
+    # the larger wheel angle deviates further
+    assert paper.disturbances[0]["peak_deviation_m"] > paper.disturbances[1]["peak_deviation_m"]
+    highway = EvaluationResult(name="rule")
+    run_disturbances("rule", highway, cfg, DisturbanceConfig(angles_deg=(-50.0,), n_seeds=1, hold_speed_kmh=None))
+    assert highway.disturbances[0]["failure"] == "off_road"
+
+
 def test_wrapper_rejects_bad_settings() -> None:
     env = make_env("edsac/Highway-v0", 1.0)
     try:
@@ -52,6 +105,8 @@ def test_wrapper_rejects_bad_settings() -> None:
             SteeringDisturbance(env, duration_s=0.0)
         with pytest.raises(ValueError, match="angle_deg"):
             SteeringDisturbance(env, angle_deg=float("nan"))
+        with pytest.raises(ValueError, match="hold_speed_kmh"):
+            SteeringDisturbance(env, hold_speed_kmh=-20.0)
     finally:
         env.close()
 

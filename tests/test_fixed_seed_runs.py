@@ -13,13 +13,13 @@ import gymnasium as gym
 import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
+from test_zoo import HIGHWAY, env_name, run_dirs, tiny_train
 
 from sb3_edsac import EDSAC
 from sb3_edsac.harness import cli, zoo
 from sb3_edsac.harness.analysis import load_fixed_seed_study
 from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, evaluate_fixed_seeds, read_evaluations
 from sb3_edsac.harness.model_card import bundle_run, run_source
-from test_zoo import HIGHWAY, env_name, run_dirs, tiny_train
 
 REPO = Path(__file__).resolve().parent.parent
 REDUCED = REPO / "zoo_configs" / "reduced_budget"
@@ -121,7 +121,7 @@ def test_reduced_budget_configs_build_the_learning_benchmarks_models(tmp_path: P
 
 
 def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="evaluations.jsonl"):
+    with pytest.raises(FileNotFoundError, match=r"evaluations\.jsonl"):
         run_source(tmp_path)
     (tmp_path / "evaluations.jsonl").write_text('{"steps": 1, "wall_s": 0, "returns": [0.0]}\n')
     with pytest.raises(FileNotFoundError, match="neither"):

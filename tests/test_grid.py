@@ -152,10 +152,28 @@ def test_build_points_and_commands(tmp_path: Path) -> None:
     i = cmd.index("-params")
     assert cmd[i + 1 :] == ["gamma:0.9", "batch_size:32", "batch_size:64"]  # one -params, the override last
     assert cmd.count("-params") == 1 and cmd[cmd.index("--run-key") + 1] == points[0].key
+    # --conf-dir: each point its own algorithm's file, as an absolute path (the runs may start elsewhere)
+    dsac = next(p for p in points if p.algo == "dsac")
+    for point in (points[0], dsac):
+        conf = grid.point_command(point, tmp_path, conf_dir="configs")
+        assert conf[conf.index("--conf-file") + 1] == str(Path("configs").resolve() / f"{point.algo}.yml")
+    assert "--conf-file" not in cmd
     with pytest.raises(ValueError, match="key:value"):
         grid.build_points(["edsac"], [ENV], [0], [["tag", "oops"]])
     with pytest.raises(ValueError, match="seeds"):
         grid.build_points(["edsac"], [ENV], [])
+
+
+def test_conf_dir_must_hold_every_algorithm(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    (tmp_path / "edsac.yml").write_text("{}\n")
+    with pytest.raises(SystemExit):
+        grid.main(["--algos", "edsac", "dsac", "--envs", ENV, "--conf-dir", str(tmp_path), "--dry-run"])
+    assert f"no config for {tmp_path / 'dsac.yml'}" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        grid.main(["--algos", "edsac", "--envs", ENV, "--conf-dir", str(tmp_path), "--", "--conf-file", "x.yml"])
+    assert "exclusive" in capsys.readouterr().err
+    assert grid.main(["--algos", "edsac", "--envs", ENV, "--seeds", "0", "--conf-dir", str(tmp_path), "--dry-run"]) == 0
+    assert f"--conf-file {tmp_path / 'edsac.yml'}" in capsys.readouterr().out
 
 
 def test_grid_progress_line_format(capsys: pytest.CaptureFixture) -> None:

@@ -25,6 +25,9 @@ Usage::
     sb3-edsac grid --algos edsac --envs Pendulum-v1 --seeds 0 1 \\
         --override small batch_size:64 "policy_kwargs:dict(net_arch=[64, 64])" -- -n 5000 --eval-freq 1000
 
+``--conf-dir DIR`` gives each point ``--conf-file DIR/<algo>.yml`` (e.g. the reduced-budget settings of the learning
+benchmark for every algorithm: ``--conf-dir zoo_configs/reduced_budget -- --fixed-seed-eval 5000``).
+
 Arguments after ``--`` go to every ``sb3-edsac train`` (``-params`` there is merged with ``--override``'s, the
 override winning). Hyper-parameter search stays on rl_zoo3's Optuna path (see the README)::
 
@@ -138,7 +141,12 @@ def _split_params(extra: Sequence[str]) -> tuple[list[str], list[str]]:
 
 
 def point_command(
-    point: GridPoint, folder: str | Path, extra: Sequence[str] = (), python: str | None = None, num_threads: int = 1
+    point: GridPoint,
+    folder: str | Path,
+    extra: Sequence[str] = (),
+    python: str | None = None,
+    num_threads: int = 1,
+    conf_dir: str | Path | None = None,
 ) -> list[str]:
     """The ``sb3-edsac train`` command of one point.
 
@@ -147,6 +155,8 @@ def point_command(
     :param extra: arguments for every run (``-params`` merged with the override's)
     :param python: interpreter (default: this one)
     :param num_threads: torch threads of the run (``--num-threads``) unless ``extra`` sets it
+    :param conf_dir: folder of ``<algo>.yml`` files: each point gets ``--conf-file <conf_dir>/<algo>.yml`` (e.g.
+        ``zoo_configs/reduced_budget``); ``None``: the zoo's default lookup (``zoo_configs/<algo>.yml``)
     :return: the argument vector
     """
     rest, params = _split_params(extra)
@@ -169,6 +179,8 @@ def point_command(
         point.tag,
         *rest,
     ]
+    if conf_dir is not None:
+        cmd += ["--conf-file", str(Path(conf_dir).resolve() / f"{point.algo}.yml")]
     if "--num-threads" not in rest:
         cmd += ["--num-threads", str(num_threads)]
     params = params + list(point.params)
@@ -263,6 +275,7 @@ def run_grid(
     verbose: bool = True,
     progress: bool | Callable[[str], None] = True,
     progress_every_s: float = 5.0,
+    conf_dir: str | Path | None = None,
 ) -> tuple[Any, Any]:
     """Run the points that have not finished, on Ray, then gather the status and the tidy table.
 
@@ -278,6 +291,7 @@ def run_grid(
     :param progress: :func:`grid_progress_line` lines while runs execute (``True``: stderr, a callable: receives each
         line, ``False``: none)
     :param progress_every_s: seconds between two progress lines (s; also the period at which Ray is polled)
+    :param conf_dir: folder of per-algorithm zoo configs (see :func:`point_command`)
     :return: ``(status, results)`` pandas frames, also written to ``grid_status.csv`` / ``grid_results.csv``
     """
     if not progress_every_s > 0:
@@ -329,7 +343,9 @@ def run_grid(
             t0 = time.perf_counter()
             next_line = t0 + progress_every_s
             pending = {
-                task.remote(point_command(p, folder, extra, python, threads), status[p.key]["log"], os.getcwd(), threads): p
+                task.remote(
+                    point_command(p, folder, extra, python, threads, conf_dir), status[p.key]["log"], os.getcwd(), threads
+                ): p
                 for p in todo
             }
 
@@ -413,6 +429,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="a tagged hyper-parameter override: TAG key:value ... (repeatable; each is a grid axis value)",
     )
     parser.add_argument("-f", "--folder", default="logs", help="zoo log folder shared by all runs")
+    parser.add_argument(
+        "--conf-dir",
+        default=None,
+        help="folder of <algo>.yml zoo configs, one per algorithm (e.g. zoo_configs/reduced_budget); default: zoo_configs/",
+    )
     parser.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
     parser.add_argument("--address", default=None, help="Ray cluster address (auto, ray://host:10001); default: local")
     parser.add_argument("--cpus-per-run", type=float, default=1.0, help="Ray CPUs (and torch threads) per run")
@@ -428,9 +449,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         points = build_points(args.algos, args.envs, args.seeds, args.override)
     except ValueError as exc:
         parser.error(str(exc))
+    if args.conf_dir is not None:
+        if "--conf-file" in extra or "-conf" in extra:
+            parser.error("--conf-dir and a --conf-file after -- are exclusive")
+        files = [Path(args.conf_dir) / f"{a}.yml" for a in args.algos]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            parser.error(f"--conf-dir {args.conf_dir}: no config for {', '.join(missing)}")
     if args.dry_run:
         for p in points:
-            print(" ".join(point_command(p, Path(args.folder).resolve(), extra, args.python)))
+            print(" ".join(point_command(p, Path(args.folder).resolve(), extra, args.python, conf_dir=args.conf_dir)))
         return 0
     if not args.progress_every > 0:
         parser.error(f"--progress-every must be > 0, got {args.progress_every}")
@@ -445,5 +473,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         python=args.python,
         progress=not args.quiet,
         progress_every_s=args.progress_every,
+        conf_dir=args.conf_dir,
     )
     return 1 if status["status"].str.startswith("failed").any() else 0

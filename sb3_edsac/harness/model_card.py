@@ -55,7 +55,8 @@ def _scalar(value: Any) -> bool:
 
 def _init_keywords(cls: type) -> set[str]:
     """Keyword arguments a class's constructor takes, those passed on through ``**kwargs`` to its bases included."""
-    return {name for klass in cls.__mro__ if "__init__" in vars(klass) for name in inspect.signature(klass.__init__).parameters}
+    inits = [klass.__init__ for klass in cls.__mro__ if "__init__" in vars(klass)]
+    return {name for init in inits for name in inspect.signature(init).parameters}
 
 
 def run_source(run_dir: str | Path) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from typing import Any
 
 from sb3_edsac.harness.evaluation.plots import plot_all
 from sb3_edsac.harness.evaluation.protocol import (
+    PAPER_TEST_SPEED_KMH,
     PROGRESS_EVERY_S,
     DisturbanceConfig,
     EvalConfig,
@@ -73,6 +74,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--disturbance-duration", type=float, default=1.0, help="hold time (s)")
     p.add_argument("--disturbance-episode", type=float, default=20.0, help="disturbance episode length (s)")
     p.add_argument("--disturbance-lane", type=int, default=1, help="start lane of the disturbance episodes")
+    p.add_argument(
+        "--disturbance-speed",
+        type=float,
+        default=PAPER_TEST_SPEED_KMH,
+        help="lateral control only: start at and hold this speed (km/h; the paper's real-vehicle test: 20)",
+    )
+    p.add_argument(
+        "--disturbance-policy-speed",
+        action="store_true",
+        help="let the policy drive longitudinally in the disturbance episodes (no speed hold)",
+    )
+    p.add_argument("--disturbance-empty-road", action="store_true", help="no traffic in the disturbance episodes")
     p.add_argument(
         "--disturbance-seeds",
         type=_positive_int,
@@ -217,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
             episode_s=args.disturbance_episode,
             start_lane=args.disturbance_lane,
             n_seeds=args.disturbance_seeds,
+            hold_speed_kmh=None if args.disturbance_policy_speed else args.disturbance_speed,
+            empty_road=args.disturbance_empty_road,
         )
     t0 = time.perf_counter()
     files = run_evaluation(

@@ -5,7 +5,9 @@ let go; the policy then had to bring the car back to the lane centre. :class:`St
 through the action interface: during ``[start_s, start_s + duration_s)`` the policy's steering increment is replaced by
 ``clip(xi_target - xi, -pi/9, pi/9)`` (the wheel is driven to the target as fast as the action bound allows, 20 deg
 per 0.1 s step, then held), the policy keeps its longitudinal command, and afterwards the policy's action passes
-unchanged. Steps are counted from the reset: step ``k`` is the ``k``-th call of ``step`` (0-based), so the override
+unchanged. With ``hold_speed_kmh`` the longitudinal command is replaced on every step by a proportional speed
+controller (the paper's real-vehicle test: lateral control only, at 20 km/h), so only the policy's steering is
+tested. Steps are counted from the reset: step ``k`` is the ``k``-th call of ``step`` (0-based), so the override
 covers steps ``round(start_s / dt)`` .. ``round((start_s + duration_s) / dt) - 1``.
 
 :func:`disturbance_metrics` reports the peak deviation from the lane centre the ego was in at the onset, the time
@@ -29,6 +31,8 @@ if TYPE_CHECKING:
 __all__ = ["SteeringDisturbance", "disturbance_metrics"]
 
 _DXI_MAX = math.pi / 9.0  # rad per step, the action bound
+SPEED_GAIN = 1.0
+"""Gain of the speed hold (m/s^2 of commanded acceleration per m/s of speed error), clipped to the action bounds."""
 
 
 def _highway(env: gym.Env) -> EDSACHighwayEnv:
@@ -45,14 +49,25 @@ class SteeringDisturbance(gym.Wrapper):
     :param angle_deg: steering-wheel angle held during the disturbance (deg; negative = to the right)
     :param start_s: onset, time after the reset (s)
     :param duration_s: how long the wheel is held (s)
+    :param hold_speed_kmh: replace the policy's acceleration command on every step by a speed hold at this speed
+        (km/h; ``None``: the policy drives longitudinally too)
     """
 
     angle: float
     start_step: int
     end_step: int
 
-    def __init__(self, env: gym.Env, angle_deg: float = -50.0, start_s: float = 5.0, duration_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        angle_deg: float = -50.0,
+        start_s: float = 5.0,
+        duration_s: float = 1.0,
+        hold_speed_kmh: float | None = None,
+    ) -> None:
         super().__init__(env)
+        if hold_speed_kmh is not None and not (math.isfinite(hold_speed_kmh) and hold_speed_kmh > 0):
+            raise ValueError(f"hold_speed_kmh must be a positive speed (km/h) or None, got {hold_speed_kmh}")
         if duration_s <= 0 or start_s < 0:
             raise ValueError(f"need start_s >= 0 and duration_s > 0, got start_s={start_s}, duration_s={duration_s}")
         if not math.isfinite(angle_deg):
@@ -66,6 +81,9 @@ class SteeringDisturbance(gym.Wrapper):
         self.angle = math.radians(float(angle_deg))
         self.angle_deg = float(angle_deg)
         self.start_s, self.duration_s = float(start_s), float(duration_s)
+        self.hold_speed = None if hold_speed_kmh is None else float(hold_speed_kmh) / 3.6  # m/s
+        box = cast(gym.spaces.Box, env.action_space)
+        self._acc_bounds = (float(box.low[1]), float(box.high[1]))
         self.start_step = round(start_s / self.dt)
         self.end_step = round((start_s + duration_s) / self.dt)
         self._k = 0
@@ -85,9 +103,11 @@ class SteeringDisturbance(gym.Wrapper):
         policy_action = np.asarray(action, dtype=np.float32).reshape(-1).copy()
         applied = policy_action.copy()
         on = self.active()
+        ego = _highway(self.env).task.ego
         if on:
-            xi = float(_highway(self.env).task.ego.xi)
-            applied[0] = float(np.clip(self.angle - xi, -_DXI_MAX, _DXI_MAX))
+            applied[0] = float(np.clip(self.angle - float(ego.xi), -_DXI_MAX, _DXI_MAX))
+        if self.hold_speed is not None:
+            applied[1] = float(np.clip(SPEED_GAIN * (self.hold_speed - float(ego.u)), *self._acc_bounds))
         self._k += 1
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["disturbance"] = on

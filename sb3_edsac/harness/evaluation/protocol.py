@@ -35,6 +35,7 @@ from sb3_edsac.harness.evaluation.metrics import (
 from sb3_edsac.harness.evaluation.policies import PolicyAdapter, make_policy
 
 __all__ = [
+    "PAPER_TEST_SPEED_KMH",
     "DisturbanceConfig",
     "EvalConfig",
     "EvaluationResult",
@@ -82,6 +83,10 @@ class EvalConfig:
             raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
 
 
+PAPER_TEST_SPEED_KMH = 20.0
+"""Speed of the paper's real-vehicle disturbance test (Sec. V, Experiment 2: lateral control only, 20 km/h)."""
+
+
 @dataclass
 class DisturbanceConfig:
     """Steering disturbances (the paper's Experiment 2): one episode per (angle, seed).
@@ -94,6 +99,10 @@ class DisturbanceConfig:
     :param start_lane: lane at the start (default 1, so that a right-hand disturbance has room)
     :param tol: lane-centre tolerance for the return (m)
     :param settle_s: the ego must stay within ``tol`` this long (s)
+    :param hold_speed_kmh: lateral control only: the ego starts at this speed and a speed hold replaces the policy's
+        acceleration (km/h; default :data:`PAPER_TEST_SPEED_KMH`, the paper's real-vehicle test; ``None``: the policy
+        drives at its own speed, where a 1 s hold of -50 deg at highway speed puts every driver off the road)
+    :param empty_road: no traffic in the disturbance episodes (the paper's test had none in its figures)
     """
 
     angles_deg: tuple[float, ...] = (-50.0, -35.0)
@@ -104,6 +113,21 @@ class DisturbanceConfig:
     start_lane: int | None = 1
     tol: float = 0.3
     settle_s: float = 1.0
+    hold_speed_kmh: float | None = PAPER_TEST_SPEED_KMH
+    empty_road: bool = False
+
+    def env_config(self, base: dict[str, Any] | None) -> dict[str, Any]:
+        """The env config of the disturbance episodes: ``base`` with the start speed and the empty road applied.
+
+        :param base: the protocol's env config overrides (not modified)
+        :return: a new config dict
+        """
+        config = copy.deepcopy(base) if base else {}
+        if self.hold_speed_kmh is not None:
+            config["start_speed_kmh"] = float(self.hold_speed_kmh)
+        if self.empty_road:
+            config.setdefault("traffic", {}).update({"vehicles_count": 0})
+        return config
 
 
 @dataclass
@@ -304,7 +328,13 @@ def run_disturbances(
     :param algo: algorithm of a zip
     """
     for angle in dcfg.angles_deg:
-        env = SteeringDisturbance(make_env(cfg.env_id, dcfg.episode_s, cfg.env_config), angle, dcfg.start_s, dcfg.duration_s)
+        env = SteeringDisturbance(
+            make_env(cfg.env_id, dcfg.episode_s, dcfg.env_config(cfg.env_config)),
+            angle,
+            dcfg.start_s,
+            dcfg.duration_s,
+            hold_speed_kmh=dcfg.hold_speed_kmh,
+        )
         try:
             adapter = make_policy(policy, env, name=result.name, algo=algo)
             for j in range(dcfg.n_seeds):
@@ -316,6 +346,8 @@ def run_disturbances(
                     "seed": cfg.seed + j,
                     "start_s": dcfg.start_s,
                     "duration_s": dcfg.duration_s,
+                    "hold_speed_kmh": dcfg.hold_speed_kmh,
+                    "empty_road": dcfg.empty_road,
                     **disturbance_metrics(tr, dcfg.tol, dcfg.settle_s),
                 }
                 result.disturbances.append(row)
