@@ -10,6 +10,7 @@ import gymnasium as gym
 import pytest
 
 from sb3_edsac.edsac import EDSAC
+from sb3_edsac.harness.evaluation.fixed_seed import read_evaluations
 from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
 
 
@@ -34,7 +35,14 @@ def test_card_is_complete_and_traceable(card: dict[str, Any]) -> None:
         assert key in card, key
     ev = card["evaluation"]
     assert len(ev["seeds"]) == len(ev["returns"]) == len(ev["failures"]) == len(ev["speed_kmh"]) > 0
-    assert "benchmarks/learning.py" in card["command"] and str(card["seed"]) in card["command"]
+    # made by the project's own zoo command, with its fixed-seed learning curve (what `sb3-edsac bundle` copies)
+    command = card["command"].split()
+    assert command[:2] == ["sb3-edsac", "train"] and "--fixed-seed-eval" in command
+    assert command[command.index("--seed") + 1] == str(card["seed"]) and command[command.index("--algo") + 1] == card["algo"]
+    curve = read_evaluations(MODEL_DIR)
+    assert curve[-1]["steps"] == card["env_steps"]
+    # the learning curve's last point is the bundled model: the card's rerun evaluation equals it
+    assert curve[-1]["returns"] == pytest.approx(ev["returns"], rel=CARD_RTOL)
     assert (MODEL_DIR / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
 
 
