@@ -55,7 +55,7 @@ def _scalar(value: Any) -> bool:
 
 def _init_keywords(cls: type) -> set[str]:
     """Keyword arguments a class's constructor takes, those passed on through ``**kwargs`` to its bases included."""
-    inits = [klass.__init__ for klass in cls.__mro__ if "__init__" in vars(klass)]
+    inits = [vars(klass)["__init__"] for klass in cls.__mro__ if "__init__" in vars(klass)]
     return {name for init in inits for name in inspect.signature(init).parameters}
 
 
