@@ -20,6 +20,8 @@ done
 for a in esac etd3 eddpg; do
   for s in ${PRESET_SEEDS:-0}; do $PY benchmarks/learning.py run --out $L/$a --algo $a --seed "$s" --steps 50000; done
 done
+# (The disturbances of the two evaluate commands with --disturbance-policy-speed ran at the policy's own highway speed,
+# the only mode before the paper's 20 km/h lateral-only conditions became the default; see section 4 below.)
 # 3./4. Driving behaviour and steering disturbances (paper Sec. IV-D, Experiment 2): the final E-DSAC and DSAC
 # policies (each the best final fixed-seed return of its seeds: E-DSAC seed 2, DSAC seed 1), the rule-based drivers.
 B=studies/paper_reproduction/behaviour
@@ -27,7 +29,7 @@ B=studies/paper_reproduction/behaviour
 V1=$(mktemp -d)/edsac_v1_seed2_100k.zip
 git show c96c9aa:models/edsac_highway/model.zip > "$V1"
 $PY -m sb3_edsac evaluate --policy edsac="$V1" --policy dsac=$L/dsac_fp/seed_1/model.zip \
-  --policy rule --episodes 100 --duration 100 --disturbance --disturbance-seeds 5 --video none --out $B/highway
+  --policy rule --episodes 100 --duration 100 --disturbance --disturbance-seeds 5 --disturbance-policy-speed --video none --out $B/highway
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac="$V1" --policy rule \
   --episodes 100 --duration 100 --video none --out $B/sumo
 # The learning benchmark's n-step knob (5-step returns, the bundled checkpoint since): the same protocol.
@@ -35,6 +37,27 @@ for s in ${SEEDS} 3; do $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 
 for s in $SEEDS; do $PY benchmarks/learning.py run --out $L/dsac_fp_nstep5 --algo dsac --seed "$s" --steps 100000 --n-steps 5; done
 $PY -m sb3_edsac evaluate --policy edsac_n5_s0=$L/edsac_v1_nstep5/seed_0/model.zip \
   --policy edsac_n5_s1=$L/edsac_v1_nstep5/seed_1/model.zip --episodes 100 --duration 100 --disturbance \
-  --disturbance-seeds 5 --video none --out $B/highway_nstep5
+  --disturbance-seeds 5 --disturbance-policy-speed --video none --out $B/highway_nstep5
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_n5=models/edsac_highway/model.zip --policy rule \
   --episodes 100 --duration 100 --video none --out $B/sumo_nstep5
+
+# --- Second session: the zoo path, more seeds, the paper's disturbance conditions -----------------------------------
+# The bundled checkpoint through the project's own zoo command (bit-identical to edsac_v1_nstep5 seed 0), bundled:
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml --seed 0 \
+  --fixed-seed-eval 5000 -f benchmarks/results/zoo --verbose 0
+$PY -m sb3_edsac bundle benchmarks/results/zoo/edsac/edsac-Highway-v0_1 --to models/edsac_highway \
+  --notes studies/paper_reproduction/checkpoint_notes.md
+# Encoding versions: seeds 1 and 2 next to seed 0 (same one-step settings, 50k env steps).
+for a in esac etd3 eddpg; do
+  for s in 1 2; do $PY benchmarks/learning.py run --out $L/$a --algo $a --seed "$s" --steps 50000; done
+done
+# 5 seeds of E-DSAC and DSAC at 5-step returns; E-DSAC (M = 6) at 5-step returns through the grid (one run at a time).
+$PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 --seed 4 --steps 100000 --n-steps 5
+for s in 3 4; do $PY benchmarks/learning.py run --out $L/dsac_fp_nstep5 --algo dsac --seed "$s" --steps 100000 --n-steps 5; done
+$PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 --conf-dir zoo_configs/reduced_budget \
+  -f benchmarks/results/grid_nstep5 --num-cpus 1 -- --fixed-seed-eval 5000 --verbose 0
+# Steering disturbances under the paper's real-vehicle conditions (default: lateral control only at 20 km/h):
+# the checkpoint, the best final DSAC at 5-step returns (seed 2) and the rule driver, 5 seeds per angle.
+$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip \
+  --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip --policy rule --episodes 1 --duration 10 --disturbance \
+  --disturbance-seeds 5 --video none --out $B/disturbance_paper_conditions
