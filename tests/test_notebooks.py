@@ -11,6 +11,8 @@ import nbformat
 import papermill
 import pytest
 
+from sb3_edsac.harness.analysis import LABELS, load_study
+
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
 
 
@@ -60,5 +62,8 @@ def test_compare_notebook_reads_the_committed_study(tmp_path: Path) -> None:
     )
     md = (out / "final_returns.md").read_text()
     assert "E-DSAC vs DSAC (fixed permutation)" in md and "Encoding RL algorithms" in md
-    assert "| edsac/Highway-v0 | DSAC | 3 |" in md and "| edsac/Highway-v0 | E-DDPG | 1 |" in md
+    # every algorithm of the study with as many seeds as its run folders hold (the study grows: counted, not written in)
+    for table in load_study(repo / "studies" / "paper_reproduction" / "runs.json").values():
+        for algo, seeds in table.groupby("algo")["seed"].nunique().items():
+            assert f"| edsac/Highway-v0 | {LABELS[str(algo)]} | {seeds} |" in md, (algo, seeds)
     assert (out / "curves.png").stat().st_size > 1000
