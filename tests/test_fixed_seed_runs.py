@@ -87,11 +87,11 @@ def test_callback_evaluates_at_each_period_with_several_envs(tmp_path: Path) -> 
     env.close()
 
 
-@pytest.mark.parametrize("algo", ["edsac", "edsac_m6", "dsac"])
+@pytest.mark.parametrize("algo", ["edsac", "edsac_m6", "dsac", "esac", "etd3", "eddpg"])
 def test_reduced_budget_configs_build_the_learning_benchmarks_models(tmp_path: Path, algo: str) -> None:
     """``zoo_configs/reduced_budget/<algo>.yml`` through the zoo and ``benchmarks/learning.py run --n-steps 5`` build the
-    same learner: same hyper-parameters, rates, networks and encoder settings (the yaml must not drift from the
-    benchmark whose numbers it quotes)."""
+    same learner: same hyper-parameters, rates, exploration noise, networks and encoder settings (the yaml must not
+    drift from the benchmark whose numbers it quotes)."""
     import rl_zoo3
 
     argv = ["train", "--algo", algo, "--env", HIGHWAY, "--conf-file", str(REDUCED / f"{algo}.yml"), "-n", "4"]
@@ -102,12 +102,16 @@ def test_reduced_budget_configs_build_the_learning_benchmarks_models(tmp_path: P
     args = learning.build_parser().parse_args(["run", "--out", str(tmp_path / "lb"), "--algo", algo, "--n-steps", "5"])
     env = gym.make(HIGHWAY)
     bench = learning.make_model(args, env)
-    for key in ("reward_scale", "n_steps", "variant", "learning_starts", "batch_size", "gradient_steps", "gamma", "tau"):
-        assert getattr(zoo_model, key) == getattr(bench, key), key
-    assert (zoo_model.policy_delay, zoo_model.target_entropy) == (bench.policy_delay, bench.target_entropy)
+    keys = ("reward_scale", "n_steps", "variant", "learning_starts", "batch_size", "gradient_steps", "gamma", "tau")
+    for key in (*keys, "policy_delay", "target_entropy", "ent_coef"):
+        assert getattr(zoo_model, key, None) == getattr(bench, key, None), key
     assert zoo_model.train_freq.frequency == bench.train_freq.frequency
-    for name in bench.lr_schedules:
+    assert zoo_model.lr_schedule(0.5) == pytest.approx(bench.lr_schedule(0.5))
+    for name in getattr(bench, "lr_schedules", {}):
         assert zoo_model.lr_schedules[name](0.5) == pytest.approx(bench.lr_schedules[name](0.5)), name
+    assert type(zoo_model.action_noise) is type(bench.action_noise)
+    if bench.action_noise is not None:  # E-TD3 / E-DDPG: Gaussian noise of the same std
+        assert list(zoo_model.action_noise._sigma) == list(bench.action_noise._sigma)
     assert repr(zoo_model.policy) == repr(bench.policy)
     assert {k: v.shape for k, v in zoo_model.policy.state_dict().items()} == {
         k: v.shape for k, v in bench.policy.state_dict().items()
