@@ -61,3 +61,14 @@ $PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 --c
 $PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip \
   --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip --policy rule --episodes 1 --duration 10 --disturbance \
   --disturbance-seeds 5 --video none --out $B/disturbance_paper_conditions
+# A fourth seed of the one-step comparison (E-DSAC and DSAC on U_FP).
+$PY benchmarks/learning.py run --out $L/edsac_v1 --seed 3 --steps 100000
+$PY benchmarks/learning.py run --out $L/dsac_fp --algo dsac --seed 3 --steps 100000
+# Learning-benchmark knobs of the second session (BENCHMARKS.md): n = 10, and train_freq 2 at n = 5 with its protocol.
+for s in 0 1; do $PY benchmarks/learning.py run --out $L/edsac_v1_nstep10 --seed "$s" --steps 100000 --n-steps 10; done
+for s in 0 1 2; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_tf2 --seed "$s" --steps 100000 --n-steps 5 --train-freq 2
+done
+$PY -m sb3_edsac evaluate --policy edsac_tf2_s0=$L/edsac_v1_nstep5_tf2/seed_0/model.zip \
+  --policy edsac_tf2_s1=$L/edsac_v1_nstep5_tf2/seed_1/model.zip --episodes 100 --duration 100 --video none \
+  --out $B/highway_nstep5_tf2
