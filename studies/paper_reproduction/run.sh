@@ -72,3 +72,9 @@ done
 $PY -m sb3_edsac evaluate --policy edsac_tf2_s0=$L/edsac_v1_nstep5_tf2/seed_0/model.zip \
   --policy edsac_tf2_s1=$L/edsac_v1_nstep5_tf2/seed_1/model.zip --episodes 100 --duration 100 --video none \
   --out $B/highway_nstep5_tf2
+# A fifth seed of the one-step comparison, a third of one-step M = 6, a fourth 5-step M = 6 (the grid skips 0-2).
+$PY benchmarks/learning.py run --out $L/edsac_v1 --seed 4 --steps 100000
+$PY benchmarks/learning.py run --out $L/dsac_fp --algo dsac --seed 4 --steps 100000
+$PY benchmarks/learning.py run --out $L/edsac_m6 --algo edsac_m6 --seed 2 --steps 100000
+$PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 3 --conf-dir zoo_configs/reduced_budget \
+  -f benchmarks/results/grid_nstep5 --num-cpus 1 -- --fixed-seed-eval 5000 --verbose 0
