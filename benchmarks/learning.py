@@ -43,6 +43,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     evaluate_fixed_seeds,
     read_evaluations,
 )
+from sb3_edsac.harness.model_card import CONSTANT_RATE_KEYS
 from sb3_edsac.harness.registry import algo_class
 
 ENV_ID = "edsac/Highway-v0"
@@ -62,7 +63,7 @@ def learning_rates(lr: str) -> dict[str, Any]:
             actor_learning_rate="cos_5e-5_4e-5",
             ent_coef_learning_rate="cos_1e-4_4e-5",
         )
-    return dict.fromkeys(("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate"), float(lr))
+    return dict.fromkeys(CONSTANT_RATE_KEYS, float(lr))
 
 
 PRESETS: tuple[str, ...] = ("esac", "etd3", "eddpg")

@@ -55,7 +55,7 @@ def test_wrapper_overrides_exactly_the_configured_steps_and_hands_back() -> None
 def test_speed_hold_replaces_the_acceleration_command_only() -> None:
     """The policy asks for full throttle on every step: with the hold the ego stays at 20 km/h (and steers as asked)."""
     cfg = {"traffic": {"vehicles_count": 0}, "start_speed_kmh": 20.0}
-    speeds = {}
+    ego_kmh = {}  # ego vehicle speed after 3 s of full throttle, per hold setting
     for hold in (None, 20.0):
         env = SteeringDisturbance(make_env("edsac/Highway-v0", 4.0, cfg), start_s=100.0, hold_speed_kmh=hold)
         try:
@@ -66,11 +66,11 @@ def test_speed_hold_replaces_the_acceleration_command_only() -> None:
                 assert not (terminated or truncated)
                 np.testing.assert_allclose(info["policy_action"], [0.0, 2.0])
                 assert task.last_action[0] == 0.0  # the steering passes unchanged
-            speeds[hold] = 3.6 * task.ego.u
+            ego_kmh[hold] = 3.6 * task.ego.u
         finally:
             env.close()
-    assert speeds[20.0] == pytest.approx(20.0, abs=0.5)
-    assert speeds[None] > 35.0  # 2 m/s^2 for 3 s without the hold
+    assert ego_kmh[20.0] == pytest.approx(20.0, abs=0.5)  # vehicle speed, km/h
+    assert ego_kmh[None] > 35.0  # 2 m/s^2 for 3 s without the hold: 20 + 21.6 km/h
 
 
 def test_disturbance_env_config_applies_speed_and_empty_road_without_touching_the_base() -> None:

@@ -127,6 +127,6 @@ def test_reduced_budget_configs_build_the_learning_benchmarks_models(tmp_path: P
 def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match=r"evaluations\.jsonl"):
         run_source(tmp_path)
-    (tmp_path / "evaluations.jsonl").write_text('{"steps": 1, "wall_s": 0, "returns": [0.0]}\n')
+    (tmp_path / "evaluations.jsonl").write_text('{"steps": 1, "returns": [0.0]}\n')
     with pytest.raises(FileNotFoundError, match="neither"):
         run_source(tmp_path)

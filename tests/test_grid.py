@@ -81,8 +81,8 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
         total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
         for done, running, failed, total, _ in progress
     )
-    for column in (0, 4):  # done and elapsed never go back
-        assert [p[column] for p in progress] == sorted(p[column] for p in progress)
+    # done never goes back (the elapsed column is real time: its format is tested with fixed values below)
+    assert [p[0] for p in progress] == sorted(p[0] for p in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
     records = [zoo.read_run_record(r) or {} for r in runs]
@@ -170,7 +170,7 @@ def test_conf_dir_must_hold_every_algorithm(tmp_path: Path, capsys: pytest.Captu
         grid.main(["--algos", "edsac", "dsac", "--envs", ENV, "--conf-dir", str(tmp_path), "--dry-run"])
     assert f"no config for {tmp_path / 'dsac.yml'}" in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        grid.main(["--algos", "edsac", "--envs", ENV, "--conf-dir", str(tmp_path), "--", "--conf-file", "x.yml"])
+        grid.main(["--algos", "edsac", "--envs", ENV, "--conf-dir", str(tmp_path), "--", "--conf-file=x.yml"])
     assert "exclusive" in capsys.readouterr().err
     assert grid.main(["--algos", "edsac", "--envs", ENV, "--seeds", "0", "--conf-dir", str(tmp_path), "--dry-run"]) == 0
     assert f"--conf-file {tmp_path / 'edsac.yml'}" in capsys.readouterr().out

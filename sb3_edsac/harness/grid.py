@@ -50,6 +50,7 @@ from typing import Any
 import pandas as pd
 
 from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, load_run
+from sb3_edsac.harness.zoo.argv import has_flag
 from sb3_edsac.harness.zoo.run_record import iter_run_records
 
 __all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
@@ -450,7 +451,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     if args.conf_dir is not None:
-        if "--conf-file" in extra or "-conf" in extra:
+        if has_flag(extra, "--conf-file", "-conf"):
             parser.error("--conf-dir and a --conf-file after -- are exclusive")
         files = [Path(args.conf_dir) / f"{a}.yml" for a in args.algos]
         missing = [str(f) for f in files if not f.is_file()]

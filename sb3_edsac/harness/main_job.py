@@ -282,11 +282,14 @@ def main(argv: list[str] | None = None) -> int:
     ]
     files: dict[str, Path] = {}
     dist = DisturbanceConfig(episode_s=budget["disturbance_episode"], start_s=min(5.0, budget["disturbance_episode"] / 2))
-    notes.append(
-        f"steering disturbances: {' and '.join(f'{a:g}' for a in dist.angles_deg)} deg held {dist.duration_s:g} s under "
-        f"the paper's real-vehicle conditions (lateral control only: the ego holds {dist.hold_speed_kmh:g} km/h, the "
-        "policy steers)"
+    held = (
+        f"under the paper's real-vehicle conditions (lateral control only: the ego holds {dist.hold_speed_kmh:g} km/h, "
+        "the policy steers)"
+        if dist.hold_speed_kmh is not None
+        else "at the policy's own speed"
     )
+    angles = " and ".join(f"{a:g}" for a in dist.angles_deg)
+    notes.append(f"steering disturbances: {angles} deg held {dist.duration_s:g} s {held}")
     config = EvalConfig(
         env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"], start_lane=0, seed=1000
     )

@@ -41,11 +41,12 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
 from sb3_edsac.harness.registry import algo_class
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
-__all__ = ["CARD_FILE", "CARD_TEXT_FILE", "MODEL_FILE", "bundle_run", "main", "run_source"]
+__all__ = ["CARD_FILE", "CARD_TEXT_FILE", "CONSTANT_RATE_KEYS", "MODEL_FILE", "bundle_run", "main", "run_source"]
 
 MODEL_FILE, CARD_FILE, CARD_TEXT_FILE = "model.zip", "card.json", "MODEL_CARD.md"
 """The files of a checkpoint folder (with the run's ``evaluations.jsonl``)."""
-_LEARNING_RATE_KEYS = ("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate")
+CONSTANT_RATE_KEYS = ("learning_rate", "critic_learning_rate", "actor_learning_rate", "ent_coef_learning_rate")
+"""The DSAC / E-DSAC rates a learning-benchmark ``--lr`` constant sets (the encoder follows the critic's)."""
 
 
 def _scalar(value: Any) -> bool:
@@ -98,7 +99,7 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
     settings["n_steps"] = cfg.get("n_steps", 1)
     if cfg["lr"] == "table2":
         raise ValueError(f"{run_dir}: lr 'table2' has per-optimizer cosine schedules; bundle a constant-rate run")
-    settings.update(dict.fromkeys(_LEARNING_RATE_KEYS, float(cfg["lr"])))
+    settings.update(dict.fromkeys(CONSTANT_RATE_KEYS, float(cfg["lr"])))
     return {
         "model": run_dir / MODEL_FILE,
         "algo": str(cfg["algo"]),

@@ -166,15 +166,19 @@ class FixedSeedEvalCallback(BaseCallback):
             self._next_buffer = (n // self.buffer_every + 1) * self.buffer_every
         return True
 
-    def _on_rollout_start(self) -> None:
-        # SB3 trains after each rollout: evaluating here scores the policy with every update of the steps so far,
-        # so the last record is the final model's (a saved zip replays it exactly).
+    def _record_pending(self) -> None:
+        """Run the evaluation flagged by ``_on_step``, if any."""
         if self._pending:
             self._pending = False
             self.record(self.model.num_timesteps)
 
+    def _on_rollout_start(self) -> None:
+        # SB3 trains after each rollout: evaluating here scores the policy with every update of the steps so far,
+        # so the last record is the final model's (a saved zip replays it exactly).
+        self._record_pending()
+
     def _on_training_end(self) -> None:
-        self._on_rollout_start()
+        self._record_pending()  # the last rollout's evaluation (no rollout starts after it)
 
     def record(self, n: int) -> dict[str, Any]:
         """Evaluate now, append the record and (``save_model``) save the model (env steps ``n``)."""

@@ -102,7 +102,7 @@ class DisturbanceConfig:
     :param hold_speed_kmh: lateral control only: the ego starts at this speed and a speed hold replaces the policy's
         acceleration (km/h; default :data:`PAPER_TEST_SPEED_KMH`, the paper's real-vehicle test; ``None``: the policy
         drives at its own speed, where a 1 s hold of -50 deg at highway speed puts every driver off the road)
-    :param empty_road: no traffic in the disturbance episodes (the paper's test had none in its figures)
+    :param empty_road: no traffic in the disturbance episodes (a test-track setting; the paper's test had a car ahead)
     """
 
     angles_deg: tuple[float, ...] = (-50.0, -35.0)
