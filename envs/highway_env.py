@@ -33,11 +33,13 @@ Decisions where the paper is silent (also see ``edsac_envs.core.task``):
 * the traffic is warmed up for ``traffic.warmup_time`` s (20 s) before the episode starts, calibrated to the paper's
   observed traffic (~100 km/h): 10 veh/km/lane, IDM time gap 1.0 s, preferred speeds like SUMO's (the lane's upper
   limit x N(1, 0.1), clipped to the lane's range; trucks at most 90 km/h), see ``edsac_envs.traffic.idm_mobil``;
-* the ego starts in a random lane (``start_lane`` config key or ``reset(options={"start_lane": k})``) near a random
-  arc length, on the lane centre in steady-state cornering, with a wanted speed uniform within the lane's range (or
-  ``start_speed_kmh``); the backend fits it into a gap of its lane with the traffic's safe-gap rule (its leader and
-  its follower at least IDM's desired gap ``s0 + v T + v dv / (2 sqrt(a b))`` away, the speed lowered in 0.5 m/s
-  steps until that holds), so no start is an unavoidable failure;
+* the ego starts in a random lane (``start_lane`` config key or ``reset(options={"start_lane": k})``; the random lane
+  is uniform, or drawn with the relative ``start_lane_weights``, rightmost lane first, e.g. to train more often from
+  the rightmost lane where the paper's behaviour protocol starts) near a random arc length, on the lane centre in
+  steady-state cornering, with a wanted speed uniform within the lane's range (or ``start_speed_kmh``); the backend
+  fits it into a gap of its lane with the traffic's safe-gap rule (its leader and its follower at least IDM's desired
+  gap ``s0 + v T + v dv / (2 sqrt(a b))`` away, the speed lowered in 0.5 m/s steps until that holds), so no start is
+  an unavoidable failure;
 * ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): ``acc_x_exp`` is held for the frames in between and the
   steering increment ``dxi`` (rad per policy step) is spread evenly over them; observation and reward are evaluated at
   policy steps only.
@@ -56,7 +58,7 @@ from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResul
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.rendering import Renderer
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_backend_config
-from edsac_envs.traffic.placement import TrafficPlacer
+from edsac_envs.traffic.placement import TrafficPlacer, start_lane_probabilities
 from edsac_envs.traffic.population import TRAFFIC_CONFIG_TYPES, shared_traffic_config
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
@@ -128,6 +130,7 @@ class EDSACHighwayEnv(AbstractEnv):
                 },
                 "traffic": shared_traffic_config(),
                 "start_lane": None,  # None = random
+                "start_lane_weights": None,  # relative weights of the random start lane, lane 0 first; None = uniform
                 "start_speed_kmh": None,  # None = uniform in the start lane's range
                 "screen_width": 900,  # px
                 "screen_height": 300,  # px
@@ -152,6 +155,7 @@ class EDSACHighwayEnv(AbstractEnv):
             "road": {"curvature_profile": Nullable(list), "seed": Nullable(int)},
             "traffic": dict(TRAFFIC_CONFIG_TYPES),
             "start_lane": Nullable(int),
+            "start_lane_weights": Nullable(list),
             "start_speed_kmh": Nullable(float),
         }
         return extend_config(shared, cls.backend_config_types())
@@ -205,7 +209,11 @@ class EDSACHighwayEnv(AbstractEnv):
         rng = self.np_random
         lane = self._start_lane
         if lane is None:
-            lane = int(rng.integers(road.n_lanes))
+            weights = self.config["start_lane_weights"]
+            if weights is None:
+                lane = int(rng.integers(road.n_lanes))
+            else:
+                lane = int(rng.choice(road.n_lanes, p=start_lane_probabilities(weights, road.n_lanes)))
         if not 0 <= int(lane) < road.n_lanes:
             raise ValueError(f"start_lane must be in [0, {road.n_lanes - 1}], got {lane}")
         lo, hi = road.speed_range(int(lane))

@@ -12,6 +12,7 @@ from typing import Any
 
 import edsac_envs  # noqa: F401  (registers the ids)
 import gymnasium as gym
+import numpy as np
 import pytest
 from edsac_envs.config import ConfigTypeError, Nullable, merge_config
 from edsac_envs.core.road import Road
@@ -64,6 +65,7 @@ def test_each_env_adds_its_backend_section_to_the_shared_config() -> None:
         ({"start_lane": 1.5}, "start_lane"),
         ({"start_speed_kmh": "fast"}, "start_speed_kmh"),
         ({"start_lane": {"lane": 1}}, "start_lane"),
+        ({"start_lane_weights": 1.0}, "start_lane_weights"),
     ],
 )
 def test_ill_typed_nullable_keys_name_the_key(override: dict, key: str) -> None:
@@ -118,3 +120,41 @@ def test_backend_vehicle_count_reads_the_validated_config() -> None:
         IDMMobilTraffic({**cfg, "vehicles_count": None, "vehicles_density": None}).vehicle_count(road)
     with pytest.raises(ValueError, match=">= 0"):
         IDMMobilTraffic({**cfg, "vehicles_count": -1}).vehicle_count(road)
+
+
+def _start_lanes(weights: list[float] | None, seeds: range) -> list[int]:
+    """The ego's start lane for each seed (no warm-up: the lane is drawn before the traffic)."""
+    env: Any = gym.make("edsac/Highway-v0", config={"start_lane_weights": weights, "traffic": {"warmup_time": 0.0}})
+    lanes = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        lanes.append(env.unwrapped.task.lane)
+    env.close()
+    return lanes
+
+
+def test_start_lane_weights_set_the_random_start_lane() -> None:
+    assert set(_start_lanes([1.0, 0.0, 0.0, 0.0], range(8))) == {0}
+    assert set(_start_lanes([0.0, 0.0, 0.0, 5.0], range(8))) == {3}  # any scale; lane 0 is the rightmost
+    lanes = np.array(_start_lanes([3.0, 1.0, 0.0, 0.0], range(80)))
+    assert set(lanes) == {0, 1} and 0.6 < np.mean(lanes == 0) < 0.9  # 3 : 1 (binomial std 0.05 around 0.75)
+    assert len(set(_start_lanes(None, range(40)))) == 4  # the default stays uniform over all lanes
+
+
+def test_start_lane_overrides_the_weights() -> None:
+    env: Any = gym.make(
+        "edsac/Highway-v0", config={"start_lane_weights": [1.0, 0.0, 0.0, 0.0], "traffic": {"warmup_time": 0.0}}
+    )
+    env.reset(seed=0, options={"start_lane": 2})
+    assert env.unwrapped.task.lane == 2
+    env.close()
+
+
+@pytest.mark.parametrize("weights", [[1.0, 1.0], [1.0, -1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0], [1.0, float("nan"), 1.0, 1.0]])
+def test_bad_start_lane_weights_name_the_key(weights: list[float]) -> None:
+    with pytest.raises(ValueError, match="start_lane_weights must be 4"):  # highway-env resets in __init__
+        gym.make("edsac/Highway-v0", config={"start_lane_weights": weights})
+    env: Any = gym.make("edsac/Highway-v0")
+    with pytest.raises(ValueError, match="start_lane_weights must be 4"):  # and on a reconfigured env
+        env.reset(seed=0, options={"config": {"start_lane_weights": weights}})
+    env.close()

@@ -6,6 +6,7 @@
   generator. The numpy IDM + MOBIL backend is one (its slot grid, 20 s of IDM + MOBIL warm-up, then the ego fit: the
   gymnasium envs hand it to the SUMO backend so a seed gives both envs the same start); :class:`GridPlacer` is the
   simulator-free one (the slot grid and the ego fit, no warm-up).
+* :func:`start_lane_probabilities`: the ego's start-lane distribution from the config's relative weights.
 * :func:`fit_ego`: the traffic's safe-gap rule for the ego's start, built on IDM's desired gap
   (:func:`~edsac_envs.traffic.idm.idm_desired_gap`).
 
@@ -25,7 +26,7 @@ from edsac_envs.core.traffic_interface import EgoPose
 from .idm import IDMParameters, default_idm_config, idm_desired_gap
 from .population import Population, draw_initial_vehicles, shared_traffic_config
 
-__all__ = ["GridPlacer", "Placement", "TrafficPlacer", "fit_ego"]
+__all__ = ["GridPlacer", "Placement", "TrafficPlacer", "fit_ego", "start_lane_probabilities"]
 
 _CLEAR_RADIUS = 60.0
 """Half length of the stretch of a jammed lane cleared for the ego when no gap fits (m)."""
@@ -62,6 +63,22 @@ class Placement:
     def n(self) -> int:
         """Number of vehicles."""
         return int(self.s.shape[0])
+
+
+def start_lane_probabilities(weights: Any, n_lanes: int) -> np.ndarray:
+    """Start-lane probabilities from the relative ``start_lane_weights`` (lane 0 = rightmost first).
+
+    :param weights: one non-negative weight per lane, not all zero (any scale: ``[2, 1, 1, 1]`` starts twice as often
+        in the rightmost lane as in each other lane)
+    :param n_lanes: the road's lane count
+    :raises ValueError: naming ``start_lane_weights`` when the length, a sign or the sum is wrong
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (n_lanes,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError(
+            f"start_lane_weights must be {n_lanes} finite non-negative weights (lane 0 first), not all zero; got {weights!r}"
+        )
+    return w / w.sum()
 
 
 class TrafficPlacer(Protocol):
