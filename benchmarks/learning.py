@@ -32,6 +32,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_edsac import DSAC, EDSAC
+from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.harness.evaluation.fixed_seed import (
     EPISODE_STEPS,
@@ -45,6 +46,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
 )
 from sb3_edsac.harness.model_card import CONSTANT_RATE_KEYS
 from sb3_edsac.harness.registry import algo_class
+from sb3_edsac.schedules import as_schedule
 
 ENV_ID = "edsac/Highway-v0"
 
@@ -63,7 +65,16 @@ def learning_rates(lr: str) -> dict[str, Any]:
             actor_learning_rate="cos_5e-5_4e-5",
             ent_coef_learning_rate="cos_1e-4_4e-5",
         )
-    return dict.fromkeys(CONSTANT_RATE_KEYS, float(lr))
+    as_schedule(lr, "--lr")  # a number or a schedule string ("cos_3e-4_3e-5"), refused here with the flag's name
+    return dict.fromkeys(CONSTANT_RATE_KEYS, float(lr) if _is_number(lr) else lr)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 PRESETS: tuple[str, ...] = ("esac", "etd3", "eddpg")
@@ -74,8 +85,8 @@ TD3_NOISE_STD = 0.1
 
 def make_preset(args: argparse.Namespace, env: gym.Env, common: dict[str, Any]) -> Any:
     """E-SAC / E-TD3 / E-DDPG with the run's settings (``variant`` is DSAC's only)."""
-    if args.lr == "table2":
-        raise SystemExit(f"--lr table2: {args.algo} has one learning rate (SB3); give a constant")
+    if not _is_number(args.lr):
+        raise SystemExit(f"--lr {args.lr}: {args.algo} runs with one constant learning rate here; give a number")
     kwargs = {k: v for k, v in common.items() if k != "variant"}
     if args.algo != "esac":
         n = int(np.prod(env.action_space.shape))
@@ -98,6 +109,10 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         buffer_size=args.steps + 1,
         n_steps=args.n_steps,
     )
+    if args.target_entropy is not None:
+        if args.algo in ("etd3", "eddpg"):
+            raise SystemExit(f"--target-entropy: {args.algo} has no entropy term")
+        common["target_entropy"] = args.target_entropy
     if args.algo in PRESETS:
         return make_preset(args, env, common)
     rates = learning_rates(args.lr)
@@ -132,8 +147,11 @@ def run(args: argparse.Namespace) -> None:
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
         ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))
+    env_config: dict[str, Any] = {"max_episode_steps": EPISODE_STEPS}
+    if args.start_lane_weights is not None:  # training starts only: the evaluation keeps its fixed seeds and lanes
+        env_config["start_lane_weights"] = args.start_lane_weights
     env = Monitor(
-        gym.make(ENV_ID, config={"max_episode_steps": EPISODE_STEPS}),
+        gym.make(ENV_ID, config=env_config),
         str(out / "monitor.csv"),
         override_existing=not args.resume,
     )
@@ -141,6 +159,9 @@ def run(args: argparse.Namespace) -> None:
         model = algo_class(args.algo).load(out / "model.zip", env=env)
         if (out / "replay_buffer.pkl").exists():
             model.load_replay_buffer(out / "replay_buffer.pkl")
+            if model.replay_buffer.buffer_size < args.steps + 1:  # a longer budget: keep every transition, as a new run
+                grow_replay_buffer(model.replay_buffer, args.steps + 1)
+                model.buffer_size = args.steps + 1
         reset = False
     else:
         (out / EVALUATIONS_FILE).unlink(missing_ok=True)
@@ -285,7 +306,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--batch-size", type=int, default=256)
     r.add_argument("--n-steps", type=int, default=1, help="n-step returns (1: the papers' one-step targets)")
     r.add_argument("--tau", type=float, default=0.005)
-    r.add_argument("--lr", default="3e-4", help="constant rate of every optimizer, or 'table2' (cosine, the paper's)")
+    r.add_argument(
+        "--lr",
+        default="3e-4",
+        help="rate of every optimizer: a constant, a schedule string ('cos_3e-4_3e-5', 'lin_3e-4'), or 'table2' "
+        "(the paper's cosine schedules)",
+    )
+    r.add_argument(
+        "--target-entropy", type=float, default=None, help="target entropy of the learned alpha (default: -dim(action))"
+    )
+    r.add_argument(
+        "--start-lane-weights",
+        type=float,
+        nargs="+",
+        default=None,
+        help="relative weights of the training episodes' start lanes, rightmost first (default: uniform)",
+    )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)
     c = sub.add_parser("compare", help="several study folders side by side (table + figure)")

@@ -1,4 +1,5 @@
-"""n-step returns for Dict observations (the set observations of the paper's task).
+"""Replay-buffer tools: n-step returns for Dict observations (the set observations of the paper's task), and a larger
+budget for a resumed run (:func:`grow_replay_buffer`).
 
 SB3's ``NStepReplayBuffer`` computes n-step returns at sampling time from a plain ``ReplayBuffer``'s storage, but
 ``OffPolicyAlgorithm`` refuses ``n_steps > 1`` for Dict observation spaces ("not supported for Dict observation spaces
@@ -22,11 +23,11 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.buffers import DictReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
-__all__ = ["NStepDictReplayBuffer", "n_step_dict_buffer", "n_step_targets"]
+__all__ = ["NStepDictReplayBuffer", "grow_replay_buffer", "n_step_dict_buffer", "n_step_targets"]
 
 
 def n_step_targets(
@@ -142,3 +143,37 @@ def n_step_dict_buffer(model: Any) -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`")
         yield
+
+
+def grow_replay_buffer(buffer: ReplayBuffer, buffer_size: int) -> None:
+    """Enlarge ``buffer`` in place to hold ``buffer_size`` transitions, keeping the stored ones where they are.
+
+    For a run resumed with a longer budget whose buffer was sized to keep every transition of the shorter one (the
+    learning benchmark's ``buffer_size = steps + 1``): without it, the resumed run would drop its oldest transitions
+    once the old size is reached, unlike a run started with the longer budget. Works for ``ReplayBuffer``,
+    ``DictReplayBuffer`` and their subclasses (every array whose first axis is the buffer's size grows, zero-padded).
+
+    :param buffer: a buffer that has not wrapped around yet (``full`` is False)
+    :param buffer_size: the new total size (transitions over all envs, as SB3's ``buffer_size`` argument)
+    :raises ValueError: when the buffer is full (its order is circular) or the new size is not larger
+    """
+    old = buffer.buffer_size
+    new = max(buffer_size // buffer.n_envs, 1)
+    if buffer.full:
+        raise ValueError(f"buffer_size: cannot grow a full (wrapped-around) replay buffer of {old} steps per env")
+    if new <= old:
+        raise ValueError(f"buffer_size={buffer_size}: the buffer already holds {old * buffer.n_envs} transitions")
+
+    def grown(a: np.ndarray) -> np.ndarray:
+        out = np.zeros((new, *a.shape[1:]), dtype=a.dtype)
+        out[:old] = a
+        return out
+
+    for name, value in vars(buffer).items():
+        if isinstance(value, np.ndarray) and value.ndim > 0 and value.shape[0] == old:
+            setattr(buffer, name, grown(value))
+        elif (
+            isinstance(value, dict) and value and all(isinstance(v, np.ndarray) and v.shape[0] == old for v in value.values())
+        ):
+            setattr(buffer, name, {k: grown(v) for k, v in value.items()})
+    buffer.buffer_size = new

@@ -10,11 +10,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
-from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.buffers import DictReplayBuffer, NStepReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_edsac import DSAC, ESAC, ETD3
-from sb3_edsac.buffers import NStepDictReplayBuffer
+from sb3_edsac.buffers import NStepDictReplayBuffer, grow_replay_buffer
 from sb3_edsac.toy_envs import SetToyEnv
 
 BOX = spaces.Box(-10.0, 10.0, shape=(3,), dtype=np.float32)
@@ -128,3 +128,62 @@ def test_presets_take_n_steps_on_set_observations(cls: type) -> None:
     assert isinstance(model.replay_buffer, NStepDictReplayBuffer) and model.replay_buffer.n_steps == 4
     model.learn(60)
     assert float(model.replay_buffer.sample(16).discounts.min()) >= model.gamma**4 - 1e-6
+
+
+def _fill(buf: ReplayBuffer, steps: range, n_envs: int) -> None:
+    """Distinct transitions t (observation t, reward t + 1, done every 4th step) for each env."""
+    for t in steps:
+        obs = np.full((n_envs, 3), t, np.float32) + np.arange(n_envs, dtype=np.float32)[:, None] / 10
+        if isinstance(buf.observation_space, spaces.Dict):
+            o, o2 = {"x": obs}, {"x": obs + 1}
+        else:
+            o, o2 = obs, obs + 1
+        infos = [{"TimeLimit.truncated": t % 7 == 6} for _ in range(n_envs)]
+        buf.add(o, o2, np.full((n_envs, 1), t / 10), np.full(n_envs, t + 1.0), np.full(n_envs, t % 4 == 3), infos)
+
+
+@pytest.mark.parametrize("kind", ["box", "dict", "nstep_dict"])
+def test_grown_buffer_equals_one_made_at_the_larger_size(kind: str) -> None:
+    """Grow a 6-step buffer holding 4 steps to 10 and add 6 more: every array and every sample equals those of a buffer
+    made with 10 steps and fed the same 10 (a regression check: a resumed run keeps all its transitions, and the
+    grown buffer wraps around at the new size, not the old)."""
+
+    def make(size: int) -> ReplayBuffer:
+        if kind == "box":
+            return ReplayBuffer(size * 2, BOX, ACT, device="cpu", n_envs=2)
+        if kind == "dict":
+            return DictReplayBuffer(size * 2, spaces.Dict({"x": BOX}), ACT, device="cpu", n_envs=2)
+        return dict_buffer(size * 2, 2, 3, 0.9)
+
+    grown, fresh = make(6), make(10)
+    _fill(grown, range(4), 2)
+    grow_replay_buffer(grown, 20)
+    _fill(grown, range(4, 10), 2)
+    _fill(fresh, range(10), 2)
+    assert grown.buffer_size == fresh.buffer_size == 10 and grown.full and fresh.full and grown.pos == fresh.pos == 0
+    for name in ("actions", "rewards", "dones", "timeouts"):
+        np.testing.assert_array_equal(getattr(grown, name), getattr(fresh, name))
+    for name in ("observations", "next_observations"):
+        g, f = getattr(grown, name), getattr(fresh, name)
+        for key in g if isinstance(g, dict) else [None]:
+            np.testing.assert_array_equal(g if key is None else g[key], f if key is None else f[key])
+    samples = []
+    for buf in (grown, fresh):
+        np.random.seed(0)  # the env index of each sample is drawn from numpy's global generator
+        samples.append(buf._get_samples(np.arange(10), env=None))
+    for a, b in zip(*samples, strict=True):  # every field of the samples (Dict fields key by key)
+        if a is None or b is None:  # a field this buffer does not fill (discounts of one-step buffers)
+            assert a is None and b is None
+            continue
+        for x, y in zip(*(v.values() if isinstance(v, dict) else [v] for v in (a, b)), strict=True):
+            np.testing.assert_array_equal(x.numpy(), y.numpy())
+
+
+def test_grow_refuses_a_full_buffer_and_a_smaller_size() -> None:
+    buf = ReplayBuffer(4, BOX, ACT, device="cpu")
+    _fill(buf, range(3), 1)
+    with pytest.raises(ValueError, match="buffer_size=3"):
+        grow_replay_buffer(buf, 3)
+    _fill(buf, range(3, 4), 1)
+    with pytest.raises(ValueError, match="full"):
+        grow_replay_buffer(buf, 8)
