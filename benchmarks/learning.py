@@ -241,9 +241,10 @@ def summarize(args: argparse.Namespace) -> None:
 
 
 def compare(args: argparse.Namespace) -> None:
-    """Studies side by side (same seeds and budget): final and late-training (last ``--last`` evaluations) returns over
-    seeds, failures, speed, best return; ``--out`` gets ``comparison.md`` and ``comparison.png`` (mean over seeds,
-    min-max band)."""
+    """Studies side by side (same seeds and budget: ``--seeds`` keeps only those, ``--until`` cuts extended runs):
+    final and late-training (last ``--last`` evaluations) returns over seeds and per seed, the failing evaluation
+    episodes in the late window, speed, best return; ``--out`` gets ``comparison.md`` and ``comparison.png`` (mean over
+    seeds, min-max band)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -252,23 +253,35 @@ def compare(args: argparse.Namespace) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     lines = [
-        f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations | final failures | "
-        "final speed km/h | best evaluation return (mean over seeds) |",
+        f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations (per seed) | "
+        f"failing episodes in the last {args.last} evaluations | final speed km/h | best evaluation return "
+        "(mean over seeds) |",
         "|---|---|---|---|---|---|---|",
     ]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ref_ret = None
     for folder in map(Path, args.folders):
         ref, runs = load_runs(folder)
+        if args.seeds is not None:
+            runs = {k: v for k, v in runs.items() if k in args.seeds}
+        if args.until is not None:  # the same budget for studies that were extended (``--resume``)
+            runs = {k: [x for x in v if x["steps"] <= args.until] for k, v in runs.items()}
+            runs = {k: v for k, v in runs.items() if v}
+        if not runs:
+            raise SystemExit(f"{folder}: no finished evaluation of the seeds {args.seeds}")
         ref_ret = float(np.mean(ref["returns"]))
         final = [float(np.mean(r[-1]["returns"])) for r in runs.values()]
         late = [float(np.mean([np.mean(x["returns"]) for x in r[-args.last :]])) for r in runs.values()]
-        fails = sum(sum(f is not None for f in r[-1]["failures"]) for r in runs.values())
+        late_fails = sum(sum(f is not None for x in r[-args.last :] for f in x["failures"]) for r in runs.values())
+        late_episodes = sum(len(x["failures"]) for r in runs.values() for x in r[-args.last :])
         speed = float(np.mean([np.mean(r[-1]["speed_kmh"]) for r in runs.values()]))
         best = float(np.mean([max(np.mean(x["returns"]) for x in r) for r in runs.values()]))
+        per_seed = " / ".join(f"{v:,.0f}" for v in late)
+        last_steps = ", ".join(sorted({f"{r[-1]['steps'] // 1000}k" for r in runs.values()}))
         lines.append(
-            f"| {folder.name} | {', '.join(map(str, runs))} | {np.mean(final):.0f} +- {np.std(final):.0f} | "
-            f"{np.mean(late):.0f} +- {np.std(late):.0f} | {fails}/{5 * len(runs)} | {speed:.1f} | {best:.0f} |"
+            f"| {folder.name} (to {last_steps}) | {', '.join(map(str, runs))} | {np.mean(final):,.0f} +- "
+            f"{np.std(final):,.0f} | {np.mean(late):,.0f} +- {np.std(late):,.0f} ({per_seed}) | "
+            f"{late_fails}/{late_episodes} | {speed:.1f} | {best:,.0f} |"
         )
         n = min(len(r) for r in runs.values())
         steps = [rec["steps"] for rec in next(iter(runs.values()))[:n]]
@@ -328,6 +341,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("folders", nargs="+")
     c.add_argument("--out", required=True)
     c.add_argument("--last", type=int, default=5, help="late-training window (evaluations)")
+    c.add_argument("--seeds", type=int, nargs="+", default=None, help="compare only these seeds (default: all)")
+    c.add_argument("--until", type=int, default=None, help="only the evaluations up to this many env steps")
     c.set_defaults(func=compare)
     s = sub.add_parser("summarize", help="table + figure of a study folder")
     s.add_argument("folder")

@@ -130,3 +130,57 @@ def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> 
     (tmp_path / "evaluations.jsonl").write_text('{"steps": 1, "returns": [0.0]}\n')
     with pytest.raises(FileNotFoundError, match="neither"):
         run_source(tmp_path)
+
+
+def test_learning_benchmark_knobs_reach_the_learner(tmp_path: Path) -> None:
+    """``--lr`` schedule strings reach every optimizer, ``--target-entropy`` the alpha loss; what a learner lacks is
+    refused with the flag's name."""
+    learning = _learning_benchmark()
+    parse = learning.build_parser().parse_args
+    env = gym.make(HIGHWAY)
+    args = parse(["run", "--out", str(tmp_path), "--lr", "cos_3e-4_3e-5", "--target-entropy", "-1"])
+    model = learning.make_model(args, env)
+    assert model.target_entropy == -1.0
+    for name, schedule in model.lr_schedules.items():
+        assert (schedule(1.0), schedule(0.0)) == pytest.approx((3e-4, 3e-5)), name
+    with pytest.raises(ValueError, match="--lr"):
+        learning.make_model(parse(["run", "--out", str(tmp_path), "--lr", "fast"]), env)
+    with pytest.raises(SystemExit, match="--target-entropy"):
+        learning.make_model(parse(["run", "--out", str(tmp_path), "--algo", "etd3", "--target-entropy", "0"]), env)
+    with pytest.raises(SystemExit, match="--lr cos_3e-4_3e-5"):
+        learning.make_model(parse(["run", "--out", str(tmp_path), "--algo", "esac", "--lr", "cos_3e-4_3e-5"]), env)
+    env.close()
+
+
+def _benchmark_study(root: Path, seed_returns: dict[int, list[float]], failing_seed: int | None = None) -> Path:
+    """A learning-benchmark folder: reference.json and one evaluation of 2 episodes every 5k steps per seed."""
+    root.mkdir(parents=True)
+    (root / "reference.json").write_text(json.dumps({"returns": [100.0, 100.0]}))
+    for seed, returns in seed_returns.items():
+        (root / f"seed_{seed}").mkdir()
+        lines = [
+            json.dumps(
+                {
+                    "steps": 5000 * (i + 1),
+                    "returns": [r, r],
+                    "failures": ["collision" if seed == failing_seed else None, None],
+                    "speed_kmh": [100.0, 100.0],
+                }
+            )
+            for i, r in enumerate(returns)
+        ]
+        (root / f"seed_{seed}" / "evaluations.jsonl").write_text("\n".join(lines) + "\n")
+    return root
+
+
+def test_learning_benchmark_compare_at_the_same_seeds_and_budget(tmp_path: Path) -> None:
+    """``compare --seeds --until``: a study extended to more steps and seeds is compared on the common ones only."""
+    learning = _learning_benchmark()
+    a = _benchmark_study(tmp_path / "a", {0: [1.0, 2.0, 3.0, 900.0], 1: [5.0, 6.0, 7.0, 900.0], 2: [0.0] * 4}, failing_seed=1)
+    b = _benchmark_study(tmp_path / "b", {0: [10.0, 20.0, 30.0], 1: [50.0, 60.0, 70.0]})
+    argv = ["compare", str(a), str(b), "--out", str(tmp_path / "c"), "--last", "2", "--seeds", "0", "1", "--until", "15000"]
+    learning.main(argv)
+    rows = [line.split(" | ") for line in (tmp_path / "c" / "comparison.md").read_text().splitlines()[2:]]
+    assert rows[0][1] == "0, 1" and rows[0][2] == "5 +- 2"  # finals 3 and 7 at 15k (900 at 20k is cut)
+    assert rows[0][3] == "4 +- 2 (2 / 6)" and rows[0][4] == "2/8"  # seed 1 fails one episode per evaluation
+    assert rows[1][3] == "45 +- 20 (25 / 65)" and rows[1][4] == "0/8"
