@@ -106,6 +106,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         train_freq=args.train_freq,
         gradient_steps=args.gradient_steps,
         tau=args.tau,
+        gamma=args.gamma,
         buffer_size=args.steps + 1,
         n_steps=args.n_steps,
     )
@@ -319,6 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--batch-size", type=int, default=256)
     r.add_argument("--n-steps", type=int, default=1, help="n-step returns (1: the papers' one-step targets)")
     r.add_argument("--tau", type=float, default=0.005)
+    r.add_argument("--gamma", type=float, default=0.99, help="discount factor (Table II: 0.99)")
     r.add_argument(
         "--lr",
         default="3e-4",

@@ -78,3 +78,25 @@ $PY benchmarks/learning.py run --out $L/dsac_fp --algo dsac --seed 4 --steps 100
 $PY benchmarks/learning.py run --out $L/edsac_m6 --algo edsac_m6 --seed 2 --steps 100000
 $PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 3 --conf-dir zoo_configs/reduced_budget \
   -f benchmarks/results/grid_nstep5 --num-cpus 1 -- --fixed-seed-eval 5000 --verbose 0
+# --- Third session ---------------------------------------------------------------------------------------------------
+# Five seeds of both M = 6 settings: 5-step seed 4 through the grid (0-3 skipped), one-step seeds 3 and 4.
+$PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 3 4 --conf-dir zoo_configs/reduced_budget \
+  -f benchmarks/results/grid_nstep5 --num-cpus 1 -- --fixed-seed-eval 5000 --verbose 0
+for s in 3 4; do $PY benchmarks/learning.py run --out $L/edsac_m6 --algo edsac_m6 --seed "$s" --steps 100000; done
+# The encoding versions to 100k env steps: each 50k run resumed (model, replay buffer grown to 100k, evaluations go on).
+for s in 0 1 2; do for a in eddpg esac etd3; do
+  $PY benchmarks/learning.py run --out $L/$a --algo $a --seed "$s" --steps 100000 --resume
+done; done
+# Learning-benchmark knobs at n = 5 (BENCHMARKS.md), 3 seeds each: twice as many training starts in the rightmost lane,
+# a cosine decay of every rate to a tenth, and a higher target entropy (-1 instead of -dim(action) = -2).
+for s in 0 1 2; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_lane0x2 --seed "$s" --steps 100000 --n-steps 5 --start-lane-weights 2 1 1 1
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_lrcos --seed "$s" --steps 100000 --n-steps 5 --lr cos_3e-4_3e-5
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1 --seed "$s" --steps 100000 --n-steps 5 --target-entropy -1
+done
+# Disturbances off the paper's conditions, to see which setup separates policies: 60 km/h (inside the training
+# speeds) in traffic, and 20 km/h on an empty road.
+$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy rule --episodes 1 --duration 10 \
+  --disturbance --disturbance-seeds 5 --disturbance-speed 60 --video none --out $B/disturbance_60kmh
+$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy rule --episodes 1 --duration 10 \
+  --disturbance --disturbance-seeds 5 --disturbance-empty-road --video none --no-plots --out $B/disturbance_empty_road
