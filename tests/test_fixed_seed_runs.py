@@ -134,8 +134,7 @@ def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> 
 
 def test_learning_benchmark_knobs_reach_the_learner(tmp_path: Path) -> None:
     """``--lr`` schedule strings reach every optimizer, ``--target-entropy`` the alpha loss, ``--gamma`` the targets;
-    what a learner lacks is
-    refused with the flag's name."""
+    what a learner lacks is refused with the flag's name."""
     learning = _learning_benchmark()
     parse = learning.build_parser().parse_args
     env = gym.make(HIGHWAY)
