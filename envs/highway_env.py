@@ -40,6 +40,8 @@ Decisions where the paper is silent (also see ``edsac_envs.core.task``):
   fits it into a gap of its lane with the traffic's safe-gap rule (its leader and its follower at least IDM's desired
   gap ``s0 + v T + v dv / (2 sqrt(a b))`` away, the speed lowered in 0.5 m/s steps until that holds), so no start is
   an unavoidable failure;
+* ``speed_hold_kmh`` (default None): lateral control only, the mode of the paper's real-vehicle test (20 km/h); a
+  proportional speed hold replaces the action's acc_x_exp on every step (the rewards see the applied action);
 * ``simulation_frequency`` / ``policy_frequency`` (both 10 Hz): ``acc_x_exp`` is held for the frames in between and the
   steering increment ``dxi`` (rad per policy step) is spread evenly over them; observation and reward are evaluated at
   policy steps only.
@@ -54,7 +56,14 @@ import numpy as np
 from edsac_envs.config import Nullable, extend_config, merge_config
 from edsac_envs.core.observation import observation_space
 from edsac_envs.core.road import Road
-from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
+from edsac_envs.core.task import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    DrivingTask,
+    StepResult,
+    default_task_config,
+    speed_hold_acceleration,
+)
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.rendering import Renderer
 from edsac_envs.traffic.idm_mobil import IDMMobilTraffic, default_backend_config
@@ -132,6 +141,7 @@ class EDSACHighwayEnv(AbstractEnv):
                 "start_lane": None,  # None = random
                 "start_lane_weights": None,  # relative weights of the random start lane, lane 0 first; None = uniform
                 "start_speed_kmh": None,  # None = uniform in the start lane's range
+                "speed_hold_kmh": None,  # lateral control only: a speed hold replaces acc_x_exp; None = the policy's
                 "screen_width": 900,  # px
                 "screen_height": 300,  # px
                 "scaling": 4.0,  # px per m
@@ -157,6 +167,7 @@ class EDSACHighwayEnv(AbstractEnv):
             "start_lane": Nullable(int),
             "start_lane_weights": Nullable(list),
             "start_speed_kmh": Nullable(float),
+            "speed_hold_kmh": Nullable(float),
         }
         return extend_config(shared, cls.backend_config_types())
 
@@ -216,6 +227,9 @@ class EDSACHighwayEnv(AbstractEnv):
                 lane = int(rng.choice(road.n_lanes, p=start_lane_probabilities(weights, road.n_lanes)))
         if not 0 <= int(lane) < road.n_lanes:
             raise ValueError(f"start_lane must be in [0, {road.n_lanes - 1}], got {lane}")
+        hold = self.config["speed_hold_kmh"]
+        if hold is not None and not (np.isfinite(hold) and hold > 0):
+            raise ValueError(f"speed_hold_kmh must be a positive speed (km/h) or None, got {hold}")
         lo, hi = road.speed_range(int(lane))
         v_kmh = self.config["start_speed_kmh"]
         speed = float(rng.uniform(lo, hi)) if v_kmh is None else float(v_kmh) / 3.6
@@ -289,12 +303,18 @@ class EDSACHighwayEnv(AbstractEnv):
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
         """Clip the action (non-finite -> ``ValueError``), simulate, observe, reward, check failures.
 
-        :param action: ``[dxi (rad per policy step), acc_x_exp (m/s^2)]``
+        :param action: ``[dxi (rad per policy step), acc_x_exp (m/s^2)]``; with ``speed_hold_kmh`` set, acc_x_exp is
+            replaced by the speed hold's (``edsac_envs.core.task.speed_hold_acceleration``) and ``info`` reports the
+            applied action
         """
         if self.task is None:
             raise RuntimeError("call reset() before step()")
         frames = max(int(self.config["simulation_frequency"] // self.config["policy_frequency"]), 1)
         dt = 1.0 / float(self.config["simulation_frequency"])
+        hold = self.config["speed_hold_kmh"]
+        if hold is not None:  # lateral control only (the paper's real-vehicle test): the policy's acc_x_exp is replaced
+            action = self.task.clip_action(action)
+            action[1] = speed_hold_acceleration(float(hold) / 3.6, float(self.task.ego.u))
         applied = self.task.step(action, self.backend, dt, frames)
         self.time += 1.0 / float(self.config["policy_frequency"])
         self.steps += 1

@@ -46,6 +46,17 @@ ACTION_HIGH = np.array([math.pi / 9.0, 2.0], dtype=np.float32)
 """Upper action bounds (rad per policy step, m/s^2)."""
 _BOUNDS = (float(ACTION_LOW[0]), float(ACTION_HIGH[0]), float(ACTION_LOW[1]), float(ACTION_HIGH[1]))
 _TWO_PI = 2.0 * math.pi
+SPEED_HOLD_GAIN = 1.0
+"""Gain of the speed hold (m/s^2 of expected acceleration per m/s of speed error), clipped to the action bounds."""
+
+
+def speed_hold_acceleration(target: float, speed: float) -> float:
+    """The expected acceleration (m/s^2) of a proportional speed hold at ``target`` from ``speed`` (both m/s).
+
+    The longitudinal controller of the paper's real-vehicle test (lateral control by the policy only, at 20 km/h);
+    used by the envs' ``speed_hold_kmh`` and by the steering-disturbance evaluation.
+    """
+    return min(max(SPEED_HOLD_GAIN * (target - speed), _BOUNDS[2]), _BOUNDS[3])
 
 
 def default_task_config() -> dict[str, Any]:
@@ -500,4 +511,13 @@ class DrivingTask:
         )[0]
 
 
-__all__ = ["ACTION_HIGH", "ACTION_LOW", "EGO_FEATURES", "DrivingTask", "StepResult", "default_task_config"]
+__all__ = [
+    "ACTION_HIGH",
+    "ACTION_LOW",
+    "EGO_FEATURES",
+    "SPEED_HOLD_GAIN",
+    "DrivingTask",
+    "StepResult",
+    "default_task_config",
+    "speed_hold_acceleration",
+]

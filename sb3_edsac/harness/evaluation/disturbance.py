@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
+from edsac_envs.core.task import speed_hold_acceleration
 
 from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
 
@@ -31,8 +32,6 @@ if TYPE_CHECKING:
 __all__ = ["SteeringDisturbance", "disturbance_metrics"]
 
 _DXI_MAX = math.pi / 9.0  # rad per step, the action bound
-SPEED_GAIN = 1.0
-"""Gain of the speed hold (m/s^2 of commanded acceleration per m/s of speed error), clipped to the action bounds."""
 
 
 def _highway(env: gym.Env) -> EDSACHighwayEnv:
@@ -82,8 +81,6 @@ class SteeringDisturbance(gym.Wrapper):
         self.angle_deg = float(angle_deg)
         self.start_s, self.duration_s = float(start_s), float(duration_s)
         self.hold_speed = None if hold_speed_kmh is None else float(hold_speed_kmh) / 3.6  # m/s
-        box = cast(gym.spaces.Box, env.action_space)
-        self._acc_bounds = (float(box.low[1]), float(box.high[1]))
         self.start_step = round(start_s / self.dt)
         self.end_step = round((start_s + duration_s) / self.dt)
         self._k = 0
@@ -107,7 +104,7 @@ class SteeringDisturbance(gym.Wrapper):
         if on:
             applied[0] = float(np.clip(self.angle - float(ego.xi), -_DXI_MAX, _DXI_MAX))
         if self.hold_speed is not None:
-            applied[1] = float(np.clip(SPEED_GAIN * (self.hold_speed - float(ego.u)), *self._acc_bounds))
+            applied[1] = speed_hold_acceleration(self.hold_speed, float(ego.u))
         self._k += 1
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["disturbance"] = on
