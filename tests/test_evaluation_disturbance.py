@@ -73,12 +73,22 @@ def test_speed_hold_replaces_the_acceleration_command_only() -> None:
     assert ego_kmh[None] > 35.0  # 2 m/s^2 for 3 s without the hold: 20 + 21.6 km/h
 
 
-def test_disturbance_env_config_applies_speed_and_empty_road_without_touching_the_base() -> None:
-    base = {"traffic": {"vehicles_density": 12.0}, "start_lane": 2}
+def test_disturbance_env_config_applies_speed_test_road_and_empty_road_without_touching_the_base() -> None:
+    base = {"traffic": {"vehicles_density": 12.0}, "start_lane": 2, "road": {"lanes_count": 3}}
     cfg = DisturbanceConfig(empty_road=True).env_config(base)
-    assert cfg == {"traffic": {"vehicles_density": 12.0, "vehicles_count": 0}, "start_lane": 2, "start_speed_kmh": 20.0}
-    assert base == {"traffic": {"vehicles_density": 12.0}, "start_lane": 2}
-    assert DisturbanceConfig(hold_speed_kmh=None).env_config(None) == {}
+    test_road = {"lanes_count": 3, "speed_ranges_kmh": [[10.0, 30.0]] * 3}  # one range per lane, around 20 km/h
+    assert cfg == {
+        "traffic": {"vehicles_density": 12.0, "vehicles_count": 0},
+        "start_lane": 2,
+        "start_speed_kmh": 20.0,
+        "road": test_road,
+    }
+    assert base == {"traffic": {"vehicles_density": 12.0}, "start_lane": 2, "road": {"lanes_count": 3}}
+    assert DisturbanceConfig(hold_speed_kmh=None).env_config(None) == {}  # the policy's own speed: the highway's lanes
+    assert DisturbanceConfig(test_road=False).env_config(None) == {"start_speed_kmh": 20.0}
+    own = {"road": {"speed_ranges_kmh": [[0.0, 50.0]] * 4}}  # limits the user gave are kept
+    assert DisturbanceConfig(hold_speed_kmh=8.0).env_config(own) == {**own, "start_speed_kmh": 8.0}
+    assert DisturbanceConfig(hold_speed_kmh=8.0).env_config(None)["road"]["speed_ranges_kmh"] == [[0.0, 18.0]] * 4
     assert DisturbanceConfig().hold_speed_kmh == PAPER_TEST_SPEED_KMH == 20.0
 
 
@@ -133,6 +143,19 @@ def test_disturbance_metrics_known_answers() -> None:
     assert m["peak_deviation_m"] == pytest.approx(1.2)
     assert m["return_time_s"] == pytest.approx((34 - 20) * 0.1)
     assert m["returned_lane"] == 1 and not m["failed"]
+
+
+def test_return_is_counted_after_the_peak_deviation() -> None:
+    """Within 0.3 m at the release, then pushed 1 m away by the released wheel, then back: the return is the second
+    settling, not the release (the ego had not been away yet)."""
+    dev = np.zeros(80)
+    dev[20:35] = -0.1  # still near the centre for 1.5 s after the release (index 20)
+    dev[35:45] = -np.linspace(0.2, 1.0, 10)  # drifts away, peak 1.0 m at index 44
+    dev[45:55] = -np.linspace(0.9, 0.35, 10)
+    dev[55:] = -0.05  # back from index 55
+    m = disturbance_metrics(_trace(-1.875 + dev), tol=0.3, settle_s=1.0)
+    assert m["peak_deviation_m"] == pytest.approx(1.0)
+    assert m["return_time_s"] == pytest.approx((55 - 20) * 0.1)
 
 
 def test_disturbance_metrics_failure_and_not_reached() -> None:

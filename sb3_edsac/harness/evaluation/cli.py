@@ -87,6 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--disturbance-empty-road", action="store_true", help="no traffic in the disturbance episodes")
     p.add_argument(
+        "--disturbance-highway-limits",
+        action="store_true",
+        help="keep the highway's lane speed limits in the speed-hold disturbance episodes (default: every lane's limits "
+        "become the held speed +- 10 km/h, a road where it is legal, with traffic at those speeds)",
+    )
+    p.add_argument(
         "--disturbance-seeds",
         type=_positive_int,
         default=1,
@@ -232,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
             n_seeds=args.disturbance_seeds,
             hold_speed_kmh=None if args.disturbance_policy_speed else args.disturbance_speed,
             empty_road=args.disturbance_empty_road,
+            test_road=not args.disturbance_highway_limits,
         )
     t0 = time.perf_counter()
     files = run_evaluation(

@@ -22,6 +22,7 @@ from typing import Any
 import edsac_envs  # noqa: F401  (registers the env ids make_env creates)
 import gymnasium as gym
 import numpy as np
+from edsac_envs.highway_env import EDSACHighwayEnv
 
 from sb3_edsac.harness.evaluation.disturbance import SteeringDisturbance, disturbance_metrics
 from sb3_edsac.harness.evaluation.metrics import (
@@ -85,6 +86,8 @@ class EvalConfig:
 
 PAPER_TEST_SPEED_KMH = 20.0
 """Speed of the paper's real-vehicle disturbance test (Sec. V, Experiment 2: lateral control only, 20 km/h)."""
+TEST_ROAD_MARGIN_KMH = 10.0
+"""Half width of the lanes' speed limits around the held speed on the disturbance test road (km/h)."""
 
 
 @dataclass
@@ -103,6 +106,11 @@ class DisturbanceConfig:
         acceleration (km/h; default :data:`PAPER_TEST_SPEED_KMH`, the paper's real-vehicle test; ``None``: the policy
         drives at its own speed, where a 1 s hold of -50 deg at highway speed puts every driver off the road)
     :param empty_road: no traffic in the disturbance episodes (a test-track setting; the paper's test had a car ahead)
+    :param test_road: with a speed hold, every lane's speed limits become the held speed +- :data:`TEST_ROAD_MARGIN_KMH`
+        (10-30 km/h at 20 km/h; the traffic drives at those speeds): a road where the held speed is legal, as on the
+        paper's test road, unless the protocol's env config sets ``road.speed_ranges_kmh`` itself. ``False`` keeps the
+        highway's lanes (60-120 km/h), where the 20 km/h ego is 40-80 km/h below its lane's minimum (its observed
+        ``v_ego - v_lower``) and in traffic five times its speed, outside anything a highway policy was trained on
     """
 
     angles_deg: tuple[float, ...] = (-50.0, -35.0)
@@ -115,16 +123,24 @@ class DisturbanceConfig:
     settle_s: float = 1.0
     hold_speed_kmh: float | None = PAPER_TEST_SPEED_KMH
     empty_road: bool = False
+    test_road: bool = True
 
     def env_config(self, base: dict[str, Any] | None) -> dict[str, Any]:
-        """The env config of the disturbance episodes: ``base`` with the start speed and the empty road applied.
+        """The env config of the disturbance episodes: ``base`` with the start speed, the test road's lane limits and
+        the empty road applied.
 
         :param base: the protocol's env config overrides (not modified)
         :return: a new config dict
         """
         config = copy.deepcopy(base) if base else {}
         if self.hold_speed_kmh is not None:
-            config["start_speed_kmh"] = float(self.hold_speed_kmh)
+            hold = float(self.hold_speed_kmh)
+            config["start_speed_kmh"] = hold
+            if self.test_road and "speed_ranges_kmh" not in config.get("road", {}):
+                road = config.setdefault("road", {})
+                lanes = int(road.get("lanes_count", EDSACHighwayEnv.default_config()["road"]["lanes_count"]))
+                limits = [max(hold - TEST_ROAD_MARGIN_KMH, 0.0), hold + TEST_ROAD_MARGIN_KMH]
+                road["speed_ranges_kmh"] = [list(limits) for _ in range(lanes)]
         if self.empty_road:
             config.setdefault("traffic", {}).update({"vehicles_count": 0})
         return config
