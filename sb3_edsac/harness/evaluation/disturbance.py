@@ -11,8 +11,8 @@ tested. Steps are counted from the reset: step ``k`` is the ``k``-th call of ``s
 covers steps ``round(start_s / dt)`` .. ``round((start_s + duration_s) / dt) - 1``.
 
 :func:`disturbance_metrics` reports the peak deviation from the lane centre the ego was in at the onset, the time
-from the release until the ego is back within ``tol`` (0.3 m) of a lane centre and stays there for ``settle_s``, and
-whether a failure happened.
+from the release until the ego is back (after that peak) within ``tol`` (0.3 m) of a lane centre and stays there for
+``settle_s``, and whether a failure happened.
 """
 
 from __future__ import annotations
@@ -147,7 +147,10 @@ def disturbance_metrics(trace: EpisodeTrace, tol: float = 0.3, settle_s: float =
     release = end  # trace index of the state right after the last overridden step
     if release >= n:
         return out
-    inside = np.abs(d["d_center"][release:]) <= tol
+    # "Back" means after the largest deviation: a car still near its lane centre at the release that drifts away
+    # afterwards (the wheel is released at the held angle) has not come back yet at the release.
+    search = max(release, onset + int(np.nanargmax(dev)))
+    inside = np.abs(d["d_center"][search:]) <= tol
     hold = max(round(settle_s / trace.dt), 1)
     # first index j with inside[j : j + hold] all True (or all True until the end of the episode)
     csum = np.concatenate([[0], np.cumsum(~inside)])
@@ -158,7 +161,7 @@ def disturbance_metrics(trace: EpisodeTrace, tol: float = 0.3, settle_s: float =
     if trace.failure is not None:
         ok &= stop < m  # a failure at the end: settling must complete before it
     if ok.any():
-        first_ok = int(np.flatnonzero(ok)[0])
+        first_ok = int(np.flatnonzero(ok)[0]) + search - release
         out["return_time_s"] = first_ok * trace.dt
         out["returned_lane"] = int(d["lane"][release + first_ok])
     return out
