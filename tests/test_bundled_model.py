@@ -11,6 +11,7 @@ import pytest
 
 from sb3_edsac.edsac import EDSAC
 from sb3_edsac.harness.evaluation.fixed_seed import read_evaluations
+from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig, EvaluationResult, run_disturbances
 from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
 
 
@@ -62,3 +63,15 @@ def test_card_settings_build_a_learner(card: dict[str, Any]) -> None:
     model = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])
     assert model.reward_scale == card["settings"]["reward_scale"]
     env.close()
+
+
+def test_bundled_model_recovers_from_the_papers_steering_disturbance() -> None:
+    """The paper's Experiment 2 on the test road (20 km/h held, lateral control by the policy, -50 deg held 1 s):
+    the checkpoint brings the car back within 0.3 m of its lane centre without a failure, as in
+    ``studies/paper_reproduction`` (a checkpoint that only drives at highway speed fails this)."""
+    result = EvaluationResult(name="edsac")
+    cfg = EvalConfig(n_episodes=1, duration_s=20.0)
+    run_disturbances(str(MODEL_DIR / "model.zip"), result, cfg, DisturbanceConfig(angles_deg=(-50.0,), n_seeds=1))
+    (row,) = result.disturbances
+    assert row["failure"] == "none" and row["returned_lane"] == row["onset_lane"] == 1
+    assert math.isfinite(row["return_time_s"]) and 0.2 < row["peak_deviation_m"] < 1.5
