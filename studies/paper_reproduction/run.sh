@@ -56,11 +56,7 @@ $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 --seed 4 --steps 100000 
 for s in 3 4; do $PY benchmarks/learning.py run --out $L/dsac_fp_nstep5 --algo dsac --seed "$s" --steps 100000 --n-steps 5; done
 $PY -m sb3_edsac grid --algos edsac_m6 --envs edsac/Highway-v0 --seeds 0 1 2 --conf-dir zoo_configs/reduced_budget \
   -f benchmarks/results/grid_nstep5 --num-cpus 1 -- --fixed-seed-eval 5000 --verbose 0
-# Steering disturbances under the paper's real-vehicle conditions (default: lateral control only at 20 km/h):
-# the checkpoint, the best final DSAC at 5-step returns (seed 2) and the rule driver, 5 seeds per angle.
-$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip \
-  --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip --policy rule --episodes 1 --duration 10 --disturbance \
-  --disturbance-seeds 5 --video none --out $B/disturbance_paper_conditions
+# (The second session's disturbance run on the highway's lane limits was redone in the third session, below.)
 # A fourth seed of the one-step comparison (E-DSAC and DSAC on U_FP).
 $PY benchmarks/learning.py run --out $L/edsac_v1 --seed 3 --steps 100000
 $PY benchmarks/learning.py run --out $L/dsac_fp --algo dsac --seed 3 --steps 100000
@@ -94,9 +90,22 @@ for s in 0 1 2; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_lrcos --seed "$s" --steps 100000 --n-steps 5 --lr cos_3e-4_3e-5
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1 --seed "$s" --steps 100000 --n-steps 5 --target-entropy -1
 done
-# Disturbances off the paper's conditions, to see which setup separates policies: 60 km/h (inside the training
-# speeds) in traffic, and 20 km/h on an empty road.
-$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy rule --episodes 1 --duration 10 \
-  --disturbance --disturbance-seeds 5 --disturbance-speed 60 --video none --out $B/disturbance_60kmh
-$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy rule --episodes 1 --duration 10 \
-  --disturbance --disturbance-seeds 5 --disturbance-empty-road --video none --no-plots --out $B/disturbance_empty_road
+for s in 0 1 2; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_g995 --seed "$s" --steps 100000 --n-steps 5 --gamma 0.995
+done
+# The behaviour protocol of the rightmost-lane-weighted policies.
+$PY -m sb3_edsac evaluate --policy lane0x2_s0=$L/edsac_v1_nstep5_lane0x2/seed_0/model.zip \
+  --policy lane0x2_s1=$L/edsac_v1_nstep5_lane0x2/seed_1/model.zip --policy lane0x2_s2=$L/edsac_v1_nstep5_lane0x2/seed_2/model.zip \
+  --episodes 100 --duration 100 --video none --out $B/highway_nstep5_lane0x2
+# Steering disturbances on the test road (the default now: 20 km/h held, every lane's limits 10-30 km/h, traffic at
+# those speeds), and with the highway's lane limits (60-120 km/h) for comparison. edsac_lateral20 is E-DSAC trained
+# for 30k env steps at the test conditions (lateral control only at 20 km/h, lateral_only_20kmh.json).
+CFG=$(tr -d '\n' < studies/paper_reproduction/lateral_only_20kmh.json)
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 30000 \
+  --seed 0 --env-kwargs "config:$CFG" -f benchmarks/results/zoo_lateral20 --eval-freq 0 --verbose 0
+$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
+  --policy edsac_lateral20=benchmarks/results/zoo_lateral20/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip --policy rule \
+  --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --video none --out $B/disturbance_test_road
+$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
+  --policy rule --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --disturbance-highway-limits --video none \
+  --out $B/disturbance_highway_limits
