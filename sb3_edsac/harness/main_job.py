@@ -48,7 +48,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     evaluate_fixed_seeds,
     read_evaluations,
 )
-from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig
+from sb3_edsac.harness.evaluation.protocol import TEST_ROAD_MARGIN_KMH, DisturbanceConfig, EvalConfig
 from sb3_edsac.harness.evaluation.video import record_video
 from sb3_edsac.harness.export import collect_observations, export_model
 from sb3_edsac.harness.model_card import CARD_FILE, MODEL_FILE
@@ -284,7 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     dist = DisturbanceConfig(episode_s=budget["disturbance_episode"], start_s=min(5.0, budget["disturbance_episode"] / 2))
     held = (
         f"under the paper's real-vehicle conditions (lateral control only: the ego holds {dist.hold_speed_kmh:g} km/h, "
-        "the policy steers)"
+        "the policy steers"
+        + (
+            f", on a test road whose lanes allow {dist.hold_speed_kmh:g} +- {TEST_ROAD_MARGIN_KMH:g} km/h)"
+            if dist.test_road
+            else ")"
+        )
         if dist.hold_speed_kmh is not None
         else "at the policy's own speed"
     )
