@@ -109,3 +109,6 @@ $PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy
 $PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
   --policy rule --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --disturbance-highway-limits --video none \
   --out $B/disturbance_highway_limits
+$PY -m sb3_edsac evaluate --policy lrcos_s0=$L/edsac_v1_nstep5_lrcos/seed_0/model.zip \
+  --policy lrcos_s1=$L/edsac_v1_nstep5_lrcos/seed_1/model.zip --policy lrcos_s2=$L/edsac_v1_nstep5_lrcos/seed_2/model.zip \
+  --episodes 100 --duration 100 --video none --out $B/highway_nstep5_lrcos
