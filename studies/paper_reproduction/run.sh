@@ -83,14 +83,14 @@ for s in 3 4; do $PY benchmarks/learning.py run --out $L/edsac_m6 --algo edsac_m
 for s in 0 1 2; do for a in eddpg esac etd3; do
   $PY benchmarks/learning.py run --out $L/$a --algo $a --seed "$s" --steps 100000 --resume
 done; done
-# Learning-benchmark knobs at n = 5 (BENCHMARKS.md), 3 seeds unless said: twice as many training starts in the rightmost lane,
-# a cosine decay of every rate to a tenth, a higher target entropy (-1 instead of -dim(action) = -2, 2 seeds), and a
+# Learning-benchmark knobs at n = 5 (BENCHMARKS.md), 3 seeds each: twice as many training starts in the rightmost lane,
+# a cosine decay of every rate to a tenth, a higher target entropy (-1 instead of -dim(action) = -2), and a
 # longer horizon (gamma 0.995 instead of Table II's 0.99).
 for s in 0 1 2; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_lane0x2 --seed "$s" --steps 100000 --n-steps 5 --start-lane-weights 2 1 1 1
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_lrcos --seed "$s" --steps 100000 --n-steps 5 --lr cos_3e-4_3e-5
 done
-for s in 0 1; do
+for s in 0 1 2; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1 --seed "$s" --steps 100000 --n-steps 5 --target-entropy -1
 done
 for s in 0 1 2; do
