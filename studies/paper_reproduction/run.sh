@@ -115,3 +115,6 @@ $PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy
 $PY -m sb3_edsac evaluate --policy lrcos_s0=$L/edsac_v1_nstep5_lrcos/seed_0/model.zip \
   --policy lrcos_s1=$L/edsac_v1_nstep5_lrcos/seed_1/model.zip --policy lrcos_s2=$L/edsac_v1_nstep5_lrcos/seed_2/model.zip \
   --episodes 100 --duration 100 --video none --out $B/highway_nstep5_lrcos
+$PY -m sb3_edsac evaluate --policy g995_s0=$L/edsac_v1_nstep5_g995/seed_0/model.zip \
+  --policy g995_s1=$L/edsac_v1_nstep5_g995/seed_1/model.zip --policy g995_s2=$L/edsac_v1_nstep5_g995/seed_2/model.zip \
+  --episodes 100 --duration 100 --video none --out $B/highway_nstep5_g995
