@@ -5,10 +5,10 @@ let go; the policy then had to bring the car back to the lane centre. :class:`St
 through the action interface: during ``[start_s, start_s + duration_s)`` the policy's steering increment is replaced by
 ``clip(xi_target - xi, -pi/9, pi/9)`` (the wheel is driven to the target as fast as the action bound allows, 20 deg
 per 0.1 s step, then held), the policy keeps its longitudinal command, and afterwards the policy's action passes
-unchanged. With ``hold_speed_kmh`` the longitudinal command is replaced on every step by a proportional speed
-controller (the paper's real-vehicle test: lateral control only, at 20 km/h), so only the policy's steering is
-tested. Steps are counted from the reset: step ``k`` is the ``k``-th call of ``step`` (0-based), so the override
-covers steps ``round(start_s / dt)`` .. ``round((start_s + duration_s) / dt) - 1``.
+unchanged. With ``hold_speed_kmh`` (set as the env's ``speed_hold_kmh``) the longitudinal command is replaced on every
+step by a proportional speed controller (the paper's real-vehicle test: lateral control only, at 20 km/h), so only the
+policy's steering is tested. Steps are counted from the reset: step ``k`` is the ``k``-th call of ``step`` (0-based),
+so the override covers steps ``round(start_s / dt)`` .. ``round((start_s + duration_s) / dt) - 1``.
 
 :func:`disturbance_metrics` reports the peak deviation from the lane centre the ego was in at the onset, the time
 from the release until the ego is back (after that peak) within ``tol`` (0.3 m) of a lane centre and stays there for
@@ -22,7 +22,6 @@ from typing import TYPE_CHECKING, Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
-from edsac_envs.core.task import speed_hold_acceleration
 
 from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
 
@@ -80,7 +79,8 @@ class SteeringDisturbance(gym.Wrapper):
         self.angle = math.radians(float(angle_deg))
         self.angle_deg = float(angle_deg)
         self.start_s, self.duration_s = float(start_s), float(duration_s)
-        self.hold_speed = None if hold_speed_kmh is None else float(hold_speed_kmh) / 3.6  # m/s
+        if hold_speed_kmh is not None:  # the env's own lateral-only mode: its speed hold replaces acc_x_exp every step
+            _highway(env).configure({"speed_hold_kmh": float(hold_speed_kmh)})
         self.start_step = round(start_s / self.dt)
         self.end_step = round((start_s + duration_s) / self.dt)
         self._k = 0
@@ -103,8 +103,6 @@ class SteeringDisturbance(gym.Wrapper):
         ego = _highway(self.env).task.ego
         if on:
             applied[0] = float(np.clip(self.angle - float(ego.xi), -_DXI_MAX, _DXI_MAX))
-        if self.hold_speed is not None:
-            applied[1] = speed_hold_acceleration(self.hold_speed, float(ego.u))
         self._k += 1
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["disturbance"] = on
