@@ -141,7 +141,7 @@ class EDSACHighwayEnv(AbstractEnv):
                 "start_lane": None,  # None = random
                 "start_lane_weights": None,  # relative weights of the random start lane, lane 0 first; None = uniform
                 "start_speed_kmh": None,  # None = uniform in the start lane's range
-                "speed_hold_kmh": None,  # lateral control only: a speed hold replaces acc_x_exp; None = the policy's
+                "speed_hold_kmh": None,  # km/h, lateral control only (a speed hold replaces acc_x_exp); None = off
                 "screen_width": 900,  # px
                 "screen_height": 300,  # px
                 "scaling": 4.0,  # px per m
