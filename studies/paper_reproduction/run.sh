@@ -118,3 +118,9 @@ $PY -m sb3_edsac evaluate --policy lrcos_s0=$L/edsac_v1_nstep5_lrcos/seed_0/mode
 $PY -m sb3_edsac evaluate --policy g995_s0=$L/edsac_v1_nstep5_g995/seed_0/model.zip \
   --policy g995_s1=$L/edsac_v1_nstep5_g995/seed_1/model.zip --policy g995_s2=$L/edsac_v1_nstep5_g995/seed_2/model.zip \
   --episodes 100 --duration 100 --video none --out $B/highway_nstep5_g995
+# (two processes side by side, one per core)
+$PY -m sb3_edsac evaluate --policy te1_s0=$L/edsac_v1_nstep5_te1/seed_0/model.zip \
+  --policy te1_s1=$L/edsac_v1_nstep5_te1/seed_1/model.zip --episodes 100 --duration 100 --video none --no-plots \
+  --out $B/highway_nstep5_te1
+$PY -m sb3_edsac evaluate --policy te1_s2=$L/edsac_v1_nstep5_te1/seed_2/model.zip --episodes 100 --duration 100 \
+  --video none --no-plots --out $B/highway_nstep5_te1_s2
