@@ -124,3 +124,7 @@ $PY -m sb3_edsac evaluate --policy te1_s0=$L/edsac_v1_nstep5_te1/seed_0/model.zi
   --out $B/highway_nstep5_te1
 $PY -m sb3_edsac evaluate --policy te1_s2=$L/edsac_v1_nstep5_te1/seed_2/model.zip --episodes 100 --duration 100 \
   --video none --no-plots --out $B/highway_nstep5_te1_s2
+# Target entropy -1 together with gamma 0.995 (2 seeds, side by side).
+for s in 0 1; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_g995 --seed "$s" --steps 100000 --n-steps 5 --target-entropy -1 --gamma 0.995
+done
