@@ -74,4 +74,5 @@ def test_bundled_model_recovers_from_the_papers_steering_disturbance() -> None:
     run_disturbances(str(MODEL_DIR / "model.zip"), result, cfg, DisturbanceConfig(angles_deg=(-50.0,), n_seeds=1))
     (row,) = result.disturbances
     assert row["failure"] == "none" and row["returned_lane"] == row["onset_lane"] == 1
-    assert math.isfinite(row["return_time_s"]) and 0.2 < row["peak_deviation_m"] < 1.5
+    assert math.isfinite(row["return_time_s"])  # it came back (simulated time; nothing is timed here)
+    assert 0.2 < row["peak_deviation_m"] < 1.5

@@ -161,7 +161,8 @@ def test_bad_start_lane_weights_name_the_key(weights: list[float]) -> None:
 
 
 def _drive(config: dict, action: list[float], steps: int) -> tuple[float, list[float]]:
-    """Final speed (km/h) and the applied acc_x_exp of each step, for a constant action on an empty road."""
+    """The ego vehicle's final velocity (km/h, simulated) and the applied acc_x_exp of each step, for a constant action
+    on an empty road."""
     env: Any = gym.make("edsac/Highway-v0", config={"traffic": {"vehicles_count": 0, "warmup_time": 0.0}, **config})
     env.reset(seed=0, options={"start_lane": 1})
     applied = []
@@ -169,19 +170,21 @@ def _drive(config: dict, action: list[float], steps: int) -> tuple[float, list[f
         _, _, terminated, _, info = env.step(np.array(action, dtype=np.float32))
         applied.append(float(info["action"][1]))
         assert not terminated
-    speed = float(env.unwrapped.task.ego.u) * 3.6
+    ego_kmh = float(env.unwrapped.task.ego.u) * 3.6
     env.close()
-    return speed, applied
+    return ego_kmh, applied
 
 
-def test_speed_hold_replaces_the_longitudinal_command() -> None:
-    """``speed_hold_kmh``: full throttle or full brake from the policy, the ego still settles at the held speed (a
-    flipped controller sign would run away); without it the same actions change the speed."""
-    for start, action in ((30.0, [0.0, 2.0]), (12.0, [0.0, -4.0])):
-        speed, applied = _drive({"speed_hold_kmh": 20.0, "start_speed_kmh": start}, action, 150)
-        assert abs(speed - 20.0) < 0.5, (start, speed)
-        assert applied[0] == pytest.approx(np.clip(20.0 / 3.6 - start / 3.6, -4.0, 2.0), abs=1e-6)  # P-control, clipped
-    free, applied = _drive({"start_speed_kmh": 30.0}, [0.0, 2.0], 50)
-    assert free > 50.0 and set(applied) == {2.0}
+def test_lateral_only_mode_holds_the_ego_vehicle_at_the_set_velocity() -> None:
+    """``speed_hold_kmh``: full throttle or full brake from the policy, the ego vehicle still settles at the held
+    velocity (a flipped controller sign would run away); without it the same actions change the velocity. Every number
+    here is a simulated vehicle state, nothing is timed."""
+    for start_kmh, action in ((30.0, [0.0, 2.0]), (12.0, [0.0, -4.0])):
+        ego_kmh, applied = _drive({"speed_hold_kmh": 20.0, "start_speed_kmh": start_kmh}, action, 150)
+        assert abs(ego_kmh - 20.0) < 0.5, (start_kmh, ego_kmh)
+        first_command = np.clip(20.0 / 3.6 - start_kmh / 3.6, -4.0, 2.0)  # P-control (m/s^2), clipped
+        assert applied[0] == pytest.approx(first_command, abs=1e-6)
+    ego_kmh_free, applied = _drive({"start_speed_kmh": 30.0}, [0.0, 2.0], 50)
+    assert ego_kmh_free > 50.0 and set(applied) == {2.0}
     with pytest.raises(ValueError, match="speed_hold_kmh must be a positive speed"):
         gym.make("edsac/Highway-v0", config={"speed_hold_kmh": -5.0})

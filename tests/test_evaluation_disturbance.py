@@ -155,7 +155,7 @@ def test_return_is_counted_after_the_peak_deviation() -> None:
     dev[55:] = -0.05  # back from index 55
     m = disturbance_metrics(_trace(-1.875 + dev), tol=0.3, settle_s=1.0)
     assert m["peak_deviation_m"] == pytest.approx(1.0)
-    assert m["return_time_s"] == pytest.approx((55 - 20) * 0.1)
+    assert m["return_time_s"] == pytest.approx((55 - 20) * 0.1)  # trace steps of 0.1 s of simulated time
 
 
 def test_disturbance_metrics_failure_and_not_reached() -> None:
