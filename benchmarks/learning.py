@@ -135,6 +135,17 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
     return DSAC("MultiInputPolicy", env, policy_kwargs=kwargs, **common, **rates)
 
 
+def training_env_config(args: argparse.Namespace) -> dict[str, Any]:
+    """The training env's config keys set by the run's flags. Training only: the evaluations keep their fixed seeds,
+    lanes and ``EPISODE_STEPS`` (``evaluate_fixed_seeds`` builds its own env)."""
+    if args.train_episode_steps < 1:
+        raise SystemExit(f"--train-episode-steps {args.train_episode_steps}: needs at least one step")
+    config: dict[str, Any] = {"max_episode_steps": args.train_episode_steps}
+    if args.start_lane_weights is not None:
+        config["start_lane_weights"] = args.start_lane_weights
+    return config
+
+
 def run(args: argparse.Namespace) -> None:
     out = Path(args.out) / f"seed_{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -148,11 +159,8 @@ def run(args: argparse.Namespace) -> None:
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
         ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))
-    env_config: dict[str, Any] = {"max_episode_steps": EPISODE_STEPS}
-    if args.start_lane_weights is not None:  # training starts only: the evaluation keeps its fixed seeds and lanes
-        env_config["start_lane_weights"] = args.start_lane_weights
     env = Monitor(
-        gym.make(ENV_ID, config=env_config),
+        gym.make(ENV_ID, config=training_env_config(args)),
         str(out / "monitor.csv"),
         override_existing=not args.resume,
     )
@@ -336,6 +344,13 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         help="relative weights of the training episodes' start lanes, rightmost first (default: uniform)",
+    )
+    r.add_argument(
+        "--train-episode-steps",
+        type=int,
+        default=EPISODE_STEPS,
+        help=f"length of the training episodes in 0.1 s steps (truncation; default {EPISODE_STEPS}, the evaluations' "
+        "length; the behaviour protocol drives 1000)",
     )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)

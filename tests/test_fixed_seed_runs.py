@@ -10,6 +10,7 @@ from typing import Any
 
 import edsac_envs  # noqa: F401  (registers the env ids)
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -150,6 +151,24 @@ def test_learning_benchmark_knobs_reach_the_learner(tmp_path: Path) -> None:
     with pytest.raises(SystemExit, match="--lr cos_3e-4_3e-5"):
         learning.make_model(parse(["run", "--out", str(tmp_path), "--algo", "esac", "--lr", "cos_3e-4_3e-5"]), env)
     env.close()
+
+
+def test_learning_benchmark_training_episode_length_truncates_training_only(tmp_path: Path) -> None:
+    """``--train-episode-steps`` sets where the training env truncates (the default is the evaluations' length), and a
+    length below one step is refused with the flag's name."""
+    learning = _learning_benchmark()
+    parse = learning.build_parser().parse_args
+    default = learning.training_env_config(parse(["run", "--out", str(tmp_path)]))
+    assert default == {"max_episode_steps": learning.EPISODE_STEPS}
+    env = gym.make(
+        HIGHWAY, config=learning.training_env_config(parse(["run", "--out", str(tmp_path), "--train-episode-steps", "7"]))
+    )
+    env.reset(seed=0)
+    ends = [env.step(np.zeros(2, dtype=np.float32))[2:4] for _ in range(7)]
+    assert ends == [(False, False)] * 6 + [(False, True)]  # truncated at the 7th step, not terminated
+    env.close()
+    with pytest.raises(SystemExit, match="--train-episode-steps 0"):
+        learning.training_env_config(parse(["run", "--out", str(tmp_path), "--train-episode-steps", "0"]))
 
 
 def _benchmark_study(root: Path, seed_returns: dict[int, list[float]], failing_seed: int | None = None) -> Path:
