@@ -48,6 +48,9 @@ from sb3_edsac.harness.model_card import CONSTANT_RATE_KEYS
 from sb3_edsac.harness.registry import algo_class
 from sb3_edsac.schedules import as_schedule
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when a test imports this script as a module
+from _common import machine
+
 ENV_ID = "edsac/Highway-v0"
 
 
@@ -152,6 +155,9 @@ def run(args: argparse.Namespace) -> None:
     cfg = {k: v for k, v in vars(args).items() if k != "func"}
     cfg["command"] = shlex.join([sys.executable.split("/")[-1], *sys.argv])
     cfg["torch_threads"] = int(__import__("torch").get_num_threads())
+    # CPU and commit: float kernels differ between CPUs (bf16 on AMX vs AVX-512), so the same seed and code give a
+    # different trajectory on another CPU; a run is bit-reproducible only on the CPU it names
+    cfg["machine"] = machine()
     from sb3_edsac import fast_path
 
     cfg["feature_net_precision"] = fast_path.resolve_precision("auto", "cpu")  # what ESC's default "auto" runs in updates
