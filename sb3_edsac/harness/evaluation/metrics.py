@@ -25,6 +25,7 @@ __all__ = [
     "TRACE_FIELDS",
     "EpisodeTrace",
     "episode_metrics",
+    "headway_metrics",
     "lane_change_events",
     "lane_change_steps",
     "rms",
@@ -190,6 +191,31 @@ def _nanmean(x: np.ndarray) -> float:
     return float(np.mean(x[np.isfinite(x)])) if np.isfinite(x).any() else float("nan")
 
 
+CLOSE_HEADWAY_S = 1.0
+"""Time headway (s) below which a step counts as following closely (``close_following_pct``); the paper's "close
+ahead" term ``40 (1 - tanh(D_LongGap / v_ego))`` already costs 30 per step at this headway."""
+
+
+def headway_metrics(leader_gap: np.ndarray, speed: np.ndarray) -> dict[str, float]:
+    """Time headway to the leader, ``leader_gap / speed`` (s): the quantity the paper's "close ahead" penalty reads.
+
+    :param leader_gap: bumper-to-bumper gap to the leader per step (m; NaN without a leader)
+    :param speed: ego speed per step (m/s)
+    :return: ``headway_median_s`` and ``headway_p10_s`` over the steps with a leader and a moving ego (NaN if none),
+        and ``close_following_pct``: the share of all steps with a headway below :data:`CLOSE_HEADWAY_S` (%)
+    """
+    gap, v = np.asarray(leader_gap, dtype=float), np.asarray(speed, dtype=float)
+    ok = np.isfinite(gap) & (v > 0.1)  # a standing ego has no meaningful headway
+    h = gap[ok] / v[ok]
+    if not h.size:
+        return {"headway_median_s": float("nan"), "headway_p10_s": float("nan"), "close_following_pct": 0.0}
+    return {
+        "headway_median_s": float(np.median(h)),
+        "headway_p10_s": float(np.percentile(h, 10)),
+        "close_following_pct": 100.0 * float(np.count_nonzero(h < CLOSE_HEADWAY_S)) / max(gap.size, 1),
+    }
+
+
 def lane_change_steps(lane: np.ndarray) -> np.ndarray:
     """Steps ``k`` at which the lane index differs from step ``k - 1``.
 
@@ -265,6 +291,7 @@ def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0
         "leader_speed_after_kmh": _nanmean(np.array([e["leader_speed_after"] for e in events])) if events else np.nan,
         "leader_gap_mean_m": _nanmean(d["leader_gap"]),
         "follower_gap_mean_m": _nanmean(d["follower_gap"]),
+        **headway_metrics(d["leader_gap"], d["speed"]),
         "rms_acc_x": rms(d["acc_x"]),
         "rms_acc_y": rms(d["acc_y"]),
         "rms_yaw_rate_deg_s": rms(np.degrees(d["yaw_rate"])),

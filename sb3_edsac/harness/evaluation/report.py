@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_edsac.harness.evaluation.metrics import CLOSE_HEADWAY_S
 from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
 __all__ = ["SUMMARY_METRICS", "aggregate", "summary_markdown", "write_csv", "write_tables"]
@@ -36,6 +37,9 @@ SUMMARY_METRICS: tuple[tuple[str, str], ...] = (
     ("leader_speed_after_kmh", "preceding speed after a lane change (km/h)"),
     ("leader_gap_mean_m", "distance to leader (m)"),
     ("follower_gap_mean_m", "distance to follower (m)"),
+    ("headway_median_s", "time headway to leader, median (s)"),
+    ("headway_p10_s", "time headway to leader, 10th percentile (s)"),
+    ("close_following_pct", f"time at a headway below {CLOSE_HEADWAY_S:g} s (%)"),
     ("rms_acc_x", "RMS longitudinal acceleration (m/s^2)"),
     ("rms_acc_y", "RMS lateral acceleration (m/s^2)"),
     ("rms_yaw_rate_deg_s", "RMS yaw rate (deg/s)"),
