@@ -128,3 +128,42 @@ $PY -m sb3_edsac evaluate --policy te1_s2=$L/edsac_v1_nstep5_te1/seed_2/model.zi
 for s in 0 1; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_g995 --seed "$s" --steps 100000 --n-steps 5 --target-entropy -1 --gamma 0.995
 done
+
+# --- Fourth session (AMD EPYC: the same seed follows another trajectory than on the earlier Xeon) -------------------
+# The target entropy -1 checkpoint candidate through the zoo path (seed 1), its protocol and disturbances (not swapped).
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml --seed 1 \
+  --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1 --verbose 0 --hyperparams target_entropy:-1.0
+ZTE1=benchmarks/results/zoo_te1/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip
+$PY -m sb3_edsac evaluate --policy edsac_te1=$ZTE1 --episodes 100 --duration 100 --disturbance --disturbance-seeds 5 \
+  --video none --out $B/highway_checkpoint_te1
+# Time headways (new protocol columns) of the rule driver, the bundled checkpoint and the candidate.
+$PY -m sb3_edsac evaluate --policy rule --policy checkpoint=models/edsac_highway/model.zip --policy edsac_te1_zoo=$ZTE1 \
+  --episodes 100 --duration 100 --video none --no-plots --out $B/highway_headway
+# Gamma 0.995 with decayed rates (seed 0 only: 5/5 failures from 60k on), 100 s training episodes (seed 0).
+$PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_g995_lrcos --seed 0 --steps 100000 --n-steps 5 --gamma 0.995 --lr cos_3e-4_3e-5
+$PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_ep1000 --seed 0 --steps 100000 --n-steps 5 --target-entropy -1 \
+  --train-episode-steps 1000
+# Longer runs: 200k env steps (target entropy -1 seeds 0 and 2, gamma 0.995 seed 0), then target entropy -1 to 300k.
+for s in 0 2; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_200k --seed "$s" --steps 200000 --n-steps 5 --target-entropy -1
+done
+$PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_g995_200k --seed 0 --steps 200000 --n-steps 5 --gamma 0.995
+# (the 200k models were copied aside before the resume; the protocol ran on them)
+$PY -m sb3_edsac evaluate --policy te1_200k_s0=$L/edsac_v1_nstep5_te1_200k/seed_0/model.zip \
+  --policy te1_ep1000_s0=$L/edsac_v1_nstep5_te1_ep1000/seed_0/model.zip --episodes 100 --duration 100 --video none \
+  --no-plots --out $B/highway_nstep5_te1_long
+$PY -m sb3_edsac evaluate --policy te1_200k_s2=$L/edsac_v1_nstep5_te1_200k/seed_2/model.zip --episodes 100 --duration 100 \
+  --video none --no-plots --out $B/highway_nstep5_te1_200k_s2
+$PY -m sb3_edsac evaluate --policy g995_200k_s0=$L/edsac_v1_nstep5_g995_200k/seed_0/model.zip --episodes 100 --duration 100 \
+  --video none --no-plots --out $B/highway_nstep5_g995_200k
+# The 200k target entropy -1 seed 0 through the zoo path (bit-identical to the benchmark run), its disturbances and SUMO.
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 200000 \
+  --seed 0 --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_200k --verbose 0 --hyperparams target_entropy:-1.0
+ZTE2=benchmarks/results/zoo_te1_200k/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip
+$PY -m sb3_edsac evaluate --policy edsac_te1_200k=$ZTE2 --policy rule --episodes 1 --duration 10 --disturbance \
+  --disturbance-seeds 5 --video none --out $B/disturbance_test_road_te1_200k
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_te1_200k=$ZTE2 --policy checkpoint=models/edsac_highway/model.zip \
+  --policy rule --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_te1_200k
+for s in 0 2; do
+  $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_200k --seed "$s" --steps 300000 --n-steps 5 --target-entropy -1 --resume
+done
