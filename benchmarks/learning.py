@@ -149,10 +149,10 @@ def training_env_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
-def run(args: argparse.Namespace) -> None:
-    out = Path(args.out) / f"seed_{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    cfg = {k: v for k, v in vars(args).items() if k != "func"}
+def run_config(args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    """The run record written to ``out / RUN_CONFIG_FILE``: every setting, the command, the machine; a ``--resume``
+    keeps the record it continues under ``"resumed_from"`` (so a run extended twice names all three commands)."""
+    cfg: dict[str, Any] = {k: v for k, v in vars(args).items() if k != "func"}
     cfg["command"] = shlex.join([sys.executable.split("/")[-1], *sys.argv])
     cfg["torch_threads"] = int(__import__("torch").get_num_threads())
     # CPU and commit: float kernels differ between CPUs (bf16 on AMX vs AVX-512), so the same seed and code give a
@@ -161,7 +161,16 @@ def run(args: argparse.Namespace) -> None:
     from sb3_edsac import fast_path
 
     cfg["feature_net_precision"] = fast_path.resolve_precision("auto", "cpu")  # what ESC's default "auto" runs in updates
-    (out / RUN_CONFIG_FILE).write_text(json.dumps(cfg, indent=1))
+    previous = out / RUN_CONFIG_FILE
+    if args.resume and previous.exists():
+        cfg["resumed_from"] = json.loads(previous.read_text())
+    return cfg
+
+
+def run(args: argparse.Namespace) -> None:
+    out = Path(args.out) / f"seed_{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RUN_CONFIG_FILE).write_text(json.dumps(run_config(args, out), indent=1))
     ref = Path(args.out) / "reference.json"
     if not ref.exists():
         ref.write_text(json.dumps(evaluate(None, EVAL_SEEDS, driver=True)))

@@ -19,7 +19,12 @@ from test_zoo import HIGHWAY, env_name, run_dirs, tiny_train
 from sb3_edsac import EDSAC
 from sb3_edsac.harness import cli, zoo
 from sb3_edsac.harness.analysis import load_fixed_seed_study
-from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, evaluate_fixed_seeds, read_evaluations
+from sb3_edsac.harness.evaluation.fixed_seed import (
+    RUN_CONFIG_FILE,
+    FixedSeedEvalCallback,
+    evaluate_fixed_seeds,
+    read_evaluations,
+)
 from sb3_edsac.harness.model_card import bundle_run, run_source
 
 REPO = Path(__file__).resolve().parent.parent
@@ -169,6 +174,25 @@ def test_learning_benchmark_training_episode_length_truncates_training_only(tmp_
     env.close()
     with pytest.raises(SystemExit, match="--train-episode-steps 0"):
         learning.training_env_config(parse(["run", "--out", str(tmp_path), "--train-episode-steps", "0"]))
+
+
+def test_learning_benchmark_resume_keeps_the_record_it_continues(tmp_path: Path) -> None:
+    """A ``--resume`` run record nests the one it continues (nothing of the first command is lost), a fresh run does not
+    inherit an old record, and every record names its machine."""
+    learning = _learning_benchmark()
+    parse = learning.build_parser().parse_args
+    seed_dir = tmp_path / "seed_0"
+    seed_dir.mkdir()
+    first = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "200"]), seed_dir)
+    (seed_dir / RUN_CONFIG_FILE).write_text(json.dumps(first))
+    second = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "300", "--resume"]), seed_dir)
+    assert (second["steps"], second["resumed_from"]["steps"]) == (300, 200)
+    assert "resumed_from" not in second["resumed_from"]
+    (seed_dir / RUN_CONFIG_FILE).write_text(json.dumps(second))
+    third = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "400", "--resume"]), seed_dir)
+    assert [third["steps"], third["resumed_from"]["steps"], third["resumed_from"]["resumed_from"]["steps"]] == [400, 300, 200]
+    fresh = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "100"]), seed_dir)
+    assert "resumed_from" not in fresh and fresh["machine"]["cpu"]
 
 
 def _benchmark_study(root: Path, seed_returns: dict[int, list[float]], failing_seed: int | None = None) -> Path:
