@@ -155,7 +155,7 @@ def run_config(args: argparse.Namespace, out: Path) -> dict[str, Any]:
     cfg: dict[str, Any] = {k: v for k, v in vars(args).items() if k != "func"}
     cfg["command"] = shlex.join([sys.executable.split("/")[-1], *sys.argv])
     cfg["torch_threads"] = int(__import__("torch").get_num_threads())
-    # CPU and commit: float kernels differ between CPUs (bf16 on AMX vs AVX-512), so the same seed and code give a
+    # CPU and commit: float kernels differ between CPUs (bf16 on AMX vs AVX512-BF16), so the same seed and code give a
     # different trajectory on another CPU; a run is bit-reproducible only on the CPU it names
     cfg["machine"] = machine()
     from sb3_edsac import fast_path
