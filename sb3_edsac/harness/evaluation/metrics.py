@@ -193,7 +193,7 @@ def _nanmean(x: np.ndarray) -> float:
 
 CLOSE_HEADWAY_S = 1.0
 """Time headway (s) below which a step counts as following closely (``close_following_pct``); the paper's "close
-ahead" term ``40 (1 - tanh(D_LongGap / v_ego))`` already costs 30 per step at this headway."""
+ahead" term ``40 (1 - tanh(D_LongGap / v_ego))`` already costs 9.5 per step at this headway (0.4 at 2.6 s)."""
 
 
 def headway_metrics(leader_gap: np.ndarray, speed: np.ndarray) -> dict[str, float]:
