@@ -167,3 +167,14 @@ $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_te1_200k=$ZT
 for s in 0 2; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_200k --seed "$s" --steps 300000 --n-steps 5 --target-entropy -1 --resume
 done
+# (the 300k models; the seed folder edsac_v1_nstep5_te1_200k now holds the 300k run)
+for s in 0 2; do
+  $PY -m sb3_edsac evaluate --policy te1_300k_s$s=$L/edsac_v1_nstep5_te1_200k/seed_$s/model.zip --episodes 100 --duration 100 \
+    --video none --no-plots --out $B/highway_nstep5_te1_300k_s$s
+done
+$PY -m sb3_edsac evaluate --policy te1_300k_s0=$L/edsac_v1_nstep5_te1_200k/seed_0/model.zip --episodes 1 --duration 10 \
+  --disturbance --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_te1_300k
+$PY -m sb3_edsac evaluate --policy te1_300k_s2=$L/edsac_v1_nstep5_te1_200k/seed_2/model.zip --episodes 1 --duration 10 \
+  --disturbance --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_te1_300k_s2
+(cd $L && $PY ../../learning.py compare edsac_v1_nstep5 edsac_v1_nstep5_te1 edsac_v1_nstep5_te1_200k edsac_v1_nstep5_g995_200k \
+  edsac_v1_nstep5_te1_ep1000 edsac_v1_nstep5_g995_lrcos --seeds 0 1 2 --last 5 --out comparison_session4)
