@@ -364,8 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--train-episode-steps",
         type=int,
         default=EPISODE_STEPS,
-        help=f"length of the training episodes in 0.1 s steps (truncation; default {EPISODE_STEPS}, the evaluations' "
-        "length; the behaviour protocol drives 1000)",
+        help=f"length of the training episodes in env steps (truncation; default {EPISODE_STEPS}, the evaluations' length)",
     )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)
