@@ -65,18 +65,20 @@ def test_lane_change_window_means_stop_at_neighbouring_changes() -> None:
     assert ev[1]["gap_after"] == pytest.approx((100 + 200 + 300) / 3)
 
 
-def test_time_headway_is_gap_over_ego_speed_on_steps_with_a_leader() -> None:
-    """Headway = bumper gap / ego speed (not / the leader's speed, not the centre distance); steps without a leader or
-    with a standing ego are left out of the percentiles but count in the close-following share's denominator."""
-    gap = np.array([5.0, 10.0, 20.0, 40.0, 60.0, np.nan, np.nan, 30.0, 3.0, 50.0])
-    speed = np.array([25.0, 25.0, 20.0, 20.0, 30.0, 25.0, 25.0, 30.0, 0.0, 25.0])  # m/s; the 0 m/s step is left out
-    tr = EpisodeTrace.from_arrays(leader_gap=gap, speed=speed, leader_speed=np.full(10, 40.0), lane=np.zeros(10))
+def test_leader_headway_is_the_bumper_gap_divided_by_the_ego_velocity() -> None:
+    """A constructed trace (no simulation, no clock): headway = bumper gap (m) / ego velocity (m/s), a distance ratio
+    of the recorded states, not / the leader's velocity; steps without a leader or with a standing ego are left out of
+    the percentiles but count in the close-following share's denominator."""
+    gap_m = np.array([5.0, 10.0, 20.0, 40.0, 60.0, np.nan, np.nan, 30.0, 3.0, 50.0])
+    ego_velocity = np.array([25.0, 25.0, 20.0, 20.0, 30.0, 25.0, 25.0, 30.0, 0.0, 25.0])  # m/s; the 0 step is left out
+    tr = EpisodeTrace.from_arrays(leader_gap=gap_m, speed=ego_velocity, leader_speed=np.full(10, 40.0), lane=np.zeros(10))
     m = episode_metrics(tr)
-    h = np.array([0.2, 0.4, 1.0, 2.0, 2.0, 1.0, 2.0])  # the seven steps with a leader and a moving ego
+    gap_over_velocity = np.array([0.2, 0.4, 1.0, 2.0, 2.0, 1.0, 2.0])  # the seven steps with a leader and a moving ego
     assert m["headway_median_s"] == pytest.approx(1.0)
-    assert m["headway_p10_s"] == pytest.approx(np.percentile(h, 10))
-    assert m["close_following_pct"] == pytest.approx(20.0)  # 0.2 s and 0.4 s: 2 of the 10 steps (1.0 s is not below)
-    none = episode_metrics(EpisodeTrace.from_arrays(leader_gap=np.full(4, np.nan), speed=np.full(4, 20.0), lane=np.zeros(4)))
+    assert m["headway_p10_s"] == pytest.approx(np.percentile(gap_over_velocity, 10))
+    assert m["close_following_pct"] == pytest.approx(20.0)  # ratios 0.2 and 0.4: 2 of the 10 steps (1.0 is not below)
+    no_leader = EpisodeTrace.from_arrays(leader_gap=np.full(4, np.nan), speed=np.full(4, 20.0), lane=np.zeros(4))
+    none = episode_metrics(no_leader)
     assert math.isnan(none["headway_median_s"]) and none["close_following_pct"] == 0.0
 
 

@@ -185,12 +185,13 @@ def test_learning_benchmark_resume_keeps_the_record_it_continues(tmp_path: Path)
     seed_dir.mkdir()
     first = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "200"]), seed_dir)
     (seed_dir / RUN_CONFIG_FILE).write_text(json.dumps(first))
-    second = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "300", "--resume"]), seed_dir)
-    assert (second["steps"], second["resumed_from"]["steps"]) == (300, 200)
-    assert "resumed_from" not in second["resumed_from"]
-    (seed_dir / RUN_CONFIG_FILE).write_text(json.dumps(second))
-    third = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "400", "--resume"]), seed_dir)
-    assert [third["steps"], third["resumed_from"]["steps"], third["resumed_from"]["resumed_from"]["steps"]] == [400, 300, 200]
+    resumed_once = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "300", "--resume"]), seed_dir)
+    assert (resumed_once["steps"], resumed_once["resumed_from"]["steps"]) == (300, 200)
+    assert "resumed_from" not in resumed_once["resumed_from"]
+    (seed_dir / RUN_CONFIG_FILE).write_text(json.dumps(resumed_once))
+    resumed_twice = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "400", "--resume"]), seed_dir)
+    chain = [resumed_twice["steps"], resumed_twice["resumed_from"]["steps"]]
+    assert [*chain, resumed_twice["resumed_from"]["resumed_from"]["steps"]] == [400, 300, 200]
     fresh = learning.run_config(parse(["run", "--out", str(tmp_path), "--steps", "100"]), seed_dir)
     assert "resumed_from" not in fresh and fresh["machine"]["cpu"]
 
