@@ -220,6 +220,24 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
         zoo.latest_checkpoint(tmp_path)
 
 
+def test_resume_with_a_larger_buffer_size_keeps_every_transition(tmp_path: Path) -> None:
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("buffer_size:301", "--save-freq", "300"))
+    resumed = tiny_train(
+        tmp_path, "edsac", HIGHWAY, n=600, extra=("buffer_size:601", "--save-freq", "300", "--resume", str(first))
+    )
+    before = load_from_pkl(first / "rl_model_replay_buffer_300_steps.pkl")
+    after = load_from_pkl(resumed / "rl_model_replay_buffer_600_steps.pkl")
+    # the old 301-transition buffer would have wrapped at step 301 and overwritten the first run's transitions.
+    # SB3 runs the checkpoint callback before it stores the step's transition: a checkpoint at step N holds N - 1.
+    assert after.buffer_size == 601 and not after.full and (before.pos, after.pos) == (299, 299 + 299)
+    for key, stored in before.observations.items():
+        np.testing.assert_array_equal(after.observations[key][: before.pos], stored[: before.pos], err_msg=key)
+    np.testing.assert_array_equal(after.rewards[: before.pos], before.rewards[: before.pos])
+    assert np.any(after.observations["ego"][before.pos : after.pos] != 0)  # the resumed steps were appended after them
+
+
 def test_malformed_schedule_names_the_key(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="actor_learning_rate"):
         tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=("actor_learning_rate:'cos_1e-3'",))

@@ -20,6 +20,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.harness.zoo.resume import continue_counting
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
@@ -27,7 +28,24 @@ from sb3_edsac.harness.zoo.run_record import write_run_record
 if TYPE_CHECKING:
     from rl_zoo3.exp_manager import ExperimentManager
 
-__all__ = ["TrainRun", "experiment_manager_class"]
+__all__ = ["TrainRun", "experiment_manager_class", "keep_every_transition"]
+
+
+def keep_every_transition(model: BaseAlgorithm) -> None:
+    """Grow a resumed model's loaded replay buffer to the model's ``buffer_size`` when that is larger.
+
+    The zoo loads ``-i`` with the run's hyper-parameters, so ``model.buffer_size`` is the size asked for now while the
+    loaded buffer keeps the checkpoint's. Without growing, a run resumed with a longer budget would start dropping its
+    oldest transitions at the old size, unlike a run started with the longer budget (and unlike
+    ``benchmarks/learning.py run --resume``). A buffer that already wrapped around, or a smaller size, is left as loaded.
+
+    :param model: an off-policy model whose replay buffer was just loaded
+    """
+    buffer = getattr(model, "replay_buffer", None)
+    wanted = int(getattr(model, "buffer_size", 0))
+    if buffer is None or buffer.full or wanted <= buffer.buffer_size * buffer.n_envs:
+        return
+    grow_replay_buffer(buffer, wanted)
 
 
 @dataclass
@@ -125,6 +143,10 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
         def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> BaseAlgorithm:
             """The zoo's ``-i`` model, with the resumed checkpoint's replay buffer when there is one.
 
+            A ``buffer_size`` larger than the checkpoint's (``--hyperparams buffer_size:N`` for a longer ``-n``) grows
+            the loaded buffer, so the resumed run keeps every transition as a run started with that budget would
+            (:func:`keep_every_transition`).
+
             :param hyperparams: the run's hyper-parameters
             :param env: the training env
             :return: the model
@@ -132,6 +154,7 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
             model = super()._load_pretrained_agent(hyperparams, env)
             if run.resume_buffer and hasattr(model, "load_replay_buffer"):
                 model.load_replay_buffer(run.resume_buffer)
+                keep_every_transition(model)
             return model
 
         def learn(self, model: BaseAlgorithm) -> None:
