@@ -20,8 +20,10 @@ from sb3_edsac import EDSAC
 from sb3_edsac.harness import cli, zoo
 from sb3_edsac.harness.analysis import load_fixed_seed_study
 from sb3_edsac.harness.evaluation.fixed_seed import (
+    EVALUATIONS_FILE,
     RUN_CONFIG_FILE,
     FixedSeedEvalCallback,
+    carry_evaluations,
     evaluate_fixed_seeds,
     read_evaluations,
 )
@@ -70,6 +72,18 @@ def test_zoo_run_records_fixed_seed_evaluations_and_bundles(tmp_path: Path) -> N
     learner = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])  # the main job's from-scratch run
     assert learner.n_steps == 5
     env.close()
+
+
+def test_carried_evaluations_stop_at_the_resumed_checkpoint(tmp_path: Path) -> None:
+    source, target = tmp_path / "first", tmp_path / "resumed"
+    source.mkdir()
+    records = [{"steps": n, "wall_s": float(n)} for n in (5, 10, 15)]
+    (source / EVALUATIONS_FILE).write_text("".join(json.dumps(r) + "\n" for r in records))
+    # the record at 15 scored weights the checkpoint at 10 does not have: it stays behind
+    assert carry_evaluations(source, target, 10) == 2
+    assert read_evaluations(target) == records[:2]
+    with pytest.raises(FileExistsError, match="already has evaluation records"):
+        carry_evaluations(source, target, 15)  # would interleave two curves
 
 
 def test_fixed_seed_eval_needs_a_positive_period(tmp_path: Path) -> None:

@@ -220,13 +220,17 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
         zoo.latest_checkpoint(tmp_path)
 
 
-def test_resume_with_a_larger_buffer_size_keeps_every_transition(tmp_path: Path) -> None:
+def test_resume_with_a_larger_buffer_size_keeps_every_transition_and_the_curve(tmp_path: Path) -> None:
     from stable_baselines3.common.save_util import load_from_pkl
 
-    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("buffer_size:301", "--save-freq", "300"))
-    resumed = tiny_train(
-        tmp_path, "edsac", HIGHWAY, n=600, extra=("buffer_size:601", "--save-freq", "300", "--resume", str(first))
-    )
+    from sb3_edsac.harness.evaluation.fixed_seed import read_evaluations
+
+    every = ("--save-freq", "300", "--fixed-seed-eval", "300")
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("buffer_size:301", *every))
+    resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=600, extra=("buffer_size:601", *every, "--resume", str(first)))
+    # the resumed folder's curve starts with the first run's evaluation, then its own
+    carried, own = read_evaluations(resumed)
+    assert carried == read_evaluations(first)[0] and (carried["steps"], own["steps"]) == (300, 600)
     before = load_from_pkl(first / "rl_model_replay_buffer_300_steps.pkl")
     after = load_from_pkl(resumed / "rl_model_replay_buffer_600_steps.pkl")
     # the old 301-transition buffer would have wrapped at step 301 and overwritten the first run's transitions.

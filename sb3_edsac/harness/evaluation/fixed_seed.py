@@ -29,6 +29,7 @@ __all__ = [
     "EVAL_SEEDS",
     "RUN_CONFIG_FILE",
     "FixedSeedEvalCallback",
+    "carry_evaluations",
     "competence",
     "evaluate_fixed_seeds",
     "read_evaluations",
@@ -53,6 +54,29 @@ def read_evaluations(folder: str | Path) -> list[dict[str, Any]]:
     """
     log = Path(folder) / EVALUATIONS_FILE
     return [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+
+
+def carry_evaluations(source: str | Path, target: str | Path, up_to_steps: int) -> int:
+    """Copy a run folder's evaluation records up to an env step into a new run folder that continues it.
+
+    For a resumed run (``sb3-edsac train --resume``): the new folder's curve then starts at 0 like the run it
+    continues, and :class:`FixedSeedEvalCallback` keeps counting wall time from the last carried record. Records after
+    ``up_to_steps`` (evaluations of steps the resumed checkpoint does not contain) are left behind.
+
+    :param source: the resumed run's folder
+    :param target: the new run's folder (must not have evaluation records yet)
+    :param up_to_steps: the resumed checkpoint's env steps
+    :return: the number of records carried
+    :raises FileExistsError: when ``target`` already has records (they would interleave)
+    """
+    records = [r for r in read_evaluations(source) if int(r["steps"]) <= int(up_to_steps)]
+    log = Path(target) / EVALUATIONS_FILE
+    if log.exists() and log.read_text().strip():
+        raise FileExistsError(f"{log}: already has evaluation records; not carrying those of {source}")
+    if records:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text("".join(json.dumps(r) + "\n" for r in records))
+    return len(records)
 
 
 def evaluate_fixed_seeds(

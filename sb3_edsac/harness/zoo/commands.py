@@ -85,10 +85,11 @@ def train(argv: Sequence[str]) -> int:
             raise SystemExit(f"--fixed-seed-eval {fixed_seed!r}: expected a positive number of env steps")
         fixed_seed_every = int(fixed_seed)
     resumed_from = resume_buffer = None
+    resumed_steps = 0
     if resume is not None:
         if has_flag(args, "-i", "--trained-agent"):
             raise SystemExit("--resume and -i/--trained-agent are exclusive")
-        checkpoint, buffer, _ = latest_checkpoint(resume)
+        checkpoint, buffer, resumed_steps = latest_checkpoint(resume)
         args += ["-i", str(checkpoint)]
         resumed_from, resume_buffer = str(checkpoint), str(buffer) if buffer else None
     register()
@@ -102,6 +103,7 @@ def train(argv: Sequence[str]) -> int:
         command=command,
         resumed_from=resumed_from,
         resume_buffer=resume_buffer,
+        resumed_steps=resumed_steps,
         fixed_seed_every=fixed_seed_every,
     )
     try:

@@ -58,6 +58,9 @@ class TrainRun:
     :param command: the user's ``sb3-edsac train`` command line (our options included), stored in the run record
     :param resumed_from: the checkpoint zip given to the zoo as ``-i`` by ``--resume``, else ``None``
     :param resume_buffer: that checkpoint's replay buffer, if it has one
+    :param resumed_steps: the env steps of that checkpoint (0 when not resuming); with ``fixed_seed_every``, the
+        resumed run's fixed-seed evaluations up to this step are carried into the new run folder, so its learning
+        curve and wall time continue the run it resumes
     :param fixed_seed_every: evaluate on the fixed-seed episodes every this many env steps (``--fixed-seed-eval``),
         appending to the run folder's ``evaluations.jsonl`` (the learning benchmark's yardstick); ``None``: not at all
     :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
@@ -69,6 +72,7 @@ class TrainRun:
     command: list[str] = field(default_factory=list)
     resumed_from: str | None = None
     resume_buffer: str | None = None
+    resumed_steps: int = 0
     fixed_seed_every: int | None = None
     run_dir: str | None = None
 
@@ -126,8 +130,10 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
                     callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
             if run.fixed_seed_every is not None and not self.optimize_hyperparameters:
                 # optional extra (envs): the fixed-seed episodes run on edsac_envs, which a zoo-only install lacks
-                from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback
+                from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, carry_evaluations
 
+                if run.resumed_from:
+                    carry_evaluations(os.path.dirname(run.resumed_from), self.save_path, run.resumed_steps)
                 self.callbacks.append(
                     FixedSeedEvalCallback(
                         self.save_path,
