@@ -27,7 +27,9 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   ``--save-freq`` is given, each with its replay buffer (``rl_model_<N>_steps.zip`` +
   ``rl_model_replay_buffer_<N>_steps.pkl``); ``--resume RUN_DIR`` continues the latest checkpoint of a run (model,
   replay buffer, step counter and learning-rate schedules) up to ``-n`` total steps, in a new run folder whose record
-  names the one it resumed.
+  names the one it resumed; a larger ``--hyperparams buffer_size:N`` grows the loaded buffer (no transition is
+  dropped), and with ``--fixed-seed-eval`` the new folder starts with the resumed run's evaluations up to the
+  checkpoint, so its curve continues from step 0.
 
 Modules (none holds state of its own; the only state is what :func:`register` puts into rl_zoo3):
 
