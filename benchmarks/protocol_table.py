@@ -1,0 +1,157 @@
+"""One Markdown table of behaviour-protocol and steering-disturbance results, one row per policy.
+
+Reads the CSV files ``sb3-edsac evaluate`` writes (``episodes.csv`` of the 100 episodes x 100 s protocol,
+``disturbances.csv`` of ``--disturbance`` runs) from the folders given, so a comparison of many checkpoints
+(e.g. the same run at 100k .. 500k env steps) is one command over the committed result folders, no simulation:
+
+    python benchmarks/protocol_table.py \\
+        --protocol 100k=studies/paper_reproduction/behaviour/highway_zoo_te1_100k_s0 \\
+        --disturbance 100k=studies/paper_reproduction/behaviour/disturbance_test_road_zoo_te1_100k_s0 \\
+        --out studies/paper_reproduction/behaviour/zoo_te1_budget.md
+
+Columns (means over the episodes that have a value; units in the header): ego speed, ego minus observed-traffic
+speed, lane changes per episode, median time headway (mean of the per-episode medians), time share below 1 s
+headway, failures (count of episodes whose ``failure`` is not ``none``, with the count per failure type) and, from
+``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came back within the
+tolerance of a lane centre (finite ``return_time_s``) and did not fail.
+A folder with several policies takes ``LABEL=FOLDER:POLICY``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+from collections import Counter
+from pathlib import Path
+
+#: The two file names ``sb3-edsac evaluate`` writes (its ``write_tables``).
+EPISODES_CSV = "episodes.csv"
+DISTURBANCES_CSV = "disturbances.csv"
+NO_FAILURE = "none"
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: give a folder written by `sb3-edsac evaluate`")
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _labelled(items: list[str], flag: str) -> list[tuple[str, Path, str | None]]:
+    out = []
+    for item in items:
+        label, sep, rest = item.partition("=")
+        folder, _, policy = rest.partition(":")
+        if not sep or not label or not folder:
+            raise ValueError(f"{flag} {item!r}: expected LABEL=FOLDER or LABEL=FOLDER:POLICY")
+        out.append((label, Path(folder), policy or None))
+    return out
+
+
+def _one_policy(rows: list[dict[str, str]], path: Path, policy: str | None) -> list[dict[str, str]]:
+    """The rows of ``policy``, or of the only policy in ``path`` when none is named."""
+    policies = sorted({r["policy"] for r in rows})
+    if policy is None:
+        if len(policies) != 1:
+            raise ValueError(f"{path} holds policies {policies}: name one as LABEL=FOLDER:POLICY")
+        return rows
+    if policy not in policies:
+        raise ValueError(f"{path} has no policy {policy!r}; it holds {policies}")
+    return [r for r in rows if r["policy"] == policy]
+
+
+def _finite(cell: str) -> bool:
+    """Whether a CSV cell holds a finite number (the protocol writes NaN as an empty cell)."""
+    try:
+        return math.isfinite(float(cell))
+    except ValueError:
+        return False
+
+
+def protocol_columns(episodes: list[dict[str, str]]) -> dict[str, str]:
+    """The protocol columns of one policy's episodes (rows of ``episodes.csv``).
+
+    :param episodes: the rows of one policy
+    :return: formatted cells by column name
+    """
+    if not episodes:
+        raise ValueError("no episodes")
+
+    def mean(key: str) -> float:
+        # episodes without a value (an empty cell: e.g. no leader, no headway) are left out, as in the summary
+        values = [float(e[key]) for e in episodes if _finite(e[key])]
+        return statistics.fmean(values) if values else math.nan
+
+    fails = Counter(e["failure"] for e in episodes if e["failure"] != NO_FAILURE)
+    kinds = ", ".join(f"{n} {k}" for k, n in sorted(fails.items(), key=lambda kv: (-kv[1], kv[0])))
+    return {
+        "episodes": str(len(episodes)),
+        "speed (km/h)": f"{mean('ego_speed_kmh'):.1f}",
+        "ego - traffic (km/h)": f"{mean('ego_speed_kmh') - mean('traffic_speed_kmh'):+.1f}",
+        "lane changes / episode": f"{mean('lane_changes'):.2f}",
+        "headway median (s)": f"{mean('headway_median_s'):.2f}",
+        "time below 1 s (%)": f"{mean('close_following_pct'):.0f}",
+        "failures": f"{sum(fails.values())}" + (f" ({kinds})" if kinds else ""),
+    }
+
+
+def disturbance_columns(rows: list[dict[str, str]]) -> dict[str, str]:
+    """The recovery columns of one policy's disturbance episodes (rows of ``disturbances.csv``).
+
+    :param rows: the rows of one policy
+    :return: formatted cells by column name
+    """
+    if not rows:
+        raise ValueError("no disturbance episodes")
+    recovered = [r for r in rows if _finite(r["return_time_s"]) and r["failure"] == NO_FAILURE]
+    peaks = [float(r["peak_deviation_m"]) for r in rows if r["reached"] == "True"]
+    return {
+        "recovered": f"{len(recovered)} of {len(rows)}",
+        "peak deviation (m)": f"{statistics.fmean(peaks):.2f}" if peaks else "-",
+    }
+
+
+def table(protocol: list[tuple[str, Path, str | None]], disturbance: list[tuple[str, Path, str | None]]) -> str:
+    """The Markdown table; rows in the order the labels first appear.
+
+    :param protocol: (label, folder with ``episodes.csv``, policy name or None for the folder's only policy)
+    :param disturbance: (label, folder with ``disturbances.csv``, policy name or None)
+    :return: the table
+    """
+    cells: dict[str, dict[str, str]] = {}
+    for label, folder, policy in protocol:
+        path = folder / EPISODES_CSV
+        cells.setdefault(label, {}).update(protocol_columns(_one_policy(_rows(path), path, policy)))
+    for label, folder, policy in disturbance:
+        path = folder / DISTURBANCES_CSV
+        cells.setdefault(label, {}).update(disturbance_columns(_one_policy(_rows(path), path, policy)))
+    columns = list(dict.fromkeys(k for c in cells.values() for k in c))
+    lines = ["| policy | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    lines += [f"| {label} | " + " | ".join(c.get(k, "-") for k in columns) + " |" for label, c in cells.items()]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument(
+        "--protocol", action="append", default=[], metavar="LABEL=FOLDER[:POLICY]", help="a protocol folder (repeat)"
+    )
+    ap.add_argument(
+        "--disturbance", action="append", default=[], metavar="LABEL=FOLDER[:POLICY]", help="a disturbance folder (repeat)"
+    )
+    ap.add_argument("--out", type=Path, default=None, help="write the table here (else print it)")
+    args = ap.parse_args(argv)
+    if not args.protocol and not args.disturbance:
+        ap.error("give at least one --protocol or --disturbance folder")
+    text = table(_labelled(args.protocol, "--protocol"), _labelled(args.disturbance, "--disturbance"))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+        print(f"wrote {args.out}")
+    print(text, end="")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,91 @@
+"""``benchmarks/protocol_table.py``: the failure and recovery counts of the budget tables come from the protocol's CSVs.
+
+The rows are written by the protocol's own CSV writer (NaN becomes an empty cell, as in real result folders).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from sb3_edsac.harness.evaluation.report import write_csv
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _script() -> Any:
+    spec = importlib.util.spec_from_file_location("protocol_table", REPO / "benchmarks" / "protocol_table.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _episode(policy: str, failure: str, ego: float, traffic: float, headway: float) -> dict[str, Any]:
+    return {
+        "policy": policy,
+        "failure": failure,
+        "ego_speed_kmh": ego,
+        "traffic_speed_kmh": traffic,
+        "lane_changes": 1,
+        "headway_median_s": headway,
+        "close_following_pct": 10.0,
+    }
+
+
+def _disturbance(policy: str, return_time: float, failure: str, peak: float) -> dict[str, Any]:
+    return {"policy": policy, "return_time_s": return_time, "failure": failure, "reached": True, "peak_deviation_m": peak}
+
+
+def test_counts_failures_and_recoveries_of_the_named_policy(tmp_path: Path) -> None:
+    pt = _script()
+    episodes = [
+        _episode("a", "none", 100.0, 96.0, 1.0),
+        _episode("a", "collision", 90.0, 96.0, math.nan),  # no leader: left out of the headway mean
+        _episode("a", "collision", 95.0, 96.0, 2.0),
+        _episode("a", "off_road", 99.0, 96.0, 3.0),
+        _episode("b", "collision", 80.0, 96.0, 1.0),
+    ]
+    write_csv(tmp_path / pt.EPISODES_CSV, episodes)
+    disturbances = [
+        _disturbance("a", 2.0, "none", 0.4),
+        _disturbance("a", math.nan, "none", 0.6),  # never back: not recovered
+        _disturbance("a", 1.0, "off_road", 1.0),  # back, then failed: not recovered
+        _disturbance("b", 1.0, "none", 0.2),
+    ]
+    write_csv(tmp_path / pt.DISTURBANCES_CSV, disturbances)
+
+    text = pt.table([("A", tmp_path, "a")], [("A", tmp_path, "a")])
+    header, _, row = text.splitlines()
+    cells = dict(zip(header.strip("|").split(" | "), row.strip("|").split(" | "), strict=True))
+    cells = {k.strip(): v.strip() for k, v in cells.items()}
+    assert cells["policy"] == "A"
+    assert cells["episodes"] == "4"
+    assert cells["failures"] == "3 (2 collision, 1 off_road)"
+    assert cells["speed (km/h)"] == "96.0"
+    assert cells["ego - traffic (km/h)"] == "+0.0"
+    assert cells["headway median (s)"] == "2.00"
+    assert cells["recovered"] == "1 of 3"
+    assert cells["peak deviation (m)"] == "0.67"
+
+
+def test_sign_of_the_speed_difference_and_missing_disturbances(tmp_path: Path) -> None:
+    pt = _script()
+    write_csv(tmp_path / pt.EPISODES_CSV, [_episode("slow", "none", 90.0, 96.0, 1.5)])
+    text = pt.table([("slow", tmp_path, None)], [])
+    assert "| slow | 1 | 90.0 | -6.0 | 1.00 | 1.50 | 10 | 0 |" in text
+
+
+def test_a_folder_of_several_policies_needs_a_name(tmp_path: Path) -> None:
+    pt = _script()
+    write_csv(tmp_path / pt.EPISODES_CSV, [_episode("a", "none", 1, 1, 1), _episode("b", "none", 1, 1, 1)])
+    with pytest.raises(ValueError, match=r"holds policies \['a', 'b'\]"):
+        pt.table([("x", tmp_path, None)], [])
+    with pytest.raises(ValueError, match="no policy 'c'"):
+        pt.table([("x", tmp_path, "c")], [])
+    with pytest.raises(ValueError, match="expected LABEL=FOLDER"):
+        pt._labelled(["no_label_here"], "--protocol")
