@@ -178,3 +178,31 @@ $PY -m sb3_edsac evaluate --policy te1_300k_s2=$L/edsac_v1_nstep5_te1_200k/seed_
   --disturbance --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_te1_300k_s2
 (cd $L && $PY ../../learning.py compare edsac_v1_nstep5 edsac_v1_nstep5_te1 edsac_v1_nstep5_te1_200k edsac_v1_nstep5_g995_200k \
   edsac_v1_nstep5_te1_ep1000 edsac_v1_nstep5_g995_lrcos --seeds 0 1 2 --last 5 --out comparison_session4)
+# --- Fifth to eighth sessions: the zoo path to 500k env steps in one continuous run per seed ----------------------
+# Target entropy -1, seeds 0 and 2, the replay buffer holding every transition; a checkpoint (model + replay buffer)
+# every 100k. Seed 0 reproduces zoo_te1_200k to 200k, seed 2 the benchmark's edsac_v1_nstep5_te1_200k/seed_2; past
+# 200k they differ from the benchmark's --resume runs (another trajectory from the resume on).
+Z=benchmarks/results/zoo_te1_500k
+for s in 0 2; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 500000 \
+    --seed "$s" --fixed-seed-eval 5000 -f $Z --verbose 0 --hyperparams target_entropy:-1.0 buffer_size:500001 &
+  sleep 20
+done
+wait
+# (run folder _1 is seed 0, _2 seed 2) the protocol and the disturbances of every 100k checkpoint (seed 0 at 200k is
+# zoo_te1_200k's, measured above as te1_200k_s0 / edsac_te1_200k)
+for k in 100 200 300 400 500; do
+  for sr in "0 1" "2 2"; do
+    set -- $sr
+    [ "$k" = 200 ] && [ "$1" = 0 ] && continue
+    ZIP=$Z/edsac/edsac-Highway-v0_$2/rl_model_${k}000_steps.zip
+    $PY -m sb3_edsac evaluate --policy zoo_te1_${k}k_s$1=$ZIP --episodes 100 --duration 100 --video none --no-plots \
+      --out $B/highway_zoo_te1_${k}k_s$1
+    $PY -m sb3_edsac evaluate --policy zoo_te1_${k}k_s$1=$ZIP --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 \
+      --video none --no-plots --out $B/disturbance_test_road_zoo_te1_${k}k_s$1
+  done
+done
+mkdir -p $L/zoo_te1_500k && cp $L/edsac_v1_nstep5_te1_200k/reference.json $L/zoo_te1_500k/
+ln -sfn ../../zoo_te1_500k/edsac/edsac-Highway-v0_1 $L/zoo_te1_500k/seed_0
+ln -sfn ../../zoo_te1_500k/edsac/edsac-Highway-v0_2 $L/zoo_te1_500k/seed_2
+$PY benchmarks/learning.py summarize $L/zoo_te1_500k
