@@ -11,9 +11,10 @@ Reads the CSV files ``sb3-edsac evaluate`` writes (``episodes.csv`` of the 100 e
 
 Columns (means over the episodes that have a value; units in the header): ego speed, ego minus observed-traffic
 speed, lane changes per episode, median time headway (mean of the per-episode medians), time share below 1 s
-headway, failures (count of episodes whose ``failure`` is not ``none``, with the count per failure type) and, from
-``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came back within the
-tolerance of a lane centre (finite ``return_time_s``) and did not fail.
+headway, protocol return (mean sum of rewards over every episode, failed ones included: what the policy
+is trained to maximise), failures (count of episodes whose ``failure`` is not ``none``, with the count per failure
+type) and, from ``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came
+back within the tolerance of a lane centre (finite ``return_time_s``) and did not fail.
 A folder with several policies takes ``LABEL=FOLDER:POLICY``.
 """
 
@@ -93,6 +94,7 @@ def protocol_columns(episodes: list[dict[str, str]]) -> dict[str, str]:
         "lane changes / episode": f"{mean('lane_changes'):.2f}",
         "headway median (s)": f"{mean('headway_median_s'):.2f}",
         "time below 1 s (%)": f"{mean('close_following_pct'):.0f}",
+        "return": f"{mean('return'):,.0f}",
         "failures": f"{sum(fails.values())}" + (f" ({kinds})" if kinds else ""),
     }
 

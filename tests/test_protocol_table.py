@@ -25,10 +25,11 @@ def _script() -> Any:
     return module
 
 
-def _episode(policy: str, failure: str, ego: float, traffic: float, headway: float) -> dict[str, Any]:
+def _episode(policy: str, failure: str, ego: float, traffic: float, headway: float, ret: float = 0.0) -> dict[str, Any]:
     return {
         "policy": policy,
         "failure": failure,
+        "return": ret,
         "ego_speed_kmh": ego,
         "traffic_speed_kmh": traffic,
         "lane_changes": 1,
@@ -44,11 +45,11 @@ def _disturbance(policy: str, return_time: float, failure: str, peak: float) -> 
 def test_counts_failures_and_recoveries_of_the_named_policy(tmp_path: Path) -> None:
     pt = _script()
     episodes = [
-        _episode("a", "none", 100.0, 96.0, 1.0),
-        _episode("a", "collision", 90.0, 96.0, math.nan),  # no leader: left out of the headway mean
-        _episode("a", "collision", 95.0, 96.0, 2.0),
-        _episode("a", "off_road", 99.0, 96.0, 3.0),
-        _episode("b", "collision", 80.0, 96.0, 1.0),
+        _episode("a", "none", 100.0, 96.0, 1.0, 40_000.0),
+        _episode("a", "collision", 90.0, 96.0, math.nan, -6_000.0),  # no leader: left out of the headway mean
+        _episode("a", "collision", 95.0, 96.0, 2.0, 2_000.0),
+        _episode("a", "off_road", 99.0, 96.0, 3.0, 4_000.0),
+        _episode("b", "collision", 80.0, 96.0, 1.0, -9_000.0),
     ]
     write_csv(tmp_path / pt.EPISODES_CSV, episodes)
     disturbances = [
@@ -69,6 +70,7 @@ def test_counts_failures_and_recoveries_of_the_named_policy(tmp_path: Path) -> N
     assert cells["speed (km/h)"] == "96.0"
     assert cells["ego - traffic (km/h)"] == "+0.0"
     assert cells["headway median (s)"] == "2.00"
+    assert cells["return"] == "10,000"  # failed episodes count (a survivors-only mean would read 40,000)
     assert cells["recovered"] == "1 of 3"
     assert cells["peak deviation (m)"] == "0.67"
 
@@ -77,7 +79,7 @@ def test_sign_of_the_speed_difference_and_missing_disturbances(tmp_path: Path) -
     pt = _script()
     write_csv(tmp_path / pt.EPISODES_CSV, [_episode("slow", "none", 90.0, 96.0, 1.5)])
     text = pt.table([("slow", tmp_path, None)], [])
-    assert "| slow | 1 | 90.0 | -6.0 | 1.00 | 1.50 | 10 | 0 |" in text
+    assert "| slow | 1 | 90.0 | -6.0 | 1.00 | 1.50 | 10 | 0 | 0 |" in text
 
 
 def test_a_folder_of_several_policies_needs_a_name(tmp_path: Path) -> None:
