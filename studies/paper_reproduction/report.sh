@@ -20,3 +20,7 @@ for k in 100 200 300 400 500; do
   done
 done
 $PY benchmarks/protocol_table.py "${ROWS[@]}" --out $B/zoo_te1_budget.md
+# The same columns on the SUMO backend (the SUMO driver and the checkpoint from sumo_te1_200k).
+$PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
+  --protocol "bundled checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
+  --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --out $B/sumo_zoo_te1.md

@@ -206,3 +206,9 @@ mkdir -p $L/zoo_te1_500k && cp $L/edsac_v1_nstep5_te1_200k/reference.json $L/zoo
 ln -sfn ../../zoo_te1_500k/edsac/edsac-Highway-v0_1 $L/zoo_te1_500k/seed_0
 ln -sfn ../../zoo_te1_500k/edsac/edsac-Highway-v0_2 $L/zoo_te1_500k/seed_2
 $PY benchmarks/learning.py summarize $L/zoo_te1_500k
+# The SUMO backend's protocol of the fastest checkpoints (seed 0 at 500k, seed 2 at 400k).
+for sk in "0 1 500" "2 2 400"; do
+  set -- $sk
+  $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy zoo_te1_${3}k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_${3}000_steps.zip \
+    --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_zoo_te1_${3}k_s$1
+done
