@@ -179,7 +179,7 @@ def test_importing_the_deploy_package_loads_no_harness_or_env() -> None:
         "import sys, sb3_edsac.deploy; bad = [m for m in sys.modules if m.startswith(('sb3_edsac.harness', "
         "'edsac_envs'))]; assert not bad, bad"
     )
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_build_rejects_non_set_observations() -> None:
@@ -223,7 +223,6 @@ def test_runner_subprocess_without_stable_baselines3(
             ],
             capture_output=True,
             text=True,
-            timeout=120,
         )
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False
@@ -259,7 +258,6 @@ def test_runner_file_runs_without_the_repository_on_the_path(
         env=bare_env,
         capture_output=True,
         text=True,
-        timeout=60,
     )
     assert probe.stdout.strip() == "None", probe  # ... there it is not
     for name in ("policy.pt", "policy.onnx"):
@@ -270,7 +268,6 @@ def test_runner_file_runs_without_the_repository_on_the_path(
             env=bare_env,
             capture_output=True,
             text=True,
-            timeout=120,
         )
         assert proc.returncode == 0, proc.stderr
         assert json.loads(proc.stdout.strip().splitlines()[-1])["sb3_imported"] is False

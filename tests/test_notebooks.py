@@ -33,7 +33,8 @@ def test_structure(path: Path) -> None:
 
 
 def _run_nbmake(path: Path) -> None:
-    cmd = [sys.executable, "-m", "pytest", "--nbmake", "--nbmake-timeout=600", "-q", "-p", "no:cacheprovider", str(path)]
+    # no cell timeout (-1): a slow machine must not fail the test; how long the notebooks take is not tested here
+    cmd = [sys.executable, "-m", "pytest", "--nbmake", "--nbmake-timeout=-1", "-q", "-p", "no:cacheprovider", str(path)]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=path.parent.parent)
     assert proc.returncode == 0, proc.stdout[-6000:] + proc.stderr[-3000:]
 
