@@ -189,8 +189,8 @@ for s in 0 2; do
   sleep 20
 done
 wait
-# (run folder _1 is seed 0, _2 seed 2) the protocol and the disturbances of every 100k checkpoint (seed 0 at 200k is
-# zoo_te1_200k's, measured above as te1_200k_s0 / edsac_te1_200k)
+# (run folder _1 is seed 0, _2 seed 2) the protocol and the disturbances of every 100k checkpoint (seed 0 at 200k: the
+# final model of zoo_te1_200k / the benchmark's 200k run, measured above as te1_200k_s0 / edsac_te1_200k)
 for k in 100 200 300 400 500; do
   for sr in "0 1" "2 2"; do
     set -- $sr
