@@ -27,10 +27,8 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-#: The two file names ``sb3-edsac evaluate`` writes (its ``write_tables``).
-EPISODES_CSV = "episodes.csv"
-DISTURBANCES_CSV = "disturbances.csv"
-NO_FAILURE = "none"
+from sb3_edsac.harness.evaluation.metrics import NO_FAILURE
+from sb3_edsac.harness.evaluation.report import DISTURBANCES_CSV, EPISODES_CSV
 
 
 def _rows(path: Path) -> list[dict[str, str]]:

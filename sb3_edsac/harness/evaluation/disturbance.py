@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, SupportsFloat, cast
 import gymnasium as gym
 import numpy as np
 
-from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
+from sb3_edsac.harness.evaluation.metrics import NO_FAILURE, EpisodeTrace
 
 if TYPE_CHECKING:
     from edsac_envs.highway_env import EDSACHighwayEnv
@@ -133,7 +133,7 @@ def disturbance_metrics(trace: EpisodeTrace, tol: float = 0.3, settle_s: float =
         "peak_deviation_m": float("nan"),
         "return_time_s": float("nan"),
         "returned_lane": -1,
-        "failure": trace.failure or "none",
+        "failure": trace.failure or NO_FAILURE,
         "failed": trace.failure is not None,
     }
     if not out["reached"]:  # the episode ended before the first overridden step

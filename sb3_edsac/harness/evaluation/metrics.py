@@ -191,6 +191,9 @@ def _nanmean(x: np.ndarray) -> float:
     return float(np.mean(x[np.isfinite(x)])) if np.isfinite(x).any() else float("nan")
 
 
+NO_FAILURE = "none"
+"""The ``failure`` cell of an episode that ended without one (the CSV tables' value)."""
+
 CLOSE_HEADWAY_S = 1.0
 """Time headway (s) below which a step counts as following closely (``close_following_pct``); the paper's "close
 ahead" term ``40 (1 - tanh(D_LongGap / v_ego))`` already costs 9.5 per step at this headway (0.4 at 2.6 s)."""
@@ -279,7 +282,7 @@ def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0
         "seed": trace.seed,
         "duration_s": float(len(trace) - 1) * dt,
         "steps": len(trace) - 1,
-        "failure": trace.failure or "none",
+        "failure": trace.failure or NO_FAILURE,
         "return": float(np.nansum(d["reward"][1:])),
         "ego_speed_kmh": _nanmean(d["speed"]) * 3.6,
         "leader_speed_kmh": _nanmean(d["leader_speed"]) * 3.6,

@@ -24,6 +24,10 @@ import numpy as np
 from sb3_edsac.harness.evaluation.metrics import CLOSE_HEADWAY_S
 from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
+#: The file names :func:`write_tables` writes (read back by ``benchmarks/protocol_table.py``).
+EPISODES_CSV = "episodes.csv"
+DISTURBANCES_CSV = "disturbances.csv"
+
 __all__ = ["SUMMARY_METRICS", "aggregate", "summary_markdown", "write_csv", "write_tables"]
 
 SUMMARY_METRICS: tuple[tuple[str, str], ...] = (
@@ -192,13 +196,13 @@ def write_tables(results: Sequence[EvaluationResult], out_dir: str | Path, notes
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {
-        "episodes": write_csv(out / "episodes.csv", [e for r in results for e in r.episodes]),
+        "episodes": write_csv(out / EPISODES_CSV, [e for r in results for e in r.episodes]),
         "lane_changes": write_csv(out / "lane_changes.csv", [e for r in results for e in r.lane_changes]),
         "summary_csv": write_csv(out / "summary.csv", aggregate(results)),
     }
     dist = [d for r in results for d in r.disturbances]
     if dist:
-        files["disturbances"] = write_csv(out / "disturbances.csv", dist)
+        files["disturbances"] = write_csv(out / DISTURBANCES_CSV, dist)
     md = out / "summary.md"
     md.write_text(summary_markdown(results, notes=notes))
     files["summary_md"] = md
