@@ -24,3 +24,16 @@ $PY benchmarks/protocol_table.py "${ROWS[@]}" --out $B/zoo_te1_budget.md
 $PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
   --protocol "bundled checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
   --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --out $B/sumo_zoo_te1.md
+# The fine-tuning knobs from the 500k checkpoints to 600k (ninth session): no knob (the control),
+# Table II's rates, more rightmost-lane starts.
+FT=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
+for s in 0 2; do
+  FT+=(--protocol "seed $s, 500k=$B/highway_zoo_te1_500k_s$s" --disturbance "seed $s, 500k=$B/disturbance_test_road_zoo_te1_500k_s$s")
+done
+for knob in "plain:no knob" "lr:Table II rates" "lane0:rightmost start 1/2"; do
+  for s in 0 2; do
+    FT+=(--protocol "seed $s, 600k, ${knob#*:}=$B/highway_ft_${knob%%:*}_600k_s$s"
+      --disturbance "seed $s, 600k, ${knob#*:}=$B/disturbance_test_road_ft_${knob%%:*}_600k_s$s")
+  done
+done
+$PY benchmarks/protocol_table.py "${FT[@]}" --out $B/zoo_te1_finetune.md

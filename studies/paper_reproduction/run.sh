@@ -212,3 +212,43 @@ for sk in "0 1 500" "2 2 400"; do
   $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy zoo_te1_${3}k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_${3}000_steps.zip \
     --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_zoo_te1_${3}k_s$1
 done
+# --- Ninth session: two fine-tuning knobs from the 500k checkpoints to 600k env steps (seeds 0 and 2) -------------
+# "lr": Table II's start rates as constants (critic and encoder 8e-5, actor 5e-5, alpha 1e-4) instead of 3e-4;
+# "lane0": half of the training starts in the rightmost lane (start_lane_weights 3:1:1:1), where the protocol starts and
+# most of its failures happen in the first 20 s. Everything else as the 500k runs; the fixed-seed evaluations stay on
+# uniform starts. "plain": the same continuation without a knob (the control). The two knobs and two seeds ran as four
+# processes on the 2 cores, the two controls niced beside them.
+for s in 0 2; do
+  R=$((s / 2 + 1))  # run folder _1 is seed 0, _2 seed 2
+  nice -n 19 $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml \
+    -n 600000 --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_plain --verbose 0 \
+    --resume $Z/edsac/edsac-Highway-v0_$R --hyperparams target_entropy:-1.0 buffer_size:600001 &
+  sleep 20
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 600000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lr --verbose 0 --resume $Z/edsac/edsac-Highway-v0_$R \
+    --hyperparams target_entropy:-1.0 buffer_size:600001 learning_rate:8e-5 critic_learning_rate:8e-5 \
+    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
+  sleep 20
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 600000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lane0 --verbose 0 --resume $Z/edsac/edsac-Highway-v0_$R \
+    --hyperparams target_entropy:-1.0 buffer_size:600001 --env-kwargs 'config:{"start_lane_weights":[3,1,1,1]}' &
+  sleep 20
+done
+wait
+run_of() {  # the run folder of seed $2 under log folder $1 (folder numbers follow the start order, not the seed)
+  $PY -c "import json, pathlib, sys; print(next(p.parent.name for p in sorted(pathlib.Path(sys.argv[1]).glob('edsac/*/sb3_edsac_run.json'))
+    if json.loads(p.read_text())['seed'] == int(sys.argv[2])))" "$1" "$2"
+}
+for knob in plain lr lane0; do
+  F=benchmarks/results/zoo_te1_ft_$knob
+  for s in 0 2; do
+    ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
+    $PY -m sb3_edsac evaluate --policy ft_${knob}_600k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
+      --out $B/highway_ft_${knob}_600k_s$s
+    $PY -m sb3_edsac evaluate --policy ft_${knob}_600k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
+      --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_${knob}_600k_s$s
+  done
+  mkdir -p $L/zoo_te1_ft_$knob && cp $L/zoo_te1_500k/reference.json $L/zoo_te1_ft_$knob/
+  for s in 0 2; do ln -sfn ../../zoo_te1_ft_$knob/edsac/$(run_of $F $s) $L/zoo_te1_ft_$knob/seed_$s; done
+  $PY benchmarks/learning.py summarize $L/zoo_te1_ft_$knob
+done
