@@ -36,4 +36,16 @@ for knob in "plain:no knob" "lr:Table II rates" "lane0:rightmost start 1/2"; do
       --disturbance "seed $s, 600k, ${knob#*:}=$B/disturbance_test_road_ft_${knob%%:*}_600k_s$s")
   done
 done
+for s in 0 2; do  # Table II's rates one more 100k
+  FT+=(--protocol "seed $s, 700k, Table II rates=$B/highway_ft_lr_700k_s$s" --disturbance "seed $s, 700k, Table II rates=$B/disturbance_test_road_ft_lr_700k_s$s")
+done
 $PY benchmarks/protocol_table.py "${FT[@]}" --out $B/zoo_te1_finetune.md
+# The 500k checkpoints from random start lanes, and the checkpoint rule's settling run on seeds 100-299.
+$PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/highway_zoo_te1_500k_s0" \
+  --protocol "seed 0, 500k, random lane=$B/highway_zoo_te1_500k_s0_random_lane" \
+  --protocol "seed 2, 500k, rightmost lane=$B/highway_zoo_te1_500k_s2" \
+  --protocol "seed 2, 500k, random lane=$B/highway_zoo_te1_500k_s2_random_lane" --out $B/zoo_te1_start_lane.md
+$PY benchmarks/protocol_table.py --protocol "bundled checkpoint, seeds 0-99=$B/highway_headway:checkpoint" \
+  --protocol "bundled checkpoint, seeds 100-299=$B/highway_seeds100_checkpoint" \
+  --protocol "seed 0, 600k, no knob, seeds 0-99=$B/highway_ft_plain_600k_s0" \
+  --protocol "seed 0, 600k, no knob, seeds 100-299=$B/highway_seeds100_ft_plain_600k_s0" --out $B/checkpoint_rule_600k.md

@@ -252,3 +252,34 @@ for knob in plain lr lane0; do
   for s in 0 2; do ln -sfn ../../zoo_te1_ft_$knob/edsac/$(run_of $F $s) $L/zoo_te1_ft_$knob/seed_$s; done
   $PY benchmarks/learning.py summarize $L/zoo_te1_ft_$knob
 done
+# Table II's rates one more 100k (600k -> 700k), the protocol and disturbances of the 700k models.
+for s in 0 2; do
+  F=benchmarks/results/zoo_te1_ft_lr
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 700000 \
+    --seed "$s" --fixed-seed-eval 5000 -f ${F}_700k --verbose 0 --resume $F/edsac/$(run_of $F $s) \
+    --hyperparams target_entropy:-1.0 buffer_size:700001 learning_rate:8e-5 critic_learning_rate:8e-5 \
+    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
+  sleep 60
+done
+wait
+for s in 0 2; do
+  F=benchmarks/results/zoo_te1_ft_lr_700k
+  ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
+  $PY -m sb3_edsac evaluate --policy ft_lr_700k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
+    --out $B/highway_ft_lr_700k_s$s
+  $PY -m sb3_edsac evaluate --policy ft_lr_700k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
+    --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_lr_700k_s$s
+done
+# The checkpoint rule's settling run (docs/interpretations.md): the no-knob seed 0 at 600k passes the return and the
+# disturbances and is within 10 protocol failures of the checkpoint, so both run 200 more episodes (seeds 100-299).
+F=benchmarks/results/zoo_te1_ft_plain
+$PY -m sb3_edsac evaluate --policy checkpoint=models/edsac_highway/model.zip --episodes 200 --seed 100 --duration 100 \
+  --video none --no-plots --out $B/highway_seeds100_checkpoint
+$PY -m sb3_edsac evaluate --policy ft_plain_600k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip --episodes 200 --seed 100 \
+  --duration 100 --video none --no-plots --out $B/highway_seeds100_ft_plain_600k_s0
+# Where the protocol's failures come from: the 500k checkpoints from random start lanes (the protocol: the rightmost).
+for sr in "0 1" "2 2"; do
+  set -- $sr
+  $PY -m sb3_edsac evaluate --policy zoo_te1_500k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_500000_steps.zip --episodes 100 \
+    --duration 100 --start-lane random --video none --no-plots --out $B/highway_zoo_te1_500k_s$1_random_lane
+done
