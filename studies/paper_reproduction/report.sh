@@ -23,7 +23,8 @@ $PY benchmarks/protocol_table.py "${ROWS[@]}" --out $B/zoo_te1_budget.md
 # The same columns on the SUMO backend (the SUMO driver and the checkpoint from sumo_te1_200k).
 $PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
   --protocol "bundled checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
-  --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --out $B/sumo_zoo_te1.md
+  --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --protocol "seed 0, 700k, Table II rates=$B/sumo_ft_lr_700k_s0" \
+  --out $B/sumo_zoo_te1.md
 # The fine-tuning knobs from the 500k checkpoints to 600k (ninth session): no knob (the control),
 # Table II's rates, more rightmost-lane starts.
 FT=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")

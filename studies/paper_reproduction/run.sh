@@ -283,3 +283,7 @@ for sr in "0 1" "2 2"; do
   $PY -m sb3_edsac evaluate --policy zoo_te1_500k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_500000_steps.zip --episodes 100 \
     --duration 100 --start-lane random --video none --no-plots --out $B/highway_zoo_te1_500k_s$1_random_lane
 done
+# The SUMO backend's protocol of the 700k seed 0 (Table II's rates), the fewest failures on edsac/Highway-v0.
+F=benchmarks/results/zoo_te1_ft_lr_700k
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy ft_lr_700k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip \
+  --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_ft_lr_700k_s0
