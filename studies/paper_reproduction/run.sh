@@ -287,3 +287,25 @@ done
 F=benchmarks/results/zoo_te1_ft_lr_700k
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy ft_lr_700k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip \
   --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_ft_lr_700k_s0
+# Table II's rates one more 100k (700k -> 800k), and the 700k seed 0's protocol on 200 more seeds (100-299): is its
+# 13 of 100 a lucky count?
+for s in 0 2; do
+  F=benchmarks/results/zoo_te1_ft_lr_700k
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 800000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lr_800k --verbose 0 --resume $F/edsac/$(run_of $F $s) \
+    --hyperparams target_entropy:-1.0 buffer_size:800001 learning_rate:8e-5 critic_learning_rate:8e-5 \
+    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
+  sleep 45
+done
+F=benchmarks/results/zoo_te1_ft_lr_700k
+$PY -m sb3_edsac evaluate --policy ft_lr_700k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip --episodes 200 --seed 100 \
+  --duration 100 --video none --no-plots --out $B/highway_seeds100_ft_lr_700k_s0
+wait
+for s in 0 2; do
+  F=benchmarks/results/zoo_te1_ft_lr_800k
+  ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
+  $PY -m sb3_edsac evaluate --policy ft_lr_800k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
+    --out $B/highway_ft_lr_800k_s$s
+  $PY -m sb3_edsac evaluate --policy ft_lr_800k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
+    --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_lr_800k_s$s
+done
