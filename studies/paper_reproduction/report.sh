@@ -49,4 +49,6 @@ $PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/hig
 $PY benchmarks/protocol_table.py --protocol "bundled checkpoint, seeds 0-99=$B/highway_headway:checkpoint" \
   --protocol "bundled checkpoint, seeds 100-299=$B/highway_seeds100_checkpoint" \
   --protocol "seed 0, 600k, no knob, seeds 0-99=$B/highway_ft_plain_600k_s0" \
-  --protocol "seed 0, 600k, no knob, seeds 100-299=$B/highway_seeds100_ft_plain_600k_s0" --out $B/checkpoint_rule_600k.md
+  --protocol "seed 0, 600k, no knob, seeds 100-299=$B/highway_seeds100_ft_plain_600k_s0" \
+  --protocol "seed 0, 700k, Table II rates, seeds 0-99=$B/highway_ft_lr_700k_s0" \
+  --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" --out $B/checkpoint_rule_300_episodes.md

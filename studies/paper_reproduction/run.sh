@@ -309,3 +309,8 @@ for s in 0 2; do
   $PY -m sb3_edsac evaluate --policy ft_lr_800k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
     --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_lr_800k_s$s
 done
+# The strongest candidate kept with its card (not the bundled checkpoint: 7 of 10 disturbances settled); the card's
+# title and its replay line were then edited by hand to say it is a candidate.
+F=benchmarks/results/zoo_te1_ft_lr_700k
+$PY -m sb3_edsac bundle $F/edsac/$(run_of $F 0) --to studies/paper_reproduction/candidates/ft_lr_700k_s0 \
+  --notes studies/paper_reproduction/candidates/ft_lr_700k_s0_notes.md
