@@ -1,8 +1,10 @@
-"""The bundled E-DSAC checkpoint: loadable, complete model card, and one card episode replays."""
+"""The bundled E-DSAC checkpoint (and the study's kept candidate): loadable, complete model card, one card episode
+replays."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import edsac_envs  # noqa: F401  (registers the env ids)
@@ -14,13 +16,20 @@ from sb3_edsac.harness.evaluation.fixed_seed import read_evaluations
 from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig, EvaluationResult, run_disturbances
 from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
 
+# The study keeps its strongest non-bundled policy with a card made by the same `sb3-edsac bundle`: it must stay
+# loadable and replay its card too (a user evaluates it with the same commands).
+CANDIDATE_DIR = Path(__file__).resolve().parent.parent / "studies" / "paper_reproduction" / "candidates" / "ft_lr_700k_s0"
+CARD_DIRS = pytest.mark.parametrize("card_dir", [MODEL_DIR, CANDIDATE_DIR], ids=["bundled", "candidate"])
+
 
 @pytest.fixture(scope="module")
 def card() -> dict[str, Any]:
     return load_card(MODEL_DIR)
 
 
-def test_card_is_complete_and_traceable(card: dict[str, Any]) -> None:
+@CARD_DIRS
+def test_card_is_complete_and_traceable(card_dir: Path) -> None:
+    card = load_card(card_dir)
     for key in (
         "algo",
         "env",
@@ -40,16 +49,18 @@ def test_card_is_complete_and_traceable(card: dict[str, Any]) -> None:
     command = card["command"].split()
     assert command[:2] == ["sb3-edsac", "train"] and "--fixed-seed-eval" in command
     assert command[command.index("--seed") + 1] == str(card["seed"]) and command[command.index("--algo") + 1] == card["algo"]
-    curve = read_evaluations(MODEL_DIR)
+    curve = read_evaluations(card_dir)
     assert curve[-1]["steps"] == card["env_steps"]
     # the learning curve's last point is the bundled model: the card's rerun evaluation equals it
     assert curve[-1]["returns"] == pytest.approx(ev["returns"], rel=CARD_RTOL)
-    assert (MODEL_DIR / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
+    assert (card_dir / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
 
 
-def test_bundled_model_replays_its_card_episode(card: dict[str, Any]) -> None:
+@CARD_DIRS
+def test_bundled_model_replays_its_card_episode(card_dir: Path) -> None:
     """Load the zip with the plain class and rerun the card's first evaluation episode (same seed, deterministic)."""
-    model = EDSAC.load(MODEL_DIR / "model.zip", device="cpu")
+    card = load_card(card_dir)
+    model = EDSAC.load(card_dir / "model.zip", device="cpu")
     assert model.reward_scale == card["settings"]["reward_scale"]
     replayed, recorded = replay_card_episode(model, card, index=0)
     assert replayed["failure"] == recorded["failure"]
