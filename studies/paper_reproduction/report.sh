@@ -37,8 +37,11 @@ for knob in "plain:no knob" "lr:Table II rates" "lane0:rightmost start 1/2"; do
       --disturbance "seed $s, 600k, ${knob#*:}=$B/disturbance_test_road_ft_${knob%%:*}_600k_s$s")
   done
 done
-for s in 0 2; do  # Table II's rates one more 100k
-  FT+=(--protocol "seed $s, 700k, Table II rates=$B/highway_ft_lr_700k_s$s" --disturbance "seed $s, 700k, Table II rates=$B/disturbance_test_road_ft_lr_700k_s$s")
+for k in 700 800; do  # Table II's rates, 100k and 200k more
+  for s in 0 2; do
+    FT+=(--protocol "seed $s, ${k}k, Table II rates=$B/highway_ft_lr_${k}k_s$s"
+      --disturbance "seed $s, ${k}k, Table II rates=$B/disturbance_test_road_ft_lr_${k}k_s$s")
+  done
 done
 $PY benchmarks/protocol_table.py "${FT[@]}" --out $B/zoo_te1_finetune.md
 # The 500k checkpoints from random start lanes, and the checkpoint rule's settling run on seeds 100-299.
