@@ -212,103 +212,80 @@ for sk in "0 1 500" "2 2 400"; do
   $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy zoo_te1_${3}k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_${3}000_steps.zip \
     --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_zoo_te1_${3}k_s$1
 done
-# --- Ninth session: two fine-tuning knobs from the 500k checkpoints to 600k env steps (seeds 0 and 2) -------------
+# --- Ninth session: fine-tuning knobs from the 500k checkpoints (seeds 0 and 2) -----------------------------------
 # "lr": Table II's start rates as constants (critic and encoder 8e-5, actor 5e-5, alpha 1e-4) instead of 3e-4;
 # "lane0": half of the training starts in the rightmost lane (start_lane_weights 3:1:1:1), where the protocol starts and
-# most of its failures happen in the first 20 s. Everything else as the 500k runs; the fixed-seed evaluations stay on
-# uniform starts. "plain": the same continuation without a knob (the control). The two knobs and two seeds ran as four
-# processes on the 2 cores, the two controls niced beside them.
-for s in 0 2; do
-  R=$((s / 2 + 1))  # run folder _1 is seed 0, _2 seed 2
-  nice -n 19 $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml \
-    -n 600000 --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_plain --verbose 0 \
-    --resume $Z/edsac/edsac-Highway-v0_$R --hyperparams target_entropy:-1.0 buffer_size:600001 &
-  sleep 20
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 600000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lr --verbose 0 --resume $Z/edsac/edsac-Highway-v0_$R \
-    --hyperparams target_entropy:-1.0 buffer_size:600001 learning_rate:8e-5 critic_learning_rate:8e-5 \
-    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
-  sleep 20
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 600000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lane0 --verbose 0 --resume $Z/edsac/edsac-Highway-v0_$R \
-    --hyperparams target_entropy:-1.0 buffer_size:600001 --env-kwargs 'config:{"start_lane_weights":[3,1,1,1]}' &
-  sleep 20
-done
-wait
+# most of its failures happen in the first 20 s; "plain": the same continuation without a knob (the control).
+# Everything else as the 500k runs; the fixed-seed evaluations stay on uniform starts. The two knobs and two seeds ran
+# as four processes on the 2 cores, the two controls niced beside them.
+TABLE2_RATES="learning_rate:8e-5 critic_learning_rate:8e-5 actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4"
 run_of() {  # the run folder of seed $2 under log folder $1 (folder numbers follow the start order, not the seed)
   $PY -c "import json, pathlib, sys; print(next(p.parent.name for p in sorted(pathlib.Path(sys.argv[1]).glob('edsac/*/sb3_edsac_run.json'))
     if json.loads(p.read_text())['seed'] == int(sys.argv[2])))" "$1" "$2"
 }
+final_zip() {  # final_zip STUDY SEED: the final model of that seed's run under benchmarks/results/STUDY
+  echo benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $2)/edsac-Highway-v0.zip
+}
+resume() {  # resume STUDY RUN_DIR TOTAL_STEPS SEED "HYPERPARAMS" [more train options]: continue RUN_DIR to TOTAL_STEPS
+  local study=$1 src=$2 n=$3 seed=$4 hp=$5
+  shift 5
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n "$n" \
+    --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --resume "$src" \
+    --hyperparams target_entropy:-1.0 buffer_size:$((n + 1)) $hp "$@"
+}
+behaviour() {  # behaviour NAME ZIP: the protocol (100 x 100 s, seeds 0-99) and the test-road disturbances
+  $PY -m sb3_edsac evaluate --policy "$1=$2" --episodes 100 --duration 100 --video none --no-plots --out $B/highway_$1
+  $PY -m sb3_edsac evaluate --policy "$1=$2" --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --video none \
+    --no-plots --out $B/disturbance_test_road_$1
+}
+settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes (seeds 100-299, docs/interpretations.md)
+  $PY -m sb3_edsac evaluate --policy "$1=$2" --episodes 200 --seed 100 --duration 100 --video none --no-plots \
+    --out $B/highway_seeds100_$1
+}
+summarize() {  # summarize STUDY: learning curves and table of the two seeds under benchmarks/results/STUDY
+  mkdir -p $L/$1 && cp $L/zoo_te1_500k/reference.json $L/$1/
+  for s in 0 2; do ln -sfn ../../$1/edsac/$(run_of benchmarks/results/$1 $s) $L/$1/seed_$s; done
+  $PY benchmarks/learning.py summarize $L/$1
+}
+for s in 0 2; do
+  R=$Z/edsac/edsac-Highway-v0_$((s / 2 + 1))  # the 500k run folders: _1 is seed 0, _2 seed 2
+  (renice -n 19 $BASHPID > /dev/null && resume zoo_te1_ft_plain $R 600000 $s "") &  # niced: the control
+  sleep 20
+  resume zoo_te1_ft_lr $R 600000 $s "$TABLE2_RATES" &
+  sleep 20
+  resume zoo_te1_ft_lane0 $R 600000 $s "" --env-kwargs 'config:{"start_lane_weights":[3,1,1,1]}' &
+  sleep 20
+done
+wait
 for knob in plain lr lane0; do
-  F=benchmarks/results/zoo_te1_ft_$knob
-  for s in 0 2; do
-    ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
-    $PY -m sb3_edsac evaluate --policy ft_${knob}_600k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
-      --out $B/highway_ft_${knob}_600k_s$s
-    $PY -m sb3_edsac evaluate --policy ft_${knob}_600k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
-      --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_${knob}_600k_s$s
-  done
-  mkdir -p $L/zoo_te1_ft_$knob && cp $L/zoo_te1_500k/reference.json $L/zoo_te1_ft_$knob/
-  for s in 0 2; do ln -sfn ../../zoo_te1_ft_$knob/edsac/$(run_of $F $s) $L/zoo_te1_ft_$knob/seed_$s; done
-  $PY benchmarks/learning.py summarize $L/zoo_te1_ft_$knob
+  for s in 0 2; do behaviour ft_${knob}_600k_s$s $(final_zip zoo_te1_ft_$knob $s); done
+  summarize zoo_te1_ft_$knob
 done
-# Table II's rates one more 100k (600k -> 700k), the protocol and disturbances of the 700k models.
-for s in 0 2; do
-  F=benchmarks/results/zoo_te1_ft_lr
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 700000 \
-    --seed "$s" --fixed-seed-eval 5000 -f ${F}_700k --verbose 0 --resume $F/edsac/$(run_of $F $s) \
-    --hyperparams target_entropy:-1.0 buffer_size:700001 learning_rate:8e-5 critic_learning_rate:8e-5 \
-    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
-  sleep 60
-done
-wait
-for s in 0 2; do
-  F=benchmarks/results/zoo_te1_ft_lr_700k
-  ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
-  $PY -m sb3_edsac evaluate --policy ft_lr_700k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
-    --out $B/highway_ft_lr_700k_s$s
-  $PY -m sb3_edsac evaluate --policy ft_lr_700k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
-    --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_lr_700k_s$s
-done
-# The checkpoint rule's settling run (docs/interpretations.md): the no-knob seed 0 at 600k passes the return and the
-# disturbances and is within 10 protocol failures of the checkpoint, so both run 200 more episodes (seeds 100-299).
-F=benchmarks/results/zoo_te1_ft_plain
-$PY -m sb3_edsac evaluate --policy checkpoint=models/edsac_highway/model.zip --episodes 200 --seed 100 --duration 100 \
-  --video none --no-plots --out $B/highway_seeds100_checkpoint
-$PY -m sb3_edsac evaluate --policy ft_plain_600k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip --episodes 200 --seed 100 \
-  --duration 100 --video none --no-plots --out $B/highway_seeds100_ft_plain_600k_s0
+# The checkpoint rule's settling run: the no-knob seed 0 at 600k passes the return and the disturbances and is within
+# 10 protocol failures of the checkpoint, so both run 200 more episodes.
+settle checkpoint models/edsac_highway/model.zip
+settle ft_plain_600k_s0 $(final_zip zoo_te1_ft_plain 0)
 # Where the protocol's failures come from: the 500k checkpoints from random start lanes (the protocol: the rightmost).
-for sr in "0 1" "2 2"; do
-  set -- $sr
-  $PY -m sb3_edsac evaluate --policy zoo_te1_500k_s$1=$Z/edsac/edsac-Highway-v0_$2/rl_model_500000_steps.zip --episodes 100 \
-    --duration 100 --start-lane random --video none --no-plots --out $B/highway_zoo_te1_500k_s$1_random_lane
+for s in 0 2; do
+  $PY -m sb3_edsac evaluate --policy zoo_te1_500k_s$s=$Z/edsac/edsac-Highway-v0_$((s / 2 + 1))/rl_model_500000_steps.zip \
+    --episodes 100 --duration 100 --start-lane random --video none --no-plots --out $B/highway_zoo_te1_500k_s${s}_random_lane
 done
-# The SUMO backend's protocol of the 700k seed 0 (Table II's rates), the fewest failures on edsac/Highway-v0.
-F=benchmarks/results/zoo_te1_ft_lr_700k
-$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy ft_lr_700k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip \
+# Table II's rates 100k and 200k more (600k -> 700k -> 800k), each from the last one's final checkpoint; the 700k
+# seed 0 (13 failures of 100) also on seeds 100-299 (is it a lucky count?) and on SUMO.
+PREV=zoo_te1_ft_lr
+for k in 700 800; do
+  for s in 0 2; do
+    resume zoo_te1_ft_lr_${k}k benchmarks/results/$PREV/edsac/$(run_of benchmarks/results/$PREV $s) ${k}000 $s "$TABLE2_RATES" &
+    sleep 60
+  done
+  wait
+  for s in 0 2; do behaviour ft_lr_${k}k_s$s $(final_zip zoo_te1_ft_lr_${k}k $s); done
+  summarize zoo_te1_ft_lr_${k}k
+  PREV=zoo_te1_ft_lr_${k}k
+done
+settle ft_lr_700k_s0 $(final_zip zoo_te1_ft_lr_700k 0)
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy ft_lr_700k_s0=$(final_zip zoo_te1_ft_lr_700k 0) \
   --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_ft_lr_700k_s0
-# Table II's rates one more 100k (700k -> 800k), and the 700k seed 0's protocol on 200 more seeds (100-299): is its
-# 13 of 100 a lucky count?
-for s in 0 2; do
-  F=benchmarks/results/zoo_te1_ft_lr_700k
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 800000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_ft_lr_800k --verbose 0 --resume $F/edsac/$(run_of $F $s) \
-    --hyperparams target_entropy:-1.0 buffer_size:800001 learning_rate:8e-5 critic_learning_rate:8e-5 \
-    actor_learning_rate:5e-5 ent_coef_learning_rate:1e-4 &
-  sleep 45
-done
-F=benchmarks/results/zoo_te1_ft_lr_700k
-$PY -m sb3_edsac evaluate --policy ft_lr_700k_s0=$F/edsac/$(run_of $F 0)/edsac-Highway-v0.zip --episodes 200 --seed 100 \
-  --duration 100 --video none --no-plots --out $B/highway_seeds100_ft_lr_700k_s0
-wait
-for s in 0 2; do
-  F=benchmarks/results/zoo_te1_ft_lr_800k
-  ZIP=$F/edsac/$(run_of $F $s)/edsac-Highway-v0.zip
-  $PY -m sb3_edsac evaluate --policy ft_lr_800k_s$s=$ZIP --episodes 100 --duration 100 --video none --no-plots \
-    --out $B/highway_ft_lr_800k_s$s
-  $PY -m sb3_edsac evaluate --policy ft_lr_800k_s$s=$ZIP --episodes 1 --duration 10 --disturbance \
-    --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_ft_lr_800k_s$s
-done
 # The strongest candidate kept with its card (not the bundled checkpoint: 7 of 10 disturbances settled); the card's
 # title and its replay line were then edited by hand to say it is a candidate.
 F=benchmarks/results/zoo_te1_ft_lr_700k
