@@ -13,7 +13,10 @@ Columns (means over the episodes that have a value; units in the header): ego sp
 speed, lane changes per episode, median time headway (mean of the per-episode medians), time share below 1 s
 headway, protocol return (mean sum of rewards over every episode, failed ones included: what the policy
 is trained to maximise), failures (count of episodes whose ``failure`` is not ``none``, with the count per failure
-type) and, from ``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came
+type), from ``lane_changes.csv`` beside it (when there) the share of lane changes that came less than 1 s
+after the paper's 3 s rule allows (near misses of ``lane_change_too_soon``; the interval of the first change
+counts from the episode start, the task's default ``initial_lanekeep_time`` of 0 s) and, from
+``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came
 back within the tolerance of a lane centre (finite ``return_time_s``) and did not fail.
 A folder with several policies takes ``LABEL=FOLDER:POLICY``.
 """
@@ -27,8 +30,15 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from sb3_edsac.harness.evaluation.metrics import NO_FAILURE
-from sb3_edsac.harness.evaluation.report import DISTURBANCES_CSV, EPISODES_CSV
+import numpy as np
+
+from sb3_edsac.harness.evaluation.metrics import (
+    LANE_CHANGE_INTERVAL_EDGES_S,
+    NO_FAILURE,
+    lane_change_interval_bands,
+    lane_change_intervals,
+)
+from sb3_edsac.harness.evaluation.report import DISTURBANCES_CSV, EPISODES_CSV, LANE_CHANGES_CSV
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -49,9 +59,14 @@ def _labelled(items: list[str], flag: str) -> list[tuple[str, Path, str | None]]
     return out
 
 
-def _one_policy(rows: list[dict[str, str]], path: Path, policy: str | None) -> list[dict[str, str]]:
-    """The rows of ``policy``, or of the only policy in ``path`` when none is named."""
+def _one_policy(rows: list[dict[str, str]], path: Path, policy: str | None, empty_ok: bool = False) -> list[dict[str, str]]:
+    """The rows of ``policy``, or of the only policy in ``path`` when none is named.
+
+    ``empty_ok``: a table where the policy may have no rows at all (a policy that never changed lanes).
+    """
     policies = sorted({r["policy"] for r in rows})
+    if empty_ok and (not policies or (policy is not None and policy not in policies)):
+        return []
     if policy is None:
         if len(policies) != 1:
             raise ValueError(f"{path} holds policies {policies}: name one as LABEL=FOLDER:POLICY")
@@ -97,6 +112,27 @@ def protocol_columns(episodes: list[dict[str, str]]) -> dict[str, str]:
     }
 
 
+NEAR_MISS_COLUMN = f"lane changes {LANE_CHANGE_INTERVAL_EDGES_S[0]:g}-{LANE_CHANGE_INTERVAL_EDGES_S[1]:g} s after the last (%)"
+
+
+def lane_change_columns(changes: list[dict[str, str]]) -> dict[str, str]:
+    """The near-miss column of one policy's lane changes (rows of ``lane_changes.csv``, any episode order).
+
+    The intervals come from the change times ``t`` per episode (:func:`lane_change_intervals`), so folders written
+    before the protocol recorded ``interval_s`` give the same numbers.
+
+    :param changes: the rows of one policy
+    :return: formatted cells by column name (``-`` without lane changes)
+    """
+    by_episode: dict[str, list[float]] = {}
+    for c in changes:
+        by_episode.setdefault(c["episode"], []).append(float(c["t"]))
+    intervals = [lane_change_intervals(np.sort(t)) for t in by_episode.values()]
+    counts = lane_change_interval_bands(np.concatenate(intervals) if intervals else np.zeros(0))
+    total = int(counts.sum())
+    return {NEAR_MISS_COLUMN: f"{100.0 * counts[1] / total:.0f}" if total else "-"}
+
+
 def disturbance_columns(rows: list[dict[str, str]]) -> dict[str, str]:
     """The recovery columns of one policy's disturbance episodes (rows of ``disturbances.csv``).
 
@@ -124,6 +160,9 @@ def table(protocol: list[tuple[str, Path, str | None]], disturbance: list[tuple[
     for label, folder, policy in protocol:
         path = folder / EPISODES_CSV
         cells.setdefault(label, {}).update(protocol_columns(_one_policy(_rows(path), path, policy)))
+        changes = folder / LANE_CHANGES_CSV
+        if changes.is_file():
+            cells[label].update(lane_change_columns(_one_policy(_rows(changes), changes, policy, empty_ok=True)))
     for label, folder, policy in disturbance:
         path = folder / DISTURBANCES_CSV
         cells.setdefault(label, {}).update(disturbance_columns(_one_policy(_rows(path), path, policy)))

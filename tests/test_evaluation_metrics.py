@@ -16,7 +16,15 @@ from sb3_edsac.harness.evaluation import (
     evaluate_policy_protocol,
     lane_change_events,
 )
-from sb3_edsac.harness.evaluation.metrics import lane_change_steps, rms, step_quantities
+from sb3_edsac.harness.evaluation.metrics import (
+    LANE_CHANGE_RULE_S,
+    lane_change_interval_bands,
+    lane_change_intervals,
+    lane_change_steps,
+    rms,
+    step_quantities,
+)
+from sb3_edsac.harness.evaluation.report import summary_markdown
 
 
 def test_speeds_are_step_means_in_kmh_and_ignore_missing_leaders() -> None:
@@ -52,6 +60,45 @@ def test_lane_change_counts_and_before_after_gaps() -> None:
     assert m["gap_after_m"] == pytest.approx((50 + 80 + 5) / 3)
     # time in lane: steps 1..9 end in lanes 0,0,1,1,1,1,2,2,1 -> 0.2 s, 0.5 s, 0.2 s
     assert [m[f"time_lane{k}_s"] for k in range(4)] == pytest.approx([0.2, 0.5, 0.2, 0.0])
+
+
+def test_lane_change_intervals_count_the_first_from_the_start_and_bands_include_their_lower_edge() -> None:
+    """The first change's interval is its time (t_lanekeep starts at 0 s), the others the time since the last one;
+    a band holds its lower edge (exactly 3 s passes the rule, so it is a near miss, not the failure band)."""
+    assert lane_change_intervals(np.array([2.8, 6.0, 12.5])) == pytest.approx([2.8, 3.2, 6.5])
+    assert lane_change_intervals(np.zeros(0)).size == 0
+    assert lane_change_interval_bands(np.array([2.99, 3.0, 3.99, 4.0, 6.0, 20.0])).tolist() == [1, 2, 1, 2]
+    assert lane_change_interval_bands(np.zeros(0)).tolist() == [0, 0, 0, 0]
+    lane = np.array([0] * 29 + [1] * 31 + [2] * 5)  # changes at steps 29 and 60 (t = 2.9 s and 6.0 s)
+    tr = EpisodeTrace.from_arrays(lane=lane)
+    assert [e["interval_s"] for e in lane_change_events(tr)] == pytest.approx([2.9, 3.1])
+    assert episode_metrics(tr)["lane_change_interval_min_s"] == pytest.approx(2.9)
+    assert math.isnan(episode_metrics(EpisodeTrace.from_arrays(lane=np.zeros(5)))["lane_change_interval_min_s"])
+
+
+class _SteerLeft:
+    """Turns the steering wheel left for the first steps, then holds it: the ego leaves its lane within ~2 s."""
+
+    def __init__(self) -> None:
+        self.k = 0
+
+    def predict(
+        self, observation: object, state: object = None, episode_start: object = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, object]:
+        self.k = 0 if episode_start is not None and np.any(episode_start) else self.k + 1
+        return np.array([0.02 if self.k < 10 else 0.0, 0.0], dtype=np.float32), state
+
+
+def test_a_lane_change_inside_the_rule_is_the_failure_and_its_interval_is_below_the_rule() -> None:
+    """On the real env: the failing change is the episode's last step, and its interval (from the start) is the
+    t_lanekeep the task tested against the 3 s rule, so the summary's band below the rule holds it."""
+    cfg = EvalConfig(n_episodes=1, duration_s=5.0, start_lane=0, seed=3)
+    result = evaluate_policy_protocol(_SteerLeft(), cfg, name="left")
+    episode, changes = result.episodes[0], result.lane_changes
+    assert episode["failure"] == "lane_change_too_soon"
+    assert len(changes) == 1 and (changes[0]["from_lane"], changes[0]["to_lane"]) == (0, 1)
+    assert changes[0]["interval_s"] == pytest.approx(episode["duration_s"]) and changes[0]["interval_s"] < LANE_CHANGE_RULE_S
+    assert "| left | 1 | 1 | 0 | 0 | 0 |" in summary_markdown([result])
 
 
 def test_lane_change_window_means_stop_at_neighbouring_changes() -> None:

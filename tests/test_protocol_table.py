@@ -91,3 +91,18 @@ def test_a_folder_of_several_policies_needs_a_name(tmp_path: Path) -> None:
         pt.table([("x", tmp_path, "c")], [])
     with pytest.raises(ValueError, match="expected LABEL=FOLDER"):
         pt._labelled(["no_label_here"], "--protocol")
+
+
+def test_near_miss_share_comes_from_the_change_times_per_episode(tmp_path: Path) -> None:
+    """Intervals restart in every episode (the first counts from t = 0) and rows need not be in time order: episode 0
+    changes at 2.0 (failing, below the rule), 9.0 and 12.5 s (a near miss: 3.5 s), episode 1 at 3.2 s (a near miss
+    from the start); 2 of 4 changes are 3-4 s after the last. A policy with no lane changes gets '-'."""
+    pt = _script()
+    write_csv(tmp_path / pt.EPISODES_CSV, [_episode("a", "none", 100.0, 96.0, 1.0), _episode("b", "none", 90.0, 96.0, 1.0)])
+    rows = [("a", 0, 12.5), ("a", 1, 3.2), ("a", 0, 2.0), ("a", 0, 9.0)]
+    write_csv(tmp_path / pt.LANE_CHANGES_CSV, [{"policy": p, "episode": e, "t": t} for p, e, t in rows])
+    a = pt.table([("a", tmp_path, "a")], [])
+    b = pt.table([("b", tmp_path, "b")], [])
+    assert pt.NEAR_MISS_COLUMN in a
+    assert a.strip().splitlines()[-1].endswith("| 50 |")
+    assert b.strip().splitlines()[-1].endswith("| - |")

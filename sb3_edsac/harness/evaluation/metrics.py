@@ -9,7 +9,10 @@ Everything is computed from the env's task core (``env.unwrapped.task``, a
 * the **observed traffic** is the set the sensors reported this step (``task.observed``);
 * a **lane change** is a step at which the ego's lane index differs from the previous step's (the task's rule), and
   the quantities "before" / "after" it are those at the last step in the old lane / the first step in the new one
-  (or means over ``window_s`` seconds on each side).
+  (or means over ``window_s`` seconds on each side);
+* a lane change's **interval** is the time since the previous change, the first one's since the episode start: with
+  the task's default ``initial_lanekeep_time`` (0 s) the ego's t_lanekeep at the change, so an interval below the
+  paper's 3 s rule (``min_lanekeep_time``) is the failure ``lane_change_too_soon`` and one just above it a near miss.
 
 Units: distances m, speeds km/h in the metrics (m/s in the raw trace), angles deg in the metrics.
 """
@@ -20,13 +23,18 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from edsac_envs.core.task import default_task_config
 
 __all__ = [
+    "LANE_CHANGE_INTERVAL_EDGES_S",
+    "LANE_CHANGE_RULE_S",
     "TRACE_FIELDS",
     "EpisodeTrace",
     "episode_metrics",
     "headway_metrics",
     "lane_change_events",
+    "lane_change_interval_bands",
+    "lane_change_intervals",
     "lane_change_steps",
     "rms",
     "step_quantities",
@@ -229,6 +237,36 @@ def lane_change_steps(lane: np.ndarray) -> np.ndarray:
     return np.flatnonzero(lane[1:] != lane[:-1]) + 1
 
 
+LANE_CHANGE_RULE_S: float = float(default_task_config()["reward"]["min_lanekeep_time"])
+"""The paper's lane-keeping rule (s): a lane change less than this after the previous one fails the episode."""
+
+LANE_CHANGE_INTERVAL_EDGES_S: tuple[float, ...] = (LANE_CHANGE_RULE_S, LANE_CHANGE_RULE_S + 1.0, 2.0 * LANE_CHANGE_RULE_S)
+"""Band edges (s) of the lane-change intervals in the summaries: below the rule (the failure), within 1 s above it
+(a near miss: a sweep across two lanes at this pace fails on a little more lateral speed), up to twice the rule,
+beyond."""
+
+
+def lane_change_intervals(t: np.ndarray) -> np.ndarray:
+    """The interval (s) of each lane change of one episode: the time since the previous change, the first since t = 0.
+
+    :param t: the episode times of the changes (s), ascending
+    :return: float array of the same length
+    """
+    t = np.asarray(t, dtype=float)
+    return np.diff(t, prepend=0.0)
+
+
+def lane_change_interval_bands(intervals: np.ndarray) -> np.ndarray:
+    """How many intervals fall in each band of :data:`LANE_CHANGE_INTERVAL_EDGES_S` (lower edge included).
+
+    :param intervals: lane-change intervals (s), any number of episodes
+    :return: int array of ``len(LANE_CHANGE_INTERVAL_EDGES_S) + 1`` counts, the band below the rule first
+    """
+    x = np.asarray(intervals, dtype=float)
+    band = np.searchsorted(LANE_CHANGE_INTERVAL_EDGES_S, x, side="right")
+    return np.bincount(band, minlength=len(LANE_CHANGE_INTERVAL_EDGES_S) + 1)
+
+
 def lane_change_events(trace: EpisodeTrace, window_s: float = 0.0) -> list[dict[str, Any]]:
     """Following distance and leader speed just before vs after each lane change.
 
@@ -236,10 +274,11 @@ def lane_change_events(trace: EpisodeTrace, window_s: float = 0.0) -> list[dict[
     :param window_s: 0 = the last step before / the first step after the change; > 0 = NaN-aware means over
         ``window_s`` seconds on each side (clipped to the neighbouring lane changes' steps and the episode)
     :return: one dict per change: ``t`` (s), ``step``, ``from_lane``, ``to_lane``, ``gap_before`` / ``gap_after`` (m),
-        ``leader_speed_before`` / ``leader_speed_after`` (km/h)
+        ``leader_speed_before`` / ``leader_speed_after`` (km/h), ``interval_s`` (:func:`lane_change_intervals`, s)
     """
     d = trace.data
     steps = lane_change_steps(d["lane"])
+    intervals = lane_change_intervals(d["t"][steps])
     w = max(round(window_s / trace.dt), 1)
     bounds = np.concatenate([[0], steps, [len(trace)]])
     events = []
@@ -255,6 +294,7 @@ def lane_change_events(trace: EpisodeTrace, window_s: float = 0.0) -> list[dict[
                 "gap_after": _nanmean(d["leader_gap"][k:hi]),
                 "leader_speed_before": _nanmean(d["leader_speed"][lo:k]) * 3.6,
                 "leader_speed_after": _nanmean(d["leader_speed"][k:hi]) * 3.6,
+                "interval_s": float(intervals[j]),
             }
         )
     return events
@@ -288,6 +328,7 @@ def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0
         "leader_speed_kmh": _nanmean(d["leader_speed"]) * 3.6,
         "traffic_speed_kmh": _nanmean(d["traffic_speed"]) * 3.6,
         "lane_changes": len(events),
+        "lane_change_interval_min_s": min((e["interval_s"] for e in events), default=float("nan")),
         "gap_before_m": _nanmean(np.array([e["gap_before"] for e in events])) if events else float("nan"),
         "gap_after_m": _nanmean(np.array([e["gap_after"] for e in events])) if events else float("nan"),
         "leader_speed_before_kmh": _nanmean(np.array([e["leader_speed_before"] for e in events])) if events else np.nan,

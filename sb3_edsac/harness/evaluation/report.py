@@ -7,13 +7,15 @@ Files written by :func:`write_tables` into the output folder:
 * ``lane_changes.csv``: one row per lane change (gap and leader speed before / after);
 * ``disturbances.csv``: one row per steering disturbance;
 * ``summary.csv``: one row per (policy, metric): mean, std (ddof 0), n (finite episodes);
-* ``summary.md``: the same as Markdown tables (mean +- std per policy), failure counts and, when two policies are
-  given, the speed differences the paper reports (ego vs traffic, vs leader, vs the other policy).
+* ``summary.md``: the same as Markdown tables (mean +- std per policy), failure counts, the lane changes by their
+  interval (time since the previous change: below the 3 s rule, a near miss, ...) and, when two policies are given,
+  the speed differences the paper reports (ego vs traffic, vs leader, vs the other policy).
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,14 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.harness.evaluation.metrics import CLOSE_HEADWAY_S
+from sb3_edsac.harness.evaluation.metrics import CLOSE_HEADWAY_S, LANE_CHANGE_INTERVAL_EDGES_S, lane_change_interval_bands
 from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
 #: The file names :func:`write_tables` writes (read back by ``benchmarks/protocol_table.py``).
 EPISODES_CSV = "episodes.csv"
 DISTURBANCES_CSV = "disturbances.csv"
+LANE_CHANGES_CSV = "lane_changes.csv"
 
-__all__ = ["SUMMARY_METRICS", "aggregate", "summary_markdown", "write_csv", "write_tables"]
+__all__ = ["SUMMARY_METRICS", "aggregate", "interval_band_labels", "summary_markdown", "write_csv", "write_tables"]
 
 SUMMARY_METRICS: tuple[tuple[str, str], ...] = (
     ("ego_speed_kmh", "ego speed (km/h)"),
@@ -103,6 +106,12 @@ def aggregate(results: Sequence[EvaluationResult]) -> list[dict[str, Any]]:
     return rows
 
 
+def interval_band_labels() -> list[str]:
+    """Column labels of the bands of :data:`~sb3_edsac.harness.evaluation.metrics.LANE_CHANGE_INTERVAL_EDGES_S` (s)."""
+    e = LANE_CHANGE_INTERVAL_EDGES_S
+    return [f"< {e[0]:g} s"] + [f"{a:g}-{b:g} s" for a, b in itertools.pairwise(e)] + [f">= {e[-1]:g} s"]
+
+
 def _signed(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{x:+.2f}"
 
@@ -146,6 +155,18 @@ def summary_markdown(
             + " | ".join(str(fails.count(k)) for k in known)
             + f" | {other} | {share} |"
         )
+    labels = interval_band_labels()
+    lines += [
+        "",
+        "Lane changes by interval (time since the previous change, the first since the start; below the 3 s rule "
+        "is the failure lane_change_too_soon):",
+        "",
+        "| policy | lane changes | " + " | ".join(labels) + " |",
+        "|---|---|" + "---|" * len(labels),
+    ]
+    for r in results:
+        counts = lane_change_interval_bands(np.array([e["interval_s"] for e in r.lane_changes if "interval_s" in e]))
+        lines.append(f"| {r.name} | {int(counts.sum())} | " + " | ".join(str(int(c)) for c in counts) + " |")
     if results:
         lines += [
             "",
@@ -197,7 +218,7 @@ def write_tables(results: Sequence[EvaluationResult], out_dir: str | Path, notes
     out.mkdir(parents=True, exist_ok=True)
     files = {
         "episodes": write_csv(out / EPISODES_CSV, [e for r in results for e in r.episodes]),
-        "lane_changes": write_csv(out / "lane_changes.csv", [e for r in results for e in r.lane_changes]),
+        "lane_changes": write_csv(out / LANE_CHANGES_CSV, [e for r in results for e in r.lane_changes]),
         "summary_csv": write_csv(out / "summary.csv", aggregate(results)),
     }
     dist = [d for r in results for d in r.disturbances]
