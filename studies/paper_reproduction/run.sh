@@ -242,9 +242,9 @@ settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes 
   $PY -m sb3_edsac evaluate --policy "$1=$2" --episodes 200 --seed 100 --duration 100 --video none --no-plots \
     --out $B/highway_seeds100_$1
 }
-summarize() {  # summarize STUDY: learning curves and table of the two seeds under benchmarks/results/STUDY
-  mkdir -p $L/$1 && cp $L/zoo_te1_500k/reference.json $L/$1/
-  for s in 0 2; do ln -sfn ../../$1/edsac/$(run_of benchmarks/results/$1 $s) $L/$1/seed_$s; done
+summarize() {  # summarize STUDY [SEEDS]: learning curves and table of the seeds (default 0 2) under benchmarks/results/STUDY
+  mkdir -p $L/$1 && cp $L/edsac_v1_nstep5_te1_200k/reference.json $L/$1/
+  for s in ${2:-0 2}; do ln -sfn ../../$1/edsac/$(run_of benchmarks/results/$1 $s) $L/$1/seed_$s; done
   $PY benchmarks/learning.py summarize $L/$1
 }
 for s in 0 2; do
@@ -291,3 +291,14 @@ $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy ft_lr_700k_s0=$(fi
 F=benchmarks/results/zoo_te1_ft_lr_700k
 $PY -m sb3_edsac bundle $F/edsac/$(run_of $F 0) --to studies/paper_reproduction/candidates/ft_lr_700k_s0 \
   --notes studies/paper_reproduction/candidates/ft_lr_700k_s0_notes.md
+# --- Tenth session: two more seeds (1 and 3) of the continuous 500k runs -------------------------------------------
+# The same command as seeds 0 and 2 above, into the same log folder (run folders _3 and _4, found by their run records),
+# from a frozen copy of the code, one process per core; the protocol and the test-road disturbances of the final models.
+for s in 1 3; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 500000 \
+    --seed "$s" --fixed-seed-eval 5000 -f $Z --verbose 0 --hyperparams target_entropy:-1.0 buffer_size:500001 &
+  sleep 20
+done
+wait
+for s in 1 3; do behaviour zoo_te1_500k_s$s $(final_zip zoo_te1_500k $s); done
+summarize zoo_te1_500k "0 1 2 3"
