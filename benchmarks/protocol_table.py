@@ -18,6 +18,8 @@ after the paper's 3 s rule allows (near misses of ``lane_change_too_soon``; the 
 counts from the episode start, the task's default ``initial_lanekeep_time`` of 0 s) and, from
 ``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came
 back within the tolerance of a lane centre (finite ``return_time_s``) and did not fail.
+``--intervals`` adds a second table: every protocol folder's lane changes by interval band and what the changes
+within 4 s are (the episode's first, continuing a sweep the same way, turning back).
 A folder with several policies takes ``LABEL=FOLDER:POLICY``.
 """
 
@@ -38,7 +40,7 @@ from sb3_edsac.harness.evaluation.metrics import (
     lane_change_interval_bands,
     lane_change_intervals,
 )
-from sb3_edsac.harness.evaluation.report import DISTURBANCES_CSV, EPISODES_CSV, LANE_CHANGES_CSV
+from sb3_edsac.harness.evaluation.report import DISTURBANCES_CSV, EPISODES_CSV, LANE_CHANGES_CSV, interval_band_labels
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -115,22 +117,82 @@ def protocol_columns(episodes: list[dict[str, str]]) -> dict[str, str]:
 NEAR_MISS_COLUMN = f"lane changes {LANE_CHANGE_INTERVAL_EDGES_S[0]:g}-{LANE_CHANGE_INTERVAL_EDGES_S[1]:g} s after the last (%)"
 
 
-def lane_change_columns(changes: list[dict[str, str]]) -> dict[str, str]:
-    """The near-miss column of one policy's lane changes (rows of ``lane_changes.csv``, any episode order).
+def _episode_changes(changes: list[dict[str, str]]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per episode, in time order: the intervals (:func:`lane_change_intervals`, s) and directions (+1 left, -1 right)
+    of its lane changes (rows of ``lane_changes.csv`` in any order).
 
-    The intervals come from the change times ``t`` per episode (:func:`lane_change_intervals`), so folders written
-    before the protocol recorded ``interval_s`` give the same numbers.
+    The intervals come from the change times ``t``, so folders written before the protocol recorded ``interval_s``
+    give the same numbers.
+    """
+    by_episode: dict[str, list[tuple[float, int]]] = {}
+    for c in changes:
+        by_episode.setdefault(c["episode"], []).append((float(c["t"]), int(c["to_lane"]) - int(c["from_lane"])))
+    out = []
+    for rows in by_episode.values():
+        rows.sort()
+        out.append((lane_change_intervals(np.array([t for t, _ in rows])), np.sign([d for _, d in rows])))
+    return out
+
+
+def lane_change_columns(changes: list[dict[str, str]]) -> dict[str, str]:
+    """The near-miss column of one policy's lane changes (rows of ``lane_changes.csv``).
 
     :param changes: the rows of one policy
     :return: formatted cells by column name (``-`` without lane changes)
     """
-    by_episode: dict[str, list[float]] = {}
-    for c in changes:
-        by_episode.setdefault(c["episode"], []).append(float(c["t"]))
-    intervals = [lane_change_intervals(np.sort(t)) for t in by_episode.values()]
-    counts = lane_change_interval_bands(np.concatenate(intervals) if intervals else np.zeros(0))
+    per_episode = _episode_changes(changes)
+    counts = lane_change_interval_bands(np.concatenate([iv for iv, _ in per_episode]) if per_episode else np.zeros(0))
     total = int(counts.sum())
     return {NEAR_MISS_COLUMN: f"{100.0 * counts[1] / total:.0f}" if total else "-"}
+
+
+def interval_columns(changes: list[dict[str, str]]) -> dict[str, str]:
+    """One policy's lane changes by interval band, and what the changes within 1 s of the rule's edge are.
+
+    A change below ``LANE_CHANGE_INTERVAL_EDGES_S[1]`` (4 s) is either the episode's first (its interval counts from
+    the start) or follows an earlier change: "continuing a sweep" when both go the same way (two lanes over in one
+    manoeuvre), else "turning back".
+
+    :param changes: the rows of one policy
+    :return: formatted cells by column name
+    """
+    per_episode = _episode_changes(changes)
+    intervals = np.concatenate([iv for iv, _ in per_episode]) if per_episode else np.zeros(0)
+    counts = lane_change_interval_bands(intervals)
+    quick = [(iv < LANE_CHANGE_INTERVAL_EDGES_S[1], d) for iv, d in per_episode]
+    first = sum(int(q[0]) for q, _ in quick if q.size)
+    sweep = sum(int(np.count_nonzero(q[1:] & (d[1:] == d[:-1]))) for q, d in quick)
+    within = int(counts[0] + counts[1])
+    cells = {"lane changes": str(int(counts.sum()))}
+    cells.update({label: str(int(c)) for label, c in zip(interval_band_labels(), counts, strict=True)})
+    edge = f"{LANE_CHANGE_INTERVAL_EDGES_S[1]:g} s"
+    cells[f"within {edge}: first from the start"] = str(first)
+    cells[f"within {edge}: continuing a sweep"] = str(sweep)
+    cells[f"within {edge}: turning back"] = str(within - first - sweep)
+    return cells
+
+
+def interval_table(protocol: list[tuple[str, Path, str | None]]) -> str:
+    """The Markdown table of :func:`interval_columns`, one row per protocol folder that has ``lane_changes.csv``.
+
+    :param protocol: (label, folder, policy name or None), as for :func:`table`
+    :return: the table (a heading line and the rows)
+    """
+    rows = {}
+    for label, folder, policy in protocol:
+        path = folder / LANE_CHANGES_CSV
+        if path.is_file():
+            rows[label] = interval_columns(_one_policy(_rows(path), path, policy, empty_ok=True))
+    columns = list(dict.fromkeys(k for c in rows.values() for k in c))
+    lines = [
+        "Lane changes by interval (time since the last change, the first since the start; below "
+        f"{LANE_CHANGE_INTERVAL_EDGES_S[0]:g} s is the failure lane_change_too_soon):",
+        "",
+        "| policy | " + " | ".join(columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
+    ]
+    lines += [f"| {label} | " + " | ".join(c[k] for k in columns) + " |" for label, c in rows.items()]
+    return "\n".join(lines) + "\n"
 
 
 def disturbance_columns(rows: list[dict[str, str]]) -> dict[str, str]:
@@ -180,11 +242,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument(
         "--disturbance", action="append", default=[], metavar="LABEL=FOLDER[:POLICY]", help="a disturbance folder (repeat)"
     )
+    ap.add_argument("--intervals", action="store_true", help="also the lane changes by interval band of every protocol folder")
     ap.add_argument("--out", type=Path, default=None, help="write the table here (else print it)")
     args = ap.parse_args(argv)
     if not args.protocol and not args.disturbance:
         ap.error("give at least one --protocol or --disturbance folder")
-    text = table(_labelled(args.protocol, "--protocol"), _labelled(args.disturbance, "--disturbance"))
+    protocol = _labelled(args.protocol, "--protocol")
+    text = table(protocol, _labelled(args.disturbance, "--disturbance"))
+    if args.intervals:
+        text += "\n" + interval_table(protocol)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text)

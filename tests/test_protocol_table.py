@@ -100,9 +100,30 @@ def test_near_miss_share_comes_from_the_change_times_per_episode(tmp_path: Path)
     pt = _script()
     write_csv(tmp_path / pt.EPISODES_CSV, [_episode("a", "none", 100.0, 96.0, 1.0), _episode("b", "none", 90.0, 96.0, 1.0)])
     rows = [("a", 0, 12.5), ("a", 1, 3.2), ("a", 0, 2.0), ("a", 0, 9.0)]
-    write_csv(tmp_path / pt.LANE_CHANGES_CSV, [{"policy": p, "episode": e, "t": t} for p, e, t in rows])
+    write_csv(
+        tmp_path / pt.LANE_CHANGES_CSV,
+        [{"policy": p, "episode": e, "t": t, "from_lane": 0, "to_lane": 1} for p, e, t in rows],
+    )
     a = pt.table([("a", tmp_path, "a")], [])
     b = pt.table([("b", tmp_path, "b")], [])
     assert pt.NEAR_MISS_COLUMN in a
     assert a.strip().splitlines()[-1].endswith("| 50 |")
     assert b.strip().splitlines()[-1].endswith("| - |")
+
+
+def test_interval_table_sorts_changes_within_4_s_into_first_sweep_and_turning_back(tmp_path: Path) -> None:
+    """Episode 0 changes 0->1 at 2.0 s (the first, below the rule), 1->2 at 5.5 s (3.5 s later, the same way: a sweep),
+    2->1 at 9.0 s (3.5 s, back), 1->0 at 20.0 s (11 s); episode 1 0->1 at 3.5 s (the first, a near miss)."""
+    pt = _script()
+    rows = [(0, 9.0, 2, 1), (1, 3.5, 0, 1), (0, 2.0, 0, 1), (0, 20.0, 1, 0), (0, 5.5, 1, 2)]
+    write_csv(
+        tmp_path / pt.LANE_CHANGES_CSV,
+        [{"policy": "a", "episode": e, "t": t, "from_lane": f, "to_lane": to} for e, t, f, to in rows],
+    )
+    cells = pt.interval_columns(pt._rows(tmp_path / pt.LANE_CHANGES_CSV))
+    assert [cells[k] for k in ("lane changes", "< 3 s", "3-4 s", "4-6 s", ">= 6 s")] == ["5", "1", "3", "0", "1"]
+    assert cells["within 4 s: first from the start"] == "2"
+    assert cells["within 4 s: continuing a sweep"] == "1"
+    assert cells["within 4 s: turning back"] == "1"
+    text = pt.interval_table([("a", tmp_path, "a"), ("no folder", tmp_path / "missing", None)])
+    assert text.strip().splitlines()[-1] == "| a | 5 | 1 | 3 | 0 | 1 | 2 | 1 | 1 |"

@@ -19,7 +19,7 @@ for k in 100 200 300 400 500; do
     fi
   done
 done
-$PY benchmarks/protocol_table.py "${ROWS[@]}" --out $B/zoo_te1_budget.md
+$PY benchmarks/protocol_table.py "${ROWS[@]}" --intervals --out $B/zoo_te1_budget.md
 # The same columns on the SUMO backend (the SUMO driver and the checkpoint from sumo_te1_200k).
 $PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
   --protocol "bundled checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
@@ -43,7 +43,7 @@ for k in 700 800; do  # Table II's rates, 100k and 200k more
       --disturbance "seed $s, ${k}k, Table II rates=$B/disturbance_test_road_ft_lr_${k}k_s$s")
   done
 done
-$PY benchmarks/protocol_table.py "${FT[@]}" --out $B/zoo_te1_finetune.md
+$PY benchmarks/protocol_table.py "${FT[@]}" --intervals --out $B/zoo_te1_finetune.md
 # The 500k checkpoints from random start lanes, and the checkpoint rule's settling run on seeds 100-299.
 $PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/highway_zoo_te1_500k_s0" \
   --protocol "seed 0, 500k, random lane=$B/highway_zoo_te1_500k_s0_random_lane" \
