@@ -11,7 +11,7 @@ B=studies/paper_reproduction/behaviour
 ROWS=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm"
   --protocol "bundled checkpoint (100k)=$B/highway_headway:checkpoint" --disturbance "bundled checkpoint (100k)=$B/disturbance_test_road:edsac")
 for k in 100 200 300 400 500; do
-  for s in 0 2; do
+  for s in 0 1 2 3; do
     if [ "$k$s" = 2000 ]; then  # seed 0 at 200k: the final model of the 200k run (zoo_te1_200k), measured earlier
       ROWS+=(--protocol "seed 0, 200k=$B/highway_nstep5_te1_long:te1_200k_s0" --disturbance "seed 0, 200k=$B/disturbance_test_road_te1_200k:edsac_te1_200k")
     elif [ -d "$B/highway_zoo_te1_${k}k_s$s" ]; then
