@@ -43,6 +43,15 @@ for k in 700 800; do  # Table II's rates, 100k and 200k more
       --disturbance "seed $s, ${k}k, Table II rates=$B/disturbance_test_road_ft_lr_${k}k_s$s")
   done
 done
+for s in 1 3; do  # tenth session: two more seeds, at 500k and with Table II's rates to 600k
+  if [ -d "$B/highway_zoo_te1_500k_s$s" ]; then
+    FT+=(--protocol "seed $s, 500k=$B/highway_zoo_te1_500k_s$s" --disturbance "seed $s, 500k=$B/disturbance_test_road_zoo_te1_500k_s$s")
+  fi
+  if [ -d "$B/highway_ft_lr_600k_s$s" ]; then
+    FT+=(--protocol "seed $s, 600k, Table II rates=$B/highway_ft_lr_600k_s$s"
+      --disturbance "seed $s, 600k, Table II rates=$B/disturbance_test_road_ft_lr_600k_s$s")
+  fi
+done
 $PY benchmarks/protocol_table.py "${FT[@]}" --intervals --out $B/zoo_te1_finetune.md
 # The 500k checkpoints from random start lanes, and the checkpoint rule's settling run on seeds 100-299.
 $PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/highway_zoo_te1_500k_s0" \

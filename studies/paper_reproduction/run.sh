@@ -300,5 +300,13 @@ for s in 1 3; do
   sleep 20
 done
 wait
-for s in 1 3; do behaviour zoo_te1_500k_s$s $(final_zip zoo_te1_500k $s); done
+# Each 500k model through the protocol and the disturbances while its run goes on 100k with Table II's rates (as seeds 0
+# and 2 in the ninth session; no no-knob control for these two seeds).
+for s in 1 3; do
+  resume zoo_te1_ft_lr $Z/edsac/$(run_of $Z $s) 600000 $s "$TABLE2_RATES" &
+  behaviour zoo_te1_500k_s$s $Z/edsac/$(run_of $Z $s)/rl_model_500000_steps.zip
+done
+wait
+for s in 1 3; do behaviour ft_lr_600k_s$s $(final_zip zoo_te1_ft_lr $s); done
 summarize zoo_te1_500k "0 1 2 3"
+summarize zoo_te1_ft_lr "0 1 2 3"
