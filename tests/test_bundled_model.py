@@ -78,12 +78,15 @@ def test_card_settings_build_a_learner(card: dict[str, Any]) -> None:
 
 def test_bundled_model_recovers_from_the_papers_steering_disturbance() -> None:
     """The paper's Experiment 2 on the test road (20 km/h held, lateral control by the policy, -50 deg held 1 s):
-    the checkpoint brings the car back within 0.3 m of its lane centre without a failure, as in
-    ``studies/paper_reproduction`` (a checkpoint that only drives at highway speed fails this)."""
+    the checkpoint brings the car back within 0.3 m of its lane centre without a failure and without its centre leaving
+    the lane, as in ``studies/paper_reproduction`` (a checkpoint that only drives at highway speed fails this)."""
     result = EvaluationResult(name="edsac")
     cfg = EvalConfig(n_episodes=1, duration_s=20.0)
     run_disturbances(str(MODEL_DIR / "model.zip"), result, cfg, DisturbanceConfig(angles_deg=(-50.0,), n_seeds=1))
     (row,) = result.disturbances
     assert row["failure"] == "none" and row["returned_lane"] == row["onset_lane"] == 1
     assert math.isfinite(row["return_time_s"])  # it came back (simulated time; nothing is timed here)
-    assert 0.2 < row["peak_deviation_m"] < 1.5
+    # it was pushed off its lane centre, but its centre never left the lane: the peak is below half a lane width
+    # (the test road's lanes are the highway's, 3.75 m)
+    lane_width = gym.make("edsac/Highway-v0").unwrapped.task.road.lane_width
+    assert 0.2 < row["peak_deviation_m"] < 0.5 * lane_width

@@ -32,13 +32,17 @@ $PY -m sb3_edsac evaluate --policy edsac="$V1" --policy dsac=$L/dsac_fp/seed_1/m
   --policy rule --episodes 100 --duration 100 --disturbance --disturbance-seeds 5 --disturbance-policy-speed --video none --out $B/highway
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac="$V1" --policy rule \
   --episodes 100 --duration 100 --video none --out $B/sumo
+# The checkpoint bundled from the second to the ninth session (5-step, seed 0, 100k), the "checkpoint" of the commands
+# below; models/edsac_highway/ holds the tenth session's since.
+CKPT100=$(mktemp -d)/edsac_nstep5_seed0_100k.zip
+git show bc2d8a9:models/edsac_highway/model.zip > "$CKPT100"
 # The learning benchmark's n-step knob (5-step returns, the bundled checkpoint since): the same protocol.
 for s in ${SEEDS} 3; do $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5 --seed "$s" --steps 100000 --n-steps 5; done
 for s in $SEEDS; do $PY benchmarks/learning.py run --out $L/dsac_fp_nstep5 --algo dsac --seed "$s" --steps 100000 --n-steps 5; done
 $PY -m sb3_edsac evaluate --policy edsac_n5_s0=$L/edsac_v1_nstep5/seed_0/model.zip \
   --policy edsac_n5_s1=$L/edsac_v1_nstep5/seed_1/model.zip --episodes 100 --duration 100 --disturbance \
   --disturbance-seeds 5 --disturbance-policy-speed --video none --out $B/highway_nstep5
-$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_n5=models/edsac_highway/model.zip --policy rule \
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_n5=$CKPT100 --policy rule \
   --episodes 100 --duration 100 --video none --out $B/sumo_nstep5
 
 # --- Second session: the zoo path, more seeds, the paper's disturbance conditions -----------------------------------
@@ -106,10 +110,10 @@ $PY -m sb3_edsac evaluate --policy lane0x2_s0=$L/edsac_v1_nstep5_lane0x2/seed_0/
 CFG=$(tr -d '\n' < studies/paper_reproduction/lateral_only_20kmh.json)
 $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 30000 \
   --seed 0 --env-kwargs "config:$CFG" -f benchmarks/results/zoo_lateral20 --eval-freq 0 --verbose 0
-$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
+$PY -m sb3_edsac evaluate --policy edsac=$CKPT100 --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
   --policy edsac_lateral20=benchmarks/results/zoo_lateral20/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip --policy rule \
   --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --video none --out $B/disturbance_test_road
-$PY -m sb3_edsac evaluate --policy edsac=models/edsac_highway/model.zip --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
+$PY -m sb3_edsac evaluate --policy edsac=$CKPT100 --policy dsac=$L/dsac_fp_nstep5/seed_2/model.zip \
   --policy rule --episodes 1 --duration 10 --disturbance --disturbance-seeds 5 --disturbance-highway-limits --video none \
   --out $B/disturbance_highway_limits
 $PY -m sb3_edsac evaluate --policy lrcos_s0=$L/edsac_v1_nstep5_lrcos/seed_0/model.zip \
@@ -137,7 +141,7 @@ ZTE1=benchmarks/results/zoo_te1/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip
 $PY -m sb3_edsac evaluate --policy edsac_te1=$ZTE1 --episodes 100 --duration 100 --disturbance --disturbance-seeds 5 \
   --video none --out $B/highway_checkpoint_te1
 # Time headways (new protocol columns) of the rule driver, the bundled checkpoint and the candidate.
-$PY -m sb3_edsac evaluate --policy rule --policy checkpoint=models/edsac_highway/model.zip --policy edsac_te1_zoo=$ZTE1 \
+$PY -m sb3_edsac evaluate --policy rule --policy checkpoint=$CKPT100 --policy edsac_te1_zoo=$ZTE1 \
   --episodes 100 --duration 100 --video none --no-plots --out $B/highway_headway
 # Gamma 0.995 with decayed rates (seed 0 only: 5/5 failures from 60k on), 100 s training episodes (seed 0).
 $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_g995_lrcos --seed 0 --steps 100000 --n-steps 5 --gamma 0.995 --lr cos_3e-4_3e-5
@@ -162,7 +166,7 @@ $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_confi
 ZTE2=benchmarks/results/zoo_te1_200k/edsac/edsac-Highway-v0_1/edsac-Highway-v0.zip
 $PY -m sb3_edsac evaluate --policy edsac_te1_200k=$ZTE2 --policy rule --episodes 1 --duration 10 --disturbance \
   --disturbance-seeds 5 --video none --out $B/disturbance_test_road_te1_200k
-$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_te1_200k=$ZTE2 --policy checkpoint=models/edsac_highway/model.zip \
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy edsac_te1_200k=$ZTE2 --policy checkpoint=$CKPT100 \
   --policy rule --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_te1_200k
 for s in 0 2; do
   $PY benchmarks/learning.py run --out $L/edsac_v1_nstep5_te1_200k --seed "$s" --steps 300000 --n-steps 5 --target-entropy -1 --resume
@@ -263,7 +267,7 @@ for knob in plain lr lane0; do
 done
 # The checkpoint rule's settling run: the no-knob seed 0 at 600k passes the return and the disturbances and is within
 # 10 protocol failures of the checkpoint, so both run 200 more episodes.
-settle checkpoint models/edsac_highway/model.zip
+settle checkpoint $CKPT100
 settle ft_plain_600k_s0 $(final_zip zoo_te1_ft_plain 0)
 # Where the protocol's failures come from: the 500k checkpoints from random start lanes (the protocol: the rightmost).
 for s in 0 2; do
@@ -310,3 +314,9 @@ wait
 for s in 1 3; do behaviour ft_lr_600k_s$s $(final_zip zoo_te1_ft_lr $s); done
 summarize zoo_te1_500k "0 1 2 3"
 summarize zoo_te1_ft_lr "0 1 2 3"
+# Seed 1 at 500k passes the return (card 20,297) and the disturbances (10 of 10) with 12 protocol failures, within 10 of
+# the checkpoint's 18: the rule's settling run (49 in 300 against 52), then SUMO; it replaces the bundled checkpoint.
+settle zoo_te1_500k_s1 $Z/edsac/$(run_of $Z 1)/rl_model_500000_steps.zip
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy zoo_te1_500k_s1=$Z/edsac/$(run_of $Z 1)/rl_model_500000_steps.zip \
+  --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_zoo_te1_500k_s1
+$PY -m sb3_edsac bundle $Z/edsac/$(run_of $Z 1) --to models/edsac_highway --notes studies/paper_reproduction/checkpoint_notes.md
