@@ -9,7 +9,7 @@ $PY -m sb3_edsac plot --study studies/paper_reproduction/runs.json -o studies/pa
 # The protocol and disturbance table of the zoo target entropy -1 runs per 100k env steps (committed CSVs).
 B=studies/paper_reproduction/behaviour
 ROWS=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm"
-  --protocol "bundled checkpoint (100k)=$B/highway_headway:checkpoint" --disturbance "bundled checkpoint (100k)=$B/disturbance_test_road:edsac")
+  --protocol "previous checkpoint (100k)=$B/highway_headway:checkpoint" --disturbance "previous checkpoint (100k)=$B/disturbance_test_road:edsac")
 for k in 100 200 300 400 500; do
   for s in 0 1 2 3; do
     if [ "$k$s" = 2000 ]; then  # seed 0 at 200k: the final model of the 200k run (zoo_te1_200k), measured earlier
@@ -22,8 +22,9 @@ done
 $PY benchmarks/protocol_table.py "${ROWS[@]}" --intervals --out $B/zoo_te1_budget.md
 # The same columns on the SUMO backend (the SUMO driver and the checkpoint from sumo_te1_200k).
 $PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
-  --protocol "bundled checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
+  --protocol "previous checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
   --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --protocol "seed 0, 700k, Table II rates=$B/sumo_ft_lr_700k_s0" \
+  --protocol "seed 1, 500k (bundled checkpoint)=$B/sumo_zoo_te1_500k_s1" \
   --out $B/sumo_zoo_te1.md
 # The fine-tuning knobs from the 500k checkpoints to 600k (ninth session): no knob (the control),
 # Table II's rates, more rightmost-lane starts.
@@ -58,9 +59,11 @@ $PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/hig
   --protocol "seed 0, 500k, random lane=$B/highway_zoo_te1_500k_s0_random_lane" \
   --protocol "seed 2, 500k, rightmost lane=$B/highway_zoo_te1_500k_s2" \
   --protocol "seed 2, 500k, random lane=$B/highway_zoo_te1_500k_s2_random_lane" --out $B/zoo_te1_start_lane.md
-$PY benchmarks/protocol_table.py --protocol "bundled checkpoint, seeds 0-99=$B/highway_headway:checkpoint" \
-  --protocol "bundled checkpoint, seeds 100-299=$B/highway_seeds100_checkpoint" \
+$PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0-99=$B/highway_headway:checkpoint" \
+  --protocol "previous checkpoint (100k), seeds 100-299=$B/highway_seeds100_checkpoint" \
   --protocol "seed 0, 600k, no knob, seeds 0-99=$B/highway_ft_plain_600k_s0" \
   --protocol "seed 0, 600k, no knob, seeds 100-299=$B/highway_seeds100_ft_plain_600k_s0" \
   --protocol "seed 0, 700k, Table II rates, seeds 0-99=$B/highway_ft_lr_700k_s0" \
-  --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" --out $B/checkpoint_rule_300_episodes.md
+  --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" \
+  --protocol "seed 1, 500k (bundled since), seeds 0-99=$B/highway_zoo_te1_500k_s1" \
+  --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" --out $B/checkpoint_rule_300_episodes.md
