@@ -48,6 +48,10 @@ for s in 1 3; do  # tenth session: two more seeds, at 500k and with Table II's r
   if [ -d "$B/highway_zoo_te1_500k_s$s" ]; then
     FT+=(--protocol "seed $s, 500k=$B/highway_zoo_te1_500k_s$s" --disturbance "seed $s, 500k=$B/disturbance_test_road_zoo_te1_500k_s$s")
   fi
+  if [ -d "$B/highway_ft_plain_600k_s$s" ]; then
+    FT+=(--protocol "seed $s, 600k, no knob=$B/highway_ft_plain_600k_s$s"
+      --disturbance "seed $s, 600k, no knob=$B/disturbance_test_road_ft_plain_600k_s$s")
+  fi
   if [ -d "$B/highway_ft_lr_600k_s$s" ]; then
     FT+=(--protocol "seed $s, 600k, Table II rates=$B/highway_ft_lr_600k_s$s"
       --disturbance "seed $s, 600k, Table II rates=$B/disturbance_test_road_ft_lr_600k_s$s")

@@ -314,6 +314,11 @@ wait
 for s in 1 3; do behaviour ft_lr_600k_s$s $(final_zip zoo_te1_ft_lr $s); done
 summarize zoo_te1_500k "0 1 2 3"
 summarize zoo_te1_ft_lr "0 1 2 3"
+# The no-knob control for seeds 1 and 3 (the same 100k from 500k without Table II's rates), as for seeds 0 and 2.
+for s in 1 3; do resume zoo_te1_ft_plain $Z/edsac/$(run_of $Z $s) 600000 $s "" & sleep 15; done
+wait
+for s in 1 3; do behaviour ft_plain_600k_s$s $(final_zip zoo_te1_ft_plain $s); done
+summarize zoo_te1_ft_plain "0 1 2 3"
 # Seed 1 at 500k passes the return (card 20,297) and the disturbances (10 of 10) with 12 protocol failures, within 10 of
 # the checkpoint's 18: the rule's settling run (49 in 300 against 52), then SUMO; it replaces the bundled checkpoint.
 settle zoo_te1_500k_s1 $Z/edsac/$(run_of $Z 1)/rl_model_500000_steps.zip
