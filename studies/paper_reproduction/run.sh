@@ -305,7 +305,7 @@ for s in 1 3; do
 done
 wait
 # Each 500k model through the protocol and the disturbances while its run goes on 100k with Table II's rates (as seeds 0
-# and 2 in the ninth session; no no-knob control for these two seeds).
+# and 2 in the ninth session; their no-knob control below).
 for s in 1 3; do
   resume zoo_te1_ft_lr $Z/edsac/$(run_of $Z $s) 600000 $s "$TABLE2_RATES" &
   behaviour zoo_te1_500k_s$s $Z/edsac/$(run_of $Z $s)/rl_model_500000_steps.zip
