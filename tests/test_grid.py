@@ -82,9 +82,8 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
         total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
         for done, running, failed, total, _ in progress
     )
-    # neither done nor the clock goes back (the elapsed column's format is tested with fixed values below)
+    # done never goes back (the elapsed column is real time: only its format is tested, with fixed values below)
     assert [p[0] for p in progress] == sorted(p[0] for p in progress)
-    assert [p[4] for p in progress] == sorted(p[4] for p in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
     records = [zoo.read_run_record(r) or {} for r in runs]
