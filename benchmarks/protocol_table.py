@@ -134,14 +134,18 @@ def _episode_changes(changes: list[dict[str, str]]) -> list[tuple[np.ndarray, np
     return out
 
 
+def _band_counts(per_episode: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """The band counts (:func:`lane_change_interval_bands`) of every episode's intervals together."""
+    return lane_change_interval_bands(np.concatenate([iv for iv, _ in per_episode]) if per_episode else np.zeros(0))
+
+
 def lane_change_columns(changes: list[dict[str, str]]) -> dict[str, str]:
     """The near-miss column of one policy's lane changes (rows of ``lane_changes.csv``).
 
     :param changes: the rows of one policy
     :return: formatted cells by column name (``-`` without lane changes)
     """
-    per_episode = _episode_changes(changes)
-    counts = lane_change_interval_bands(np.concatenate([iv for iv, _ in per_episode]) if per_episode else np.zeros(0))
+    counts = _band_counts(_episode_changes(changes))
     total = int(counts.sum())
     return {NEAR_MISS_COLUMN: f"{100.0 * counts[1] / total:.0f}" if total else "-"}
 
@@ -157,8 +161,7 @@ def interval_columns(changes: list[dict[str, str]]) -> dict[str, str]:
     :return: formatted cells by column name
     """
     per_episode = _episode_changes(changes)
-    intervals = np.concatenate([iv for iv, _ in per_episode]) if per_episode else np.zeros(0)
-    counts = lane_change_interval_bands(intervals)
+    counts = _band_counts(per_episode)
     quick = [(iv < LANE_CHANGE_INTERVAL_EDGES_S[1], d) for iv, d in per_episode]
     first = sum(int(q[0]) for q, _ in quick if q.size)
     sweep = sum(int(np.count_nonzero(q[1:] & (d[1:] == d[:-1]))) for q, d in quick)

@@ -187,12 +187,15 @@ $PY -m sb3_edsac evaluate --policy te1_300k_s2=$L/edsac_v1_nstep5_te1_200k/seed_
 # every 100k. Seed 0 reproduces zoo_te1_200k to 200k, seed 2 the benchmark's edsac_v1_nstep5_te1_200k/seed_2; past
 # 200k they differ from the benchmark's --resume runs (another trajectory from the resume on).
 Z=benchmarks/results/zoo_te1_500k
-for s in 0 2; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 500000 \
-    --seed "$s" --fixed-seed-eval 5000 -f $Z --verbose 0 --hyperparams target_entropy:-1.0 buffer_size:500001 &
-  sleep 20
-done
-wait
+zoo500k() {  # zoo500k SEED...: the continuous 500k runs of those seeds into $Z, one process each, started 20 s apart
+  for s in "$@"; do
+    $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 500000 \
+      --seed "$s" --fixed-seed-eval 5000 -f $Z --verbose 0 --hyperparams target_entropy:-1.0 buffer_size:500001 &
+    sleep 20
+  done
+  wait
+}
+zoo500k 0 2
 # (run folder _1 is seed 0, _2 seed 2) the protocol and the disturbances of every 100k checkpoint (seed 0 at 200k: the
 # final model of zoo_te1_200k / the benchmark's 200k run, measured above as te1_200k_s0 / edsac_te1_200k)
 for k in 100 200 300 400 500; do
@@ -298,12 +301,7 @@ $PY -m sb3_edsac bundle $F/edsac/$(run_of $F 0) --to studies/paper_reproduction/
 # --- Tenth session: two more seeds (1 and 3) of the continuous 500k runs -------------------------------------------
 # The same command as seeds 0 and 2 above, into the same log folder (run folders _3 and _4, found by their run records),
 # from a frozen copy of the code, one process per core; the protocol and the test-road disturbances of the final models.
-for s in 1 3; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 500000 \
-    --seed "$s" --fixed-seed-eval 5000 -f $Z --verbose 0 --hyperparams target_entropy:-1.0 buffer_size:500001 &
-  sleep 20
-done
-wait
+zoo500k 1 3
 # Each 500k model through the protocol and the disturbances while its run goes on 100k with Table II's rates (as seeds 0
 # and 2 in the ninth session; their no-knob control below).
 for s in 1 3; do

@@ -23,7 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from sb3_edsac.harness.evaluation.metrics import CLOSE_HEADWAY_S, LANE_CHANGE_INTERVAL_EDGES_S, lane_change_interval_bands
+from sb3_edsac.harness.evaluation.metrics import (
+    CLOSE_HEADWAY_S,
+    LANE_CHANGE_INTERVAL_EDGES_S,
+    LANE_CHANGE_RULE_S,
+    lane_change_interval_bands,
+)
 from sb3_edsac.harness.evaluation.protocol import EvaluationResult
 
 #: The file names :func:`write_tables` writes (read back by ``benchmarks/protocol_table.py``).
@@ -158,14 +163,14 @@ def summary_markdown(
     labels = interval_band_labels()
     lines += [
         "",
-        "Lane changes by interval (time since the previous change, the first since the start; below the 3 s rule "
-        "is the failure lane_change_too_soon):",
+        "Lane changes by interval (time since the previous change, the first since the start; below the "
+        f"{LANE_CHANGE_RULE_S:g} s rule is the failure lane_change_too_soon):",
         "",
         "| policy | lane changes | " + " | ".join(labels) + " |",
         "|---|---|" + "---|" * len(labels),
     ]
     for r in results:
-        counts = lane_change_interval_bands(np.array([e["interval_s"] for e in r.lane_changes if "interval_s" in e]))
+        counts = lane_change_interval_bands(np.array([e["interval_s"] for e in r.lane_changes]))
         lines.append(f"| {r.name} | {int(counts.sum())} | " + " | ".join(str(int(c)) for c in counts) + " |")
     if results:
         lines += [
