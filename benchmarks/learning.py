@@ -220,7 +220,7 @@ def summarize(args: argparse.Namespace) -> None:
         f"+- {np.std(ref['returns']):.0f}, "
         f"speed {np.mean(ref['speed_kmh']):.1f} km/h, failures {sum(f is not None for f in ref['failures'])}/5",
         "",
-        "| seed | env steps | first 5/5 survived (env steps) | competent at (env steps / wall min) | final return | "
+        "| seed | env steps | first 5/5 survived (env steps) | competent at (env steps / updates / wall min) | final return | "
         "final failures | final speed km/h | best return (steps) |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -228,7 +228,7 @@ def summarize(args: argparse.Namespace) -> None:
         last = recs[-1]
         comp = competence(recs, ref_ret)
         best = max(recs, key=lambda r: np.mean(r["returns"]))
-        comp_s = f"{comp['steps']} / {comp['wall_s'] / 60:.0f}" if comp else "not reached"
+        comp_s = f"{comp['steps']} / {comp.get('updates', '?')} / {comp['wall_s'] / 60:.0f}" if comp else "not reached"
         alive = next((r["steps"] for r in recs if all(f is None for f in r["failures"])), None)
         lines.append(
             f"| {seed} | {last['steps']} | {alive or 'not reached'} | {comp_s} | {np.mean(last['returns']):.0f} | "
@@ -264,11 +264,25 @@ def summarize(args: argparse.Namespace) -> None:
     print(f"wrote {folder / 'summary.md'} and {folder / 'learning_curves.png'}")
 
 
+#: The x axes ``compare`` can put studies on: evaluation record key -> axis label.
+AXES = {"steps": "env steps", "updates": "gradient updates"}
+
+
+def _at_axis(records: list[dict[str, Any]], axis: str, folder: Path) -> list[int]:
+    """Each record's position on ``axis`` (a key of :data:`AXES`); records without it are an error naming the folder."""
+    missing = [r.get("steps") for r in records if axis not in r]
+    if missing:
+        raise SystemExit(f"{folder}: evaluation records at env steps {missing[:3]} have no {axis!r} (--axis {axis})")
+    return [int(r[axis]) for r in records]
+
+
 def compare(args: argparse.Namespace) -> None:
     """Studies side by side (same seeds and budget: ``--seeds`` keeps only those, ``--until`` cuts extended runs):
     final and late-training (last ``--last`` evaluations) returns over seeds and per seed, the failing evaluation
-    episodes in the late window, speed, best return; ``--out`` gets ``comparison.md`` and ``comparison.png`` (mean over
-    seeds, min-max band)."""
+    episodes in the late window, speed, best return, each seed's competence; ``--out`` gets ``comparison.md`` and
+    ``comparison.png`` (mean over seeds, min-max band). ``--axis updates`` puts the studies on gradient updates
+    instead of env steps (``--until`` and the competence column then count updates), which separates "more data"
+    from "more updates" between studies with different ``train_freq``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -279,8 +293,8 @@ def compare(args: argparse.Namespace) -> None:
     lines = [
         f"| study | seeds | final return (mean +- std) | mean of the last {args.last} evaluations (per seed) | "
         f"failing episodes in the last {args.last} evaluations | final speed km/h | best evaluation return "
-        "(mean over seeds) |",
-        "|---|---|---|---|---|---|---|",
+        f"(mean over seeds) | competent at ({AXES[args.axis]}, per seed) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ref_ret = None
@@ -289,7 +303,7 @@ def compare(args: argparse.Namespace) -> None:
         if args.seeds is not None:
             runs = {k: v for k, v in runs.items() if k in args.seeds}
         if args.until is not None:  # the same budget for studies that were extended (``--resume``)
-            runs = {k: [x for x in v if x["steps"] <= args.until] for k, v in runs.items()}
+            runs = {k: [x for x, at in zip(v, _at_axis(v, args.axis, folder)) if at <= args.until] for k, v in runs.items()}
             runs = {k: v for k, v in runs.items() if v}
         if not runs:
             raise SystemExit(f"{folder}: no finished evaluation of the seeds {args.seeds}")
@@ -301,21 +315,23 @@ def compare(args: argparse.Namespace) -> None:
         speed = float(np.mean([np.mean(r[-1]["speed_kmh"]) for r in runs.values()]))
         best = float(np.mean([max(np.mean(x["returns"]) for x in r) for r in runs.values()]))
         per_seed = " / ".join(f"{v:,.0f}" for v in late)
-        last_steps = ", ".join(sorted({f"{r[-1]['steps'] // 1000}k" for r in runs.values()}))
+        last_at = ", ".join(sorted({f"{_at_axis(r, args.axis, folder)[-1] // 1000}k" for r in runs.values()}))
+        competent = [competence(r, ref_ret) for r in runs.values()]
+        comp_s = " / ".join(f"{c[args.axis] // 1000}k" if c else "-" for c in competent)
         lines.append(
-            f"| {folder.name} (to {last_steps}) | {', '.join(map(str, runs))} | {np.mean(final):,.0f} +- "
+            f"| {folder.name} (to {last_at} {AXES[args.axis]}) | {', '.join(map(str, runs))} | {np.mean(final):,.0f} +- "
             f"{np.std(final):,.0f} | {np.mean(late):,.0f} +- {np.std(late):,.0f} ({per_seed}) | "
-            f"{late_fails}/{late_episodes} | {speed:.1f} | {best:,.0f} |"
+            f"{late_fails}/{late_episodes} | {speed:.1f} | {best:,.0f} | {comp_s} |"
         )
         n = min(len(r) for r in runs.values())
-        steps = [rec["steps"] for rec in next(iter(runs.values()))[:n]]
+        steps = _at_axis(next(iter(runs.values()))[:n], args.axis, folder)
         curves = np.array([[np.mean(rec["returns"]) for rec in r[:n]] for r in runs.values()])
         ax.plot(steps, curves.mean(axis=0), marker=".", label=f"{folder.name} ({len(runs)} seeds)")
         ax.fill_between(steps, curves.min(axis=0), curves.max(axis=0), alpha=0.15)
     if ref_ret is not None:
         ax.axhline(ref_ret, color="k", ls="--", lw=1, label="IDM + MOBIL driver")
     ax.set_yscale("symlog", linthresh=1e4)
-    ax.set_xlabel("env steps")
+    ax.set_xlabel(AXES[args.axis])
     ax.set_ylabel("eval return (5 x 500 steps; mean over seeds, min-max band)")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -373,7 +389,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", required=True)
     c.add_argument("--last", type=int, default=5, help="late-training window (evaluations)")
     c.add_argument("--seeds", type=int, nargs="+", default=None, help="compare only these seeds (default: all)")
-    c.add_argument("--until", type=int, default=None, help="only the evaluations up to this many env steps")
+    c.add_argument("--until", type=int, default=None, help="only the evaluations up to this many env steps (or updates)")
+    c.add_argument(
+        "--axis", choices=list(AXES), default="steps", help="x axis and unit of --until: env steps or gradient updates"
+    )
     c.set_defaults(func=compare)
     s = sub.add_parser("summarize", help="table + figure of a study folder")
     s.add_argument("folder")

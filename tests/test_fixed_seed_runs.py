@@ -210,10 +210,15 @@ def test_learning_benchmark_resume_keeps_the_record_it_continues(tmp_path: Path)
     assert "resumed_from" not in fresh and fresh["machine"]["cpu"]
 
 
-def _benchmark_study(root: Path, seed_returns: dict[int, list[float]], failing_seed: int | None = None) -> Path:
-    """A learning-benchmark folder: reference.json and one evaluation of 2 episodes every 5k steps per seed."""
+def _benchmark_study(
+    root: Path, seed_returns: dict[int, list[float]], failing_seed: int | None = None, env_steps_per_update: int | None = None
+) -> Path:
+    """A learning-benchmark folder: reference.json and one evaluation of 2 episodes every 5k steps per seed (with an
+    ``updates`` count of 5k / ``env_steps_per_update`` per evaluation where that is given)."""
     root.mkdir(parents=True)
-    (root / "reference.json").write_text(json.dumps({"returns": [100.0, 100.0]}))
+    (root / "reference.json").write_text(
+        json.dumps({"returns": [100.0, 100.0], "speed_kmh": [100.0, 100.0], "failures": [None, None]})
+    )
     for seed, returns in seed_returns.items():
         (root / f"seed_{seed}").mkdir()
         lines = [
@@ -223,6 +228,8 @@ def _benchmark_study(root: Path, seed_returns: dict[int, list[float]], failing_s
                     "returns": [r, r],
                     "failures": ["collision" if seed == failing_seed else None, None],
                     "speed_kmh": [100.0, 100.0],
+                    "wall_s": 60.0 * (i + 1),
+                    **({"updates": 5000 * (i + 1) // env_steps_per_update} if env_steps_per_update else {}),
                 }
             )
             for i, r in enumerate(returns)
@@ -242,3 +249,38 @@ def test_learning_benchmark_compare_at_the_same_seeds_and_budget(tmp_path: Path)
     assert rows[0][1] == "0, 1" and rows[0][2] == "5 +- 2"  # finals 3 and 7 at 15k (900 at 20k is cut)
     assert rows[0][3] == "4 +- 2 (2 / 6)" and rows[0][4] == "2/8"  # seed 1 fails one episode per evaluation
     assert rows[1][3] == "45 +- 20 (25 / 65)" and rows[1][4] == "0/8"
+
+
+def test_learning_benchmark_compare_on_gradient_updates(tmp_path: Path) -> None:
+    """``compare --axis updates``: studies with different env steps per update are cut at the same update count and
+    their competence is told in updates (a bug that kept cutting by env steps would keep all of ``tf4``)."""
+    learning = _learning_benchmark()
+    # tf1: one update per env step; tf4: one per 4 env steps. Competent = no failure and a return >= 100.
+    tf1 = _benchmark_study(tmp_path / "tf1", {0: [50.0, 150.0, 150.0]}, env_steps_per_update=1)
+    tf4 = _benchmark_study(tmp_path / "tf4", {0: [10.0, 20.0, 30.0, 120.0, 900.0]}, env_steps_per_update=4)
+    out = tmp_path / "c"
+    learning.main(["compare", str(tf1), str(tf4), "--out", str(out), "--last", "1", "--axis", "updates", "--until", "5000"])
+    rows = [line.split(" | ") for line in (out / "comparison.md").read_text().splitlines()[2:]]
+    assert rows[0][0] == "| tf1 (to 5k gradient updates)" and rows[0][2] == "50 +- 0"  # one evaluation at 5k updates
+    assert rows[1][0] == "| tf4 (to 5k gradient updates)" and rows[1][2] == "120 +- 0"  # four at 1.25k .. 5k updates
+    assert rows[0][-1] == "- |" and rows[1][-1] == "5k |"  # competent after 5k updates (20k env steps)
+    learning.main(["compare", str(tf1), str(tf4), "--out", str(out), "--last", "1"])  # the same studies on env steps
+    rows = [line.split(" | ") for line in (out / "comparison.md").read_text().splitlines()[2:]]
+    assert rows[0][-1] == "10k |" and rows[1][-1] == "20k |"
+    old = _benchmark_study(tmp_path / "old", {0: [1.0]})  # records written before the update count was logged
+    with pytest.raises(SystemExit, match=r"old.*no 'updates'"):
+        learning.main(["compare", str(old), "--out", str(out), "--axis", "updates"])
+
+
+def test_learning_benchmark_summary_tells_competence_in_steps_updates_and_minutes(tmp_path: Path) -> None:
+    """``summarize``: a seed's competence row names the first evaluation with no failure at the driver's return, in env
+    steps, updates and wall minutes; a seed that never gets there (or always fails an episode) reads "not reached"."""
+    learning = _learning_benchmark()
+    study = _benchmark_study(
+        tmp_path / "s", {0: [50.0, 150.0, 90.0], 1: [200.0, 200.0]}, failing_seed=1, env_steps_per_update=4
+    )
+    learning.main(["summarize", str(study)])
+    rows = {r.split(" | ")[0]: r.split(" | ") for r in (study / "summary.md").read_text().splitlines()[3:]}
+    assert rows["| 0"][3] == "10000 / 2500 / 2" and rows["| 0"][2] == "5000"
+    assert rows["| 1"][3] == "not reached" and rows["| 1"][2] == "not reached"
+    assert (study / "learning_curves.png").stat().st_size > 0
