@@ -71,3 +71,19 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" \
   --protocol "seed 1, 500k (bundled since), seeds 0-99=$B/highway_zoo_te1_500k_s1" \
   --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" --out $B/checkpoint_rule_300_episodes.md
+# One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
+# the same env steps (100k) and at about the same updates (400k).
+TF=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
+# (train_freq 4's seed 1 at 100k was measured before the protocol had the headway columns: not in this table.)
+for k in "100 25" "400 100"; do
+  set -- $k
+  for s in 0 2; do
+    TF+=(--protocol "train_freq 4, seed $s, ${1}k ($2k updates)=$B/highway_zoo_te1_${1}k_s$s"
+      --disturbance "train_freq 4, seed $s, ${1}k ($2k updates)=$B/disturbance_test_road_zoo_te1_${1}k_s$s")
+  done
+done
+for s in 0 1 2; do
+  TF+=(--protocol "train_freq 1, seed $s, 100k (98k updates)=$B/highway_zoo_te1_tf1_100k_s$s"
+    --disturbance "train_freq 1, seed $s, 100k (98k updates)=$B/disturbance_test_road_zoo_te1_tf1_100k_s$s")
+done
+$PY benchmarks/protocol_table.py "${TF[@]}" --intervals --out $B/zoo_te1_tf1.md

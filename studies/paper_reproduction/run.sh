@@ -323,3 +323,21 @@ settle zoo_te1_500k_s1 $Z/edsac/$(run_of $Z 1)/rl_model_500000_steps.zip
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy zoo_te1_500k_s1=$Z/edsac/$(run_of $Z 1)/rl_model_500000_steps.zip \
   --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_zoo_te1_500k_s1
 $PY -m sb3_edsac bundle $Z/edsac/$(run_of $Z 1) --to models/edsac_highway --notes studies/paper_reproduction/checkpoint_notes.md
+# --- Eleventh session: one gradient update per env step (train_freq 1) for 100k env steps ---------------------------
+# The 500k runs' setting (5-step returns, target entropy -1) with train_freq 1 instead of 4: ~98k updates in 100k env
+# steps, as many as the 500k runs had made by ~390k. Seeds 0-2 at once on the 2 cores (three processes), from a frozen
+# copy of the code, a checkpoint every 25k; then the protocol and the test-road disturbances of the final models, and
+# the 500k runs' first 100k env steps / first 100k updates beside them (the same seeds).
+T=zoo_te1_tf1
+for s in 0 1 2; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$T --verbose 0 --save-freq 25000 \
+    --hyperparams target_entropy:-1.0 train_freq:1 &
+  sleep 20
+done
+wait
+for s in 0 1 2; do behaviour ${T}_100k_s$s $(final_zip $T $s); done
+summarize $T "0 1 2"
+for axis in steps updates; do
+  (cd $L && $PY ../../learning.py compare zoo_te1_500k $T --seeds 0 1 2 --axis $axis --until 100000 --out comparison_tf1_$axis)
+done
