@@ -6,7 +6,8 @@
 # Table II where it is kept: batch 256, gamma 0.99, update delay m = 2, target entropy -2, 5 x 128 GELU nets.
 # Changed from Table II for this budget (zoo_configs/edsac.yml has the paper's): constant rates 3e-4 for every
 # optimizer (Table II's annealed 8e-5 / 5e-5 -> 4e-5 leave the policy in the slow-safe phase at 25k env steps),
-# tau 0.005 (Table II 0.001), learning_starts 2000, train_freq 4 (4 env steps per gradient step: 25k updates).
+# tau 0.005 (Table II 0.001), learning_starts 2000, train_freq 4 (4 env steps per gradient step: 25k updates;
+# one per env step was measured worse at the same env steps and at the same updates, BENCHMARKS.md).
 # Not in the paper: reward_scale 0.01 (the critic learns 0.01 x the paper's rewards), 5-step returns.
 # benchmarks/learning.py builds the same model (a test checks that the two agree).
 edsac/Highway-v0: &highway
