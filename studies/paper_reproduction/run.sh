@@ -341,3 +341,19 @@ summarize $T "0 1 2"
 for axis in steps updates; do
   (cd $L && $PY ../../learning.py compare zoo_te1_500k $T --seeds 0 1 2 --axis $axis --until 100000 --out comparison_tf1_$axis)
 done
+# The other side of the trade: the same updates on twice the data. train_freq 8 for 200k env steps (25k updates, as
+# train_freq 4 makes in 100k), seeds 0-2 at once, a checkpoint every 50k.
+T8=zoo_te1_tf8
+for s in 0 1 2; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 200000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$T8 --verbose 0 --save-freq 50000 \
+    --hyperparams target_entropy:-1.0 train_freq:8 buffer_size:200001 &
+  sleep 15
+done
+wait
+summarize $T8 "0 1 2"
+# (Stopped at 125k-130k env steps, 15.4k-16.3k updates, for the session's end; compared at the common 125k / 15.5k.)
+for au in "steps 125000" "updates 15500"; do
+  set -- $au
+  (cd $L && $PY ../../learning.py compare zoo_te1_500k $T8 --seeds 0 1 2 --axis $1 --until $2 --out comparison_tf8_$1)
+done
