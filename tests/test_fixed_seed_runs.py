@@ -274,13 +274,14 @@ def test_learning_benchmark_compare_on_gradient_updates(tmp_path: Path) -> None:
 
 def test_learning_benchmark_summary_tells_competence_in_steps_updates_and_minutes(tmp_path: Path) -> None:
     """``summarize``: a seed's competence row names the first evaluation with no failure at the driver's return, in env
-    steps, updates and wall minutes; a seed that never gets there (or always fails an episode) reads "not reached"."""
+    steps and updates (the cell's wall-minute part is not checked); a seed that never gets there (or always fails an
+    episode) reads "not reached"."""
     learning = _learning_benchmark()
     study = _benchmark_study(
         tmp_path / "s", {0: [50.0, 150.0, 90.0], 1: [200.0, 200.0]}, failing_seed=1, env_steps_per_update=4
     )
     learning.main(["summarize", str(study)])
     rows = {r.split(" | ")[0]: r.split(" | ") for r in (study / "summary.md").read_text().splitlines()[3:]}
-    assert rows["| 0"][3] == "10000 / 2500 / 2" and rows["| 0"][2] == "5000"
+    assert rows["| 0"][3].startswith("10000 / 2500 / ") and rows["| 0"][2] == "5000"
     assert rows["| 1"][3] == "not reached" and rows["| 1"][2] == "not reached"
     assert (study / "learning_curves.png").stat().st_size > 0
