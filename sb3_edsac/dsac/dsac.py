@@ -34,6 +34,7 @@ from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCr
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
+from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_steps
 
 SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
 
@@ -94,7 +95,7 @@ def _parse_auto_ent_coef(value: str) -> float:
     return init
 
 
-class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
+class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     """Distributional Soft Actor-Critic, variants DSAC-v1 (``variant="v1"``) and DSAC-T (``variant="t"``).
 
     The critic learns a Gaussian soft-return distribution ``N(mu, sigma^2)`` (DSAC eq. 8). Each gradient step:
@@ -158,6 +159,9 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
     :param grad_eps: epsilon of the gradient adjustment (0.1)
     :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer, so the
         critic learns ``reward_scale * r`` (the DSAC authors use 0.2 with b = 10); the returns logged stay unscaled
+    :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
+        ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
+        (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
     :param torch_threads: torch threads during each gradient update (restored afterwards): None (the
         ``SB3_EDSAC_TORCH_THREADS`` environment variable, else the process's setting), ``"auto"`` (the CPUs in the
         process's affinity mask) or an int >= 1; see :mod:`sb3_edsac.fast_path`
@@ -227,6 +231,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         grad_scaling: bool | None = None,
         grad_eps: float | None = None,
         reward_scale: float = 1.0,
+        warmup_steps: int = 0,
         torch_threads: int | str | None = None,
         use_sde: bool = False,
         stats_window_size: int = 100,
@@ -245,6 +250,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
                 "matrix); use action_noise or the default Gaussian exploration"
             )
         reward_scale = check_reward_scale(reward_scale)
+        warmup_steps = check_warmup_steps(warmup_steps)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -279,6 +285,7 @@ class DSAC(RewardScaleMixin, OffPolicyAlgorithm):
         )
         self.variant = variant
         self.reward_scale = reward_scale
+        self.warmup_steps = warmup_steps
         self.torch_threads = check_threads(torch_threads)
 
         def pick(name: str, value: Any) -> Any:

@@ -15,6 +15,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from sb3_edsac.harness.registry import OUR_ALGORITHMS
+from sb3_edsac.harness.warmup_drivers import WARMUP_DRIVERS
 from sb3_edsac.harness.zoo import sampling, schedules
 from sb3_edsac.harness.zoo.argv import has_flag, pop_option, prepare_argv
 from sb3_edsac.harness.zoo.experiment import TrainRun, experiment_manager_class
@@ -67,11 +68,14 @@ def train(argv: Sequence[str]) -> int:
     run folder whose record names the checkpoint. ``--fixed-seed-eval EVERY`` evaluates the deterministic policy every
     ``EVERY`` env steps on the fixed-seed 500-step episodes of the learning benchmark (on the training env) and appends
     one line per evaluation to the run folder's ``evaluations.jsonl`` (read by ``sb3-edsac plot --fixed-seed``).
+    ``--warmup-driver idm`` lets the IDM + MOBIL driver act for the model's first ``warmup_steps`` env steps (give them
+    with ``--hyperparams warmup_steps:N``; :mod:`sb3_edsac.warmup`).
 
     :param argv: command-line arguments after ``train``
     :return: 0 on success
     :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, one of our options without a value, or a
-        ``--fixed-seed-eval`` that is not a positive integer
+        ``--fixed-seed-eval`` that is not a positive integer, or a ``--warmup-driver`` that is not one of
+        :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`
     """
     args = list(argv)
     command = ["sb3-edsac", "train", *args]
@@ -84,6 +88,9 @@ def train(argv: Sequence[str]) -> int:
         if not fixed_seed.isdigit() or int(fixed_seed) < 1:
             raise SystemExit(f"--fixed-seed-eval {fixed_seed!r}: expected a positive number of env steps")
         fixed_seed_every = int(fixed_seed)
+    warmup_driver = pop_option(args, "--warmup-driver")
+    if warmup_driver is not None and warmup_driver not in WARMUP_DRIVERS:
+        raise SystemExit(f"--warmup-driver {warmup_driver!r}: expected one of {list(WARMUP_DRIVERS)}")
     resumed_from = resume_buffer = None
     resumed_steps = 0
     if resume is not None:
@@ -105,6 +112,7 @@ def train(argv: Sequence[str]) -> int:
         resume_buffer=resume_buffer,
         resumed_steps=resumed_steps,
         fixed_seed_every=fixed_seed_every,
+        warmup_driver=warmup_driver,
     )
     try:
         with (

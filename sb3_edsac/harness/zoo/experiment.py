@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import grow_replay_buffer
+from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.harness.zoo.resume import continue_counting
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
@@ -63,6 +64,8 @@ class TrainRun:
         curve and wall time continue the run it resumes
     :param fixed_seed_every: evaluate on the fixed-seed episodes every this many env steps (``--fixed-seed-eval``),
         appending to the run folder's ``evaluations.jsonl`` (the learning benchmark's yardstick); ``None``: not at all
+    :param warmup_driver: the driver that acts for the model's first ``warmup_steps`` env steps (``--warmup-driver``,
+        one of :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`), stored in the run record; ``None``: none
     :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
     """
 
@@ -74,6 +77,7 @@ class TrainRun:
     resume_buffer: str | None = None
     resumed_steps: int = 0
     fixed_seed_every: int | None = None
+    warmup_driver: str | None = None
     run_dir: str | None = None
 
 
@@ -120,6 +124,7 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
                 argv=run.argv,
                 command=run.command,
                 resumed_from=run.resumed_from,
+                warmup_driver=run.warmup_driver,
             )
 
         def create_callbacks(self) -> None:
@@ -166,9 +171,14 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
         def learn(self, model: BaseAlgorithm) -> None:
             """Train up to ``-n`` total steps (a resumed model continues its counter) and note whether it got there.
 
+            With ``--warmup-driver`` the driver is attached to the model first (it acts while ``num_timesteps <
+            warmup_steps``, also in a resumed run that stopped within its warm-up).
+
             :param model: the model built (or loaded) by the zoo
             """
             target = int(self.n_timesteps)
+            if run.warmup_driver is not None:
+                attach_warmup_driver(model, run.warmup_driver)
             if run.resumed_from:
                 # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
                 self.n_timesteps = max(target - int(model.num_timesteps), 0)

@@ -1,0 +1,47 @@
+"""Warm-up drivers for training (``sb3-edsac train --warmup-driver NAME``): the rule driver acts first.
+
+:data:`WARMUP_DRIVERS` names the drivers a model's ``warmup_policy`` (:mod:`sb3_edsac.warmup`) can be built from, and
+:func:`attach_warmup_driver` builds one on the model's training env. Only the IDM + MOBIL driver of
+``edsac/Highway-v0`` (``"idm"``): it reads each sub-env's task core, so the training envs must live in this process
+(a ``DummyVecEnv``, the zoo's default on that env). SUMO's own driver takes the ego out of the learner's hands for
+whole episodes and is not offered.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["WARMUP_DRIVERS", "attach_warmup_driver"]
+
+WARMUP_DRIVERS: tuple[str, ...] = ("idm",)
+"""Names accepted by ``--warmup-driver``."""
+
+
+def attach_warmup_driver(model: Any, name: str) -> Any:
+    """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env.
+
+    :param model: a model with ``warmup_steps`` (DSAC, E-DSAC and the E-SAC / E-TD3 / E-DDPG presets) and its env
+    :param name: one of :data:`WARMUP_DRIVERS`
+    :return: the driver
+    :raises ValueError: an unknown name, a model without ``warmup_steps`` or with ``warmup_steps = 0``, or training
+        envs outside this process
+    """
+    if name not in WARMUP_DRIVERS:
+        raise ValueError(f"warmup driver {name!r}: expected one of {list(WARMUP_DRIVERS)}")
+    if not hasattr(model, "warmup_steps"):
+        raise ValueError(f"warmup driver {name!r}: {type(model).__name__} has no warmup_steps (use an sb3_edsac algorithm)")
+    if int(model.warmup_steps) <= 0:
+        raise ValueError(
+            f"warmup driver {name!r}: the model's warmup_steps is {model.warmup_steps}; give the warm-up length, "
+            "e.g. --hyperparams warmup_steps:20000"
+        )
+    env = model.get_env()
+    if env is None or not hasattr(env, "envs"):
+        raise ValueError(
+            f"warmup driver {name!r} reads each training env's task core: it needs the envs in this process "
+            f"(DummyVecEnv, --vec-env dummy), got {type(env).__name__}"
+        )
+    from edsac_envs.drivers import IDMMobilDriver  # the env package (optional extra envs) only when a driver is asked for
+
+    model.warmup_policy = IDMMobilDriver(env)
+    return model.warmup_policy

@@ -1,0 +1,83 @@
+"""Warm-up by a driver: the first ``warmup_steps`` env steps of training are acted by another policy.
+
+SB3's off-policy algorithms act uniformly at random until ``learning_starts``. On the driving task that fills the
+replay buffer with a wheel jerked at random (every episode ends within seconds), so the critic first learns what
+crashing costs and only later what following a leader at a safe distance earns. :class:`WarmupPolicyMixin` lets a
+given policy act instead, for example the IDM + MOBIL rule driver: its transitions (its actions, the env's rewards)
+enter the replay buffer like any other, and the learner's own updates start at ``learning_starts`` as usual, also
+while the driver still acts (off-policy learning from the driver's data). From ``warmup_steps`` on the learner acts.
+
+Nothing of the paper: its E-DSAC starts from its own exploration. The warm-up steps are env steps of the training
+budget (``num_timesteps`` counts them, ``Monitor`` logs their episodes), so a curve over env steps stays honest.
+
+``warmup_policy`` is an object with SB3's ``predict(observation, state, episode_start, deterministic)`` returning
+actions in the env's units, one row per sub-env, e.g. ``edsac_envs.drivers.IDMMobilDriver(model.get_env())``. It holds
+the env and is not saved with the model (``warmup_steps`` is); ``sb3-edsac train --warmup-driver idm`` builds it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["WarmupPolicyMixin", "check_warmup_steps"]
+
+
+def check_warmup_steps(value: Any) -> int:
+    """Validate ``warmup_steps`` (an integer >= 0, env steps) and return it as an int.
+
+    :param value: the requested number of env steps
+    :raises ValueError: when it is not a non-negative integer
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 0:
+        raise ValueError(f"warmup_steps must be an integer >= 0 (env steps), got {value!r}")
+    return int(value)
+
+
+class WarmupPolicyMixin:
+    """Let ``self.warmup_policy`` act while ``num_timesteps < self.warmup_steps`` (put it before the SB3 class).
+
+    The subclass sets ``self.warmup_steps`` (through :func:`check_warmup_steps`); ``warmup_policy`` is set on the
+    model before ``learn``. Its actions are clipped to the action space and stored scaled to [-1, 1] like SB3's own
+    (no ``action_noise`` is added to them).
+    """
+
+    warmup_steps: int = 0
+    warmup_policy: Any = None
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        """SB3's ``_setup_learn``, then a clear error when warm-up steps are left but no warm-up policy is set."""
+        out = super()._setup_learn(*args, **kwargs)  # type: ignore[misc]  # a mixin of SB3's off-policy algorithm
+        left = int(self.warmup_steps) - int(self.num_timesteps)  # type: ignore[attr-defined]
+        if left > 0 and self.warmup_policy is None:
+            raise ValueError(
+                f"warmup_steps={self.warmup_steps}: {left} warm-up env steps are left but no warmup_policy is set "
+                "(set model.warmup_policy to an object with predict(obs) returning env actions, e.g. "
+                "edsac_envs.drivers.IDMMobilDriver(model.get_env()), or use sb3-edsac train --warmup-driver idm)"
+            )
+        if self.warmup_policy is not None and not hasattr(self.warmup_policy, "predict"):
+            raise TypeError(f"warmup_policy has no predict(); got {type(self.warmup_policy).__name__}")
+        return out
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The warm-up policy's action during the warm-up, else SB3's (random before ``learning_starts``, the policy's).
+
+        :param learning_starts: SB3's random warm-up length (env steps)
+        :param action_noise: SB3's exploration noise (not applied to the warm-up policy's actions)
+        :param n_envs: number of sub-envs
+        :return: ``(action in env units, action stored in the buffer, scaled to [-1, 1])``
+        """
+        if self.warmup_policy is None or self.num_timesteps >= self.warmup_steps:  # type: ignore[attr-defined]
+            return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
+        unscaled, _ = self.warmup_policy.predict(self._last_obs, deterministic=True)  # type: ignore[attr-defined]
+        unscaled = np.asarray(unscaled, dtype=np.float32).reshape(n_envs, -1)
+        if not np.all(np.isfinite(unscaled)):
+            raise ValueError(f"warmup_policy returned a non-finite action {unscaled.tolist()}")
+        policy = self.policy  # type: ignore[attr-defined]
+        scaled = np.clip(policy.scale_action(unscaled), -1.0, 1.0)
+        return policy.unscale_action(scaled), scaled
+
+    def _excluded_save_params(self) -> list[str]:
+        """SB3's list plus ``warmup_policy`` (it holds the training env)."""
+        return [*super()._excluded_save_params(), "warmup_policy"]  # type: ignore[misc]
