@@ -1,0 +1,140 @@
+"""Warm-up by a driver: a given policy acts for the first ``warmup_steps`` env steps, then the learner."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from sb3_edsac import DSAC, EDSAC, ESAC, ETD3
+from sb3_edsac.harness import cli
+from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
+from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
+from sb3_edsac.toy_envs import SetToyEnv
+from tests.test_zoo import HIGHWAY, run_dirs, tiny_train
+
+SMALL_MLP = {"net_arch": [16, 16]}
+SMALL_SET = {"net_arch": [16, 16], "features_extractor_kwargs": {"net_arch": (16,)}}
+
+
+class ConstantPolicy:
+    """Always the same action (env units), counting its calls."""
+
+    def __init__(self, action: list[float]) -> None:
+        self.action = np.asarray(action, dtype=np.float32)
+        self.calls = 0
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        self.calls += 1
+        return self.action[None, :], state
+
+
+class ActionLog(gym.Wrapper):
+    """Records every action the env receives."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.actions: list[np.ndarray] = []
+
+    def step(self, action: Any):
+        self.actions.append(np.array(action, dtype=np.float32))
+        return super().step(action)
+
+
+def _pendulum() -> ActionLog:
+    return ActionLog(gym.make("Pendulum-v1"))
+
+
+def test_the_warmup_policy_acts_for_exactly_warmup_steps_and_its_actions_are_stored_scaled():
+    """Pendulum's torque is in [-2, 2]: the env gets the driver's 1.5, the buffer SB3's scaled 0.75, for 30 steps."""
+    env = _pendulum()
+    model = DSAC("MlpPolicy", env, warmup_steps=30, learning_starts=40, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = driver = ConstantPolicy([1.5])
+    model.learn(50)
+    executed = np.concatenate(env.actions)
+    stored = model.replay_buffer.actions[:50, 0, 0]
+    assert driver.calls == 30
+    np.testing.assert_allclose(executed[:30], 1.5, rtol=1e-6)
+    np.testing.assert_allclose(stored[:30], 0.75, rtol=1e-6)
+    # steps 30-39: SB3's uniform warm-up (learning_starts 40), then the learner's samples: not the driver's action
+    assert not np.any(np.isclose(stored[30:], 0.75))
+    np.testing.assert_allclose(stored[30:], executed[30:] / 2.0, rtol=1e-5)
+
+
+@pytest.mark.parametrize("cls", [EDSAC, ESAC, ETD3])
+def test_set_algorithms_take_the_warmup_policy_and_clip_it_to_the_action_space(cls):
+    env = ActionLog(SetToyEnv(n_max=4, d1=3, d2=2, max_steps=10))
+    model = cls("MultiInputPolicy", env, warmup_steps=12, learning_starts=12, policy_kwargs=SMALL_SET, seed=0)
+    model.warmup_policy = ConstantPolicy([3.0, -0.25])  # 3 is outside [-1, 1]: clipped like an action of the policy
+    model.learn(20)
+    np.testing.assert_allclose(np.stack(env.actions[:12]), np.tile([1.0, -0.25], (12, 1)), rtol=1e-6)
+    np.testing.assert_allclose(model.replay_buffer.actions[:12, 0], np.tile([1.0, -0.25], (12, 1)), rtol=1e-6)
+    assert not np.any(np.all(np.isclose(model.replay_buffer.actions[12:20, 0], [1.0, -0.25]), axis=1))
+
+
+def test_warmup_steps_without_a_warmup_policy_is_a_clear_error():
+    model = DSAC("MlpPolicy", "Pendulum-v1", warmup_steps=30, policy_kwargs=SMALL_MLP)
+    with pytest.raises(ValueError, match=r"warmup_steps=30: 30 warm-up env steps are left but no warmup_policy"):
+        model.learn(10)
+    model.warmup_policy = object()
+    with pytest.raises(TypeError, match="warmup_policy has no predict"):
+        model.learn(10)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "20000"])
+def test_warmup_steps_must_be_a_non_negative_integer(bad):
+    with pytest.raises(ValueError, match="warmup_steps must be an integer >= 0"):
+        DSAC("MlpPolicy", "Pendulum-v1", warmup_steps=bad)
+    with pytest.raises(ValueError, match="warmup_steps must be an integer >= 0"):
+        ESAC("MultiInputPolicy", SetToyEnv(n_max=4), warmup_steps=bad)
+
+
+def test_warmup_steps_are_saved_the_driver_is_not_and_a_loaded_model_continues_past_the_warmup(tmp_path: Path):
+    model = DSAC("MlpPolicy", "Pendulum-v1", warmup_steps=20, learning_starts=20, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = ConstantPolicy([0.5])
+    model.learn(30)
+    model.save(tmp_path / "m.zip")
+    loaded = DSAC.load(tmp_path / "m.zip", env=gym.make("Pendulum-v1"))
+    assert loaded.warmup_steps == 20 and loaded.warmup_policy is None and loaded.num_timesteps == 30
+    loaded.learn(10, reset_num_timesteps=False)  # the warm-up is over: no driver needed
+    assert loaded.num_timesteps == 40
+    with pytest.raises(ValueError, match="warmup_steps=20"):
+        loaded.learn(10)  # counting from 0 again: the warm-up would start again, and no driver is set
+
+
+def test_attach_warmup_driver_names_what_is_wrong():
+    model = EDSAC("MultiInputPolicy", SetToyEnv(n_max=4), policy_kwargs=SMALL_SET)
+    with pytest.raises(ValueError, match="warmup driver 'sumo': expected one of"):
+        attach_warmup_driver(model, "sumo")
+    with pytest.raises(ValueError, match="warmup_steps is 0"):
+        attach_warmup_driver(model, "idm")
+    from stable_baselines3 import SAC
+
+    with pytest.raises(ValueError, match="SAC has no warmup_steps"):
+        attach_warmup_driver(SAC("MlpPolicy", "Pendulum-v1"), "idm")
+    with pytest.raises(SystemExit, match="--warmup-driver 'sumo'"):
+        cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "--warmup-driver", "sumo"])
+
+
+def test_sb3_edsac_train_with_the_idm_warmup_driver_drives_the_first_episode_as_the_driver(tmp_path: Path):
+    """The first training episode (reset seed = the run's seed) is the IDM + MOBIL driver's on that seed, to the digit."""
+    seed = 3
+    run = tiny_train(
+        tmp_path,
+        "edsac",
+        HIGHWAY,
+        seed=seed,
+        n=540,
+        extra=("warmup_steps:500", "learning_starts:540", "--warmup-driver", "idm", "--save-freq", "100000"),
+    )
+    assert run == run_dirs(tmp_path, "edsac", HIGHWAY)[-1]
+    rows = (run / "0.monitor.csv").read_text().splitlines()[2:]
+    ret, length = (float(x) for x in rows[0].split(",")[:2])
+    driver = evaluate_fixed_seeds("idm", seeds=(seed,))
+    assert driver["failures"] == [None] and driver["lengths"] == [500]
+    assert length == 500 and ret == pytest.approx(driver["returns"][0], rel=1e-6)
+    assert json.loads((run / "sb3_edsac_run.json").read_text())["warmup_driver"] == "idm"
