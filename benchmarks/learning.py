@@ -46,6 +46,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
 )
 from sb3_edsac.harness.model_card import CONSTANT_RATE_KEYS
 from sb3_edsac.harness.registry import algo_class
+from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.schedules import as_schedule
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # _common, also when a test imports this script as a module
@@ -112,6 +113,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         gamma=args.gamma,
         buffer_size=args.steps + 1,
         n_steps=args.n_steps,
+        warmup_steps=args.warmup_steps,
     )
     if args.target_entropy is not None:
         if args.algo in ("etd3", "eddpg"):
@@ -191,6 +193,8 @@ def run(args: argparse.Namespace) -> None:
         (out / EVALUATIONS_FILE).unlink(missing_ok=True)
         model = make_model(args, env)
         reset = True
+    if model.num_timesteps < model.warmup_steps:  # the driver acts first (also in a run resumed within its warm-up)
+        attach_warmup_driver(model, "idm")
     callback = FixedSeedEvalCallback(out, args.eval_every, args.steps, EVAL_SEEDS, buffer_every=25_000)
     model.learn(
         total_timesteps=args.steps - (0 if reset else model.num_timesteps), callback=callback, reset_num_timesteps=reset
@@ -381,6 +385,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=EPISODE_STEPS,
         help=f"length of the training episodes in env steps (truncation; default {EPISODE_STEPS}, the evaluations' length)",
+    )
+    r.add_argument(
+        "--warmup-steps",
+        type=int,
+        default=0,
+        help="env steps the IDM + MOBIL driver acts first, counted in --steps (sb3_edsac.warmup; default 0: none)",
     )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)
