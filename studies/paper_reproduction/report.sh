@@ -87,14 +87,16 @@ for s in 0 1 2; do
     --disturbance "train_freq 1, seed $s, 100k (98k updates)=$B/disturbance_test_road_zoo_te1_tf1_100k_s$s")
 done
 $PY benchmarks/protocol_table.py "${TF[@]}" --intervals --out $B/zoo_te1_tf1.md
-# Warm-up by the IDM + MOBIL driver (twelfth session): its first 20k of the 100k env steps, seeds 0-3, next to the
+# Warm-up by the IDM + MOBIL driver (twelfth session): its first 20k or 50k of the 100k env steps, seeds 0-3, next to the
 # runs without it (train_freq 4 at 100k; seeds 0 and 2, the two with the protocol's headway columns).
 WU=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
 for s in 0 2; do
   WU+=(--protocol "no warm-up, seed $s, 100k=$B/highway_zoo_te1_100k_s$s" --disturbance "no warm-up, seed $s, 100k=$B/disturbance_test_road_zoo_te1_100k_s$s")
 done
-for s in 0 1 2 3; do
-  WU+=(--protocol "driver warm-up 20k, seed $s, 100k=$B/highway_zoo_te1_wu20k_100k_s$s"
-    --disturbance "driver warm-up 20k, seed $s, 100k=$B/disturbance_test_road_zoo_te1_wu20k_100k_s$s")
+for wu in 20 50; do
+  for s in 0 1 2 3; do
+    WU+=(--protocol "driver warm-up ${wu}k, seed $s, 100k=$B/highway_zoo_te1_wu${wu}k_100k_s$s"
+      --disturbance "driver warm-up ${wu}k, seed $s, 100k=$B/disturbance_test_road_zoo_te1_wu${wu}k_100k_s$s")
+  done
 done
 $PY benchmarks/protocol_table.py "${WU[@]}" --intervals --out $B/zoo_te1_warmup.md

@@ -359,9 +359,10 @@ for au in "steps 125000" "updates 15500"; do
 done
 # --- Twelfth session: the IDM + MOBIL driver drives the first env steps (sb3-edsac train --warmup-driver idm) --------
 # The 500k runs' setting (5-step returns, target entropy -1, train_freq 4) for 100k env steps, of which the driver acts
-# the first 20k (warmup_steps; updates start at learning_starts = 2k as before, on the driver's transitions); seeds 0-3
-# at once on the 2 cores (four processes) from a frozen copy of the code; then the protocol and the test-road
-# disturbances of the final models, and the 500k runs' first 100k env steps beside them (the same seeds).
+# the first 20k, then (a second study) the first 50k (warmup_steps; updates start at learning_starts = 2k as before,
+# on the driver's transitions); seeds 0-3 at once on the 2 cores (four processes) from a frozen copy of the code; then
+# the protocol and the test-road disturbances of the final models, and the 500k runs' first 100k env steps beside them
+# (the same seeds).
 for wu in 20000 50000; do
   W=zoo_te1_wu$((wu / 1000))k
   for s in 0 1 2 3; do
@@ -374,4 +375,6 @@ for wu in 20000 50000; do
   summarize $W "0 1 2 3"
   (cd $L && $PY ../../learning.py compare zoo_te1_500k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu$((wu / 1000))k)
 done
-for s in 0 1 2 3; do behaviour zoo_te1_wu20k_100k_s$s $(final_zip zoo_te1_wu20k $s); done
+for W in zoo_te1_wu20k zoo_te1_wu50k; do
+  for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
+done
