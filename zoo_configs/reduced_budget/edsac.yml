@@ -9,6 +9,8 @@
 # tau 0.005 (Table II 0.001), learning_starts 2000, train_freq 4 (4 env steps per gradient step: 25k updates;
 # one per env step was measured worse at the same env steps and at the same updates, BENCHMARKS.md).
 # Not in the paper: reward_scale 0.01 (the critic learns 0.01 x the paper's rewards), 5-step returns.
+# Not set: warmup_steps (with --warmup-driver idm the rule driver acts first): better 500-step returns at 100k env
+# steps but more protocol failures, BENCHMARKS.md.
 # benchmarks/learning.py builds the same model (a test checks that the two agree).
 edsac/Highway-v0: &highway
   n_timesteps: 100000
