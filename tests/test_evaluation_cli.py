@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import edsac_envs  # noqa: F401
@@ -71,13 +72,16 @@ def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, cap
     assert [line.split(",")[0] for line in progress] == [
         f"[evaluate] {p}: {i}/2 episodes" for p in ("edsac", "idm", "random", "zero") for i in (1, 2)
     ]
-    assert all(line.endswith(", ETA 0.0 s") for line in progress[1::2])
+    # the lines' time fields are real time: only their format here (values: evaluate_progress_line with fixed inputs)
+    assert all(re.fullmatch(r"\[evaluate\] \w+: \d/2 episodes, [\d.]+ s, ETA ([\d.]+ s|n/a)", line) for line in progress)
     episodes = _rows(out / "episodes.csv")
     assert [(r["policy"], r["episode"]) for r in episodes] == [
         (p, str(i)) for p in ("edsac", "idm", "random", "zero") for i in range(2)
     ]
     for r in episodes:
-        assert 0.0 < float(r["duration_s"]) <= 2.0 and float(r["ego_speed_kmh"]) > 0.0
+        # simulated time (0.1 s steps), capped by --duration 2: not the wall clock
+        assert 0 < int(r["steps"]) <= 20 and float(r["duration_s"]) == pytest.approx(0.1 * int(r["steps"]))
+        assert float(r["ego_speed_kmh"]) > 0.0
         assert r["failure"] in ("none", "collision", "off_road", "lane_change_too_soon")
     assert {r["policy"] for r in _rows(out / "summary.csv")} == {"edsac", "idm", "random", "zero"}
     dist = _rows(out / "disturbances.csv")

@@ -1,8 +1,9 @@
-"""Warm-up by a driver: a given policy acts for the first ``warmup_steps`` env steps, then the learner."""
+"""Warm-up by a driver: a given policy acts for the first ``warmup_steps`` env steps, then the learner.
+
+Through ``sb3-edsac train --warmup-driver idm``: tests/test_zoo.py."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -11,11 +12,8 @@ import numpy as np
 import pytest
 
 from sb3_edsac import DSAC, EDSAC, ESAC, ETD3
-from sb3_edsac.harness import cli
-from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.toy_envs import SetToyEnv
-from tests.test_zoo import HIGHWAY, run_dirs, tiny_train
 
 SMALL_MLP = {"net_arch": [16, 16]}
 SMALL_SET = {"net_arch": [16, 16], "features_extractor_kwargs": {"net_arch": (16,)}}
@@ -116,25 +114,3 @@ def test_attach_warmup_driver_names_what_is_wrong():
 
     with pytest.raises(ValueError, match="SAC has no warmup_steps"):
         attach_warmup_driver(SAC("MlpPolicy", "Pendulum-v1"), "idm")
-    with pytest.raises(SystemExit, match="--warmup-driver 'sumo'"):
-        cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "--warmup-driver", "sumo"])
-
-
-def test_sb3_edsac_train_with_the_idm_warmup_driver_drives_the_first_episode_as_the_driver(tmp_path: Path):
-    """The first training episode (reset seed = the run's seed) is the IDM + MOBIL driver's on that seed, to the digit."""
-    seed = 3
-    run = tiny_train(
-        tmp_path,
-        "edsac",
-        HIGHWAY,
-        seed=seed,
-        n=540,
-        extra=("warmup_steps:500", "learning_starts:540", "--warmup-driver", "idm", "--save-freq", "100000"),
-    )
-    assert run == run_dirs(tmp_path, "edsac", HIGHWAY)[-1]
-    rows = (run / "0.monitor.csv").read_text().splitlines()[2:]
-    ret, length = (float(x) for x in rows[0].split(",")[:2])
-    driver = evaluate_fixed_seeds("idm", seeds=(seed,))
-    assert driver["failures"] == [None] and driver["lengths"] == [500]
-    assert length == 500 and ret == pytest.approx(driver["returns"][0], rel=1e-6)
-    assert json.loads((run / "sb3_edsac_run.json").read_text())["warmup_driver"] == "idm"

@@ -393,3 +393,26 @@ def test_cli_dispatch_errors(capsys: pytest.CaptureFixture[str], monkeypatch: py
     assert "sb3_edsac.no_such_module is not available" in capsys.readouterr().err
     out = subprocess.run([sys.executable, "-m", "sb3_edsac", "--help"], capture_output=True, text=True, check=True)
     assert all(c in out.stdout for c in ("train", "enjoy", "plot", "grid", "evaluate", "export"))
+
+
+def test_warmup_driver_drives_the_first_episode_as_the_idm_driver(tmp_path: Path) -> None:
+    """The first training episode (reset seed = the run's seed) is the IDM + MOBIL driver's on that seed, to the digit."""
+    seed = 3
+    run = tiny_train(
+        tmp_path,
+        "edsac",
+        HIGHWAY,
+        seed=seed,
+        n=540,
+        extra=("warmup_steps:500", "learning_starts:540", "--warmup-driver", "idm", "--save-freq", "100000"),
+    )
+    rows = (run / "0.monitor.csv").read_text().splitlines()[2:]
+    ret, length = (float(x) for x in rows[0].split(",")[:2])
+    from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
+
+    driver = evaluate_fixed_seeds("idm", seeds=(seed,))
+    assert driver["failures"] == [None] and driver["lengths"] == [500]
+    assert length == 500 and ret == pytest.approx(driver["returns"][0], rel=1e-6)
+    assert json.loads((run / zoo.RUN_RECORD).read_text())["warmup_driver"] == "idm"
+    with pytest.raises(SystemExit, match="--warmup-driver 'sumo'"):
+        cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "--warmup-driver", "sumo"])
