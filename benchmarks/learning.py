@@ -114,6 +114,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         buffer_size=args.steps + 1,
         n_steps=args.n_steps,
         warmup_steps=args.warmup_steps,
+        warmup_noise_std=args.warmup_noise_std,
     )
     if args.target_entropy is not None:
         if args.algo in ("etd3", "eddpg"):
@@ -391,6 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         help="env steps the IDM + MOBIL driver acts first, counted in --steps (sb3_edsac.warmup; default 0: none)",
+    )
+    r.add_argument(
+        "--warmup-noise-std",
+        type=float,
+        default=0.0,
+        help="Gaussian noise on the driver's actions, std in the scaled action units [-1, 1] (default 0: none)",
     )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)

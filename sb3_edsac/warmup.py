@@ -13,6 +13,13 @@ budget (``num_timesteps`` counts them, ``Monitor`` logs their episodes), so a cu
 ``warmup_policy`` is an object with SB3's ``predict(observation, state, episode_start, deterministic)`` returning
 actions in the env's units, one row per sub-env, e.g. ``edsac_envs.drivers.IDMMobilDriver(model.get_env())``. It holds
 the env and is not saved with the model (``warmup_steps`` is); ``sb3-edsac train --warmup-driver idm`` builds it.
+
+``warmup_noise_std`` (0 by default) adds Gaussian noise of that standard deviation to the warm-up policy's actions,
+in the scaled units SB3 stores (the action space mapped to [-1, 1]; one value, or one per action dimension), before
+the clip: the driver then also visits states off its own path and shows how it recovers from them (the idea of DART,
+Laskey et al. 2017, "noise injection into the supervisor"). Without it a rule driver keeps the lane centre and the
+buffer holds no state near the road's edge. The draws come from ``np.random`` (seeded by SB3's ``seed``, like SB3's
+own action noise).
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WarmupPolicyMixin", "check_warmup_steps"]
+__all__ = ["WarmupPolicyMixin", "check_warmup_noise_std", "check_warmup_steps"]
 
 
 def check_warmup_steps(value: Any) -> int:
@@ -35,15 +42,37 @@ def check_warmup_steps(value: Any) -> int:
     return int(value)
 
 
+def check_warmup_noise_std(value: Any) -> float | tuple[float, ...]:
+    """Validate ``warmup_noise_std`` (finite and >= 0, scaled action units: one number or one per action dimension).
+
+    :param value: the requested standard deviation(s)
+    :return: a float, or a tuple of floats for per-dimension values
+    :raises ValueError: when a value is negative, not finite or not a number, or the sequence is empty
+    """
+    seq = isinstance(value, list | tuple | np.ndarray)
+    values = list(np.asarray(value).ravel()) if seq else [value]
+    ok = len(values) > 0 and all(
+        not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating) and np.isfinite(v) and v >= 0
+        for v in values
+    )
+    if not ok:
+        raise ValueError(
+            f"warmup_noise_std must be a finite number >= 0 or a non-empty sequence of them, one per action dimension "
+            f"(standard deviation in the scaled units [-1, 1]), got {value!r}"
+        )
+    return tuple(float(v) for v in values) if seq else float(value)
+
+
 class WarmupPolicyMixin:
     """Let ``self.warmup_policy`` act while ``num_timesteps < self.warmup_steps`` (put it before the SB3 class).
 
     The subclass sets ``self.warmup_steps`` (through :func:`check_warmup_steps`); ``warmup_policy`` is set on the
-    model before ``learn``. Its actions are clipped to the action space and stored scaled to [-1, 1] like SB3's own
-    (no ``action_noise`` is added to them).
+    model before ``learn``. Its actions, plus ``warmup_noise_std`` Gaussian noise in the scaled units (no SB3
+    ``action_noise``), are clipped to the action space and stored scaled to [-1, 1] like SB3's own.
     """
 
     warmup_steps: int = 0
+    warmup_noise_std: float | tuple[float, ...] = 0.0
     warmup_policy: Any = None
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
@@ -58,6 +87,13 @@ class WarmupPolicyMixin:
             )
         if self.warmup_policy is not None and not hasattr(self.warmup_policy, "predict"):
             raise TypeError(f"warmup_policy has no predict(); got {type(self.warmup_policy).__name__}")
+        std = check_warmup_noise_std(self.warmup_noise_std)
+        n_dims = int(np.prod(self.action_space.shape))  # type: ignore[attr-defined]
+        if isinstance(std, tuple) and len(std) not in (1, n_dims):
+            raise ValueError(
+                f"warmup_noise_std={list(std)}: {len(std)} values for an action space of {n_dims} dimensions "
+                "(give one number or one per dimension)"
+            )
         return out
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -75,7 +111,11 @@ class WarmupPolicyMixin:
         if not np.all(np.isfinite(unscaled)):
             raise ValueError(f"warmup_policy returned a non-finite action {unscaled.tolist()}")
         policy = self.policy  # type: ignore[attr-defined]
-        scaled = np.clip(policy.scale_action(unscaled), -1.0, 1.0)
+        scaled = policy.scale_action(unscaled)
+        std = np.asarray(self.warmup_noise_std, dtype=np.float32)
+        if np.any(std > 0):
+            scaled = scaled + std * np.random.standard_normal(scaled.shape).astype(np.float32)
+        scaled = np.clip(scaled, -1.0, 1.0)
         return policy.unscale_action(scaled), scaled
 
     def _excluded_save_params(self) -> list[str]:

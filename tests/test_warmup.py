@@ -114,3 +114,59 @@ def test_attach_warmup_driver_names_what_is_wrong():
 
     with pytest.raises(ValueError, match="SAC has no warmup_steps"):
         attach_warmup_driver(SAC("MlpPolicy", "Pendulum-v1"), "idm")
+
+
+def test_warmup_noise_is_gaussian_in_scaled_units_per_dimension_and_the_env_gets_the_noisy_action(tmp_path: Path):
+    """std (0.2, 0) on the toy's [-1, 1] actions: dimension 0 scatters around the driver's 0.5, dimension 1 stays."""
+    env = ActionLog(SetToyEnv(n_max=4, d1=3, d2=2, max_steps=50))
+    model = EDSAC(
+        "MultiInputPolicy",
+        env,
+        warmup_steps=400,
+        warmup_noise_std=[0.2, 0.0],
+        learning_starts=400,
+        policy_kwargs=SMALL_SET,
+        seed=0,
+    )
+    model.warmup_policy = ConstantPolicy([0.5, -0.25])
+    model.learn(400)
+    stored = model.replay_buffer.actions[:400, 0]
+    np.testing.assert_allclose(np.stack(env.actions), stored, atol=1e-6)  # what was stored is what was driven
+    np.testing.assert_allclose(stored[:, 1], -0.25, rtol=1e-6)
+    assert 0.17 < np.std(stored[:, 0]) < 0.23 and abs(np.mean(stored[:, 0]) - 0.5) < 0.04
+    model.save(tmp_path / "m.zip")
+    np.testing.assert_array_equal(EDSAC.load(tmp_path / "m.zip").warmup_noise_std, [0.2, 0.0])
+
+
+def test_warmup_noise_is_in_scaled_units_and_clipped_to_the_action_space():
+    """Pendulum's [-2, 2]: the driver's 1.5 is 0.75 scaled; std 0.5 scaled sends P(N > 0.5) = 31 % of draws to the bound.
+
+    (Noise of 0.5 in env units would reach the bound in P(N > 1) = 16 % of the steps.)"""
+    env = _pendulum()
+    model = DSAC(
+        "MlpPolicy", env, warmup_steps=400, warmup_noise_std=0.5, learning_starts=400, policy_kwargs=SMALL_MLP, seed=0
+    )
+    model.warmup_policy = ConstantPolicy([1.5])
+    model.learn(400)
+    executed = np.concatenate(env.actions)
+    stored = model.replay_buffer.actions[:400, 0, 0]
+    np.testing.assert_allclose(executed, 2.0 * stored, atol=1e-5)
+    assert stored.max() == 1.0 and stored.min() >= -1.0
+    assert 0.24 < np.mean(stored == 1.0) < 0.38
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), True, "0.3", [], [0.1, -1.0]])
+def test_warmup_noise_std_must_be_finite_and_non_negative(bad):
+    with pytest.raises(ValueError, match="warmup_noise_std must be a finite number >= 0"):
+        DSAC("MlpPolicy", "Pendulum-v1", warmup_noise_std=bad)
+    with pytest.raises(ValueError, match="warmup_noise_std must be a finite number >= 0"):
+        ETD3("MultiInputPolicy", SetToyEnv(n_max=4), warmup_noise_std=bad)
+
+
+def test_warmup_noise_std_with_the_wrong_number_of_dimensions_is_a_clear_error():
+    model = EDSAC(
+        "MultiInputPolicy", SetToyEnv(n_max=4, d2=2), warmup_steps=5, warmup_noise_std=[0.1, 0.1, 0.1], policy_kwargs=SMALL_SET
+    )
+    model.warmup_policy = ConstantPolicy([0.0, 0.0])
+    with pytest.raises(ValueError, match=r"warmup_noise_std=\[0.1, 0.1, 0.1\]: 3 values for an action space of 2 dimensions"):
+        model.learn(5)

@@ -34,7 +34,7 @@ from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCr
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
-from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_steps
+from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_noise_std, check_warmup_steps
 
 SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
 
@@ -162,6 +162,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
         ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
+    :param warmup_noise_std: standard deviation of Gaussian noise added to the warm-up policy's actions, in the scaled
+        action units [-1, 1] (one number or one per action dimension; 0 = none)
     :param torch_threads: torch threads during each gradient update (restored afterwards): None (the
         ``SB3_EDSAC_TORCH_THREADS`` environment variable, else the process's setting), ``"auto"`` (the CPUs in the
         process's affinity mask) or an int >= 1; see :mod:`sb3_edsac.fast_path`
@@ -232,6 +234,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         grad_eps: float | None = None,
         reward_scale: float = 1.0,
         warmup_steps: int = 0,
+        warmup_noise_std: float | tuple[float, ...] = 0.0,
         torch_threads: int | str | None = None,
         use_sde: bool = False,
         stats_window_size: int = 100,
@@ -251,6 +254,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
             )
         reward_scale = check_reward_scale(reward_scale)
         warmup_steps = check_warmup_steps(warmup_steps)
+        warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -286,6 +290,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         self.variant = variant
         self.reward_scale = reward_scale
         self.warmup_steps = warmup_steps
+        self.warmup_noise_std = warmup_noise_std
         self.torch_threads = check_threads(torch_threads)
 
         def pick(name: str, value: Any) -> Any:
