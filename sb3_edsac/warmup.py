@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WarmupPolicyMixin", "check_warmup_noise_std", "check_warmup_steps"]
+__all__ = ["WarmupPolicyMixin", "add_warmup_noise", "check_warmup_noise_std", "check_warmup_steps"]
 
 
 def check_warmup_steps(value: Any) -> int:
@@ -61,6 +61,24 @@ def check_warmup_noise_std(value: Any) -> float | tuple[float, ...]:
             f"(standard deviation in the scaled units [-1, 1]), got {value!r}"
         )
     return tuple(float(v) for v in values) if seq else float(value)
+
+
+def add_warmup_noise(
+    scaled: np.ndarray, std: float | tuple[float, ...], rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """``scaled`` (actions in the scaled units [-1, 1], one row per sub-env) plus Gaussian noise of ``std``, clipped.
+
+    :param scaled: the warm-up policy's actions mapped to [-1, 1] (dimensionless)
+    :param std: standard deviation, one value or one per action dimension (scaled units; 0 = no noise)
+    :param rng: the generator to draw from (``None``: the global ``np.random``, which SB3's ``seed`` sets)
+    :return: the noisy actions clipped to [-1, 1], float32
+    """
+    sigma = np.asarray(std, dtype=np.float32)
+    out = np.asarray(scaled, dtype=np.float32)
+    if np.any(sigma > 0):
+        draw = np.random.standard_normal(out.shape) if rng is None else rng.standard_normal(out.shape)
+        out = out + sigma * draw.astype(np.float32)
+    return np.clip(out, -1.0, 1.0)
 
 
 class WarmupPolicyMixin:
@@ -111,11 +129,7 @@ class WarmupPolicyMixin:
         if not np.all(np.isfinite(unscaled)):
             raise ValueError(f"warmup_policy returned a non-finite action {unscaled.tolist()}")
         policy = self.policy  # type: ignore[attr-defined]
-        scaled = policy.scale_action(unscaled)
-        std = np.asarray(self.warmup_noise_std, dtype=np.float32)
-        if np.any(std > 0):
-            scaled = scaled + std * np.random.standard_normal(scaled.shape).astype(np.float32)
-        scaled = np.clip(scaled, -1.0, 1.0)
+        scaled = add_warmup_noise(policy.scale_action(unscaled), self.warmup_noise_std)
         return policy.unscale_action(scaled), scaled
 
     def _excluded_save_params(self) -> list[str]:

@@ -4,6 +4,7 @@ Through ``sb3-edsac train --warmup-driver idm``: tests/test_zoo.py."""
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 from sb3_edsac import DSAC, EDSAC, ESAC, ETD3
+from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.toy_envs import SetToyEnv
 
@@ -170,3 +172,19 @@ def test_warmup_noise_std_with_the_wrong_number_of_dimensions_is_a_clear_error()
     model.warmup_policy = ConstantPolicy([0.0, 0.0])
     with pytest.raises(ValueError, match=r"warmup_noise_std=\[0.1, 0.1, 0.1\]: 3 values for an action space of 2 dimensions"):
         model.learn(5)
+
+
+def test_the_noisy_driver_benchmark_is_the_driver_without_noise_and_another_one_with_it():
+    """``benchmarks/noisy_driver.py`` maps the driver's actions to the scaled units and back: at std 0 its episode is the
+    driver's evaluation (float32 rounding aside; a wrong scale would change the actions); with noise the episode differs."""
+    spec = importlib.util.spec_from_file_location("noisy_driver", Path(__file__).parents[1] / "benchmarks" / "noisy_driver.py")
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    clean = bench.drive((0.0, 0.0), [1000], steps=40, noise_seed=0)
+    reference = evaluate_fixed_seeds("idm", seeds=(1000,), steps=40)
+    assert clean["returns"] == pytest.approx(reference["returns"], rel=1e-6) and clean["lengths"] == reference["lengths"]
+    noisy = bench.drive((0.3, 0.0), [1000], steps=40, noise_seed=0)
+    assert noisy["returns"][0] != pytest.approx(clean["returns"][0], rel=1e-3)
+    assert noisy["offset_p99_m"] > clean["offset_p99_m"]
+    assert "| 0.3, 0 |" in bench.table([noisy])

@@ -378,3 +378,19 @@ done
 for W in zoo_te1_wu20k zoo_te1_wu50k; do
   for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
 done
+# --- Thirteenth session: the same 20k warm-up with noise on the driver's actions (warmup_noise_std) -----------------
+# Gaussian noise of std 0.3 in the scaled action units on both the steering-wheel increment and the acceleration
+# (DART's noise injection), so the driver's data also holds states off the lane centre and the edge of the road; on
+# 10 episodes of 500 steps the noisy driver still returns 15.5k and fails twice off the road (the clean one 23.5k, no
+# failure). Seeds 0-3 at once on the 2 cores from a frozen copy of the code; then the protocol and the disturbances.
+W=zoo_te1_wu20k_n3
+for s in 0 1 2 3; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$W --verbose 0 --save-freq 25000 --warmup-driver idm \
+    --hyperparams target_entropy:-1.0 warmup_steps:20000 warmup_noise_std:0.3 &
+  sleep 12
+done
+wait
+summarize $W "0 1 2 3"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu20k_n3)
+for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
