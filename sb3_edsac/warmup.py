@@ -63,9 +63,7 @@ def check_warmup_noise_std(value: Any) -> float | tuple[float, ...]:
     return tuple(float(v) for v in values) if seq else float(value)
 
 
-def add_warmup_noise(
-    scaled: np.ndarray, std: float | tuple[float, ...], rng: np.random.Generator | None = None
-) -> np.ndarray:
+def add_warmup_noise(scaled: np.ndarray, std: float | tuple[float, ...], rng: np.random.Generator | None = None) -> np.ndarray:
     """``scaled`` (actions in the scaled units [-1, 1], one row per sub-env) plus Gaussian noise of ``std``, clipped.
 
     :param scaled: the warm-up policy's actions mapped to [-1, 1] (dimensionless)
