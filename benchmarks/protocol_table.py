@@ -19,7 +19,9 @@ counts from the episode start, the task's default ``initial_lanekeep_time`` of 0
 ``disturbances.csv``, the recoveries: a disturbance episode counts as recovered when the ego came
 back within the tolerance of a lane centre (finite ``return_time_s``) and did not fail.
 ``--intervals`` adds a second table: every protocol folder's lane changes by interval band and what the changes
-within 4 s are (the episode's first, continuing a sweep the same way, turning back).
+within 4 s are (the episode's first, continuing a sweep the same way, turning back). ``--off-road`` adds a table of
+the failures off the road: how many came without a lane change (from the protocol's start in the rightmost lane:
+over its right edge) and when those came (s from the start).
 A folder with several policies takes ``LABEL=FOLDER:POLICY``.
 """
 
@@ -33,6 +35,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from edsac_envs.core import OFF_ROAD
 
 from sb3_edsac.harness.evaluation.metrics import (
     LANE_CHANGE_INTERVAL_EDGES_S,
@@ -198,6 +201,52 @@ def interval_table(protocol: list[tuple[str, Path, str | None]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+OFF_ROAD_TIME_EDGES_S = (5.0, 20.0)
+"""Bands of the time (s from the start) of the off-road failures without a lane change: a drift at the start (the
+policy's first steering), in the first 20 s, later."""
+
+
+def off_road_columns(episodes: list[dict[str, str]]) -> dict[str, str]:
+    """One policy's failures off the road: all, those without a lane change and when those came.
+
+    :param episodes: the rows of one policy (``episodes.csv``)
+    :return: formatted cells by column name
+    """
+    off = [e for e in episodes if e["failure"] == OFF_ROAD]
+    kept = np.array([float(e["duration_s"]) for e in off if int(float(e["lane_changes"])) == 0])
+    early, late = OFF_ROAD_TIME_EDGES_S
+    return {
+        "off road": str(len(off)),
+        "without a lane change": str(kept.size),
+        f"of those < {early:g} s": str(int(np.count_nonzero(kept < early))),
+        f"{early:g}-{late:g} s": str(int(np.count_nonzero((kept >= early) & (kept < late)))),
+        f">= {late:g} s": str(int(np.count_nonzero(kept >= late))),
+        "median time (s)": f"{float(np.median(kept)):.1f}" if kept.size else "-",
+    }
+
+
+def off_road_table(protocol: list[tuple[str, Path, str | None]]) -> str:
+    """The Markdown table of :func:`off_road_columns`, one row per protocol folder.
+
+    :param protocol: (label, folder, policy name or None), as for :func:`table`
+    :return: the table (a heading line and the rows)
+    """
+    rows = {}
+    for label, folder, policy in protocol:
+        path = folder / EPISODES_CSV
+        rows[label] = off_road_columns(_one_policy(_rows(path), path, policy))
+    columns = list(next(iter(rows.values())))
+    lines = [
+        "Failures off the road; those without a lane change by their time from the start (from the rightmost lane:"
+        " over the right edge):",
+        "",
+        "| policy | " + " | ".join(columns) + " |",
+        "|---" * (len(columns) + 1) + "|",
+    ]
+    lines += [f"| {label} | " + " | ".join(c[k] for k in columns) + " |" for label, c in rows.items()]
+    return "\n".join(lines) + "\n"
+
+
 def disturbance_columns(rows: list[dict[str, str]]) -> dict[str, str]:
     """The recovery columns of one policy's disturbance episodes (rows of ``disturbances.csv``).
 
@@ -246,6 +295,7 @@ def main(argv: list[str] | None = None) -> None:
         "--disturbance", action="append", default=[], metavar="LABEL=FOLDER[:POLICY]", help="a disturbance folder (repeat)"
     )
     ap.add_argument("--intervals", action="store_true", help="also the lane changes by interval band of every protocol folder")
+    ap.add_argument("--off-road", action="store_true", help="also the failures off the road of every protocol folder")
     ap.add_argument("--out", type=Path, default=None, help="write the table here (else print it)")
     args = ap.parse_args(argv)
     if not args.protocol and not args.disturbance:
@@ -254,6 +304,8 @@ def main(argv: list[str] | None = None) -> None:
     text = table(protocol, _labelled(args.disturbance, "--disturbance"))
     if args.intervals:
         text += "\n" + interval_table(protocol)
+    if args.off_road and protocol:
+        text += "\n" + off_road_table(protocol)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text)

@@ -22,7 +22,8 @@ Usage::
     obs, info = env.reset(seed=0, options={"start_lane": 0})
 
 Episode: at most ``max_episode_steps`` = 500 steps of 0.1 s (truncation); a failure gives ``failure_reward`` (-5000),
-``terminated=True`` and ``info["failure"]`` in {"collision", "off_road", "lane_change_too_soon"} (else ``None``).
+``terminated=True`` and ``info["failure"]`` one of ``edsac_envs.core.FAILURES`` ("collision", "off_road",
+"lane_change_too_soon"; else ``None``).
 The episode is also truncated when the ego gets within ``traffic.window_ahead`` of the road's end.
 
 Decisions where the paper is silent (also see ``edsac_envs.core.task``):
@@ -59,6 +60,7 @@ from edsac_envs.core.road import Road
 from edsac_envs.core.task import (
     ACTION_HIGH,
     ACTION_LOW,
+    COLLISION,
     DrivingTask,
     StepResult,
     default_task_config,
@@ -361,7 +363,7 @@ class EDSACHighwayEnv(AbstractEnv):
         return {
             "rewards": self._rewards(action),
             "failure": self._result.failure,
-            "crashed": self._result.failure == "collision",
+            "crashed": self._result.failure == COLLISION,
             "speed": float(t.ego.u),
             "lane": int(t.lane),
             "s": float(t.s),

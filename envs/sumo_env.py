@@ -57,7 +57,7 @@ import numpy as np
 from edsac_envs.config import Nullable
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import wrap_angle
-from edsac_envs.core.task import DrivingTask
+from edsac_envs.core.task import COLLISION, DrivingTask
 from edsac_envs.core.traffic_interface import EgoPose, TrafficState
 from edsac_envs.highway_env import EDSACHighwayEnv
 from edsac_envs.traffic.population import TYPE_LENGTH
@@ -299,7 +299,7 @@ class SumoHighwayEnv(EDSACHighwayEnv):
             info["crashed"] = False
             obs = {k: v.copy() for k, v in last.observation.items()}  # never hand out the same arrays twice
             return obs, 0.0, False, True, info
-        if self.backend.sumo_collision != (self._result.failure == "collision"):
+        if self.backend.sumo_collision != (self._result.failure == COLLISION):
             self.sumo_collision_mismatches += 1  # expected for lane-straddling egos (sumo#7496)
         return obs, reward, terminated, truncated, info
 

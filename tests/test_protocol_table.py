@@ -127,3 +127,33 @@ def test_interval_table_sorts_changes_within_4_s_into_first_sweep_and_turning_ba
     assert cells["within 4 s: turning back"] == "1"
     text = pt.interval_table([("a", tmp_path, "a"), ("no folder", tmp_path / "missing", None)])
     assert text.strip().splitlines()[-1] == "| a | 5 | 1 | 3 | 0 | 1 | 2 | 1 | 1 |"
+
+
+def test_off_road_table_counts_only_off_road_failures_without_a_lane_change_by_their_time(tmp_path: Path) -> None:
+    """Off the road without a lane change at 2 s, 5 s (the band's edge: 5-20 s), 12 s and 40 s; off the road after a lane
+    change (counted in "off road" only), a collision without one and a full episode (neither counted)."""
+    pt = _script()
+    rows = [
+        (pt.OFF_ROAD, 0, 2.0),
+        (pt.OFF_ROAD, 0, 5.0),
+        (pt.OFF_ROAD, 0, 12.0),
+        (pt.OFF_ROAD, 0, 40.0),
+        (pt.OFF_ROAD, 2, 8.0),
+        ("collision", 0, 3.0),
+        ("none", 0, 100.0),
+    ]
+    write_csv(
+        tmp_path / pt.EPISODES_CSV,
+        [{"policy": "a", "failure": f, "lane_changes": n, "duration_s": t} for f, n, t in rows],
+    )
+    cells = pt.off_road_columns(pt._rows(tmp_path / pt.EPISODES_CSV))
+    assert cells == {
+        "off road": "5",
+        "without a lane change": "4",
+        "of those < 5 s": "1",
+        "5-20 s": "2",
+        ">= 20 s": "1",
+        "median time (s)": "8.5",
+    }
+    text = pt.off_road_table([("a", tmp_path, None)])
+    assert text.strip().splitlines()[-1] == "| a | 5 | 4 | 1 | 2 | 1 | 8.5 |"

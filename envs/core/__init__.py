@@ -36,15 +36,29 @@ Also: ``ACTION_LOW``/``ACTION_HIGH``, ``EgoVehicle``/``VehicleParams`` (dynamic 
 from edsac_envs.core.observation import EGO_FEATURES, EGO_SCALE, VEHICLE_FEATURES, VEHICLE_SCALE, observation_space
 from edsac_envs.core.road import Road
 from edsac_envs.core.sensors import SensorConfig, SensorModel
-from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask, StepResult, default_task_config
+from edsac_envs.core.task import (
+    ACTION_HIGH,
+    ACTION_LOW,
+    COLLISION,
+    FAILURES,
+    LANE_CHANGE_TOO_SOON,
+    OFF_ROAD,
+    DrivingTask,
+    StepResult,
+    default_task_config,
+)
 from edsac_envs.core.traffic_interface import EgoPose, TrafficBackend, TrafficState
 from edsac_envs.core.vehicle import EgoVehicle, VehicleParams
 
 __all__ = [
     "ACTION_HIGH",
     "ACTION_LOW",
+    "COLLISION",
     "EGO_FEATURES",
     "EGO_SCALE",
+    "FAILURES",
+    "LANE_CHANGE_TOO_SOON",
+    "OFF_ROAD",
     "VEHICLE_FEATURES",
     "VEHICLE_SCALE",
     "DrivingTask",

@@ -44,6 +44,14 @@ ACTION_LOW = np.array([-math.pi / 9.0, -4.0], dtype=np.float32)
 """Lower action bounds: steering wheel increment (rad per policy step), expected longitudinal acceleration (m/s^2)."""
 ACTION_HIGH = np.array([math.pi / 9.0, 2.0], dtype=np.float32)
 """Upper action bounds (rad per policy step, m/s^2)."""
+COLLISION = "collision"
+"""``info["failure"]`` of an overlap with another vehicle's box."""
+OFF_ROAD = "off_road"
+"""``info["failure"]`` of the ego's box past either road edge."""
+LANE_CHANGE_TOO_SOON = "lane_change_too_soon"
+"""``info["failure"]`` of a lane change within the paper's 3 s of the last one."""
+FAILURES = (COLLISION, OFF_ROAD, LANE_CHANGE_TOO_SOON)
+"""Every failure type, in the priority order of :meth:`DrivingTask.failure`."""
 _BOUNDS = (float(ACTION_LOW[0]), float(ACTION_HIGH[0]), float(ACTION_LOW[1]), float(ACTION_HIGH[1]))
 _TWO_PI = 2.0 * math.pi
 SPEED_HOLD_GAIN = 1.0
@@ -105,7 +113,7 @@ class StepResult:
     :param observation: the observation dict
     :param reward: the scalar reward (failure reward on failure, else the sum of the terms)
     :param terms: the reward terms ``speed``, ``smooth``, ``rule``, ``safe``
-    :param failure: ``None`` or one of ``"collision"``, ``"off_road"``, ``"lane_change_too_soon"``
+    :param failure: ``None`` or one of :data:`FAILURES`
     """
 
     observation: dict[str, np.ndarray]
@@ -479,16 +487,16 @@ class DrivingTask:
     def failure(self) -> str | None:
         """The current failure (priority collision > off_road > lane_change_too_soon) or ``None``."""
         if self.collided().size:
-            return "collision"
+            return COLLISION
         if hasattr(self, "_ego_scalars"):
             d_left, d_right = self._ego_scalars[2:4]
         else:
             self.ego_features(0)
             d_left, d_right = self._scalars[2:4]
         if min(d_left, d_right) < 0.0:
-            return "off_road"
+            return OFF_ROAD
         if self.lane_change_violation:
-            return "lane_change_too_soon"
+            return LANE_CHANGE_TOO_SOON
         return None
 
     def evaluate(self, rng: np.random.Generator | None = None, action: np.ndarray | None = None) -> StepResult:

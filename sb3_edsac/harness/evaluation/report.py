@@ -22,11 +22,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from edsac_envs.core import FAILURES
 
 from sb3_edsac.harness.evaluation.metrics import (
     CLOSE_HEADWAY_S,
     LANE_CHANGE_INTERVAL_EDGES_S,
     LANE_CHANGE_RULE_S,
+    NO_FAILURE,
     lane_change_interval_bands,
 )
 from sb3_edsac.harness.evaluation.protocol import EvaluationResult
@@ -150,14 +152,13 @@ def summary_markdown(
     ]
     for r in results:
         fails = [e["failure"] for e in r.episodes]
-        known = ("collision", "off_road", "lane_change_too_soon")
         lane_cols = sorted(k for k in r.episodes[0] if k.startswith("time_lane")) if r.episodes else []
         total = sum(sum(e[k] for k in lane_cols) for e in r.episodes) or 1.0
         share = " / ".join(f"{100 * sum(e[k] for e in r.episodes) / total:.0f}" for k in lane_cols)
-        other = sum(f not in (*known, "none") for f in fails)
+        other = sum(f not in (*FAILURES, NO_FAILURE) for f in fails)
         lines.append(
-            f"| {r.name} | {len(fails)} | {sum(f != 'none' for f in fails)} | "
-            + " | ".join(str(fails.count(k)) for k in known)
+            f"| {r.name} | {len(fails)} | {sum(f != NO_FAILURE for f in fails)} | "
+            + " | ".join(str(fails.count(k)) for k in FAILURES)
             + f" | {other} | {share} |"
         )
     labels = interval_band_labels()
