@@ -378,11 +378,15 @@ done
 for W in zoo_te1_wu20k zoo_te1_wu50k; do
   for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
 done
-# --- Thirteenth session: the same 20k warm-up with noise on the driver's actions (warmup_noise_std) -----------------
+# --- Fourteenth session: the same 20k warm-up with noise on the driver's actions (warmup_noise_std) ----------------
 # Gaussian noise of std 0.3 in the scaled action units on both the steering-wheel increment and the acceleration
-# (DART's noise injection), so the driver's data also holds states off the lane centre and the edge of the road; on
-# 10 episodes of 500 steps the noisy driver still returns 15.5k and fails twice off the road (the clean one 23.5k, no
-# failure). Seeds 0-3 at once on the 2 cores from a frozen copy of the code; then the protocol and the disturbances.
+# (DART's noise injection), so the driver's data also holds states off the lane centre and how it gets back. The
+# noisy driver first (10 episodes of 500 steps, seeds 1000-1009, BENCHMARKS.md): at 0.3 / 0.3 it returns 14.9k
+# without a failure (without noise 21.0k), its lane-centre offset p95 0.62 m (0.43 m); at 0.6 / 0.3 it fails 6 of 10.
+$PY benchmarks/noisy_driver.py --std 0 0 --std 0.1 0.1 --std 0.3 0 --std 0.3 0.3 --std 0.6 0.3 \
+  --out benchmarks/results/noisy_driver.json
+# Seeds 0-3 at once on the 2 cores from a frozen copy of the code (started in the thirteenth session, lost to a machine
+# restart at 75k-85k and run again); then the protocol and the disturbances.
 W=zoo_te1_wu20k_n3
 for s in 0 1 2 3; do
   $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
