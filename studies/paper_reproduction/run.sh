@@ -385,8 +385,9 @@ done
 # without a failure (without noise 21.0k), its lane-centre offset p95 0.62 m (0.43 m); at 0.6 / 0.3 it fails 6 of 10.
 $PY benchmarks/noisy_driver.py --std 0 0 --std 0.1 0.1 --std 0.3 0 --std 0.3 0.3 --std 0.6 0.3 \
   --out benchmarks/results/noisy_driver.json
-# Seeds 0-3 at once on the 2 cores from a frozen copy of the code (started in the thirteenth session, lost to a machine
-# restart at 75k-85k and run again); then the protocol and the disturbances.
+# Seeds 0-3 at once on the 2 cores from a frozen copy of the code (started in the thirteenth and fourteenth sessions,
+# lost to machine restarts at 60k-85k, finished in the fifteenth: 100k in ~50 min each, runs are deterministic, the
+# evaluations matched up to the restarts); then the protocol and the disturbances.
 W=zoo_te1_wu20k_n3
 for s in 0 1 2 3; do
   $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
@@ -398,3 +399,14 @@ wait
 summarize $W "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu20k_n3)
 for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
+# --- Fifteenth session: seeds 1 and 3 without a warm-up to 100k, so every warm-up row of the protocol table has four
+# control seeds (the 500k runs kept no 100k models of seeds 1 and 3). The 500k runs' setting (buffer_size included);
+# a run is deterministic, so each repeats its 500k run's first 100k (evaluations checked against zoo_te1_500k).
+for s in 1 3; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_100k --verbose 0 --save-freq 25000 \
+    --hyperparams target_entropy:-1.0 buffer_size:500001 &
+  sleep 12
+done
+wait
+for s in 1 3; do behaviour zoo_te1_100k_s$s $(final_zip zoo_te1_100k $s); done
