@@ -400,8 +400,10 @@ summarize $W "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu20k_n3)
 for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
 # --- Fifteenth session: seeds 1 and 3 without a warm-up to 100k, so every warm-up row of the protocol table has four
-# control seeds (the 500k runs kept no 100k models of seeds 1 and 3). The 500k runs' setting (buffer_size included);
-# a run is deterministic, so each repeats its 500k run's first 100k (evaluations checked against zoo_te1_500k).
+# control seeds (the 500k runs kept no 100k models of seeds 1 and 3). The 500k runs' setting (buffer_size included).
+# Not a copy of their first 100k: the training episodes agree to the digit up to the first update (2k env steps),
+# then differ in the 4th decimal and grow apart; the tenth session's code gives this session's digits on this
+# session's machine, so it is the machine's floating point, not the code (a run repeats exactly on one machine).
 for s in 1 3; do
   $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
     --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/zoo_te1_100k --verbose 0 --save-freq 25000 \
