@@ -5,7 +5,7 @@
 # Then ./report.sh rebuilds the figures and tables. Expect ~25 min per E-DSAC run of 100k env steps on one core.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-PY=${PY:-.venv/bin/python}
+PY=${PY:-$PWD/.venv/bin/python}  # absolute: some steps run from inside $L
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 SDL_VIDEODRIVER=dummy
 L=benchmarks/results/learning
 SEEDS=${SEEDS:-0 1 2}
@@ -412,3 +412,17 @@ for s in 1 3; do
 done
 wait
 for s in 1 3; do behaviour zoo_te1_100k_s$s $(final_zip zoo_te1_100k $s); done
+# The same warm-up with noise on the steering only (std 0.3 / 0: the driver's lateral spread of 0.3 / 0.3, 15.9k
+# without a failure), seeds 0-2 (three, to fit the session), started beside the two reruns above.
+WS=zoo_te1_wu20k_n3s
+for s in 0 1 2; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$WS --verbose 0 --save-freq 25000 --warmup-driver idm \
+    --hyperparams target_entropy:-1.0 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
+  sleep 12
+done
+wait
+summarize $WS "0 1 2"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k zoo_te1_wu20k_n3 $WS --seeds 0 1 2 --until 100000 \
+  --out comparison_wu20k_n3s)
+for s in 0 1 2; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
