@@ -411,7 +411,7 @@ for s in 1 3; do
   sleep 12
 done
 wait
-for s in 1 3; do behaviour zoo_te1_100k_s$s $(final_zip zoo_te1_100k $s); done
+for s in 1 3; do behaviour zoo_te1_100k_rerun_s$s $(final_zip zoo_te1_100k $s); done  # not the 500k runs' 100k: _rerun
 # The same warm-up with noise on the steering only (std 0.3 / 0: the driver's lateral spread of 0.3 / 0.3, 15.9k
 # without a failure), seeds 0-2 (three, to fit the session), started beside the two reruns above.
 WS=zoo_te1_wu20k_n3s
