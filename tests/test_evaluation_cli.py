@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import re
 from pathlib import Path
 
 import edsac_envs  # noqa: F401
@@ -72,8 +71,7 @@ def test_evaluate_highway_every_policy_kind(model_zip: Path, tmp_path: Path, cap
     assert [line.split(",")[0] for line in progress] == [
         f"[evaluate] {p}: {i}/2 episodes" for p in ("edsac", "idm", "random", "zero") for i in (1, 2)
     ]
-    # the lines' time fields are real time: only their format here (values: evaluate_progress_line with fixed inputs)
-    assert all(re.fullmatch(r"\[evaluate\] \w+: \d/2 episodes, [\d.]+ s, ETA ([\d.]+ s|n/a)", line) for line in progress)
+    # nothing of the lines' elapsed / ETA fields (real time) is asserted: evaluate_progress_line is tested with fixed inputs
     episodes = _rows(out / "episodes.csv")
     assert [(r["policy"], r["episode"]) for r in episodes] == [
         (p, str(i)) for p in ("edsac", "idm", "random", "zero") for i in range(2)
