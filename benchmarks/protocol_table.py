@@ -178,6 +178,20 @@ def interval_columns(changes: list[dict[str, str]]) -> dict[str, str]:
     return cells
 
 
+def _markdown(rows: dict[str, dict[str, str]], heading: str | None = None) -> str:
+    """A Markdown table with a ``policy`` column and the union of the rows' columns in first-seen order.
+
+    :param rows: formatted cells by column name, per row label (a cell a row lacks prints as ``-``)
+    :param heading: a line (and a blank line) above the table, or None
+    :return: the table, ending in a newline
+    """
+    columns = list(dict.fromkeys(k for c in rows.values() for k in c))
+    lines = [heading, ""] if heading is not None else []
+    lines += ["| policy | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    lines += [f"| {label} | " + " | ".join(c.get(k, "-") for k in columns) + " |" for label, c in rows.items()]
+    return "\n".join(lines) + "\n"
+
+
 def interval_table(protocol: list[tuple[str, Path, str | None]]) -> str:
     """The Markdown table of :func:`interval_columns`, one row per protocol folder that has ``lane_changes.csv``.
 
@@ -189,16 +203,11 @@ def interval_table(protocol: list[tuple[str, Path, str | None]]) -> str:
         path = folder / LANE_CHANGES_CSV
         if path.is_file():
             rows[label] = interval_columns(_one_policy(_rows(path), path, policy, empty_ok=True))
-    columns = list(dict.fromkeys(k for c in rows.values() for k in c))
-    lines = [
+    heading = (
         "Lane changes by interval (time since the last change, the first since the start; below "
-        f"{LANE_CHANGE_INTERVAL_EDGES_S[0]:g} s is the failure lane_change_too_soon):",
-        "",
-        "| policy | " + " | ".join(columns) + " |",
-        "|---" * (len(columns) + 1) + "|",
-    ]
-    lines += [f"| {label} | " + " | ".join(c[k] for k in columns) + " |" for label, c in rows.items()]
-    return "\n".join(lines) + "\n"
+        f"{LANE_CHANGE_INTERVAL_EDGES_S[0]:g} s is the failure lane_change_too_soon):"
+    )
+    return _markdown(rows, heading)
 
 
 OFF_ROAD_TIME_EDGES_S = (5.0, 20.0)
@@ -235,16 +244,11 @@ def off_road_table(protocol: list[tuple[str, Path, str | None]]) -> str:
     for label, folder, policy in protocol:
         path = folder / EPISODES_CSV
         rows[label] = off_road_columns(_one_policy(_rows(path), path, policy))
-    columns = list(next(iter(rows.values())))
-    lines = [
+    heading = (
         "Failures off the road; those without a lane change by their time from the start (from the rightmost lane:"
-        " over the right edge):",
-        "",
-        "| policy | " + " | ".join(columns) + " |",
-        "|---" * (len(columns) + 1) + "|",
-    ]
-    lines += [f"| {label} | " + " | ".join(c[k] for k in columns) + " |" for label, c in rows.items()]
-    return "\n".join(lines) + "\n"
+        " over the right edge):"
+    )
+    return _markdown(rows, heading)
 
 
 def disturbance_columns(rows: list[dict[str, str]]) -> dict[str, str]:
@@ -280,10 +284,7 @@ def table(protocol: list[tuple[str, Path, str | None]], disturbance: list[tuple[
     for label, folder, policy in disturbance:
         path = folder / DISTURBANCES_CSV
         cells.setdefault(label, {}).update(disturbance_columns(_one_policy(_rows(path), path, policy)))
-    columns = list(dict.fromkeys(k for c in cells.values() for k in c))
-    lines = ["| policy | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
-    lines += [f"| {label} | " + " | ".join(c.get(k, "-") for k in columns) + " |" for label, c in cells.items()]
-    return "\n".join(lines) + "\n"
+    return _markdown(cells)
 
 
 def main(argv: list[str] | None = None) -> None:

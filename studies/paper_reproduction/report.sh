@@ -92,7 +92,7 @@ $PY benchmarks/protocol_table.py "${TF[@]}" --intervals --out $B/zoo_te1_tf1.md
 # with noise on the driver's actions (warmup_noise_std 0.3, fourteenth and fifteenth sessions).
 WU=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
 for s in 0 1 2 3; do
-  r=$([ $((s % 2)) = 1 ] && echo rerun_)  # seeds 1 and 3: the reruns (the 500k runs kept no 100k model of them)
+  case $s in 1 | 3) r=rerun_ ;; *) r= ;; esac  # seeds 1 and 3: the reruns (the 500k runs kept no 100k model of them)
   WU+=(--protocol "no warm-up, seed $s, 100k=$B/highway_zoo_te1_100k_${r}s$s" --disturbance "no warm-up, seed $s, 100k=$B/disturbance_test_road_zoo_te1_100k_${r}s$s")
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
