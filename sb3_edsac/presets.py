@@ -37,7 +37,7 @@ from sb3_edsac.encoders.esc import PAPER_NET_ARCH, ESCExtractor
 from sb3_edsac.fast_path import learner_update
 from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
-from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_noise_std, check_warmup_steps
+from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_handover, check_warmup_noise_std, check_warmup_steps
 
 __all__ = [
     "EDDPG",
@@ -87,6 +87,7 @@ class _ESCDefaults(WarmupPolicyMixin, RewardScaleMixin):
     :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (:mod:`sb3_edsac.warmup`)
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions (scaled units; :mod:`sb3_edsac.warmup`)
+    :param warmup_handover: per-episode hand-over horizon at the start of training (env steps; :mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`
     :param kwargs: every other argument of the SB3 algorithm
     """
@@ -101,12 +102,14 @@ class _ESCDefaults(WarmupPolicyMixin, RewardScaleMixin):
         reward_scale: float = 1.0,
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
+        warmup_handover: int = 0,
         policy_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
         self.reward_scale = check_reward_scale(reward_scale)  # read when transitions are stored
         self.warmup_steps = check_warmup_steps(warmup_steps)  # read when actions are sampled
         self.warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
+        self.warmup_handover = check_warmup_handover(warmup_handover)
         aliases: dict[str, type[BasePolicy]] = getattr(self, "policy_aliases", {})
         policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
         merged = _merge(policy_kwargs, isinstance(policy_class, type) and issubclass(policy_class, (ESACPolicy, ETD3Policy)))
@@ -149,6 +152,8 @@ class ESAC(_ESCDefaults, SAC):
     :param warmup_steps: env steps at the start of training acted by a given ``warmup_policy`` instead of the learner
         (:mod:`sb3_edsac.warmup`; 0 = none)
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
+    :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
+        training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.SAC` argument, unchanged
@@ -175,6 +180,8 @@ class ETD3(_ESCDefaults, TD3):
     :param warmup_steps: env steps at the start of training acted by a given ``warmup_policy`` instead of the learner
         (:mod:`sb3_edsac.warmup`; 0 = none)
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
+    :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
+        training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.TD3` argument, unchanged
@@ -200,6 +207,8 @@ class EDDPG(_ESCDefaults, DDPG):
     :param warmup_steps: env steps at the start of training acted by a given ``warmup_policy`` instead of the learner
         (:mod:`sb3_edsac.warmup`; 0 = none)
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
+    :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
+        training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.DDPG` argument, unchanged

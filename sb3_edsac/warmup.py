@@ -20,6 +20,14 @@ the clip: the driver then also visits states off its own path and shows how it r
 Laskey et al. 2017, "noise injection into the supervisor"). Without it a rule driver keeps the lane centre and the
 buffer holds no state near the road's edge. The draws come from ``np.random`` (seeded by SB3's ``seed``, like SB3's
 own action noise).
+
+``warmup_handover`` (0 by default) makes the warm-up a per-episode hand-over instead of a block (the jump-start of
+JSRL, Uchendu et al. 2023): the warm-up policy drives only the first ``h`` env steps of each episode and the learner
+(SB3's uniform actions before ``learning_starts``, then its policy) the rest, with ``h`` fixed at the episode's first
+step and falling linearly from ``warmup_handover`` at env step 0 to 0 at ``warmup_steps``. The learner then acts from
+the first episode on, from the states the driver leads it to, and its own failures enter the buffer next to the
+driver's data; after ``warmup_steps`` it drives whole episodes. 0 keeps the block: the warm-up policy drives every
+step of the warm-up.
 """
 
 from __future__ import annotations
@@ -28,7 +36,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["WarmupPolicyMixin", "add_warmup_noise", "check_warmup_noise_std", "check_warmup_steps"]
+__all__ = [
+    "WarmupPolicyMixin",
+    "add_warmup_noise",
+    "check_warmup_handover",
+    "check_warmup_noise_std",
+    "check_warmup_steps",
+    "handover_horizon",
+]
 
 
 def check_warmup_steps(value: Any) -> int:
@@ -40,6 +55,35 @@ def check_warmup_steps(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 0:
         raise ValueError(f"warmup_steps must be an integer >= 0 (env steps), got {value!r}")
     return int(value)
+
+
+def check_warmup_handover(value: Any) -> int:
+    """Validate ``warmup_handover`` (an integer >= 0, env steps from an episode's start) and return it as an int.
+
+    :param value: the requested hand-over horizon at the start of training
+    :raises ValueError: when it is not a non-negative integer
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 0:
+        raise ValueError(
+            f"warmup_handover must be an integer >= 0 (env steps from each episode's start driven by the warm-up "
+            f"policy; 0 = the warm-up policy drives the whole warm-up), got {value!r}"
+        )
+    return int(value)
+
+
+def handover_horizon(handover: int, num_timesteps: int, warmup_steps: int) -> int:
+    """Env steps the warm-up policy drives of an episode that starts at env step ``num_timesteps``.
+
+    Linear from ``handover`` at step 0 to 0 at ``warmup_steps`` (rounded down, so it reaches 0 exactly there).
+
+    :param handover: the horizon at the start of training (env steps)
+    :param num_timesteps: env steps of training done when the episode starts
+    :param warmup_steps: length of the warm-up (env steps)
+    :return: the episode's hand-over step (env steps from its start; 0 = the learner drives it all)
+    """
+    if warmup_steps <= 0 or num_timesteps >= warmup_steps:
+        return 0
+    return int(handover * (warmup_steps - num_timesteps) // warmup_steps)
 
 
 def check_warmup_noise_std(value: Any) -> float | tuple[float, ...]:
@@ -89,11 +133,23 @@ class WarmupPolicyMixin:
 
     warmup_steps: int = 0
     warmup_noise_std: float | tuple[float, ...] = 0.0
+    warmup_handover: int = 0
     warmup_policy: Any = None
+    _episode_steps: np.ndarray | None = None  # env steps since each sub-env's episode started
+    _handover_at: np.ndarray | None = None  # each sub-env's episode step from which the learner drives
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
-        """SB3's ``_setup_learn``, then a clear error when warm-up steps are left but no warm-up policy is set."""
+        """SB3's ``_setup_learn``, then a clear error when warm-up steps are left but no warm-up policy is set.
+
+        When SB3 resets the env (a new ``_last_obs``), every sub-env starts a new episode: the hand-over counters too.
+        """
+        last_obs = getattr(self, "_last_obs", None)
         out = super()._setup_learn(*args, **kwargs)  # type: ignore[misc]  # a mixin of SB3's off-policy algorithm
+        n_envs = int(self.env.num_envs)  # type: ignore[attr-defined]
+        if self._last_obs is not last_obs or self._episode_steps is None or len(self._episode_steps) != n_envs:  # type: ignore[attr-defined]
+            self._episode_steps = np.zeros(n_envs, dtype=np.int64)
+            self._handover_at = np.zeros(n_envs, dtype=np.int64)
+        check_warmup_handover(self.warmup_handover)
         left = int(self.warmup_steps) - int(self.num_timesteps)  # type: ignore[attr-defined]
         if left > 0 and self.warmup_policy is None:
             raise ValueError(
@@ -122,14 +178,51 @@ class WarmupPolicyMixin:
         """
         if self.warmup_policy is None or self.num_timesteps >= self.warmup_steps:  # type: ignore[attr-defined]
             return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
+        driver = self._driver_mask(n_envs)
+        if not np.any(driver):  # after every episode's hand-over step: SB3's own sampling
+            return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
         unscaled, _ = self.warmup_policy.predict(self._last_obs, deterministic=True)  # type: ignore[attr-defined]
         unscaled = np.asarray(unscaled, dtype=np.float32).reshape(n_envs, -1)
         if not np.all(np.isfinite(unscaled)):
             raise ValueError(f"warmup_policy returned a non-finite action {unscaled.tolist()}")
         policy = self.policy  # type: ignore[attr-defined]
         scaled = add_warmup_noise(policy.scale_action(unscaled), self.warmup_noise_std)
-        return policy.unscale_action(scaled), scaled
+        action = policy.unscale_action(scaled)
+        if not np.all(driver):  # the learner's rows: SB3's own sampling (uniform before learning_starts, then the policy)
+            own_action, own_scaled = super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
+            action = np.where(driver[:, None], action, np.asarray(own_action).reshape(n_envs, -1))
+            scaled = np.where(driver[:, None], scaled, np.asarray(own_scaled).reshape(n_envs, -1))
+        return action, scaled
+
+    def _driver_mask(self, n_envs: int) -> np.ndarray:
+        """Which sub-envs the warm-up policy drives this step (all of them without a hand-over).
+
+        An episode's hand-over step is fixed at its first step, from :func:`handover_horizon`.
+        """
+        if self.warmup_handover <= 0:
+            return np.ones(n_envs, dtype=bool)
+        if self._episode_steps is None or self._handover_at is None:
+            raise RuntimeError("warmup_handover: the episode counters are set in _setup_learn (call learn())")
+        starting = self._episode_steps == 0
+        horizon = handover_horizon(self.warmup_handover, int(self.num_timesteps), int(self.warmup_steps))  # type: ignore[attr-defined]
+        self._handover_at[starting] = horizon
+        return self._episode_steps < self._handover_at
+
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """SB3's ``_store_transition``, then each sub-env's episode step counter (0 again where an episode ended)."""
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
+        if self._episode_steps is not None:
+            self._episode_steps += 1
+            self._episode_steps[np.asarray(dones, dtype=bool)] = 0
 
     def _excluded_save_params(self) -> list[str]:
-        """SB3's list plus ``warmup_policy`` (it holds the training env)."""
-        return [*super()._excluded_save_params(), "warmup_policy"]  # type: ignore[misc]
+        """SB3's list plus ``warmup_policy`` (it holds the training env) and the episode counters (reset with the env)."""
+        return [*super()._excluded_save_params(), "warmup_policy", "_episode_steps", "_handover_at"]  # type: ignore[misc]

@@ -188,3 +188,66 @@ def test_the_noisy_driver_benchmark_is_the_driver_without_noise_and_another_one_
     assert noisy["returns"][0] != pytest.approx(clean["returns"][0], rel=1e-3)
     assert noisy["offset_p99_m"] > clean["offset_p99_m"]
     assert "| 0.3, 0 |" in bench.table([noisy])
+
+
+def _driven(executed: np.ndarray, action: float) -> np.ndarray:
+    return np.isclose(executed, action, rtol=1e-6)
+
+
+def test_handover_drives_each_episodes_first_steps_with_a_horizon_falling_to_zero_at_warmup_steps():
+    """Pendulum's 200-step episodes, warm-up 600, hand-over 150: the episodes starting at env steps 0, 200 and 400 are
+    driven for their first 150, 100 and 50 steps (150 * (600 - t0) // 600), the learner drives the rest and every step
+    from 600 on. A counter not reset at the episode's end would leave episode 2 to the learner; a rising horizon or one
+    read at every step instead of the episode's first would change the counts."""
+    env = _pendulum()
+    model = DSAC("MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = driver = ConstantPolicy([1.5])
+    model.learn(800)
+    driven = _driven(np.concatenate(env.actions), 1.5)
+    for start, horizon in ((0, 150), (200, 100), (400, 50), (600, 0)):
+        assert driven[start : start + horizon].all(), start
+        assert not driven[start + horizon : start + 200].any(), start
+    assert driver.calls == 300
+    stored = model.replay_buffer.actions[:800, 0, 0]
+    np.testing.assert_allclose(stored, np.concatenate(env.actions) / 2.0, rtol=1e-5)  # both parts stored scaled
+
+
+def test_a_handover_longer_than_the_episode_is_the_block_warmup_and_zero_is_the_default():
+    """Hand-over 1000 on 200-step episodes: the driver drives whole episodes until its horizon falls below 200."""
+    env = _pendulum()
+    model = DSAC("MlpPolicy", env, warmup_steps=400, warmup_handover=1000, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = ConstantPolicy([1.5])
+    model.learn(400)
+    driven = _driven(np.concatenate(env.actions), 1.5)
+    assert driven.all()  # episodes at 0 (h = 1000) and 200 (h = 500)
+    assert DSAC("MlpPolicy", "Pendulum-v1").warmup_handover == 0
+
+
+def test_handover_counters_continue_across_learn_calls_and_restart_with_a_loaded_models_new_episode(tmp_path: Path):
+    """learn(300) then learn(300, reset_num_timesteps=False) drives the same steps as learn(600) (the episode goes on);
+    a loaded model resets the env, so its first episode starts at its num_timesteps (warm-up 900: h = 150 * 300 // 900)."""
+    env = _pendulum()
+    model = DSAC("MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = ConstantPolicy([1.5])
+    model.learn(300)
+    model.learn(300, reset_num_timesteps=False)
+    driven = _driven(np.concatenate(env.actions), 1.5)
+    assert driven.sum() == 300 and driven[200:300].all() and not driven[300:400].any()
+    model.save(tmp_path / "m.zip")
+    env2 = _pendulum()
+    loaded = DSAC.load(tmp_path / "m.zip", env=env2)
+    assert loaded.warmup_handover == 150 and loaded.num_timesteps == 600
+    loaded.warmup_steps = 900  # a longer warm-up: its hand-over continues from the loaded step count
+    loaded.warmup_policy = ConstantPolicy([1.5])
+    loaded.learn(200, reset_num_timesteps=False)
+    driven = _driven(np.concatenate(env2.actions), 1.5)
+    horizon = 150 * (900 - 600) // 900
+    assert driven[:horizon].all() and not driven[horizon:].any()
+
+
+@pytest.mark.parametrize("bad", [-1, 2.5, True, "500"])
+def test_warmup_handover_must_be_a_non_negative_integer(bad):
+    with pytest.raises(ValueError, match="warmup_handover must be an integer >= 0"):
+        DSAC("MlpPolicy", "Pendulum-v1", warmup_handover=bad)
+    with pytest.raises(ValueError, match="warmup_handover must be an integer >= 0"):
+        ETD3("MultiInputPolicy", SetToyEnv(n_max=4), warmup_handover=bad)

@@ -34,7 +34,7 @@ from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCr
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
-from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_noise_std, check_warmup_steps
+from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_handover, check_warmup_noise_std, check_warmup_steps
 
 SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
 
@@ -164,6 +164,9 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
     :param warmup_noise_std: standard deviation of Gaussian noise added to the warm-up policy's actions, in the scaled
         action units [-1, 1] (one number or one per action dimension; 0 = none)
+    :param warmup_handover: a per-episode hand-over instead of a block warm-up: ``warmup_policy`` drives only the first
+        ``h`` env steps of each episode, ``h`` falling linearly from this value to 0 at ``warmup_steps``, the learner the
+        rest (env steps; 0 = the warm-up policy drives the whole warm-up; :mod:`sb3_edsac.warmup`)
     :param torch_threads: torch threads during each gradient update (restored afterwards): None (the
         ``SB3_EDSAC_TORCH_THREADS`` environment variable, else the process's setting), ``"auto"`` (the CPUs in the
         process's affinity mask) or an int >= 1; see :mod:`sb3_edsac.fast_path`
@@ -235,6 +238,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         reward_scale: float = 1.0,
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
+        warmup_handover: int = 0,
         torch_threads: int | str | None = None,
         use_sde: bool = False,
         stats_window_size: int = 100,
@@ -255,6 +259,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         reward_scale = check_reward_scale(reward_scale)
         warmup_steps = check_warmup_steps(warmup_steps)
         warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
+        warmup_handover = check_warmup_handover(warmup_handover)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -291,6 +296,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         self.reward_scale = reward_scale
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
+        self.warmup_handover = warmup_handover
         self.torch_threads = check_threads(torch_threads)
 
         def pick(name: str, value: Any) -> Any:
