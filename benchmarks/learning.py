@@ -115,6 +115,7 @@ def make_model(args: argparse.Namespace, env: gym.Env) -> Any:
         n_steps=args.n_steps,
         warmup_steps=args.warmup_steps,
         warmup_noise_std=args.warmup_noise_std,
+        warmup_handover=args.warmup_handover,
     )
     if args.target_entropy is not None:
         if args.algo in ("etd3", "eddpg"):
@@ -398,6 +399,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         help="Gaussian noise on the driver's actions, std in the scaled action units [-1, 1] (default 0: none)",
+    )
+    r.add_argument(
+        "--warmup-handover",
+        type=int,
+        default=0,
+        help="the driver drives only each episode's first H env steps, H falling linearly to 0 at --warmup-steps "
+        "(sb3_edsac.warmup; default 0: the driver drives the whole warm-up)",
     )
     r.add_argument("--resume", action="store_true", help="continue model.zip + replay_buffer.pkl of the seed folder")
     r.set_defaults(func=run)

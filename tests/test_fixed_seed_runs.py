@@ -154,18 +154,22 @@ def test_run_source_refuses_folders_without_a_learning_curve(tmp_path: Path) -> 
 
 def test_learning_benchmark_knobs_reach_the_learner(tmp_path: Path) -> None:
     """``--lr`` schedule strings reach every optimizer, ``--target-entropy`` the alpha loss, ``--gamma`` the targets,
-    ``--warmup-steps`` / ``--warmup-noise-std`` the warm-up (E-DSAC and the presets); what a learner lacks is refused
-    with the flag's name."""
+    ``--warmup-steps`` / ``--warmup-noise-std`` / ``--warmup-handover`` the warm-up (E-DSAC and the presets); what a
+    learner lacks is refused with the flag's name."""
     learning = _learning_benchmark()
     parse = learning.build_parser().parse_args
     env = gym.make(HIGHWAY)
     args = parse(["run", "--out", str(tmp_path), "--lr", "cos_3e-4_3e-5", "--target-entropy", "-1", "--gamma", "0.995"])
     model = learning.make_model(args, env)
-    assert model.target_entropy == -1.0 and model.gamma == 0.995 and (model.warmup_steps, model.warmup_noise_std) == (0, 0.0)
+    assert (
+        model.target_entropy == -1.0
+        and model.gamma == 0.995
+        and (model.warmup_steps, model.warmup_noise_std, model.warmup_handover) == (0, 0.0, 0)
+    )
     for algo in ("edsac", "esac"):
         warm_args = ["run", "--out", str(tmp_path), "--algo", algo, "--warmup-steps", "300", "--warmup-noise-std", "0.3"]
-        warm = learning.make_model(parse(warm_args), env)
-        assert (warm.warmup_steps, warm.warmup_noise_std) == (300, 0.3), algo
+        warm = learning.make_model(parse([*warm_args, "--warmup-handover", "50"]), env)
+        assert (warm.warmup_steps, warm.warmup_noise_std, warm.warmup_handover) == (300, 0.3, 50), algo
     for name, schedule in model.lr_schedules.items():
         assert (schedule(1.0), schedule(0.0)) == pytest.approx((3e-4, 3e-5)), name
     with pytest.raises(ValueError, match="--lr"):
