@@ -200,7 +200,9 @@ def test_handover_drives_each_episodes_first_steps_with_a_horizon_falling_to_zer
     from 600 on. A counter not reset at the episode's end would leave episode 2 to the learner; a rising horizon or one
     read at every step instead of the episode's first would change the counts."""
     env = _pendulum()
-    model = DSAC("MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model = DSAC(
+        "MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=10_000, policy_kwargs=SMALL_MLP, seed=0
+    )
     model.warmup_policy = driver = ConstantPolicy([1.5])
     model.learn(800)
     driven = _driven(np.concatenate(env.actions), 1.5)
@@ -215,7 +217,9 @@ def test_handover_drives_each_episodes_first_steps_with_a_horizon_falling_to_zer
 def test_a_handover_longer_than_the_episode_is_the_block_warmup_and_zero_is_the_default():
     """Hand-over 1000 on 200-step episodes: the driver drives whole episodes until its horizon falls below 200."""
     env = _pendulum()
-    model = DSAC("MlpPolicy", env, warmup_steps=400, warmup_handover=1000, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model = DSAC(
+        "MlpPolicy", env, warmup_steps=400, warmup_handover=1000, learning_starts=10_000, policy_kwargs=SMALL_MLP, seed=0
+    )
     model.warmup_policy = ConstantPolicy([1.5])
     model.learn(400)
     driven = _driven(np.concatenate(env.actions), 1.5)
@@ -227,7 +231,9 @@ def test_handover_counters_continue_across_learn_calls_and_restart_with_a_loaded
     """learn(300) then learn(300, reset_num_timesteps=False) drives the same steps as learn(600) (the episode goes on);
     a loaded model resets the env, so its first episode starts at its num_timesteps (warm-up 900: h = 150 * 300 // 900)."""
     env = _pendulum()
-    model = DSAC("MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=0, policy_kwargs=SMALL_MLP, seed=0)
+    model = DSAC(
+        "MlpPolicy", env, warmup_steps=600, warmup_handover=150, learning_starts=10_000, policy_kwargs=SMALL_MLP, seed=0
+    )
     model.warmup_policy = ConstantPolicy([1.5])
     model.learn(300)
     model.learn(300, reset_num_timesteps=False)
@@ -251,3 +257,53 @@ def test_warmup_handover_must_be_a_non_negative_integer(bad):
         DSAC("MlpPolicy", "Pendulum-v1", warmup_handover=bad)
     with pytest.raises(ValueError, match="warmup_handover must be an integer >= 0"):
         ETD3("MultiInputPolicy", SetToyEnv(n_max=4), warmup_handover=bad)
+
+
+def _warmup_share():
+    spec = importlib.util.spec_from_file_location("warmup_share", Path(__file__).parents[1] / "benchmarks" / "warmup_share.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_warmup_share_tells_who_drove_and_who_failed_for_a_handover_and_a_block():
+    """Episodes of 100 / 150 / 500 / 40 steps (full length 500) starting at 0 / 100 / 250 / 750, warm-up 300.
+
+    Hand-over 150: horizons 150, 100, 25, 0: the driver drives 100 + 100 + 25 steps and fails the first episode (it
+    drove all of it), the learner fails the second in the warm-up and the fourth after it, and drives 50 + 25 warm-up
+    steps. Block: the driver drives the first 300 steps and so fails both short warm-up episodes."""
+    share = _warmup_share().share
+    lengths = np.array([100, 150, 500, 40])
+    assert share(lengths, 300, 150, episode_steps=500) == {
+        "driver_steps": 225,
+        "learner_warmup_steps": 75,
+        "driver_failures": 1,
+        "learner_warmup_failures": 1,
+        "learner_failures_after": 1,
+    }
+    assert share(lengths, 300, 0, episode_steps=500) == {
+        "driver_steps": 300,
+        "learner_warmup_steps": 0,
+        "driver_failures": 2,
+        "learner_warmup_failures": 0,
+        "learner_failures_after": 1,
+    }
+
+
+def test_warmup_share_counts_the_steps_the_training_let_the_driver_drive(tmp_path: Path):
+    """The script's reading of a Monitor file agrees with the mixin: its driver steps are the driver's calls."""
+    from stable_baselines3.common.monitor import Monitor
+
+    env = ActionLog(Monitor(gym.make("Pendulum-v1"), str(tmp_path / "0")))
+    model = DSAC(
+        "MlpPolicy", env, warmup_steps=700, warmup_handover=170, learning_starts=10_000, policy_kwargs=SMALL_MLP, seed=0
+    )
+    model.warmup_policy = driver = ConstantPolicy([1.5])
+    model.learn(800)
+    script = _warmup_share()
+    lengths = script.episode_lengths(tmp_path)
+    assert list(lengths) == [200, 200, 200, 200]
+    counts = script.share(lengths, 700, 170, episode_steps=200)
+    assert counts["driver_steps"] == driver.calls == 170 + 121 + 72 + 24
+    assert counts["learner_warmup_steps"] == 700 - driver.calls

@@ -96,10 +96,10 @@ for s in 0 1 2 3; do
   WU+=(--protocol "no warm-up, seed $s, 100k=$B/highway_zoo_te1_100k_${r}s$s" --disturbance "no warm-up, seed $s, 100k=$B/disturbance_test_road_zoo_te1_100k_${r}s$s")
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
-  "wu20k_n3s:steering-noise driver warm-up 20k"; do
+  "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k"; do
   wu=${wl%%:*} label=${wl#*:}
   for s in 0 1 2 3; do
-    [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # the steering-noise warm-up has seeds 0-2
+    [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
     WU+=(--protocol "$label, seed $s, 100k=$B/highway_zoo_te1_${wu}_100k_s$s"
       --disturbance "$label, seed $s, 100k=$B/disturbance_test_road_zoo_te1_${wu}_100k_s$s")
   done

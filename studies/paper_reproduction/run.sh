@@ -426,3 +426,25 @@ summarize $WS "0 1 2"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k zoo_te1_wu20k_n3 $WS --seeds 0 1 2 --until 100000 \
   --out comparison_wu20k_n3s)
 for s in 0 1 2; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
+# --- Sixteenth session: seed 3 of the steering-noise warm-up (a four-seed row), and the warm-up as a hand-over per
+# episode (warmup_handover, JSRL's jump-start): the driver drives each episode's first h env steps, h falling linearly
+# from 500 (a whole 50 s episode) at step 0 to 0 at 40k, the learner the rest and every step from 40k on. Seeds 0-3,
+# started with the steering seed 3 (five processes on the 2 cores) from a frozen copy of the code.
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+  --seed 3 --fixed-seed-eval 5000 -f benchmarks/results/$WS --verbose 0 --save-freq 25000 --warmup-driver idm \
+  --hyperparams target_entropy:-1.0 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
+H=zoo_te1_ho40k
+for s in 0 1 2 3; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$H --verbose 0 --save-freq 25000 --warmup-driver idm \
+    --hyperparams target_entropy:-1.0 warmup_steps:40000 warmup_handover:500 &
+  sleep 10
+done
+wait
+summarize $WS "0 1 2 3"
+summarize $H "0 1 2 3"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k zoo_te1_wu20k_n3 $WS --seeds 0 1 2 3 --until 100000 \
+  --out comparison_wu20k_n3s)
+(cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $H --seeds 0 1 2 3 --until 100000 --out comparison_ho40k)
+behaviour ${WS}_100k_s3 $(final_zip $WS 3)
+for s in 0 1 2 3; do behaviour ${H}_100k_s$s $(final_zip $H $s); done

@@ -1,0 +1,132 @@
+"""Who drove the warm-up: the driver's and the learner's env steps and failures in a run's training episodes.
+
+A run with ``warmup_steps`` (``sb3-edsac train --warmup-driver idm``, :mod:`sb3_edsac.warmup`) mixes the driver's
+transitions with the learner's. This script reads a run folder's ``0.monitor.csv`` (each training episode's length in
+env steps, in order) and the warm-up settings of its saved ``config.yml``, and tells for each episode how many of its
+steps the driver drove: with a block warm-up every step before ``warmup_steps``, with ``warmup_handover`` the first
+:func:`sb3_edsac.warmup.handover_horizon` steps of an episode that starts during the warm-up. An episode shorter than
+the training episode length ended in a failure; whoever drove its last step failed. Per run: the driver's and the
+learner's env steps during the warm-up, the failures of each during the warm-up, and the learner's failures in the
+rest of the run.
+
+    python benchmarks/warmup_share.py benchmarks/results/zoo_te1_ho40k/edsac/*/ benchmarks/results/zoo_te1_wu20k/edsac/*/
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from sb3_edsac.harness.evaluation.fixed_seed import EPISODE_STEPS
+from sb3_edsac.harness.zoo.run_record import read_run_record
+from sb3_edsac.warmup import handover_horizon
+
+MONITOR_FILE = "0.monitor.csv"
+
+
+def episode_lengths(run_dir: Path) -> np.ndarray:
+    """The training episodes' lengths (env steps, in order) from the run's Monitor file."""
+    with open(run_dir / MONITOR_FILE, newline="") as f:
+        next(f)  # Monitor's '#{...}' header line
+        return np.array([int(row["l"]) for row in csv.DictReader(f)], dtype=np.int64)
+
+
+def warmup_settings(run_dir: Path) -> tuple[int, int]:
+    """``(warmup_steps, warmup_handover)`` of a ``sb3-edsac train`` run (0 where not set)."""
+    config = next(iter(sorted(run_dir.glob("*/config.yml"))), None)
+    if config is None:
+        raise FileNotFoundError(f"{run_dir}: no <EnvName>/config.yml (not a sb3-edsac train run folder)")
+    # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
+    hyper = dict(yaml.load(config.read_text(), Loader=yaml.UnsafeLoader))
+    return int(hyper.get("warmup_steps", 0)), int(hyper.get("warmup_handover", 0))
+
+
+def share(lengths: np.ndarray, warmup_steps: int, handover: int, episode_steps: int = EPISODE_STEPS) -> dict[str, int]:
+    """The driver's and the learner's steps and failures, from the episodes' lengths.
+
+    :param lengths: training episode lengths in order (env steps); an unfinished last episode is not in the file
+    :param warmup_steps: the run's warm-up length (env steps)
+    :param handover: the run's ``warmup_handover`` (0 = block warm-up)
+    :param episode_steps: the training episodes' full length (env steps); a shorter episode ended in a failure
+    :return: ``driver_steps``, ``learner_warmup_steps`` (the learner's steps before ``warmup_steps``),
+        ``driver_failures``, ``learner_warmup_failures`` (episodes that start in the warm-up and end in a failure while
+        the driver / the learner drives) and ``learner_failures_after`` (failures of episodes that start at or after
+        ``warmup_steps``)
+    """
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    if handover > 0:
+        driven = np.array([min(int(n), handover_horizon(handover, int(t0), warmup_steps)) for t0, n in zip(starts, lengths)])
+    else:
+        driven = np.clip(warmup_steps - starts, 0, lengths)
+    failed = lengths < episode_steps
+    in_warmup = starts < warmup_steps
+    by_driver = failed & (driven >= lengths)
+    return {
+        "driver_steps": int(driven.sum()),
+        "learner_warmup_steps": int((np.minimum(lengths, np.clip(warmup_steps - starts, 0, None)) - driven)[in_warmup].sum()),
+        "driver_failures": int((by_driver & in_warmup).sum()),
+        "learner_warmup_failures": int((failed & ~by_driver & in_warmup).sum()),
+        "learner_failures_after": int((failed & ~in_warmup).sum()),
+    }
+
+
+def row(run_dir: Path) -> dict[str, Any]:
+    """One run folder's table row: its seed, warm-up settings and :func:`share`."""
+    record = read_run_record(run_dir) or {}
+    warmup_steps, handover = warmup_settings(run_dir)
+    return {
+        "run": run_dir.name,
+        "seed": record.get("seed"),
+        "warmup_steps": warmup_steps,
+        "handover": handover,
+        **share(episode_lengths(run_dir), warmup_steps, handover),
+    }
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table of :func:`row` results."""
+    head = [
+        "run",
+        "seed",
+        "warm-up (env steps)",
+        "hand-over",
+        "driver steps",
+        "learner steps in the warm-up",
+        "driver failures",
+        "learner failures in the warm-up",
+        "learner failures after it",
+    ]
+    keys = [
+        "run",
+        "seed",
+        "warmup_steps",
+        "handover",
+        "driver_steps",
+        "learner_warmup_steps",
+        "driver_failures",
+        "learner_warmup_failures",
+        "learner_failures_after",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="sb3-edsac train run folders")
+    parser.add_argument("--out", type=Path, default=None, help="also write the table to this Markdown file")
+    args = parser.parse_args(argv)
+    text = table([row(run) for run in args.runs])
+    print(text)
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
