@@ -46,19 +46,25 @@ def warmup_settings(run_dir: Path) -> tuple[int, int]:
     return int(hyper.get("warmup_steps", 0)), int(hyper.get("warmup_handover", 0))
 
 
-def share(lengths: np.ndarray, warmup_steps: int, handover: int, episode_steps: int = EPISODE_STEPS) -> dict[str, int]:
+def share(
+    lengths: np.ndarray, warmup_steps: int, handover: int, episode_steps: int = EPISODE_STEPS, until: int | None = None
+) -> dict[str, int]:
     """The driver's and the learner's steps and failures, from the episodes' lengths.
 
     :param lengths: training episode lengths in order (env steps); an unfinished last episode is not in the file
     :param warmup_steps: the run's warm-up length (env steps)
     :param handover: the run's ``warmup_handover`` (0 = block warm-up)
     :param episode_steps: the training episodes' full length (env steps); a shorter episode ended in a failure
+    :param until: only the episodes that start before this env step (None: all)
     :return: ``driver_steps``, ``learner_warmup_steps`` (the learner's steps before ``warmup_steps``),
         ``driver_failures``, ``learner_warmup_failures`` (episodes that start in the warm-up and end in a failure while
         the driver / the learner drives) and ``learner_failures_after`` (failures of episodes that start at or after
         ``warmup_steps``)
     """
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    if until is not None:
+        keep = starts < until
+        starts, lengths = starts[keep], np.asarray(lengths)[keep]
     if handover > 0:
         driven = np.array([min(int(n), handover_horizon(handover, int(t0), warmup_steps)) for t0, n in zip(starts, lengths)])
     else:
@@ -75,16 +81,16 @@ def share(lengths: np.ndarray, warmup_steps: int, handover: int, episode_steps: 
     }
 
 
-def row(run_dir: Path) -> dict[str, Any]:
-    """One run folder's table row: its seed, warm-up settings and :func:`share`."""
+def row(run_dir: Path, until: int | None = None) -> dict[str, Any]:
+    """One run folder's table row: its seed, warm-up settings and :func:`share` (episodes starting before ``until``)."""
     record = read_run_record(run_dir) or {}
     warmup_steps, handover = warmup_settings(run_dir)
     return {
-        "run": run_dir.name,
+        "run": f"{run_dir.parents[1].name}/{run_dir.name}",  # <study>/<algo>/<run>: the study and the run
         "seed": record.get("seed"),
         "warmup_steps": warmup_steps,
         "handover": handover,
-        **share(episode_lengths(run_dir), warmup_steps, handover),
+        **share(episode_lengths(run_dir), warmup_steps, handover, until=until),
     }
 
 
@@ -120,9 +126,10 @@ def table(rows: list[dict[str, Any]]) -> str:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="sb3-edsac train run folders")
+    parser.add_argument("--until", type=int, default=None, help="only the episodes that start before this env step")
     parser.add_argument("--out", type=Path, default=None, help="also write the table to this Markdown file")
     args = parser.parse_args(argv)
-    text = table([row(run) for run in args.runs])
+    text = table([row(run, args.until) for run in args.runs])
     print(text)
     if args.out is not None:
         args.out.write_text(text + "\n")

@@ -282,6 +282,7 @@ def test_warmup_share_tells_who_drove_and_who_failed_for_a_handover_and_a_block(
         "learner_warmup_failures": 1,
         "learner_failures_after": 1,
     }
+    assert share(lengths, 300, 150, episode_steps=500, until=750)["learner_failures_after"] == 0  # the 4th starts at 750
     assert share(lengths, 300, 0, episode_steps=500) == {
         "driver_steps": 300,
         "learner_warmup_steps": 0,

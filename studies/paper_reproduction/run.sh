@@ -448,3 +448,8 @@ summarize $H "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $H --seeds 0 1 2 3 --until 100000 --out comparison_ho40k)
 behaviour ${WS}_100k_s3 $(final_zip $WS 3)
 for s in 0 1 2 3; do behaviour ${H}_100k_s$s $(final_zip $H $s); done
+# Who drove the warm-ups and who failed in them, over the first 100k env steps of every warm-up run and of the runs
+# without one (training episodes from the Monitor files; an episode shorter than 500 steps ended in a failure).
+$PY benchmarks/warmup_share.py --until 100000 --out $L/warmup_share_100k.md \
+  benchmarks/results/zoo_te1_500k/edsac/*/ benchmarks/results/zoo_te1_100k/edsac/*/ \
+  benchmarks/results/zoo_te1_wu{20k,50k,20k_n3,20k_n3s}/edsac/*/ benchmarks/results/$H/edsac/*/
