@@ -37,7 +37,13 @@ from sb3_edsac.encoders.esc import PAPER_NET_ARCH, ESCExtractor
 from sb3_edsac.fast_path import learner_update
 from sb3_edsac.preset_policies import ENCODER_TRAINING, ESACPolicy, ETD3Policy
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
-from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_handover, check_warmup_noise_std, check_warmup_steps
+from sb3_edsac.warmup import (
+    WarmupPolicyMixin,
+    check_warmup_handover,
+    check_warmup_noise_std,
+    check_warmup_start,
+    check_warmup_steps,
+)
 
 __all__ = [
     "EDDPG",
@@ -88,6 +94,7 @@ class _ESCDefaults(WarmupPolicyMixin, RewardScaleMixin):
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (:mod:`sb3_edsac.warmup`)
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions (scaled units; :mod:`sb3_edsac.warmup`)
     :param warmup_handover: per-episode hand-over horizon at the start of training (env steps; :mod:`sb3_edsac.warmup`)
+    :param warmup_start: env step at which the warm-up policy starts acting (:mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`
     :param kwargs: every other argument of the SB3 algorithm
     """
@@ -103,6 +110,7 @@ class _ESCDefaults(WarmupPolicyMixin, RewardScaleMixin):
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
+        warmup_start: int = 0,
         policy_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
@@ -110,6 +118,7 @@ class _ESCDefaults(WarmupPolicyMixin, RewardScaleMixin):
         self.warmup_steps = check_warmup_steps(warmup_steps)  # read when actions are sampled
         self.warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
         self.warmup_handover = check_warmup_handover(warmup_handover)
+        self.warmup_start = check_warmup_start(warmup_start, self.warmup_steps)
         aliases: dict[str, type[BasePolicy]] = getattr(self, "policy_aliases", {})
         policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
         merged = _merge(policy_kwargs, isinstance(policy_class, type) and issubclass(policy_class, (ESACPolicy, ETD3Policy)))
@@ -154,6 +163,7 @@ class ESAC(_ESCDefaults, SAC):
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
     :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
         training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
+    :param warmup_start: env step at which the warm-up policy starts acting, SB3's sampling before (:mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.SAC` argument, unchanged
@@ -182,6 +192,7 @@ class ETD3(_ESCDefaults, TD3):
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
     :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
         training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
+    :param warmup_start: env step at which the warm-up policy starts acting, SB3's sampling before (:mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.TD3` argument, unchanged
@@ -209,6 +220,7 @@ class EDDPG(_ESCDefaults, DDPG):
     :param warmup_noise_std: Gaussian noise on the warm-up policy's actions, scaled units (:mod:`sb3_edsac.warmup`)
     :param warmup_handover: the warm-up policy drives only each episode's first env steps, this many at the start of
         training, none at ``warmup_steps`` (0 = the whole warm-up; :mod:`sb3_edsac.warmup`)
+    :param warmup_start: env step at which the warm-up policy starts acting, SB3's sampling before (:mod:`sb3_edsac.warmup`)
     :param policy_kwargs: merged over :func:`esc_policy_kwargs`, plus ``encoder_training="critic"`` unless
         ``encoder_training`` or ``share_features_extractor`` is given
     :param kwargs: every other :class:`~stable_baselines3.DDPG` argument, unchanged

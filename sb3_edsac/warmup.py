@@ -28,6 +28,11 @@ step and falling linearly from ``warmup_handover`` at env step 0 to 0 at ``warmu
 the first episode on, from the states the driver leads it to, and its own failures enter the buffer next to the
 driver's data; after ``warmup_steps`` it drives whole episodes. 0 keeps the block: the warm-up policy drives every
 step of the warm-up.
+
+``warmup_start`` (0 by default) lets SB3's own sampling act before the warm-up policy: the warm-up policy acts from
+env step ``warmup_start`` to ``warmup_steps`` (and a hand-over's horizon falls over that span). With ``warmup_start =
+learning_starts`` the run first takes SB3's uniform random actions, as a run without a warm-up does (their crashes
+show the critic both road edges), then the driver drives, then the learner.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ __all__ = [
     "add_warmup_noise",
     "check_warmup_handover",
     "check_warmup_noise_std",
+    "check_warmup_start",
     "check_warmup_steps",
     "handover_horizon",
 ]
@@ -71,19 +77,36 @@ def check_warmup_handover(value: Any) -> int:
     return int(value)
 
 
-def handover_horizon(handover: int, num_timesteps: int, warmup_steps: int) -> int:
+def handover_horizon(handover: int, num_timesteps: int, warmup_steps: int, warmup_start: int = 0) -> int:
     """Env steps the warm-up policy drives of an episode that starts at env step ``num_timesteps``.
 
-    Linear from ``handover`` at step 0 to 0 at ``warmup_steps`` (rounded down, so it reaches 0 exactly there).
+    Linear from ``handover`` at ``warmup_start`` to 0 at ``warmup_steps`` (rounded down, so it reaches 0 exactly
+    there); 0 outside the warm-up.
 
-    :param handover: the horizon at the start of training (env steps)
+    :param handover: the horizon at the start of the warm-up (env steps)
     :param num_timesteps: env steps of training done when the episode starts
-    :param warmup_steps: length of the warm-up (env steps)
+    :param warmup_steps: the env step at which the warm-up ends
+    :param warmup_start: the env step at which it starts
     :return: the episode's hand-over step (env steps from its start; 0 = the learner drives it all)
     """
-    if warmup_steps <= 0 or num_timesteps >= warmup_steps:
+    if num_timesteps >= warmup_steps or num_timesteps < warmup_start:
         return 0
-    return int(handover * (warmup_steps - num_timesteps) // warmup_steps)
+    return int(handover * (warmup_steps - num_timesteps) // (warmup_steps - warmup_start))
+
+
+def check_warmup_start(value: Any, warmup_steps: int) -> int:
+    """Validate ``warmup_start`` (an integer, 0 <= value <= ``warmup_steps``, env steps) and return it as an int.
+
+    :param value: the env step at which the warm-up policy starts acting
+    :param warmup_steps: the env step at which it stops
+    :raises ValueError: when it is not an integer in that range
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 0 <= int(value) <= warmup_steps:
+        raise ValueError(
+            f"warmup_start must be an integer in [0, warmup_steps={warmup_steps}] (the env step at which the warm-up "
+            f"policy starts acting; before it SB3's own sampling), got {value!r}"
+        )
+    return int(value)
 
 
 def check_warmup_noise_std(value: Any) -> float | tuple[float, ...]:
@@ -134,6 +157,7 @@ class WarmupPolicyMixin:
     warmup_steps: int = 0
     warmup_noise_std: float | tuple[float, ...] = 0.0
     warmup_handover: int = 0
+    warmup_start: int = 0
     warmup_policy: Any = None
     _episode_steps: np.ndarray | None = None  # env steps since each sub-env's episode started
     _handover_at: np.ndarray | None = None  # each sub-env's episode step from which the learner drives
@@ -150,7 +174,8 @@ class WarmupPolicyMixin:
             self._episode_steps = np.zeros(n_envs, dtype=np.int64)
             self._handover_at = np.zeros(n_envs, dtype=np.int64)
         check_warmup_handover(self.warmup_handover)
-        left = int(self.warmup_steps) - int(self.num_timesteps)  # type: ignore[attr-defined]
+        check_warmup_start(self.warmup_start, int(self.warmup_steps))
+        left = int(self.warmup_steps) - max(int(self.num_timesteps), int(self.warmup_start))  # type: ignore[attr-defined]
         if left > 0 and self.warmup_policy is None:
             raise ValueError(
                 f"warmup_steps={self.warmup_steps}: {left} warm-up env steps are left but no warmup_policy is set "
@@ -176,7 +201,8 @@ class WarmupPolicyMixin:
         :param n_envs: number of sub-envs
         :return: ``(action in env units, action stored in the buffer, scaled to [-1, 1])``
         """
-        if self.warmup_policy is None or self.num_timesteps >= self.warmup_steps:  # type: ignore[attr-defined]
+        step = int(self.num_timesteps)  # type: ignore[attr-defined]
+        if self.warmup_policy is None or not self.warmup_start <= step < self.warmup_steps:
             return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
         driver = self._driver_mask(n_envs)
         if not np.any(driver):  # after every episode's hand-over step: SB3's own sampling
@@ -204,7 +230,8 @@ class WarmupPolicyMixin:
         if self._episode_steps is None or self._handover_at is None:
             raise RuntimeError("warmup_handover: the episode counters are set in _setup_learn (call learn())")
         starting = self._episode_steps == 0
-        horizon = handover_horizon(self.warmup_handover, int(self.num_timesteps), int(self.warmup_steps))  # type: ignore[attr-defined]
+        step = int(self.num_timesteps)  # type: ignore[attr-defined]
+        horizon = handover_horizon(self.warmup_handover, step, int(self.warmup_steps), int(self.warmup_start))
         self._handover_at[starting] = horizon
         return self._episode_steps < self._handover_at
 

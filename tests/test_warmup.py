@@ -308,3 +308,43 @@ def test_warmup_share_counts_the_steps_the_training_let_the_driver_drive(tmp_pat
     counts = script.share(lengths, 700, 170, episode_steps=200)
     assert counts["driver_steps"] == driver.calls == 170 + 121 + 72 + 24
     assert counts["learner_warmup_steps"] == 700 - driver.calls
+
+
+def test_warmup_start_lets_sb3s_random_actions_come_first_then_the_driver_then_the_learner():
+    """warmup_start 50 = learning_starts, warmup_steps 120: steps 0-49 SB3's uniform actions, 50-119 the driver's."""
+    env = _pendulum()
+    model = DSAC("MlpPolicy", env, warmup_steps=120, warmup_start=50, learning_starts=50, policy_kwargs=SMALL_MLP, seed=0)
+    model.warmup_policy = driver = ConstantPolicy([1.5])
+    model.learn(150)
+    driven = _driven(np.concatenate(env.actions), 1.5)
+    assert not driven[:50].any() and driven[50:120].all() and not driven[120:].any()
+    assert driver.calls == 70
+
+
+def test_a_handover_after_warmup_start_falls_over_the_warmup_span():
+    """Warm-up from 200 to 600 with hand-over 150: the episode at 200 gets 150 steps, the one at 400 gets 75; the
+    episode at 0 (before the warm-up starts) none."""
+    env = _pendulum()
+    model = DSAC(
+        "MlpPolicy",
+        env,
+        warmup_steps=600,
+        warmup_start=200,
+        warmup_handover=150,
+        learning_starts=10_000,
+        policy_kwargs=SMALL_MLP,
+        seed=0,
+    )
+    model.warmup_policy = ConstantPolicy([1.5])
+    model.learn(600)
+    driven = _driven(np.concatenate(env.actions), 1.5)
+    assert not driven[:200].any() and driven[200:350].all() and not driven[350:400].any()
+    assert driven[400:475].all() and not driven[475:].any()
+
+
+@pytest.mark.parametrize("bad", [-1, 31, 2.0, True])
+def test_warmup_start_must_be_an_integer_within_the_warmup(bad):
+    with pytest.raises(ValueError, match=r"warmup_start must be an integer in \[0, warmup_steps=30\]"):
+        DSAC("MlpPolicy", "Pendulum-v1", warmup_steps=30, warmup_start=bad)
+    with pytest.raises(ValueError, match=r"warmup_start must be an integer in \[0, warmup_steps=30\]"):
+        ESAC("MultiInputPolicy", SetToyEnv(n_max=4), warmup_steps=30, warmup_start=bad)

@@ -34,7 +34,13 @@ from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCr
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
-from sb3_edsac.warmup import WarmupPolicyMixin, check_warmup_handover, check_warmup_noise_std, check_warmup_steps
+from sb3_edsac.warmup import (
+    WarmupPolicyMixin,
+    check_warmup_handover,
+    check_warmup_noise_std,
+    check_warmup_start,
+    check_warmup_steps,
+)
 
 SelfDSAC = TypeVar("SelfDSAC", bound="DSAC")
 
@@ -167,6 +173,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     :param warmup_handover: a per-episode hand-over instead of a block warm-up: ``warmup_policy`` drives only the first
         ``h`` env steps of each episode, ``h`` falling linearly from this value to 0 at ``warmup_steps``, the learner the
         rest (env steps; 0 = the warm-up policy drives the whole warm-up; :mod:`sb3_edsac.warmup`)
+    :param warmup_start: env step at which ``warmup_policy`` starts acting (before it SB3's own sampling, uniform until
+        ``learning_starts``; 0 = from the first step)
     :param torch_threads: torch threads during each gradient update (restored afterwards): None (the
         ``SB3_EDSAC_TORCH_THREADS`` environment variable, else the process's setting), ``"auto"`` (the CPUs in the
         process's affinity mask) or an int >= 1; see :mod:`sb3_edsac.fast_path`
@@ -239,6 +247,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
+        warmup_start: int = 0,
         torch_threads: int | str | None = None,
         use_sde: bool = False,
         stats_window_size: int = 100,
@@ -260,6 +269,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         warmup_steps = check_warmup_steps(warmup_steps)
         warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
         warmup_handover = check_warmup_handover(warmup_handover)
+        warmup_start = check_warmup_start(warmup_start, warmup_steps)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -297,6 +307,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
         self.warmup_handover = warmup_handover
+        self.warmup_start = warmup_start
         self.torch_threads = check_threads(torch_threads)
 
         def pick(name: str, value: Any) -> Any:
