@@ -3,8 +3,9 @@
 A run with ``warmup_steps`` (``sb3-edsac train --warmup-driver idm``, :mod:`sb3_edsac.warmup`) mixes the driver's
 transitions with the learner's. This script reads a run folder's ``0.monitor.csv`` (each training episode's length in
 env steps, in order) and the warm-up settings of its saved ``config.yml``, and tells for each episode how many of its
-steps the driver drove: with a block warm-up every step before ``warmup_steps``, with ``warmup_handover`` the first
-:func:`sb3_edsac.warmup.handover_horizon` steps of an episode that starts during the warm-up. An episode shorter than
+steps the driver drove: with a block warm-up every step from ``warmup_start`` to ``warmup_steps``, with
+``warmup_handover`` the first :func:`sb3_edsac.warmup.handover_horizon` steps of an episode that starts during the
+warm-up. An episode shorter than
 the training episode length ended in a failure; whoever drove its last step failed. Per run: the driver's and the
 learner's env steps during the warm-up, the failures of each during the warm-up, and the learner's failures in the
 rest of the run.
@@ -36,18 +37,23 @@ def episode_lengths(run_dir: Path) -> np.ndarray:
         return np.array([int(row["l"]) for row in csv.DictReader(f)], dtype=np.int64)
 
 
-def warmup_settings(run_dir: Path) -> tuple[int, int]:
-    """``(warmup_steps, warmup_handover)`` of a ``sb3-edsac train`` run (0 where not set)."""
+def warmup_settings(run_dir: Path) -> tuple[int, int, int]:
+    """``(warmup_steps, warmup_handover, warmup_start)`` of a ``sb3-edsac train`` run (0 where not set)."""
     config = next(iter(sorted(run_dir.glob("*/config.yml"))), None)
     if config is None:
         raise FileNotFoundError(f"{run_dir}: no <EnvName>/config.yml (not a sb3-edsac train run folder)")
     # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
     hyper = dict(yaml.load(config.read_text(), Loader=yaml.UnsafeLoader))
-    return int(hyper.get("warmup_steps", 0)), int(hyper.get("warmup_handover", 0))
+    return int(hyper.get("warmup_steps", 0)), int(hyper.get("warmup_handover", 0)), int(hyper.get("warmup_start", 0))
 
 
 def share(
-    lengths: np.ndarray, warmup_steps: int, handover: int, episode_steps: int = EPISODE_STEPS, until: int | None = None
+    lengths: np.ndarray,
+    warmup_steps: int,
+    handover: int,
+    episode_steps: int = EPISODE_STEPS,
+    until: int | None = None,
+    warmup_start: int = 0,
 ) -> dict[str, int]:
     """The driver's and the learner's steps and failures, from the episodes' lengths.
 
@@ -56,6 +62,7 @@ def share(
     :param handover: the run's ``warmup_handover`` (0 = block warm-up)
     :param episode_steps: the training episodes' full length (env steps); a shorter episode ended in a failure
     :param until: only the episodes that start before this env step (None: all)
+    :param warmup_start: the env step from which the driver acts (before it SB3's own sampling: the learner's steps)
     :return: ``driver_steps``, ``learner_warmup_steps`` (the learner's steps before ``warmup_steps``),
         ``driver_failures``, ``learner_warmup_failures`` (episodes that start in the warm-up and end in a failure while
         the driver / the learner drives) and ``learner_failures_after`` (failures of episodes that start at or after
@@ -65,16 +72,20 @@ def share(
     if until is not None:
         keep = starts < until
         starts, lengths = starts[keep], np.asarray(lengths)[keep]
-    if handover > 0:
-        driven = np.array([min(int(n), handover_horizon(handover, int(t0), warmup_steps)) for t0, n in zip(starts, lengths)])
-    else:
-        driven = np.clip(warmup_steps - starts, 0, lengths)
+    ends = starts + lengths
+    if handover > 0:  # a prefix of each episode: its horizon, cut where the warm-up ends (the learner acts from there)
+        horizons = [handover_horizon(handover, int(t0), warmup_steps, warmup_start) for t0 in starts]
+        driven = np.minimum(np.minimum(lengths, np.asarray(horizons, dtype=np.int64)), np.clip(warmup_steps - starts, 0, None))
+        last_by_driver = driven >= lengths
+    else:  # the block: the steps of each episode inside [warmup_start, warmup_steps)
+        driven = np.clip(np.minimum(ends, warmup_steps) - np.maximum(starts, warmup_start), 0, None)
+        last_by_driver = (ends - 1 >= warmup_start) & (ends - 1 < warmup_steps)
     failed = lengths < episode_steps
     in_warmup = starts < warmup_steps
-    by_driver = failed & (driven >= lengths)
+    by_driver = failed & last_by_driver
     return {
         "driver_steps": int(driven.sum()),
-        "learner_warmup_steps": int((np.minimum(lengths, np.clip(warmup_steps - starts, 0, None)) - driven)[in_warmup].sum()),
+        "learner_warmup_steps": int((np.minimum(ends, warmup_steps) - starts - driven)[in_warmup].sum()),
         "driver_failures": int((by_driver & in_warmup).sum()),
         "learner_warmup_failures": int((failed & ~by_driver & in_warmup).sum()),
         "learner_failures_after": int((failed & ~in_warmup).sum()),
@@ -84,13 +95,14 @@ def share(
 def row(run_dir: Path, until: int | None = None) -> dict[str, Any]:
     """One run folder's table row: its seed, warm-up settings and :func:`share` (episodes starting before ``until``)."""
     record = read_run_record(run_dir) or {}
-    warmup_steps, handover = warmup_settings(run_dir)
+    warmup_steps, handover, warmup_start = warmup_settings(run_dir)
     return {
         "run": f"{run_dir.parents[1].name}/{run_dir.name}",  # <study>/<algo>/<run>: the study and the run
         "seed": record.get("seed"),
+        "warmup_start": warmup_start,
         "warmup_steps": warmup_steps,
         "handover": handover,
-        **share(episode_lengths(run_dir), warmup_steps, handover, until=until),
+        **share(episode_lengths(run_dir), warmup_steps, handover, until=until, warmup_start=warmup_start),
     }
 
 
@@ -99,7 +111,8 @@ def table(rows: list[dict[str, Any]]) -> str:
     head = [
         "run",
         "seed",
-        "warm-up (env steps)",
+        "warm-up from (env step)",
+        "warm-up to (env step)",
         "hand-over",
         "driver steps",
         "learner steps in the warm-up",
@@ -110,6 +123,7 @@ def table(rows: list[dict[str, Any]]) -> str:
     keys = [
         "run",
         "seed",
+        "warmup_start",
         "warmup_steps",
         "handover",
         "driver_steps",

@@ -283,6 +283,15 @@ def test_warmup_share_tells_who_drove_and_who_failed_for_a_handover_and_a_block(
         "learner_failures_after": 1,
     }
     assert share(lengths, 300, 150, episode_steps=500, until=750)["learner_failures_after"] == 0  # the 4th starts at 750
+    # warmup_start 50, block to 100: the first episode (0-29) is SB3's random actions, the second (30-69) is handed to
+    # the driver at 50 and fails under it, the third gets the driver's last 30 steps
+    assert share(np.array([30, 40, 500]), 100, 0, episode_steps=500, warmup_start=50) == {
+        "driver_steps": 50,
+        "learner_warmup_steps": 50,
+        "driver_failures": 1,
+        "learner_warmup_failures": 1,
+        "learner_failures_after": 0,
+    }
     assert share(lengths, 300, 0, episode_steps=500) == {
         "driver_steps": 300,
         "learner_warmup_steps": 0,
