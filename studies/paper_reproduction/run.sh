@@ -448,8 +448,33 @@ summarize $H "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $H --seeds 0 1 2 3 --until 100000 --out comparison_ho40k)
 behaviour ${WS}_100k_s3 $(final_zip $WS 3)
 for s in 0 1 2 3; do behaviour ${H}_100k_s$s $(final_zip $H $s); done
+# Random actions first, then the driver (warmup_start, new): SB3's uniform actions for the first 2k env steps, as in a
+# run without a warm-up (learning_starts), then the IDM + MOBIL driver for 20k (warmup_steps 22k), then the learner.
+# The question: do the random start's crashes (both road edges, 300-600 learner failures in the first 100k without a
+# warm-up, none before 20k with the block warm-up) keep the warm-up's policies off the right edge?
+R=zoo_te1_rs2k_wu20k
+for s in 0 1 2 3; do
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$R --verbose 0 --save-freq 25000 --warmup-driver idm \
+    --hyperparams target_entropy:-1.0 warmup_start:2000 warmup_steps:22000 &
+  sleep 8
+done
+wait
+summarize $R "0 1 2 3"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $H $R --seeds 0 1 2 3 --until 100000 --out comparison_rs2k)
+for s in 0 1 2 3; do behaviour ${R}_100k_s$s $(final_zip $R $s); done
 # Who drove the warm-ups and who failed in them, over the first 100k env steps of every warm-up run and of the runs
 # without one (training episodes from the Monitor files; an episode shorter than 500 steps ended in a failure).
 $PY benchmarks/warmup_share.py --until 100000 --out $L/warmup_share_100k.md \
   benchmarks/results/zoo_te1_500k/edsac/*/ benchmarks/results/zoo_te1_100k/edsac/*/ \
-  benchmarks/results/zoo_te1_wu{20k,50k,20k_n3,20k_n3s}/edsac/*/ benchmarks/results/$H/edsac/*/
+  benchmarks/results/zoo_te1_wu{20k,50k,20k_n3,20k_n3s}/edsac/*/ benchmarks/results/{$H,$R}/edsac/*/
+# How precisely the policies keep the rightmost lane (the off-road failures come without a lane change): the first 20
+# protocol episodes of every final model still on disk (the twelfth session's warm-up models were lost with its
+# machine), the IDM + MOBIL driver and the bundled checkpoint.
+LK=(--policy "IDM + MOBIL=idm" --policy "bundled checkpoint=models/edsac_highway/model.zip")
+for st in zoo_te1_100k zoo_te1_wu20k_n3 zoo_te1_wu20k_n3s $H $R; do
+  for s in 0 1 2 3; do
+    z=$(final_zip $st $s 2> /dev/null) && [ -f "$z" ] && LK+=(--policy "$st, seed $s=$z")
+  done
+done
+$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20 --out studies/paper_reproduction/behaviour/lane_keeping.md
