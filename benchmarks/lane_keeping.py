@@ -76,10 +76,9 @@ def table(rows: list[dict[str, Any]]) -> str:
         "episodes",
         "off road",
         "time in lane 0 (%)",
-        "offset mean (m, + left)",
-        "offset p5 / p95 (m)",
+        "offset median (m, + left)",
+        "offset p5 (m)",
         f"lane-0 time > {RIGHT_MARGIN_M} m right of centre (%)",
-        "weave: offset std in an episode (m)",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:

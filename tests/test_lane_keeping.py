@@ -49,4 +49,5 @@ def test_the_rule_driver_keeps_the_rightmost_lane_centre_in_a_real_protocol_epis
     row = _script().measure("IDM + MOBIL", "idm", episodes=1)
     assert row["off_road"] == 0 and row["lane0_pct"] > 0
     assert abs(row["offset_median_m"]) < 0.2 and row["right_pct"] == 0.0
-    assert "| IDM + MOBIL | 1 | 0 |" in _script().table([row])
+    header, _, line = _script().table([row]).splitlines()
+    assert line.startswith("| IDM + MOBIL | 1 | 0 |") and line.count("|") == header.count("|")  # a cell per column
