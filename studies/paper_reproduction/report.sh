@@ -89,14 +89,15 @@ done
 $PY benchmarks/protocol_table.py "${TF[@]}" --intervals --out $B/zoo_te1_tf1.md
 # Warm-up by the IDM + MOBIL driver (twelfth session): its first 20k or 50k of the 100k env steps, seeds 0-3, next to the
 # runs without it (train_freq 4 at 100k; seeds 1 and 3 rerun to 100k in the fifteenth session), and the 20k warm-up
-# with noise on the driver's actions (warmup_noise_std 0.3, fourteenth and fifteenth sessions).
+# with noise on the driver's actions (warmup_noise_std 0.3, fourteenth and fifteenth sessions), the hand-over per episode
+# and the random start before the driver (sixteenth session).
 WU=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
 for s in 0 1 2 3; do
   case $s in 1 | 3) r=rerun_ ;; *) r= ;; esac  # seeds 1 and 3: the reruns (the 500k runs kept no 100k model of them)
   WU+=(--protocol "no warm-up, seed $s, 100k=$B/highway_zoo_te1_100k_${r}s$s" --disturbance "no warm-up, seed $s, 100k=$B/disturbance_test_road_zoo_te1_100k_${r}s$s")
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
-  "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k"; do
+  "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k" "rs2k_wu20k:random 2k, then driver 20k"; do
   wu=${wl%%:*} label=${wl#*:}
   for s in 0 1 2 3; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
