@@ -478,3 +478,14 @@ for st in zoo_te1_100k zoo_te1_wu20k_n3 zoo_te1_wu20k_n3s $H $R; do
   done
 done
 $PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20 --out studies/paper_reproduction/behaviour/lane_keeping.md
+# The same over training: the 25k / 50k / 75k checkpoints of the no-warm-up reruns (seeds 1, 3), the random-first runs
+# (seeds 0-3) and the hand-over's seeds 0 and 1, next to their 100k rows of lane_keeping.md (rows sorted by run and
+# budget into behaviour/lane_keeping_checkpoints.md).
+CK=()
+for k in 25000 50000 75000; do
+  for rs in "zoo_te1_100k 1" "zoo_te1_100k 3" "$R 0" "$R 1" "$R 2" "$R 3" "$H 0" "$H 1"; do
+    set -- $rs
+    CK+=(--policy "$1, seed $2, $((k / 1000))k=benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $2)/rl_model_${k}_steps.zip")
+  done
+done
+$PY benchmarks/lane_keeping.py "${CK[@]}" --episodes 20
