@@ -29,7 +29,8 @@ TINY = [
 ]
 
 
-PROGRESS = re.compile(r"\[grid\] runs done (\d+) / running (\d+) / failed (\d+) of (\d+), elapsed (\d+) s")
+# the counts of a progress line; its elapsed field is real time, so only grid_progress_line's fixed-input test reads it
+PROGRESS = re.compile(r"\[grid\] runs done (\d+) / running (\d+) / failed (\d+) of (\d+), elapsed ")
 
 
 def _ray_stopped() -> bool:
@@ -40,13 +41,13 @@ def _ray_stopped() -> bool:
 
 
 def _progress(err: str) -> list[tuple[int, ...]]:
-    """(done, running, failed, total, elapsed) of every ``[grid]`` line; each must be a whole progress line.
+    """(done, running, failed, total) of every ``[grid]`` line; each must start as a progress line does.
 
     :param err: captured stderr
     :return: one tuple per progress line
     """
     lines = [line for line in err.splitlines() if line.startswith("[grid]")]
-    matches = [PROGRESS.fullmatch(line) for line in lines]
+    matches = [PROGRESS.match(line) for line in lines]
     assert all(matches), lines
     return [tuple(int(g) for g in m.groups()) for m in matches if m is not None]
 
@@ -76,13 +77,12 @@ def test_grid_runs_resumes_and_plots(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert cli.main(argv) == 0
     assert _ray_stopped()
     progress = _progress(capsys.readouterr().err)
-    # counts only: the elapsed column is real time, so no value of it is asserted (a slow machine prints later)
-    assert progress[0][:4] == (0, 0, 0, 4) and progress[-1][:4] == (4, 0, 0, 4)
+    assert progress[0] == (0, 0, 0, 4) and progress[-1] == (4, 0, 0, 4)
     assert all(
         total == 4 and failed == 0 and running <= 2 and done + running <= 4  # 2 Ray CPUs: at most 2 at once
-        for done, running, failed, total, _ in progress
+        for done, running, failed, total in progress
     )
-    # done never goes back (the elapsed column is real time: only its format is tested, with fixed values below)
+    # done never goes back
     assert [p[0] for p in progress] == sorted(p[0] for p in progress)
     runs = sorted(p for p in logs.glob("*/*") if p.is_dir() and p.parent.name != "grid_logs")
     assert len(runs) == 4 and {r.parent.name for r in runs} == {"edsac", "esac"}
@@ -125,7 +125,7 @@ def test_grid_failure_is_reported_and_retried(tmp_path: Path, capsys: pytest.Cap
     assert cli.main([*base, *TINY, "no_such_keyword:1"]) == 1  # the constructor rejects the unknown keyword
     assert _ray_stopped()
     progress = _progress(capsys.readouterr().err)
-    assert progress[0] == (0, 0, 0, 1, 0) and progress[-1][:4] == (0, 0, 1, 1)
+    assert progress[0] == (0, 0, 0, 1) and progress[-1] == (0, 0, 1, 1)
     status = pd.read_csv(logs / "grid_status.csv")
     assert status["status"].tolist() == ["failed"] and status["rc"].iloc[0] != 0
     assert "no_such_keyword" in Path(status["log"].iloc[0]).read_text()
