@@ -1,6 +1,10 @@
-"""Tiny real environments shared by the tests (no mocks)."""
+"""Tiny real environments shared by the tests (no mocks), and the loader of the ``benchmarks/`` scripts."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
 
 import gymnasium as gym
 import numpy as np
@@ -63,3 +67,17 @@ class ConstantRewardBandit(gym.Env):
 
     def step(self, action):
         return self._draw(), self.reward, True, False, {}
+
+
+def benchmark_script(name: str) -> ModuleType:
+    """``benchmarks/<name>.py`` as a module (the benchmarks are scripts, not a package).
+
+    :param name: the script's file name without ``.py``
+    :return: the executed module
+    """
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, path
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

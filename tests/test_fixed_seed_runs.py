@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 from typing import Any
@@ -13,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from helpers import benchmark_script
 from stable_baselines3.common.vec_env import DummyVecEnv
 from test_zoo import HIGHWAY, env_name, run_dirs, tiny_train
 
@@ -34,12 +34,7 @@ REDUCED = REPO / "zoo_configs" / "reduced_budget"
 
 
 def _learning_benchmark() -> Any:
-    """``benchmarks/learning.py`` as a module (it is a script, not a package)."""
-    spec = importlib.util.spec_from_file_location("learning_benchmark", REPO / "benchmarks" / "learning.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("learning")
 
 
 def test_zoo_run_records_fixed_seed_evaluations_and_bundles(tmp_path: Path) -> None:

@@ -6,26 +6,19 @@ protocol episode of the IDM + MOBIL driver checks that the traces it reads are t
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from edsac_envs.core import OFF_ROAD
+from helpers import benchmark_script
 
 from sb3_edsac.harness.evaluation.metrics import EpisodeTrace
 
-REPO = Path(__file__).resolve().parent.parent
-
 
 def _script() -> Any:
-    spec = importlib.util.spec_from_file_location("lane_keeping", REPO / "benchmarks" / "lane_keeping.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("lane_keeping")
 
 
 def test_lane0_stats_read_only_the_rightmost_lane_with_negative_offsets_toward_the_edge():

@@ -5,24 +5,18 @@ The rows are written by the protocol's own CSV writer (NaN becomes an empty cell
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers import benchmark_script
 
 from sb3_edsac.harness.evaluation.report import write_csv
 
-REPO = Path(__file__).resolve().parent.parent
-
 
 def _script() -> Any:
-    spec = importlib.util.spec_from_file_location("protocol_table", REPO / "benchmarks" / "protocol_table.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_script("protocol_table")
 
 
 def _episode(policy: str, failure: str, ego: float, traffic: float, headway: float, ret: float = 0.0) -> dict[str, Any]:

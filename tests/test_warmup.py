@@ -4,13 +4,13 @@ Through ``sb3-edsac train --warmup-driver idm``: tests/test_zoo.py."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import benchmark_script
 
 from sb3_edsac import DSAC, EDSAC, ESAC, ETD3
 from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
@@ -177,10 +177,7 @@ def test_warmup_noise_std_with_the_wrong_number_of_dimensions_is_a_clear_error()
 def test_the_noisy_driver_benchmark_is_the_driver_without_noise_and_another_one_with_it():
     """``benchmarks/noisy_driver.py`` maps the driver's actions to the scaled units and back: at std 0 its episode is the
     driver's evaluation (float32 rounding aside; a wrong scale would change the actions); with noise the episode differs."""
-    spec = importlib.util.spec_from_file_location("noisy_driver", Path(__file__).parents[1] / "benchmarks" / "noisy_driver.py")
-    assert spec is not None and spec.loader is not None
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = benchmark_script("noisy_driver")
     clean = bench.drive((0.0, 0.0), [1000], steps=40, noise_seed=0)
     reference = evaluate_fixed_seeds("idm", seeds=(1000,), steps=40)
     assert clean["returns"] == pytest.approx(reference["returns"], rel=1e-6) and clean["lengths"] == reference["lengths"]
@@ -259,12 +256,8 @@ def test_warmup_handover_must_be_a_non_negative_integer(bad):
         ETD3("MultiInputPolicy", SetToyEnv(n_max=4), warmup_handover=bad)
 
 
-def _warmup_share():
-    spec = importlib.util.spec_from_file_location("warmup_share", Path(__file__).parents[1] / "benchmarks" / "warmup_share.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def _warmup_share() -> Any:
+    return benchmark_script("warmup_share")
 
 
 def test_warmup_share_tells_who_drove_and_who_failed_for_a_handover_and_a_block():
