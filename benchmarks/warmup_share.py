@@ -16,34 +16,29 @@ rest of the run.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+from stable_baselines3.common.monitor import load_results
 
 from sb3_edsac.harness.evaluation.fixed_seed import EPISODE_STEPS
+from sb3_edsac.harness.zoo.run_folders import saved_hyperparams
 from sb3_edsac.harness.zoo.run_record import read_run_record
 from sb3_edsac.warmup import handover_horizon
 
-MONITOR_FILE = "0.monitor.csv"
-
 
 def episode_lengths(run_dir: Path) -> np.ndarray:
-    """The training episodes' lengths (env steps, in order) from the run's Monitor file."""
-    with open(run_dir / MONITOR_FILE, newline="") as f:
-        next(f)  # Monitor's '#{...}' header line
-        return np.array([int(row["l"]) for row in csv.DictReader(f)], dtype=np.int64)
+    """The training episodes' lengths (env steps, in order) from the run's Monitor file (SB3's reader)."""
+    return load_results(str(run_dir))["l"].to_numpy(dtype=np.int64)
 
 
 def warmup_settings(run_dir: Path) -> tuple[int, int, int]:
     """``(warmup_steps, warmup_handover, warmup_start)`` of a ``sb3-edsac train`` run (0 where not set)."""
-    config = next(iter(sorted(run_dir.glob("*/config.yml"))), None)
-    if config is None:
+    saved = saved_hyperparams(run_dir)
+    if saved is None:
         raise FileNotFoundError(f"{run_dir}: no <EnvName>/config.yml (not a sb3-edsac train run folder)")
-    # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
-    hyper = dict(yaml.load(config.read_text(), Loader=yaml.UnsafeLoader))
+    hyper = saved[1]
     return int(hyper.get("warmup_steps", 0)), int(hyper.get("warmup_handover", 0)), int(hyper.get("warmup_start", 0))
 
 

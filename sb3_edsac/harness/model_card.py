@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sb3_edsac.harness.evaluation.fixed_seed import (
     EPISODE_STEPS,
@@ -39,6 +38,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     read_evaluations,
 )
 from sb3_edsac.harness.registry import algo_class
+from sb3_edsac.harness.zoo.run_folders import saved_hyperparams
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
 __all__ = ["CARD_FILE", "CARD_TEXT_FILE", "CONSTANT_RATE_KEYS", "MODEL_FILE", "bundle_run", "main", "run_source"]
@@ -73,11 +73,10 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
         raise FileNotFoundError(f"{run_dir}: no {EVALUATIONS_FILE} (train with --fixed-seed-eval to get a learning curve)")
     record = read_run_record(run_dir)
     if record is not None:
-        params = next(iter(sorted(run_dir.glob("*/config.yml"))), None)
-        if params is None or not (run_dir / f"{params.parent.name}.zip").is_file():
+        saved = saved_hyperparams(run_dir)
+        if saved is None or not (run_dir / f"{saved[0].parent.name}.zip").is_file():
             raise FileNotFoundError(f"{run_dir}: no final model <EnvName>.zip with <EnvName>/config.yml (did the run finish?)")
-        # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
-        hyper = dict(yaml.load(params.read_text(), Loader=yaml.UnsafeLoader))
+        params, hyper = saved
         accepted = _init_keywords(algo_class(record["algo"]))
         skip = {"policy", "env", "seed", "buffer_size", "policy_kwargs", "verbose", "device"}
         settings = {k: v for k, v in hyper.items() if k in accepted and k not in skip and _scalar(v)}

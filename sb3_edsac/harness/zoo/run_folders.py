@@ -1,12 +1,30 @@
 """Unique run folders: the zoo picks ``<env>_<N>`` as 1 + the largest existing N, so two runs started together can
 write into one folder; :func:`reserve_run_dir` takes the folder with an atomic ``mkdir`` instead, keeping the zoo
-layout ``<log-folder>/<algo>/<env>_<N>/``."""
+layout ``<log-folder>/<algo>/<env>_<N>/``. :func:`saved_hyperparams` reads the hyper-parameters the zoo saves in a
+run folder (``<EnvName>/config.yml``)."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
+from typing import Any
 
-__all__ = ["reserve_run_dir"]
+import yaml
+
+__all__ = ["reserve_run_dir", "saved_hyperparams"]
+
+
+def saved_hyperparams(run_dir: str | Path) -> tuple[Path, dict[str, Any]] | None:
+    """The hyper-parameters a zoo run saved (``<run_dir>/<EnvName>/config.yml``, the first by name).
+
+    :param run_dir: a zoo run folder (``<log-folder>/<algo>/<env>_<N>``)
+    :return: ``(path of config.yml, {key: value})``, or ``None`` when the folder has no such file
+    """
+    config = next(iter(sorted(Path(run_dir).glob("*/config.yml"))), None)
+    if config is None:
+        return None
+    # the zoo dumps an OrderedDict of [key, value] pairs: needs the unsafe loader (our own files only)
+    return config, dict(yaml.load(config.read_text(), Loader=yaml.UnsafeLoader))
 
 
 def reserve_run_dir(log_path: str, env_name: str, suffix: str = "") -> str:
