@@ -249,6 +249,13 @@ settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes 
   $PY -m sb3_edsac evaluate --policy "$1=$2" --episodes 200 --seed 100 --duration 100 --video none --no-plots \
     --out $B/highway_seeds100_$1
 }
+warmup_run() {  # warmup_run STUDY SEED HYPERPARAMS...: 100k env steps of the 500k runs' setting with the IDM + MOBIL warm-up
+  local study=$1 seed=$2
+  shift 2
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
+    --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq 25000 --warmup-driver idm \
+    --hyperparams target_entropy:-1.0 "$@"
+}
 summarize() {  # summarize STUDY [SEEDS]: learning curves and table of the seeds (default 0 2) under benchmarks/results/STUDY
   mkdir -p $L/$1 && cp $L/edsac_v1_nstep5_te1_200k/reference.json $L/$1/
   for s in ${2:-0 2}; do ln -sfn ../../$1/edsac/$(run_of benchmarks/results/$1 $s) $L/$1/seed_$s; done
@@ -366,9 +373,7 @@ done
 for wu in 20000 50000; do
   W=zoo_te1_wu$((wu / 1000))k
   for s in 0 1 2 3; do
-    $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-      --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$W --verbose 0 --save-freq 25000 --warmup-driver idm \
-      --hyperparams target_entropy:-1.0 warmup_steps:$wu &
+    warmup_run $W "$s" warmup_steps:$wu &
     sleep 12
   done
   wait
@@ -390,9 +395,7 @@ $PY benchmarks/noisy_driver.py --std 0 0 --std 0.1 0.1 --std 0.3 0 --std 0.3 0.3
 # evaluations matched up to the restarts); then the protocol and the disturbances.
 W=zoo_te1_wu20k_n3
 for s in 0 1 2 3; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$W --verbose 0 --save-freq 25000 --warmup-driver idm \
-    --hyperparams target_entropy:-1.0 warmup_steps:20000 warmup_noise_std:0.3 &
+  warmup_run $W "$s" warmup_steps:20000 warmup_noise_std:0.3 &
   sleep 12
 done
 wait
@@ -416,9 +419,7 @@ for s in 1 3; do behaviour zoo_te1_100k_rerun_s$s $(final_zip zoo_te1_100k $s); 
 # without a failure), seeds 0-2 (three, to fit the session), started beside the two reruns above.
 WS=zoo_te1_wu20k_n3s
 for s in 0 1 2; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$WS --verbose 0 --save-freq 25000 --warmup-driver idm \
-    --hyperparams target_entropy:-1.0 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
+  warmup_run $WS "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
   sleep 12
 done
 wait
@@ -430,14 +431,10 @@ for s in 0 1 2; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
 # episode (warmup_handover, JSRL's jump-start): the driver drives each episode's first h env steps, h falling linearly
 # from 500 (a whole 50 s episode) at step 0 to 0 at 40k, the learner the rest and every step from 40k on. Seeds 0-3,
 # started with the steering seed 3 (five processes on the 2 cores) from a frozen copy of the code.
-$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-  --seed 3 --fixed-seed-eval 5000 -f benchmarks/results/$WS --verbose 0 --save-freq 25000 --warmup-driver idm \
-  --hyperparams target_entropy:-1.0 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
+warmup_run $WS 3 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
 H=zoo_te1_ho40k
 for s in 0 1 2 3; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$H --verbose 0 --save-freq 25000 --warmup-driver idm \
-    --hyperparams target_entropy:-1.0 warmup_steps:40000 warmup_handover:500 &
+  warmup_run $H "$s" warmup_steps:40000 warmup_handover:500 &
   sleep 10
 done
 wait
@@ -454,9 +451,7 @@ for s in 0 1 2 3; do behaviour ${H}_100k_s$s $(final_zip $H $s); done
 # warm-up, none before 20k with the block warm-up) keep the warm-up's policies off the right edge?
 R=zoo_te1_rs2k_wu20k
 for s in 0 1 2 3; do
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$s" --fixed-seed-eval 5000 -f benchmarks/results/$R --verbose 0 --save-freq 25000 --warmup-driver idm \
-    --hyperparams target_entropy:-1.0 warmup_start:2000 warmup_steps:22000 &
+  warmup_run $R "$s" warmup_start:2000 warmup_steps:22000 &
   sleep 8
 done
 wait
