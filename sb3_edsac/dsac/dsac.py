@@ -34,6 +34,7 @@ from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCr
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
+from sb3_edsac.target_entropy import check_target_entropy_decay, target_entropy_at
 from sb3_edsac.warmup import (
     WarmupPolicyMixin,
     check_warmup_handover,
@@ -154,7 +155,11 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         with Dict observations (SB3 refuses them) the buffer is :class:`sb3_edsac.buffers.NStepDictReplayBuffer`
     :param ent_coef: entropy coefficient alpha: ``"auto"`` (learned from 1.0), ``"auto_<init>"`` (learned from
         ``init``; DSAC-T's authors start at e: ``"auto_2.718"``) or a float (fixed)
-    :param target_entropy: target entropy of the learned alpha (``"auto"``: ``-dim(action)``)
+    :param target_entropy: target entropy of the learned alpha (``"auto"``: ``-dim(action)``; nats)
+    :param target_entropy_final: the target entropy reached at the end of ``target_entropy_decay`` (nats; ``None`` =
+        constant ``target_entropy``, the paper's setting; :mod:`sb3_edsac.target_entropy`)
+    :param target_entropy_decay: ``(start, end)`` env steps over which the target entropy falls linearly from
+        ``target_entropy`` to ``target_entropy_final`` (``None`` with ``target_entropy_final=None``)
     :param policy_delay: critic updates per actor / alpha / target update (m = 2 in both papers)
     :param tau_b: EMA rate of ``sigma_bar`` (default: ``tau``)
     :param mean_target: ``"sample"`` (v1) or ``"expected"`` (DSAC-T) target for the mean
@@ -235,6 +240,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         n_steps: int = 1,
         ent_coef: str | float = "auto",
         target_entropy: str | float = "auto",
+        target_entropy_final: float | None = None,
+        target_entropy_decay: tuple[int, int] | None = None,
         policy_delay: int = 2,
         tau_b: float | None = None,
         mean_target: str | None = None,
@@ -270,6 +277,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         warmup_noise_std = check_warmup_noise_std(warmup_noise_std)
         warmup_handover = check_warmup_handover(warmup_handover)
         warmup_start = check_warmup_start(warmup_start, warmup_steps)
+        target_entropy_final, target_entropy_decay = check_target_entropy_decay(target_entropy_final, target_entropy_decay)
         preset = VARIANTS[variant]
         policy_kwargs = dict(policy_kwargs or {})
         for key, value in preset["policy"].items():
@@ -328,6 +336,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         self._check_arguments()
 
         self.target_entropy = target_entropy
+        self.target_entropy_final = target_entropy_final
+        self.target_entropy_decay = target_entropy_decay
         self.log_ent_coef: th.Tensor | None = None
         self.ent_coef = ent_coef
         self.ent_coef_optimizer: th.optim.Adam | None = None
@@ -527,7 +537,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
                 logs["actor_loss"].append(actor_loss.item())
 
                 if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
-                    target_entropy = cast(float, self.target_entropy)  # a float since _setup_model
+                    target_entropy = self.current_target_entropy()
                     ent_coef_loss = -(self.log_ent_coef * (log_prob.detach() + target_entropy)).mean()
                     self.ent_coef_optimizer.zero_grad()
                     ent_coef_loss.backward()
@@ -548,6 +558,12 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
             self.logger.record("train/td_clip_fraction", th.stack(clip_fractions).mean().item())
         for i, value in enumerate(self.critic.sigma_bar.tolist()):
             self.logger.record(f"train/running_sigma_{i}", value)
+        self.logger.record("train/target_entropy", self.current_target_entropy())
+
+    def current_target_entropy(self) -> float:
+        """The alpha loss's target entropy now (nats): ``target_entropy``, or on its way to ``target_entropy_final``."""
+        initial = cast(float, self.target_entropy)  # a float since _setup_model
+        return target_entropy_at(initial, self.target_entropy_final, self.target_entropy_decay, self.num_timesteps)
 
     def learn(
         self: SelfDSAC,
