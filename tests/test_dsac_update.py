@@ -291,6 +291,32 @@ def test_alpha_step_moves_toward_the_target_entropy(variant, target_entropy, mon
 
 
 @pytest.mark.parametrize("variant", ["v1", "t"])
+@pytest.mark.parametrize(
+    ("num_timesteps", "target_entropy"), [(50, -1.3), (100, -1.3), (250, -2.8), (400, -4.3), (10**6, -4.3)]
+)
+def test_alpha_loss_reads_the_target_entropy_of_the_env_step(variant, num_timesteps, target_entropy, monkeypatch):
+    """target_entropy -1.3 -> final -4.3 over env steps 100-400: the alpha gradient uses the target of num_timesteps."""
+    model = _model(
+        variant,
+        policy_delay=1,
+        ent_coef=f"auto_{ALPHA}",
+        target_entropy=-1.3,
+        target_entropy_final=-4.3,
+        target_entropy_decay=(100, 400),
+    )
+    _fix_draw(model, monkeypatch)
+    batch = _batch()
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda *args, **kwargs: batch)
+    model.num_timesteps = num_timesteps
+    _, eps_pi = _policy_draws(2)
+    _, log_prob = _actor(_actor_params(model.actor), batch.observations, eps_pi, variant)
+    th.manual_seed(SEED)
+    model.train(gradient_steps=1, batch_size=BATCH)
+    _close(model.log_ent_coef.grad, -(log_prob.detach() + target_entropy).mean().reshape(1))
+    assert model.logger.name_to_value["train/target_entropy"] == pytest.approx(target_entropy)
+
+
+@pytest.mark.parametrize("variant", ["v1", "t"])
 def test_actor_step_raises_min_q(variant, monkeypatch):
     """With alpha = 0 one actor step moves the reparameterised actions up the smaller critic mean."""
     model = _model(variant, policy_delay=1, ent_coef=0.0, learning_rate=1e-3)
