@@ -1,0 +1,107 @@
+"""How much noise the stochastic actor of a checkpoint adds: its pre-squash standard deviation and alpha.
+
+The learned alpha holds the actor's entropy at the target entropy, so the target sets how far the actions the policy
+trains on (and the replay buffer holds) scatter around its deterministic mean. This script reads the states of the
+replay buffer saved beside a checkpoint (``rl_model_<k>_steps.zip`` -> ``rl_model_replay_buffer_<k>_steps.pkl``,
+written by ``sb3-edsac train --save-freq``), draws ``--states`` of them uniformly (seed 0), and reports per action
+dimension the median over those states of the actor's pre-squash standard deviation (in the scaled action units of
+the tanh-squashed Gaussian: 0.1 on the steering dimension is about 0.1 x pi/9 rad of wheel increment per step near
+the centre), the entropy coefficient alpha, and the target entropy the alpha loss used at the checkpoint's env step.
+
+    python benchmarks/actor_noise.py --policy "seed 0, 100k=benchmarks/results/RUN/rl_model_100000_steps.zip" \\
+        --out benchmarks/results/learning/actor_noise.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.save_util import load_from_pkl
+
+from sb3_edsac import DSAC
+from sb3_edsac.harness.registry import ALGORITHMS
+
+CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
+
+
+def buffer_of(checkpoint: Path) -> Path:
+    """The replay buffer SB3's ``CheckpointCallback`` saves beside ``rl_model_<k>_steps.zip``.
+
+    :raises ValueError: when the file name is not a checkpoint's
+    """
+    match = CHECKPOINT.search(checkpoint.name)
+    if match is None:
+        raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
+    return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
+
+
+def sample_observations(buffer: Any, n: int, seed: int = 0) -> dict[str, th.Tensor] | th.Tensor:
+    """``n`` stored observations (first sub-env), drawn uniformly with replacement from the filled part of ``buffer``."""
+    filled = buffer.buffer_size if buffer.full else buffer.pos
+    if filled == 0:
+        raise ValueError("the replay buffer is empty: no states to read the actor at")
+    idx = np.random.default_rng(seed).integers(0, filled, n)
+    if isinstance(buffer.observations, dict):
+        return {key: th.as_tensor(value[idx, 0]) for key, value in buffer.observations.items()}
+    return th.as_tensor(buffer.observations[idx, 0])
+
+
+def actor_noise(model: DSAC, observations: dict[str, th.Tensor] | th.Tensor) -> dict[str, Any]:
+    """Median pre-squash std per action dimension over ``observations``, alpha and the target entropy now.
+
+    :param model: a DSAC / E-DSAC model (its actor's ``get_action_dist_params``)
+    :param observations: a batch of observations in the model's format
+    """
+    with th.no_grad():
+        _, log_std, _ = model.actor.get_action_dist_params(observations)
+    alpha = float(model.log_ent_coef.detach().exp()) if model.log_ent_coef is not None else float(model.ent_coef)
+    return {
+        "std_median": np.median(log_std.exp().numpy(), axis=0).tolist(),
+        "alpha": alpha,
+        "target_entropy": model.current_target_entropy(),
+        "num_timesteps": int(model.num_timesteps),
+    }
+
+
+def markdown(rows: dict[str, dict[str, Any]]) -> str:
+    """One row per checkpoint: env steps, the median std per action dimension, alpha, the target entropy."""
+    width = max(len(row["std_median"]) for row in rows.values())
+    stds = " | ".join(f"std, action {i} (median)" for i in range(width))
+    lines = [
+        f"| checkpoint | env steps | {stds} | alpha | target entropy |",
+        "|---|---|" + "---|" * width + "---|---|",
+    ]
+    for name, row in rows.items():
+        stds = " | ".join(f"{v:.3f}" for v in row["std_median"])
+        lines.append(f"| {name} | {row['num_timesteps']} | {stds} | {row['alpha']:.4f} | {row['target_entropy']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--policy", action="append", required=True, help="NAME=PATH of an rl_model_<k>_steps.zip")
+    parser.add_argument("--algo", default="edsac", choices=[k for k, v in ALGORITHMS.items() if issubclass(v, DSAC)])
+    parser.add_argument("--states", type=int, default=2000, help="replay-buffer states to read the actor at")
+    parser.add_argument("--out", type=Path, help="also write the table to this Markdown file")
+    args = parser.parse_args(argv)
+    rows = {}
+    for spec in args.policy:
+        name, sep, path = spec.partition("=")
+        if not sep:
+            raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
+        checkpoint = Path(path)
+        model = ALGORITHMS[args.algo].load(checkpoint, device="cpu")
+        rows[name] = actor_noise(model, sample_observations(load_from_pkl(buffer_of(checkpoint)), args.states))
+    text = markdown(rows)
+    print(text, end="")
+    if args.out:
+        args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
