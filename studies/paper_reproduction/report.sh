@@ -97,12 +97,24 @@ for s in 0 1 2 3; do
   WU+=(--protocol "no warm-up, seed $s, 100k=$B/highway_zoo_te1_100k_${r}s$s" --disturbance "no warm-up, seed $s, 100k=$B/disturbance_test_road_zoo_te1_100k_${r}s$s")
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
-  "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k" "rs2k_wu20k:random 2k, then driver 20k"; do
+  "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k" "rs2k_wu20k:random 2k, then driver 20k" \
+  "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4"; do
   wu=${wl%%:*} label=${wl#*:}
-  for s in 0 1 2 3; do
+  for s in 0 1 2 3 4 5; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
     WU+=(--protocol "$label, seed $s, 100k=$B/highway_zoo_te1_${wu}_100k_s$s"
       --disturbance "$label, seed $s, 100k=$B/disturbance_test_road_zoo_te1_${wu}_100k_s$s")
   done
 done
 $PY benchmarks/protocol_table.py "${WU[@]}" --intervals --off-road --out $B/zoo_te1_warmup.md
+# best_model.zip (the zoo's EvalCallback pick: the best mean of 5 episodes every 20k) next to the 100k model of the
+# same run, where the two differ (seventeenth session).
+BM=()
+for rs in "zoo_te1_100k 3 zoo_te1_100k_rerun_s3" "zoo_te1_wu20k_n3 1" "zoo_te1_wu20k_n3 2" "zoo_te1_wu20k_n3 3" "zoo_te1_wu20k_n3s 0" \
+  "zoo_te1_wu20k_n3s 1" "zoo_te1_ho40k 1" "zoo_te1_ho40k 2" "zoo_te1_rs2k_wu20k 0" "zoo_te1_rs2k_wu20k 2" "zoo_te1_rs2k_wu20k 3"; do
+  set -- $rs
+  final=${3:-${1}_100k_s$2}  # the 100k model's folder name (the no-warm-up seed 3: its rerun)
+  BM+=(--protocol "$1, seed $2, 100k=$B/highway_$final" --disturbance "$1, seed $2, 100k=$B/disturbance_test_road_$final"
+    --protocol "$1, seed $2, best_model=$B/highway_${1}_best_s$2" --disturbance "$1, seed $2, best_model=$B/disturbance_test_road_${1}_best_s$2")
+done
+$PY benchmarks/protocol_table.py "${BM[@]}" --off-road --out $B/zoo_te1_best_model.md

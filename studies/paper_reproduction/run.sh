@@ -484,3 +484,44 @@ for k in 25000 50000 75000; do
   done
 done
 $PY benchmarks/lane_keeping.py "${CK[@]}" --episodes 20
+# --- Seventeenth session: a falling target entropy after the steering-noise warm-up (target_entropy_final and
+# target_entropy_decay, new): the alpha loss's target -1 up to 30k env steps, linear to -4 at 80k, -4 after; seeds 0-3
+# from a frozen copy of the code (they repeat the steering-noise runs to the digit up to 30k). Then seeds 4 and 5 of
+# the steering-noise warm-up itself (a six-seed row of the safest warm-up), started with the behaviour runs below.
+T4=zoo_te1_wu20k_n3s_te4
+for s in 0 1 2 3; do
+  warmup_run $T4 "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" target_entropy_final:-4.0 "target_entropy_decay:[30000,80000]" &
+  sleep 12
+done
+wait
+summarize $T4 "0 1 2 3"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k $WS $T4 --seeds 0 1 2 3 --until 100000 --out comparison_n3s_te4)
+for s in 0 1 2 3; do behaviour ${T4}_100k_s$s $(final_zip $T4 $s); done
+# The actor's noise (median pre-squash std per action dimension at 2000 replay-buffer states, alpha, the target) at
+# the 50k / 75k / 100k checkpoints of both settings.
+AN=()
+for st in $WS $T4; do
+  for s in 0 1 2 3; do
+    for k in 50000 75000 100000; do
+      AN+=(--policy "$st, seed $s, $((k / 1000))k=benchmarks/results/$st/edsac/$(run_of benchmarks/results/$st $s)/rl_model_${k}_steps.zip")
+    done
+  done
+done
+$PY benchmarks/actor_noise.py "${AN[@]}" --out $L/actor_noise_te4.md
+LK=()
+for s in 0 1 2 3; do LK+=(--policy "$T4, seed $s=$(final_zip $T4 $s)"); done
+$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
+for s in 4 5; do
+  warmup_run $WS "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
+  sleep 12
+done
+# best_model.zip, the zoo's pick (its EvalCallback: 5 episodes every 20k, the best mean return), where it is not the
+# 100k model: the same protocol and disturbances, as an SB3 user who deploys best_model.zip would get.
+for rs in "zoo_te1_100k 3" "zoo_te1_wu20k_n3 1" "zoo_te1_wu20k_n3 2" "zoo_te1_wu20k_n3 3" "$WS 0" "$WS 1" "$H 1" "$H 2" \
+  "$R 0" "$R 2" "$R 3"; do
+  set -- $rs
+  behaviour ${1}_best_s$2 benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $2)/best_model.zip
+done
+wait
+summarize $WS "0 1 2 3 4 5"
+for s in 4 5; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
