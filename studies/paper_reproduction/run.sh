@@ -525,3 +525,6 @@ done
 wait
 summarize $WS "0 1 2 3 4 5"
 for s in 4 5; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
+LK=()
+for s in 4 5; do LK+=(--policy "$WS, seed $s=$(final_zip $WS $s)"); done
+$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
