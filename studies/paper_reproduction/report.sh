@@ -98,7 +98,7 @@ for s in 0 1 2 3; do
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
   "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k" "rs2k_wu20k:random 2k, then driver 20k" \
-  "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4"; do
+  "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4" "wu20k_n3s_cos:steering-noise warm-up, rates cos 3e-4 to 3e-5"; do
   wu=${wl%%:*} label=${wl#*:}
   for s in 0 1 2 3 4 5; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured

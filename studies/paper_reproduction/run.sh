@@ -528,3 +528,20 @@ for s in 4 5; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
 LK=()
 for s in 4 5; do LK+=(--policy "$WS, seed $s=$(final_zip $WS $s)"); done
 $PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
+# Rates decayed inside the 100k (Table II anneals every rate by a cosine): the steering-noise warm-up with all four
+# rates cos 3e-4 -> 3e-5 over the run, seeds 0 and 1 (two processes, next to the constant-rate seeds 0 and 1), the
+# question being whether the checkpoint-to-checkpoint swings of the warm-up runs settle.
+C="'cos_3e-4_3e-5'"  # quoted: the zoo's --hyperparams evaluates each value
+WC=zoo_te1_wu20k_n3s_cos
+for s in 0 1; do
+  warmup_run $WC "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" "critic_learning_rate:$C" \
+    "actor_learning_rate:$C" "ent_coef_learning_rate:$C" &
+  sleep 12
+done
+wait
+summarize $WC "0 1"
+(cd $L && $PY ../../learning.py compare zoo_te1_500k $WS $WC --seeds 0 1 --until 100000 --out comparison_n3s_cos)
+for s in 0 1; do behaviour ${WC}_100k_s$s $(final_zip $WC $s); done
+LK=()
+for s in 0 1; do LK+=(--policy "$WC, seed $s=$(final_zip $WC $s)"); done
+$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
