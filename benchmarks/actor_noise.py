@@ -3,7 +3,8 @@
 The learned alpha holds the actor's entropy at the target entropy, so the target sets how far the actions the policy
 trains on (and the replay buffer holds) scatter around its deterministic mean. This script reads the states of the
 replay buffer saved beside a checkpoint (``rl_model_<k>_steps.zip`` -> ``rl_model_replay_buffer_<k>_steps.pkl``,
-written by ``sb3-edsac train --save-freq``), draws ``--states`` of them uniformly (seed 0), and reports per action
+written by ``sb3-edsac train --save-freq``), draws ``--states`` of them with the buffer's own ``sample`` (SB3 draws
+with ``np.random``, seeded here by ``--seed``), and reports per action
 dimension the median over those states of the actor's pre-squash standard deviation (in the scaled action units of
 the tanh-squashed Gaussian: 0.1 on the steering dimension is about 0.1 x pi/9 rad of wheel increment per step near
 the centre), the entropy coefficient alpha, and the target entropy the alpha loss used at the checkpoint's env step.
@@ -38,17 +39,6 @@ def buffer_of(checkpoint: Path) -> Path:
     if match is None:
         raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
     return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
-
-
-def sample_observations(buffer: Any, n: int, seed: int = 0) -> dict[str, th.Tensor] | th.Tensor:
-    """``n`` stored observations (first sub-env), drawn uniformly with replacement from the filled part of ``buffer``."""
-    filled = buffer.buffer_size if buffer.full else buffer.pos
-    if filled == 0:
-        raise ValueError("the replay buffer is empty: no states to read the actor at")
-    idx = np.random.default_rng(seed).integers(0, filled, n)
-    if isinstance(buffer.observations, dict):
-        return {key: th.as_tensor(value[idx, 0]) for key, value in buffer.observations.items()}
-    return th.as_tensor(buffer.observations[idx, 0])
 
 
 def actor_noise(model: DSAC, observations: dict[str, th.Tensor] | th.Tensor) -> dict[str, Any]:
@@ -87,6 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--policy", action="append", required=True, help="NAME=PATH of an rl_model_<k>_steps.zip")
     parser.add_argument("--algo", default="edsac", choices=[k for k, v in ALGORITHMS.items() if issubclass(v, DSAC)])
     parser.add_argument("--states", type=int, default=2000, help="replay-buffer states to read the actor at")
+    parser.add_argument("--seed", type=int, default=0, help="seed of np.random before each draw of states")
     parser.add_argument("--out", type=Path, help="also write the table to this Markdown file")
     args = parser.parse_args(argv)
     rows = {}
@@ -96,7 +87,11 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
         checkpoint = Path(path)
         model = ALGORITHMS[args.algo].load(checkpoint, device="cpu")
-        rows[name] = actor_noise(model, sample_observations(load_from_pkl(buffer_of(checkpoint)), args.states))
+        buffer = load_from_pkl(buffer_of(checkpoint))
+        if buffer.size() == 0:
+            raise SystemExit(f"{buffer_of(checkpoint)}: the replay buffer is empty, no states to read the actor at")
+        np.random.seed(args.seed)  # SB3's buffers sample with np.random: the same states for every checkpoint's draw
+        rows[name] = actor_noise(model, buffer.sample(args.states).observations)
     text = markdown(rows)
     print(text, end="")
     if args.out:

@@ -1,7 +1,7 @@
 """``benchmarks/actor_noise.py``: the actor's pre-squash std, alpha and target entropy at a checkpoint.
 
 An actor with a known constant std (zero weights, log-std biases set) pins the per-dimension medians and their order;
-a buffer filled only in part pins that unfilled rows are never read; one tiny training with SB3's checkpoint callback
+one tiny training with SB3's checkpoint callback
 runs the script end to end on the files it writes.
 """
 
@@ -49,19 +49,6 @@ def test_a_fixed_alpha_is_reported_as_it_is():
     assert _script().actor_noise(_constant_std_model((0.5, 0.5), ent_coef=0.05), th.zeros(4, 3))["alpha"] == 0.05
 
 
-def test_only_the_filled_part_of_the_buffer_is_sampled():
-    model = DSAC("MlpPolicy", ConstantRewardBandit(), buffer_size=100, seed=0)
-    buffer = model.replay_buffer
-    buffer.observations[:] = -1.0  # unfilled rows
-    buffer.observations[:10, 0] = np.arange(10, dtype=np.float32)[:, None]
-    buffer.pos = 10
-    drawn = _script().sample_observations(buffer, 500).numpy()
-    assert set(np.unique(drawn[:, 0])) <= set(range(10)) and len(np.unique(drawn[:, 0])) == 10
-    buffer.pos = 0
-    with pytest.raises(ValueError, match="empty"):
-        _script().sample_observations(buffer, 5)
-
-
 def test_the_buffer_is_found_beside_the_checkpoint_and_other_names_are_refused():
     script = _script()
     assert script.buffer_of(Path("run/rl_model_25000_steps.zip")) == Path("run/rl_model_replay_buffer_25000_steps.pkl")
@@ -77,7 +64,8 @@ def test_the_script_reads_a_trainings_checkpoint_and_buffer(tmp_path, capsys):
     saved = DSAC.load(checkpoint)  # the model as the callback saved it (the run trained once more after it)
     out_file = tmp_path / "noise.md"
     _script().main(["--policy", f"forty={checkpoint}", "--algo", "dsac", "--states", "64", "--out", str(out_file)])
-    expected = _script().actor_noise(saved, _script().sample_observations(stored, 64))
+    np.random.seed(0)  # the script's default --seed before its draw (SB3's buffers sample with np.random)
+    expected = _script().actor_noise(saved, stored.sample(64).observations)
     row = next(line for line in out_file.read_text().splitlines() if line.startswith("| forty |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1] == "40"

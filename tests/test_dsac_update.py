@@ -292,10 +292,10 @@ def test_alpha_step_moves_toward_the_target_entropy(variant, target_entropy, mon
 
 @pytest.mark.parametrize("variant", ["v1", "t"])
 @pytest.mark.parametrize(
-    ("num_timesteps", "target_entropy"), [(50, -1.3), (100, -1.3), (250, -2.8), (400, -4.3), (10**6, -4.3)]
+    ("env_steps", "target_entropy"), [(50, -1.3), (100, -1.3), (250, -2.8), (400, -4.3), (10**6, -4.3)]
 )
-def test_alpha_loss_reads_the_target_entropy_of_the_env_step(variant, num_timesteps, target_entropy, monkeypatch):
-    """target_entropy -1.3 -> final -4.3 over env steps 100-400: the alpha gradient uses the target of num_timesteps."""
+def test_alpha_loss_reads_the_target_entropy_of_the_env_step(variant, env_steps, target_entropy, monkeypatch):
+    """target_entropy -1.3 -> final -4.3 over env steps 100-400: the alpha gradient uses the target at the model's step."""
     model = _model(
         variant,
         policy_delay=1,
@@ -307,7 +307,7 @@ def test_alpha_loss_reads_the_target_entropy_of_the_env_step(variant, num_timest
     _fix_draw(model, monkeypatch)
     batch = _batch()
     monkeypatch.setattr(model.replay_buffer, "sample", lambda *args, **kwargs: batch)
-    model.num_timesteps = num_timesteps
+    model.num_timesteps = env_steps  # SB3's env-step counter, not a time
     _, eps_pi = _policy_draws(2)
     _, log_prob = _actor(_actor_params(model.actor), batch.observations, eps_pi, variant)
     th.manual_seed(SEED)

@@ -256,6 +256,20 @@ warmup_run() {  # warmup_run STUDY SEED HYPERPARAMS...: 100k env steps of the 50
     --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq 25000 --warmup-driver idm \
     --hyperparams target_entropy:-1.0 "$@"
 }
+warmup_seeds() {  # warmup_seeds STUDY "SEEDS" HYPERPARAMS...: warmup_run for each seed at once (12 s apart), then wait
+  local study=$1 seeds=$2
+  shift 2
+  for s in $seeds; do
+    warmup_run "$study" "$s" "$@" &
+    sleep 12
+  done
+  wait
+}
+lane_rows() {  # lane_rows STUDY "SEEDS": lane-keeping rows of the seeds' final models (appended to behaviour/lane_keeping.md)
+  local rows=()
+  for s in $2; do rows+=(--policy "$1, seed $s=$(final_zip $1 $s)"); done
+  $PY benchmarks/lane_keeping.py "${rows[@]}" --episodes 20
+}
 summarize() {  # summarize STUDY [SEEDS]: learning curves and table of the seeds (default 0 2) under benchmarks/results/STUDY
   mkdir -p $L/$1 && cp $L/edsac_v1_nstep5_te1_200k/reference.json $L/$1/
   for s in ${2:-0 2}; do ln -sfn ../../$1/edsac/$(run_of benchmarks/results/$1 $s) $L/$1/seed_$s; done
@@ -372,11 +386,7 @@ done
 # (the same seeds).
 for wu in 20000 50000; do
   W=zoo_te1_wu$((wu / 1000))k
-  for s in 0 1 2 3; do
-    warmup_run $W "$s" warmup_steps:$wu &
-    sleep 12
-  done
-  wait
+  warmup_seeds $W "0 1 2 3" warmup_steps:$wu
   summarize $W "0 1 2 3"
   (cd $L && $PY ../../learning.py compare zoo_te1_500k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu$((wu / 1000))k)
 done
@@ -394,11 +404,7 @@ $PY benchmarks/noisy_driver.py --std 0 0 --std 0.1 0.1 --std 0.3 0 --std 0.3 0.3
 # lost to machine restarts at 60k-85k, finished in the fifteenth: 100k in ~50 min each, runs are deterministic, the
 # evaluations matched up to the restarts); then the protocol and the disturbances.
 W=zoo_te1_wu20k_n3
-for s in 0 1 2 3; do
-  warmup_run $W "$s" warmup_steps:20000 warmup_noise_std:0.3 &
-  sleep 12
-done
-wait
+warmup_seeds $W "0 1 2 3" warmup_steps:20000 warmup_noise_std:0.3
 summarize $W "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $W --seeds 0 1 2 3 --until 100000 --out comparison_wu20k_n3)
 for s in 0 1 2 3; do behaviour ${W}_100k_s$s $(final_zip $W $s); done
@@ -418,11 +424,7 @@ for s in 1 3; do behaviour zoo_te1_100k_rerun_s$s $(final_zip zoo_te1_100k $s); 
 # The same warm-up with noise on the steering only (std 0.3 / 0: the driver's lateral spread of 0.3 / 0.3, 15.9k
 # without a failure), seeds 0-2 (three, to fit the session), started beside the two reruns above.
 WS=zoo_te1_wu20k_n3s
-for s in 0 1 2; do
-  warmup_run $WS "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
-  sleep 12
-done
-wait
+warmup_seeds $WS "0 1 2" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]"
 summarize $WS "0 1 2"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k zoo_te1_wu20k_n3 $WS --seeds 0 1 2 --until 100000 \
   --out comparison_wu20k_n3s)
@@ -433,11 +435,7 @@ for s in 0 1 2; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
 # started with the steering seed 3 (five processes on the 2 cores) from a frozen copy of the code.
 warmup_run $WS 3 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
 H=zoo_te1_ho40k
-for s in 0 1 2 3; do
-  warmup_run $H "$s" warmup_steps:40000 warmup_handover:500 &
-  sleep 10
-done
-wait
+warmup_seeds $H "0 1 2 3" warmup_steps:40000 warmup_handover:500  # its wait also waits for the seed 3 above
 summarize $WS "0 1 2 3"
 summarize $H "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k zoo_te1_wu20k_n3 $WS --seeds 0 1 2 3 --until 100000 \
@@ -450,11 +448,7 @@ for s in 0 1 2 3; do behaviour ${H}_100k_s$s $(final_zip $H $s); done
 # The question: do the random start's crashes (both road edges, 300-600 learner failures in the first 100k without a
 # warm-up, none before 20k with the block warm-up) keep the warm-up's policies off the right edge?
 R=zoo_te1_rs2k_wu20k
-for s in 0 1 2 3; do
-  warmup_run $R "$s" warmup_start:2000 warmup_steps:22000 &
-  sleep 8
-done
-wait
+warmup_seeds $R "0 1 2 3" warmup_start:2000 warmup_steps:22000
 summarize $R "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k zoo_te1_wu20k $H $R --seeds 0 1 2 3 --until 100000 --out comparison_rs2k)
 for s in 0 1 2 3; do behaviour ${R}_100k_s$s $(final_zip $R $s); done
@@ -487,13 +481,10 @@ $PY benchmarks/lane_keeping.py "${CK[@]}" --episodes 20
 # --- Seventeenth session: a falling target entropy after the steering-noise warm-up (target_entropy_final and
 # target_entropy_decay, new): the alpha loss's target -1 up to 30k env steps, linear to -4 at 80k, -4 after; seeds 0-3
 # from a frozen copy of the code (they repeat the steering-noise runs to the digit up to 30k). Then seeds 4 and 5 of
-# the steering-noise warm-up itself (a six-seed row of the safest warm-up), started with the behaviour runs below.
+# the steering-noise warm-up itself (a six-seed row of the safest warm-up), run with the best_model.zip measurements.
 T4=zoo_te1_wu20k_n3s_te4
-for s in 0 1 2 3; do
-  warmup_run $T4 "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" target_entropy_final:-4.0 "target_entropy_decay:[30000,80000]" &
-  sleep 12
-done
-wait
+warmup_seeds $T4 "0 1 2 3" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" target_entropy_final:-4.0 \
+  "target_entropy_decay:[30000,80000]"
 summarize $T4 "0 1 2 3"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k $WS $T4 --seeds 0 1 2 3 --until 100000 --out comparison_n3s_te4)
 for s in 0 1 2 3; do behaviour ${T4}_100k_s$s $(final_zip $T4 $s); done
@@ -508,13 +499,8 @@ for st in $WS $T4; do
   done
 done
 $PY benchmarks/actor_noise.py "${AN[@]}" --out $L/actor_noise_te4.md
-LK=()
-for s in 0 1 2 3; do LK+=(--policy "$T4, seed $s=$(final_zip $T4 $s)"); done
-$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
-for s in 4 5; do
-  warmup_run $WS "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
-  sleep 12
-done
+lane_rows $T4 "0 1 2 3"
+warmup_seeds $WS "4 5" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" &
 # best_model.zip, the zoo's pick (its EvalCallback: 5 episodes every 20k, the best mean return), where it is not the
 # 100k model: the same protocol and disturbances, as an SB3 user who deploys best_model.zip would get.
 for rs in "zoo_te1_100k 3" "zoo_te1_wu20k_n3 1" "zoo_te1_wu20k_n3 2" "zoo_te1_wu20k_n3 3" "$WS 0" "$WS 1" "$H 1" "$H 2" \
@@ -525,23 +511,15 @@ done
 wait
 summarize $WS "0 1 2 3 4 5"
 for s in 4 5; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
-LK=()
-for s in 4 5; do LK+=(--policy "$WS, seed $s=$(final_zip $WS $s)"); done
-$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
+lane_rows $WS "4 5"
 # Rates decayed inside the 100k (Table II anneals every rate by a cosine): the steering-noise warm-up with all four
 # rates cos 3e-4 -> 3e-5 over the run, seeds 0 and 1 (two processes, next to the constant-rate seeds 0 and 1), the
 # question being whether the checkpoint-to-checkpoint swings of the warm-up runs settle.
 C="'cos_3e-4_3e-5'"  # quoted: the zoo's --hyperparams evaluates each value
 WC=zoo_te1_wu20k_n3s_cos
-for s in 0 1; do
-  warmup_run $WC "$s" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" "critic_learning_rate:$C" \
-    "actor_learning_rate:$C" "ent_coef_learning_rate:$C" &
-  sleep 12
-done
-wait
+warmup_seeds $WC "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" "critic_learning_rate:$C" \
+  "actor_learning_rate:$C" "ent_coef_learning_rate:$C"
 summarize $WC "0 1"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k $WS $WC --seeds 0 1 --until 100000 --out comparison_n3s_cos)
 for s in 0 1; do behaviour ${WC}_100k_s$s $(final_zip $WC $s); done
-LK=()
-for s in 0 1; do LK+=(--policy "$WC, seed $s=$(final_zip $WC $s)"); done
-$PY benchmarks/lane_keeping.py "${LK[@]}" --episodes 20  # rows appended to behaviour/lane_keeping.md
+lane_rows $WC "0 1"
