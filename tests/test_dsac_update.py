@@ -291,9 +291,7 @@ def test_alpha_step_moves_toward_the_target_entropy(variant, target_entropy, mon
 
 
 @pytest.mark.parametrize("variant", ["v1", "t"])
-@pytest.mark.parametrize(
-    ("env_steps", "target_entropy"), [(50, -1.3), (100, -1.3), (250, -2.8), (400, -4.3), (10**6, -4.3)]
-)
+@pytest.mark.parametrize(("env_steps", "target_entropy"), [(50, -1.3), (100, -1.3), (250, -2.8), (400, -4.3), (10**6, -4.3)])
 def test_alpha_loss_reads_the_target_entropy_of_the_env_step(variant, env_steps, target_entropy, monkeypatch):
     """target_entropy -1.3 -> final -4.3 over env steps 100-400: the alpha gradient uses the target at the model's step."""
     model = _model(
