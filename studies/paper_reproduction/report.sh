@@ -98,7 +98,8 @@ for s in 0 1 2 3; do
 done
 for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy driver warm-up 20k" \
   "wu20k_n3s:steering-noise driver warm-up 20k" "ho40k:driver hand-over 40k" "rs2k_wu20k:random 2k, then driver 20k" \
-  "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4" "wu20k_n3s_cos:steering-noise warm-up, rates cos 3e-4 to 3e-5"; do
+  "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4" "wu20k_n3s_cos:steering-noise warm-up, rates cos 3e-4 to 3e-5" \
+  "wu20k_n3s_cos_g995:steering-noise warm-up, rates cos, gamma 0.995"; do
   wu=${wl%%:*} label=${wl#*:}
   for s in 0 1 2 3 4 5; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
@@ -118,3 +119,13 @@ for rs in "zoo_te1_100k 3 zoo_te1_100k_rerun_s3" "zoo_te1_wu20k_n3 1" "zoo_te1_w
     --protocol "$1, seed $2, best_model=$B/highway_${1}_best_s$2" --disturbance "$1, seed $2, best_model=$B/disturbance_test_road_${1}_best_s$2")
 done
 $PY benchmarks/protocol_table.py "${BM[@]}" --off-road --out $B/zoo_te1_best_model.md
+# A checkpoint chosen per run by 20 protocol episodes on held-out seeds (5000-5019, benchmarks/select_checkpoint.py,
+# eighteenth session) next to the 100k model of the same run, both on the protocol's seeds 0-99.
+SEL=() WC=zoo_te1_wu20k_n3s_cos
+for s in 2 3 4 5; do
+  SEL+=(--protocol "rates cos, seed $s, 100k=$B/highway_${WC}_100k_s$s" --disturbance "rates cos, seed $s, 100k=$B/disturbance_test_road_${WC}_100k_s$s")
+  [ -d "$B/highway_${WC}_sel_s$s" ] || continue  # the pick was the 100k model
+  SEL+=(--protocol "rates cos, seed $s, held-out pick=$B/highway_${WC}_sel_s$s"
+    --disturbance "rates cos, seed $s, held-out pick=$B/disturbance_test_road_${WC}_sel_s$s")
+done
+$PY benchmarks/protocol_table.py "${SEL[@]}" --off-road --out $B/zoo_te1_selection.md

@@ -250,11 +250,12 @@ settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes 
     --out $B/highway_seeds100_$1
 }
 warmup_run() {  # warmup_run STUDY SEED HYPERPARAMS...: 100k env steps of the 500k runs' setting with the IDM + MOBIL warm-up
+  # (SAVE_FREQ: env steps between checkpoints, 25k unless set)
   local study=$1 seed=$2
   shift 2
   $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq 25000 --warmup-driver idm \
-    --hyperparams target_entropy:-1.0 "$@"
+    --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq "${SAVE_FREQ:-25000}" \
+    --warmup-driver idm --hyperparams target_entropy:-1.0 "$@"
 }
 warmup_seeds() {  # warmup_seeds STUDY "SEEDS" HYPERPARAMS...: warmup_run for each seed at once (12 s apart), then wait
   local study=$1 seeds=$2
@@ -523,3 +524,30 @@ summarize $WC "0 1"
 (cd $L && $PY ../../learning.py compare zoo_te1_500k $WS $WC --seeds 0 1 --until 100000 --out comparison_n3s_cos)
 for s in 0 1; do behaviour ${WC}_100k_s$s $(final_zip $WC $s); done
 lane_rows $WC "0 1"
+# Eighteenth session. Four more seeds of the annealed rates (checkpoints every 10k, for the selection below), then the
+# same with gamma 0.995 (the one knob that made the policies overtake, third session; seeds 0 and 1) while the
+# annealed-rate seeds are measured: the protocol of the 100k models, and a checkpoint chosen per run by the protocol on
+# held-out seeds (5000-5019, benchmarks/select_checkpoint.py: fewest failures, then return) from 60k on, whose pick is
+# then measured on the protocol's seeds 0-99 where it is not the 100k model.
+SAVE_FREQ=10000 warmup_seeds $WC "2 3 4 5" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" \
+  "critic_learning_rate:$C" "actor_learning_rate:$C" "ent_coef_learning_rate:$C"
+WG=zoo_te1_wu20k_n3s_cos_g995
+SAVE_FREQ=10000 warmup_seeds $WG "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" \
+  "critic_learning_rate:$C" "actor_learning_rate:$C" "ent_coef_learning_rate:$C" gamma:0.995 &
+summarize $WC "0 1 2 3 4 5"
+(cd $L && $PY ../../learning.py compare $WS $WC --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_cos6)
+for s in 2 3 4 5; do behaviour ${WC}_100k_s$s $(final_zip $WC $s); done
+select_picks() {  # select_picks STUDY "SEEDS" OUT: held-out protocol selection from 60k; the protocol of each pick not final
+  mkdir -p $L/$3
+  for s in $2; do
+    $PY benchmarks/select_checkpoint.py --run benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s) --from-steps 60000 \
+      --episodes 20 --out $L/$3/seed_$s.md --json $L/$3/seed_$s.json
+    pick=$($PY -c "import json, sys; print(*json.load(open(sys.argv[1]))['picks'].values())" $L/$3/seed_$s.json)
+    case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${1}_sel_s$s "$pick" ;; esac
+  done
+}
+select_picks $WC "2 3 4 5" selection_n3s_cos
+wait
+summarize $WG "0 1"
+(cd $L && $PY ../../learning.py compare $WC $WG --seeds 0 1 --until 100000 --out comparison_n3s_cos_g995)
+for s in 0 1; do behaviour ${WG}_100k_s$s $(final_zip $WG $s); done
