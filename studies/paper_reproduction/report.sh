@@ -121,11 +121,13 @@ done
 $PY benchmarks/protocol_table.py "${BM[@]}" --off-road --out $B/zoo_te1_best_model.md
 # A checkpoint chosen per run by 20 protocol episodes on held-out seeds (5000-5019, benchmarks/select_checkpoint.py,
 # eighteenth session) next to the 100k model of the same run, both on the protocol's seeds 0-99.
-SEL=() WC=zoo_te1_wu20k_n3s_cos
-for s in 2 3 4 5; do
-  SEL+=(--protocol "rates cos, seed $s, 100k=$B/highway_${WC}_100k_s$s" --disturbance "rates cos, seed $s, 100k=$B/disturbance_test_road_${WC}_100k_s$s")
-  [ -d "$B/highway_${WC}_sel_s$s" ] || continue  # the pick was the 100k model
-  SEL+=(--protocol "rates cos, seed $s, held-out pick=$B/highway_${WC}_sel_s$s"
-    --disturbance "rates cos, seed $s, held-out pick=$B/disturbance_test_road_${WC}_sel_s$s")
+SEL=()
+for run in "zoo_te1_wu20k_n3s_cos 2" "zoo_te1_wu20k_n3s_cos 3" "zoo_te1_wu20k_n3s_cos 4" "zoo_te1_wu20k_n3s_cos 5" \
+  "zoo_te1_wu20k_n3s_cos_g995 0" "zoo_te1_wu20k_n3s_cos_g995 1"; do
+  set -- $run
+  SEL+=(--protocol "$1, seed $2, 100k=$B/highway_$1_100k_s$2" --disturbance "$1, seed $2, 100k=$B/disturbance_test_road_$1_100k_s$2")
+  [ -d "$B/highway_$1_sel_s$2" ] || continue  # the pick was the 100k model
+  SEL+=(--protocol "$1, seed $2, held-out pick=$B/highway_$1_sel_s$2"
+    --disturbance "$1, seed $2, held-out pick=$B/disturbance_test_road_$1_sel_s$2")
 done
 $PY benchmarks/protocol_table.py "${SEL[@]}" --off-road --out $B/zoo_te1_selection.md

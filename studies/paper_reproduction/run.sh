@@ -551,3 +551,9 @@ wait
 summarize $WG "0 1"
 (cd $L && $PY ../../learning.py compare $WC $WG --seeds 0 1 --until 100000 --out comparison_n3s_cos_g995)
 for s in 0 1; do behaviour ${WG}_100k_s$s $(final_zip $WG $s); done
+select_picks $WG "0 1" selection_n3s_cos_g995
+# The selection on the constant-rate steering-noise setting: two more seeds (6, 7) with checkpoints every 10k.
+SAVE_FREQ=10000 warmup_seeds $WS "6 7" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]"
+summarize $WS "0 1 2 3 4 5 6 7"
+for s in 6 7; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
+select_picks $WS "6 7" selection_n3s
