@@ -101,7 +101,7 @@ for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy 
   "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4" "wu20k_n3s_cos:steering-noise warm-up, rates cos 3e-4 to 3e-5" \
   "wu20k_n3s_cos_g995:steering-noise warm-up, rates cos, gamma 0.995"; do
   wu=${wl%%:*} label=${wl#*:}
-  for s in 0 1 2 3 4 5; do
+  for s in 0 1 2 3 4 5 6 7; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
     WU+=(--protocol "$label, seed $s, 100k=$B/highway_zoo_te1_${wu}_100k_s$s"
       --disturbance "$label, seed $s, 100k=$B/disturbance_test_road_zoo_te1_${wu}_100k_s$s")
@@ -123,7 +123,7 @@ $PY benchmarks/protocol_table.py "${BM[@]}" --off-road --out $B/zoo_te1_best_mod
 # eighteenth session) next to the 100k model of the same run, both on the protocol's seeds 0-99.
 SEL=()
 for run in "zoo_te1_wu20k_n3s_cos 2" "zoo_te1_wu20k_n3s_cos 3" "zoo_te1_wu20k_n3s_cos 4" "zoo_te1_wu20k_n3s_cos 5" \
-  "zoo_te1_wu20k_n3s_cos_g995 0" "zoo_te1_wu20k_n3s_cos_g995 1"; do
+  "zoo_te1_wu20k_n3s_cos_g995 0" "zoo_te1_wu20k_n3s_cos_g995 1" "zoo_te1_wu20k_n3s 6" "zoo_te1_wu20k_n3s 7"; do
   set -- $run
   SEL+=(--protocol "$1, seed $2, 100k=$B/highway_$1_100k_s$2" --disturbance "$1, seed $2, 100k=$B/disturbance_test_road_$1_100k_s$2")
   [ -d "$B/highway_$1_sel_s$2" ] || continue  # the pick was the 100k model
