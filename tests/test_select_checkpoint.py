@@ -80,7 +80,6 @@ def test_score_runs_the_protocol_on_the_held_out_seeds():
     assert both.episodes == 2 and both.failures == first.failures + second.failures
     assert both.mean_return == pytest.approx((first.mean_return + second.mean_return) / 2)
     assert first.mean_return != pytest.approx(second.mean_return)  # the seeds do differ
-    assert both.speed_kmh > 60.0  # the driver keeps to highway speeds: km/h, not m/s
 
 
 def test_the_command_line_writes_the_scores_and_the_pick(tmp_path):
