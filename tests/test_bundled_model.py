@@ -51,8 +51,10 @@ def test_card_is_complete_and_traceable(card_dir: Path) -> None:
     assert command[command.index("--seed") + 1] == str(card["seed"]) and command[command.index("--algo") + 1] == card["algo"]
     curve = read_evaluations(card_dir)
     assert curve[-1]["steps"] == card["env_steps"]
-    # the learning curve's last point is the bundled model: the card's rerun evaluation equals it
-    assert curve[-1]["returns"] == pytest.approx(ev["returns"], rel=CARD_RTOL)
+    # the learning curve's last point is the bundled final model: the card's rerun evaluation equals it (a checkpoint
+    # is saved one training round before its step's record, sb3_edsac.harness.model_card)
+    if card.get("checkpoint") is None:
+        assert curve[-1]["returns"] == pytest.approx(ev["returns"], rel=CARD_RTOL)
     assert (card_dir / "MODEL_CARD.md").read_text().count("|") > 10  # the evaluation table
 
 

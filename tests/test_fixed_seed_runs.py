@@ -20,6 +20,8 @@ from sb3_edsac import EDSAC
 from sb3_edsac.harness import cli, zoo
 from sb3_edsac.harness.analysis import load_fixed_seed_study
 from sb3_edsac.harness.evaluation.fixed_seed import (
+    EPISODE_STEPS,
+    EVAL_SEEDS,
     EVALUATIONS_FILE,
     RUN_CONFIG_FILE,
     FixedSeedEvalCallback,
@@ -67,6 +69,31 @@ def test_zoo_run_records_fixed_seed_evaluations_and_bundles(tmp_path: Path) -> N
     learner = EDSAC("MultiInputPolicy", env, buffer_size=10, **card["settings"])  # the main job's from-scratch run
     assert learner.n_steps == 5
     env.close()
+
+
+def test_bundle_a_checkpoint_of_a_run_instead_of_its_final_model(tmp_path: Path) -> None:
+    """The card is the checkpoint's: its step count, its curve cut at it, its own rerun evaluation, its file name."""
+    import rl_zoo3
+
+    run = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--fixed-seed-eval", "150", "--save-freq", "150"))
+    records = read_evaluations(run)
+    card = bundle_run(run, tmp_path / "ckpt", checkpoint="rl_model_150_steps.zip")
+    assert card["env_steps"] == 150 and card["checkpoint"] == "rl_model_150_steps.zip"
+    assert read_evaluations(tmp_path / "ckpt") == records[:1]  # the 300-step record scored weights it does not have
+    checkpoint: Any = rl_zoo3.ALGOS["edsac"].load(run / "rl_model_150_steps.zip", device="cpu")
+    assert card["evaluation"] == {
+        "seeds": list(EVAL_SEEDS),
+        "episode_steps": EPISODE_STEPS,
+        **evaluate_fixed_seeds(checkpoint),
+    }
+    assert card["wall_minutes"] == pytest.approx(records[0]["wall_s"] / 60.0)
+    assert "`rl_model_150_steps.zip` (not its final model" in (tmp_path / "ckpt" / "MODEL_CARD.md").read_text()
+    final = bundle_run(run, tmp_path / "final")
+    assert final["checkpoint"] is None and final["env_steps"] == 300
+    with pytest.raises(FileNotFoundError, match=r"--checkpoint rl_model_9_steps.zip: .*rl_model_150_steps.zip"):
+        bundle_run(run, tmp_path / "bad", checkpoint="rl_model_9_steps.zip")
+    with pytest.raises(FileNotFoundError, match=r"--checkpoint best_model\.zip"):
+        bundle_run(run, tmp_path / "bad", checkpoint="best_model.zip")  # the zoo's pick is not a checkpoint
 
 
 def test_carried_evaluations_stop_at_the_resumed_checkpoint(tmp_path: Path) -> None:

@@ -8,7 +8,8 @@ Subcommands::
     sb3-edsac plot     ...   # learning curves, final-return tables from zoo logs (sb3_edsac.harness.analysis.plot.main)
     sb3-edsac evaluate ...   # sb3_edsac.harness.evaluation.cli.main
     sb3-edsac export   ...   # sb3_edsac.harness.export.main
-    sb3-edsac bundle   ...   # a run's final model + model card into a checkpoint folder (sb3_edsac.harness.model_card)
+    sb3-edsac select   ...   # a run's checkpoint chosen by protocol episodes on held-out seeds (...evaluation.selection)
+    sb3-edsac bundle   ...   # a run's final model (or --checkpoint) + model card into a checkpoint folder (...model_card)
 
 Everything after the subcommand is passed on unchanged; ``sb3-edsac <cmd> --help`` shows that command's options.
 Every target is imported only when its subcommand runs, so ``sb3-edsac --help`` needs neither rl_zoo3 nor Ray.
@@ -30,7 +31,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plot": ("sb3_edsac.harness.analysis.plot:main", "learning curves (mean, 95% CI) and final-return tables from zoo logs"),
     "evaluate": ("sb3_edsac.harness.evaluation.cli:main", "evaluate trained policies (sb3_edsac.harness.evaluation)"),
     "export": ("sb3_edsac.harness.export:main", "export a trained policy (sb3_edsac.harness.export)"),
-    "bundle": ("sb3_edsac.harness.model_card:main", "a run's final model with its model card into a checkpoint folder"),
+    "select": (
+        "sb3_edsac.harness.evaluation.selection:main",
+        "choose a run's checkpoint by behaviour-protocol episodes on held-out seeds",
+    ),
+    "bundle": ("sb3_edsac.harness.model_card:main", "a run's final model (or a checkpoint) with its model card into a folder"),
 }
 
 

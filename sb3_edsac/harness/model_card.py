@@ -1,4 +1,4 @@
-"""``sb3-edsac bundle``: copy a trained run's final model into a checkpoint folder with its model card.
+"""``sb3-edsac bundle``: copy a trained run's final model (or one of its checkpoints) into a folder with its model card.
 
 A checkpoint folder (the main job's ``models/edsac_highway/``) holds ``model.zip``, ``card.json`` (the
 machine-readable model card: algo, env, seed, budget, wall time, the command, the machine, the settings, the
@@ -13,6 +13,12 @@ The card's evaluation is rerun here from the copied zip (deterministic, float32 
 ``tests/test_bundled_model.py`` can replay it; the card never holds the training-time numbers of another model.
 
     sb3-edsac bundle logs/edsac/edsac-Highway-v0_1 --to models/edsac_highway --notes limits.md
+
+``--checkpoint rl_model_<k>_steps.zip`` bundles that checkpoint of the run instead of its final model (the pick of
+``sb3-edsac select``): the card's env steps, updates and wall time are the checkpoint's, its learning curve stops at
+``k`` env steps, and the card names the file. SB3 saves a checkpoint before the training round of its step, and the
+curve's record at ``k`` scores the policy after that round: close to the card's evaluation, not equal to it (for the
+final model the two are equal).
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     read_evaluations,
 )
 from sb3_edsac.harness.registry import algo_class
+from sb3_edsac.harness.zoo.resume import checkpoint_steps
 from sb3_edsac.harness.zoo.run_folders import saved_hyperparams
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
@@ -131,7 +138,7 @@ Trained by this project (`sb3_edsac`, {card["algo"]}: {card["algo_class"]}) on t
 - seed {card["seed"]}, {card["env_steps"]} env steps, {card["updates"]} gradient updates, {card["wall_minutes"]:.0f} min wall
   time on {card["machine"]}
 - settings (the paper-silent knobs of the learning benchmark, see BENCHMARKS.md): {json.dumps(card["settings"])}
-- the final model of the run (no checkpoint picking); its learning curve is `{EVALUATIONS_FILE}`
+- {_provenance(card)}; its learning curve is `{EVALUATIONS_FILE}`
 
 ## Evaluation (deterministic policy, {card["evaluation"]["episode_steps"]}-step episodes, fixed seeds; rerun from this zip)
 
@@ -148,23 +155,62 @@ paper's behaviour protocol on both backends.
 {notes}"""
 
 
-def bundle_run(run_dir: str | Path, to: str | Path, notes: str = "", machine: str | None = None) -> dict[str, Any]:
-    """Copy ``run_dir``'s final model and learning curve into ``to`` and write its model card.
+def _provenance(card: dict[str, Any]) -> str:
+    """The card's line on which weights of the run these are."""
+    if card.get("checkpoint"):
+        return f"the run's checkpoint `{card['checkpoint']}` (not its final model; the notes say how it was chosen)"
+    return "the final model of the run (no checkpoint picking)"
+
+
+def checkpoint_file(run_dir: str | Path, checkpoint: str | Path) -> Path:
+    """The ``rl_model_<k>_steps.zip`` of a run that ``--checkpoint`` names (a file name in the run or a path to it).
+
+    :param run_dir: the run folder
+    :param checkpoint: the checkpoint's file name, or its path
+    :return: the checkpoint's path
+    :raises FileNotFoundError: when the run has no such checkpoint, naming the ones it has
+    """
+    run_dir, name = Path(run_dir), Path(checkpoint)
+    path = name if name.is_file() else run_dir / name.name
+    if not path.is_file() or path.resolve().parent != run_dir.resolve() or checkpoint_steps(path) is None:
+        have = sorted(p.name for p in run_dir.glob("rl_model_*_steps.zip"))
+        raise FileNotFoundError(f"--checkpoint {checkpoint}: not a rl_model_<k>_steps.zip of {run_dir} (it has {have})")
+    return path
+
+
+def bundle_run(
+    run_dir: str | Path,
+    to: str | Path,
+    notes: str = "",
+    machine: str | None = None,
+    checkpoint: str | Path | None = None,
+) -> dict[str, Any]:
+    """Copy ``run_dir``'s final model (or ``checkpoint``) and learning curve into ``to`` and write its model card.
 
     :param run_dir: a ``sb3-edsac train --fixed-seed-eval`` run folder or a learning-benchmark seed folder
     :param to: the checkpoint folder (created; its files are replaced)
     :param notes: markdown appended to ``MODEL_CARD.md`` (e.g. the behaviour-protocol limits)
     :param machine: what trained it (default: this machine's CPU, one torch thread of 2 shared vCPUs)
+    :param checkpoint: a ``rl_model_<k>_steps.zip`` of the run to bundle instead of the final model (see
+        :func:`checkpoint_file`); the learning curve and wall time stop at its ``k`` env steps
     :return: the card (also written to ``card.json``)
     """
     src = run_source(run_dir)
     records = read_evaluations(run_dir)
+    model_file = src["model"] if checkpoint is None else checkpoint_file(run_dir, checkpoint)
     dst = Path(to)
     dst.mkdir(parents=True, exist_ok=True)
-    shutil.copy(src["model"], dst / MODEL_FILE)
-    shutil.copy(Path(run_dir) / EVALUATIONS_FILE, dst / EVALUATIONS_FILE)
+    shutil.copy(model_file, dst / MODEL_FILE)
     cls = algo_class(src["algo"])
     model = cls.load(dst / MODEL_FILE, device="cpu")
+    records = [r for r in records if int(r["steps"]) <= int(model.num_timesteps)]
+    if not records:
+        raise ValueError(f"{run_dir}: no evaluation record at or before the bundled model's {model.num_timesteps} env steps")
+    # the run's own lines, cut at the bundled model (for the final model: the whole file, byte for byte)
+    lines = (Path(run_dir) / EVALUATIONS_FILE).read_text().splitlines(keepends=True)
+    (dst / EVALUATIONS_FILE).write_text(
+        "".join(x for x in lines if x.strip() and int(json.loads(x)["steps"]) <= model.num_timesteps)
+    )
     if machine is None:
         with open("/proc/cpuinfo") as fh:
             cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), platform.machine())
@@ -185,6 +231,7 @@ def bundle_run(run_dir: str | Path, to: str | Path, notes: str = "", machine: st
         "python": platform.python_version(),
         "torch": __import__("torch").__version__,
         "source": str(run_dir),
+        "checkpoint": None if checkpoint is None else model_file.name,
     }
     (dst / CARD_FILE).write_text(json.dumps(card, indent=1))
     (dst / CARD_TEXT_FILE).write_text(_card_text(card, notes))
@@ -192,7 +239,7 @@ def bundle_run(run_dir: str | Path, to: str | Path, notes: str = "", machine: st
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``sb3-edsac bundle RUN_DIR [--to DIR] [--notes FILE]``.
+    """``sb3-edsac bundle RUN_DIR --to DIR [--notes FILE] [--checkpoint ZIP]``.
 
     :param argv: command-line arguments after ``bundle``
     :return: 0 on success
@@ -203,9 +250,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("run_dir", help="a sb3-edsac train --fixed-seed-eval run folder (or a learning-benchmark seed folder)")
     ap.add_argument("--to", required=True, help="checkpoint folder, e.g. models/edsac_highway")
     ap.add_argument("--notes", help="markdown file appended to MODEL_CARD.md")
+    ap.add_argument(
+        "--checkpoint", help="bundle this rl_model_<k>_steps.zip of the run instead of its final model (sb3-edsac select)"
+    )
     args = ap.parse_args(argv)
     notes = Path(args.notes).read_text() if args.notes else ""
-    card = bundle_run(args.run_dir, args.to, notes=notes)
+    try:
+        card = bundle_run(args.run_dir, args.to, notes=notes, checkpoint=args.checkpoint)
+    except FileNotFoundError as exc:
+        ap.error(str(exc))
     ev = card["evaluation"]
     print(
         f"bundled {card['algo']} ({card['env_steps']} env steps, seed {card['seed']}) into {args.to}: mean return "

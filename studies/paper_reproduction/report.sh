@@ -119,7 +119,7 @@ for rs in "zoo_te1_100k 3 zoo_te1_100k_rerun_s3" "zoo_te1_wu20k_n3 1" "zoo_te1_w
     --protocol "$1, seed $2, best_model=$B/highway_${1}_best_s$2" --disturbance "$1, seed $2, best_model=$B/disturbance_test_road_${1}_best_s$2")
 done
 $PY benchmarks/protocol_table.py "${BM[@]}" --off-road --out $B/zoo_te1_best_model.md
-# A checkpoint chosen per run by 20 protocol episodes on held-out seeds (5000-5019, benchmarks/select_checkpoint.py,
+# A checkpoint chosen per run by 20 protocol episodes on held-out seeds (5000-5019, sb3-edsac select,
 # eighteenth session) next to the 100k model of the same run, both on the protocol's seeds 0-99.
 SEL=()
 for run in "zoo_te1_wu20k_n3s_cos 2" "zoo_te1_wu20k_n3s_cos 3" "zoo_te1_wu20k_n3s_cos 4" "zoo_te1_wu20k_n3s_cos 5" \

@@ -527,7 +527,8 @@ lane_rows $WC "0 1"
 # Eighteenth session. Four more seeds of the annealed rates (checkpoints every 10k, for the selection below), then the
 # same with gamma 0.995 (the one knob that made the policies overtake, third session; seeds 0 and 1) while the
 # annealed-rate seeds are measured: the protocol of the 100k models, and a checkpoint chosen per run by the protocol on
-# held-out seeds (5000-5019, benchmarks/select_checkpoint.py: fewest failures, then return) from 60k on, whose pick is
+# held-out seeds (5000-5019, sb3-edsac select, the eighteenth session's benchmarks/select_checkpoint.py: fewest failures,
+# then return) from 60k on, whose pick is
 # then measured on the protocol's seeds 0-99 where it is not the 100k model.
 SAVE_FREQ=10000 warmup_seeds $WC "2 3 4 5" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "learning_rate:$C" \
   "critic_learning_rate:$C" "actor_learning_rate:$C" "ent_coef_learning_rate:$C"
@@ -540,7 +541,7 @@ for s in 2 3 4 5; do behaviour ${WC}_100k_s$s $(final_zip $WC $s); done
 select_picks() {  # select_picks STUDY "SEEDS" OUT: held-out protocol selection from 60k; the protocol of each pick not final
   mkdir -p $L/$3
   for s in $2; do
-    $PY benchmarks/select_checkpoint.py --run benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s) --from-steps 60000 \
+    $PY -m sb3_edsac select benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s) --from-steps 60000 \
       --episodes 20 --out $L/$3/seed_$s.md --json $L/$3/seed_$s.json
     pick=$($PY -c "import json, sys; print(*json.load(open(sys.argv[1]))['picks'].values())" $L/$3/seed_$s.json)
     case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${1}_sel_s$s "$pick" ;; esac

@@ -7,13 +7,37 @@ Checkpoints are the zoo's ``rl_model_<N>_steps.zip`` with their replay buffer ``
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ["continue_counting", "latest_checkpoint"]
+__all__ = ["CHECKPOINT_NAME", "checkpoint_steps", "continue_counting", "latest_checkpoint", "run_checkpoints"]
+
+CHECKPOINT_NAME = re.compile(r"rl_model_(\d+)_steps\.zip")
+"""SB3's ``CheckpointCallback`` model file name (the zoo's ``--save-freq``); the group is the env step count."""
+
+
+def checkpoint_steps(path: str | Path) -> int | None:
+    """The env step count in a checkpoint's file name (``rl_model_<N>_steps.zip``), or ``None`` for another file.
+
+    :param path: a file path
+    :return: ``N`` or ``None``
+    """
+    match = CHECKPOINT_NAME.fullmatch(Path(path).name)
+    return int(match.group(1)) if match is not None else None
+
+
+def run_checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
+    """A run folder's checkpoints in env-step order (numeric: 100000 after 20000).
+
+    :param run_dir: a zoo run folder
+    :return: ``(N, rl_model_<N>_steps.zip)`` pairs
+    """
+    found = ((checkpoint_steps(p), p) for p in Path(run_dir).glob("rl_model_*_steps.zip"))
+    return sorted((k, p) for k, p in found if k is not None)
 
 
 def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
@@ -24,11 +48,7 @@ def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
     :raises FileNotFoundError: when the folder has no checkpoint, naming the folder
     """
     run_dir = Path(run_dir)
-    found = []
-    for path in run_dir.glob("rl_model_*_steps.zip"):
-        middle = path.name[len("rl_model_") : -len("_steps.zip")]
-        if middle.isdigit():
-            found.append((int(middle), path))
+    found = run_checkpoints(run_dir)
     if not found:
         raise FileNotFoundError(f"--resume {run_dir}: no rl_model_<N>_steps.zip checkpoint in that folder")
     steps, path = max(found)
