@@ -558,3 +558,25 @@ SAVE_FREQ=10000 warmup_seeds $WS "6 7" warmup_steps:20000 "warmup_noise_std:[0.3
 summarize $WS "0 1 2 3 4 5 6 7"
 for s in 6 7; do behaviour ${WS}_100k_s$s $(final_zip $WS $s); done
 select_picks $WS "6 7" selection_n3s
+# Nineteenth session. The two steering-noise seeds with checkpoints (6, 7) continued from 100k to 300k env steps at
+# constant rates, checkpoints every 20k; the checkpoint chosen by sb3-edsac select --rule faster (the fewest failures
+# among the checkpoints at least as fast as the traffic) from 120k on, and the protocol of the 300k models and the picks.
+W3=${WS}_300k
+for s in 6 7; do
+  resume $W3 benchmarks/results/$WS/edsac/$(run_of benchmarks/results/$WS $s) 300000 $s "" --save-freq 20000 &
+  sleep 15
+done
+wait
+summarize $W3 "6 7"
+mkdir -p $L/selection_n3s_300k
+$PY -m sb3_edsac select benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 6) \
+  benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 7) --from-steps 120000 --episodes 20 --rule faster \
+  --workers 2 --out $L/selection_n3s_300k/selection.md --json $L/selection_n3s_300k/selection.json
+for s in 6 7; do behaviour ${W3}_s$s $(final_zip $W3 $s) & done
+wait
+for s in 6 7; do
+  pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" $L/selection_n3s_300k/selection.json \
+    benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s))
+  case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${W3}_sel_s$s "$pick" & ;; esac
+done
+wait
