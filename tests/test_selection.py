@@ -129,6 +129,13 @@ def test_the_command_line_writes_the_scores_and_the_pick(tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["select", str(tmp_path / "missing")])
     assert "missing: not a folder" in capsys.readouterr().err
+    empty = tmp_path / "edsac-Highway-v0_2"
+    empty.mkdir()
+    with pytest.raises(SystemExit):
+        cli.main(["select", str(run), str(empty), "--episodes", "1", "--duration", "5"])
+    printed = capsys.readouterr()
+    assert "edsac-Highway-v0_2: no checkpoint at or after 0" in printed.err
+    assert "rl_model" not in printed.out and "| 10000 |" not in printed.out  # refused before the first run was scored
 
 
 def test_worker_processes_give_the_scores_of_one_process_in_step_order(tmp_path):

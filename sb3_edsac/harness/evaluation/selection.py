@@ -292,9 +292,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"--workers {args.workers}: must be at least 1")
     if args.min_gain is not None and args.rule != "faster":
         ap.error(f"--min-gain {args.min_gain}: only --rule faster reads it (got --rule {args.rule})")
-    for run in args.runs:
+    for run in args.runs:  # every run checked before the first is scored (a long command fails at once, not later)
         if not run.is_dir():
             ap.error(f"run folder {run}: not a folder")
+        try:
+            checkpoints(run, args.from_steps)
+        except ValueError as exc:
+            ap.error(str(exc))
     if args.seed < HELD_OUT_SEED:
         print(f"warning: --seed {args.seed} may overlap the protocol's (0-299) or the evaluation's seeds", flush=True)
     config = EvalConfig(env_id=args.env, duration_s=args.duration)
@@ -302,12 +306,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     scores: list[Score] = []
     picks: list[Selection] = []
     for run in args.runs:
-        try:
-            mine, chosen = select_checkpoint(
-                run, args.from_steps, args.episodes, args.seed, args.rule, min_gain, config, args.workers, echo=True
-            )
-        except ValueError as exc:
-            ap.error(str(exc))
+        mine, chosen = select_checkpoint(
+            run, args.from_steps, args.episodes, args.seed, args.rule, min_gain, config, args.workers, echo=True
+        )
         scores += mine
         picks.append(chosen)
         if chosen.fallback:
