@@ -131,3 +131,14 @@ for run in "zoo_te1_wu20k_n3s_cos 2" "zoo_te1_wu20k_n3s_cos 3" "zoo_te1_wu20k_n3
     --disturbance "$1, seed $2, held-out pick=$B/disturbance_test_road_$1_sel_s$2")
 done
 $PY benchmarks/protocol_table.py "${SEL[@]}" --off-road --out $B/zoo_te1_selection.md
+# The steering-noise seeds 6 and 7 continued to 300k (nineteenth session): the 300k models and the checkpoints picked by
+# sb3-edsac select --rule faster from 120k on; then the same seeds after 100k more with Table II's rates.
+S3=()
+for s in 6 7; do
+  for row in "300k=zoo_te1_wu20k_n3s_300k_s$s" "held-out pick=zoo_te1_wu20k_n3s_300k_sel_s$s" \
+    "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "Table II rates, held-out pick=zoo_te1_wu20k_n3s_300k_ft_lr_sel_s$s"; do
+    [ -d "$B/highway_${row#*=}" ] || continue  # a pick that was the run's final model
+    S3+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+$PY benchmarks/protocol_table.py "${S3[@]}" --off-road --out $B/zoo_te1_300k_selection.md
