@@ -36,6 +36,7 @@ import numpy as np
 from sb3_edsac.harness.evaluation.metrics import NO_FAILURE
 from sb3_edsac.harness.evaluation.protocol import EvalConfig, evaluate_policy_protocol
 from sb3_edsac.harness.zoo.resume import checkpoint_steps, run_checkpoints
+from sb3_edsac.harness.zoo.run_record import RUN_RECORD
 
 __all__ = [
     "HELD_OUT_SEED",
@@ -124,7 +125,7 @@ def checkpoints(run: Path, from_steps: int = 0) -> list[tuple[int, Path]]:
     if len(finals) > 1:
         raise ValueError(f"{run}: more than one final model: {sorted(p.name for p in finals)}")
     if finals:
-        meta = run / "sb3_edsac_run.json"
+        meta = run / RUN_RECORD
         total = json.loads(meta.read_text()).get("num_timesteps") if meta.exists() else None
         last = int(total) if total is not None else (found[-1][0] + 1 if found else from_steps)
         if last >= from_steps:
