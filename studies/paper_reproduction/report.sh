@@ -70,7 +70,10 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "seed 0, 700k, Table II rates, seeds 0-99=$B/highway_ft_lr_700k_s0" \
   --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" \
   --protocol "seed 1, 500k (bundled since), seeds 0-99=$B/highway_zoo_te1_500k_s1" \
-  --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" --out $B/checkpoint_rule_300_episodes.md
+  --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" \
+  --protocol "steering-noise seed 7, 400k, Table II rates, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
+  --protocol "steering-noise seed 7, 400k, Table II rates, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
+  --out $B/checkpoint_rule_300_episodes.md
 # One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
 # the same env steps (100k) and at about the same updates (400k).
 TF=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")

@@ -580,3 +580,29 @@ for s in 6 7; do
   case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${W3}_sel_s$s "$pick" & ;; esac
 done
 wait
+# Then 100k more with Table II's rates (the knob that lowered the failures after 500k, tenth session), checkpoints
+# every 20k, the same selection from 320k, and the timing of sb3-edsac select --workers 1 against 2 (2 checkpoints x 10
+# episodes of seeds 6000-6009, the same scores). The 400k model of seed 7 is a checkpoint-rule candidate: its 200 more
+# protocol episodes (seeds 100-299).
+W4=${W3}_ft_lr
+for s in 6 7; do
+  resume $W4 benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s) 400000 $s "$TABLE2_RATES" --save-freq 20000 &
+  sleep 15
+done
+wait
+summarize $W4 "6 7"
+R6=benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 6)
+for w in 1 2; do time $PY -m sb3_edsac select $R6 --from-steps 380000 --episodes 10 --seed 6000 --workers $w; done
+mkdir -p $L/selection_n3s_300k_ft_lr
+$PY -m sb3_edsac select $R6 benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 7) --from-steps 320000 \
+  --episodes 20 --rule faster --workers 2 --out $L/selection_n3s_300k_ft_lr/selection.md \
+  --json $L/selection_n3s_300k_ft_lr/selection.json
+for s in 6 7; do behaviour ${W4}_s$s $(final_zip $W4 $s) & done
+wait
+for s in 6 7; do
+  pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" \
+    $L/selection_n3s_300k_ft_lr/selection.json benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 $s))
+  case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${W4}_sel_s$s "$pick" & ;; esac
+done
+wait
+settle ${W4}_s7 $(final_zip $W4 7)
