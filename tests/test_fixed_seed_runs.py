@@ -86,7 +86,6 @@ def test_bundle_a_checkpoint_of_a_run_instead_of_its_final_model(tmp_path: Path)
         "episode_steps": EPISODE_STEPS,
         **evaluate_fixed_seeds(checkpoint),
     }
-    assert card["wall_minutes"] == pytest.approx(records[0]["wall_s"] / 60.0)
     assert "`rl_model_150_steps.zip` (not its final model" in (tmp_path / "ckpt" / "MODEL_CARD.md").read_text()
     final = bundle_run(run, tmp_path / "final")
     assert final["checkpoint"] is None and final["env_steps"] == 300

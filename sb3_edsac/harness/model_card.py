@@ -44,7 +44,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     read_evaluations,
 )
 from sb3_edsac.harness.registry import algo_class
-from sb3_edsac.harness.zoo.resume import checkpoint_steps
+from sb3_edsac.harness.zoo.resume import checkpoint_steps, run_checkpoints
 from sb3_edsac.harness.zoo.run_folders import saved_hyperparams
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
@@ -173,7 +173,7 @@ def checkpoint_file(run_dir: str | Path, checkpoint: str | Path) -> Path:
     run_dir, name = Path(run_dir), Path(checkpoint)
     path = name if name.is_file() else run_dir / name.name
     if not path.is_file() or path.resolve().parent != run_dir.resolve() or checkpoint_steps(path) is None:
-        have = sorted(p.name for p in run_dir.glob("rl_model_*_steps.zip"))
+        have = [p.name for _, p in run_checkpoints(run_dir)]
         raise FileNotFoundError(f"--checkpoint {checkpoint}: not a rl_model_<k>_steps.zip of {run_dir} (it has {have})")
     return path
 
@@ -196,21 +196,19 @@ def bundle_run(
     :return: the card (also written to ``card.json``)
     """
     src = run_source(run_dir)
-    records = read_evaluations(run_dir)
     model_file = src["model"] if checkpoint is None else checkpoint_file(run_dir, checkpoint)
     dst = Path(to)
     dst.mkdir(parents=True, exist_ok=True)
     shutil.copy(model_file, dst / MODEL_FILE)
     cls = algo_class(src["algo"])
     model = cls.load(dst / MODEL_FILE, device="cpu")
-    records = [r for r in records if int(r["steps"]) <= int(model.num_timesteps)]
-    if not records:
-        raise ValueError(f"{run_dir}: no evaluation record at or before the bundled model's {model.num_timesteps} env steps")
     # the run's own lines, cut at the bundled model (for the final model: the whole file, byte for byte)
     lines = (Path(run_dir) / EVALUATIONS_FILE).read_text().splitlines(keepends=True)
-    (dst / EVALUATIONS_FILE).write_text(
-        "".join(x for x in lines if x.strip() and int(json.loads(x)["steps"]) <= model.num_timesteps)
-    )
+    kept = [x for x in lines if x.strip() and int(json.loads(x)["steps"]) <= model.num_timesteps]
+    if not kept:
+        raise ValueError(f"{run_dir}: no evaluation record at or before the bundled model's {model.num_timesteps} env steps")
+    (dst / EVALUATIONS_FILE).write_text("".join(kept))
+    records = [json.loads(x) for x in kept]
     if machine is None:
         with open("/proc/cpuinfo") as fh:
             cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), platform.machine())

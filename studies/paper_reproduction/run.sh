@@ -561,48 +561,40 @@ select_picks $WS "6 7" selection_n3s
 # Nineteenth session. The two steering-noise seeds with checkpoints (6, 7) continued from 100k to 300k env steps at
 # constant rates, checkpoints every 20k; the checkpoint chosen by sb3-edsac select --rule faster (the fewest failures
 # among the checkpoints at least as fast as the traffic) from 120k on, and the protocol of the 300k models and the picks.
+continue_seeds() {  # continue_seeds NEW_STUDY FROM_STUDY TOTAL_STEPS "HYPERPARAMS": seeds 6 and 7 at once, checkpoints every 20k
+  for s in 6 7; do
+    resume $1 benchmarks/results/$2/edsac/$(run_of benchmarks/results/$2 $s) $3 $s "$4" --save-freq 20000 &
+    sleep 15
+  done
+  wait
+}
+select_faster() {  # select_faster STUDY FROM_STEPS OUT: seeds 6 and 7 by --rule faster; the protocol of the finals and picks
+  local runs=() s pick
+  for s in 6 7; do runs+=(benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s)); done
+  mkdir -p $L/$3
+  $PY -m sb3_edsac select "${runs[@]}" --from-steps $2 --episodes 20 --rule faster --workers 2 --out $L/$3/selection.md \
+    --json $L/$3/selection.json
+  for s in 6 7; do behaviour ${1}_s$s $(final_zip $1 $s) & done
+  wait
+  for s in 6 7; do
+    pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" $L/$3/selection.json \
+      benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s))
+    case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${1}_sel_s$s "$pick" & ;; esac
+  done
+  wait
+}
 W3=${WS}_300k
-for s in 6 7; do
-  resume $W3 benchmarks/results/$WS/edsac/$(run_of benchmarks/results/$WS $s) 300000 $s "" --save-freq 20000 &
-  sleep 15
-done
-wait
+continue_seeds $W3 $WS 300000 ""
 summarize $W3 "6 7"
-mkdir -p $L/selection_n3s_300k
-$PY -m sb3_edsac select benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 6) \
-  benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 7) --from-steps 120000 --episodes 20 --rule faster \
-  --workers 2 --out $L/selection_n3s_300k/selection.md --json $L/selection_n3s_300k/selection.json
-for s in 6 7; do behaviour ${W3}_s$s $(final_zip $W3 $s) & done
-wait
-for s in 6 7; do
-  pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" $L/selection_n3s_300k/selection.json \
-    benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s))
-  case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${W3}_sel_s$s "$pick" & ;; esac
-done
-wait
+select_faster $W3 120000 selection_n3s_300k
 # Then 100k more with Table II's rates (the knob that lowered the failures after 500k, tenth session), checkpoints
 # every 20k, the same selection from 320k, and the timing of sb3-edsac select --workers 1 against 2 (2 checkpoints x 10
 # episodes of seeds 6000-6009, the same scores). The 400k model of seed 7 is a checkpoint-rule candidate: its 200 more
 # protocol episodes (seeds 100-299).
 W4=${W3}_ft_lr
-for s in 6 7; do
-  resume $W4 benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s) 400000 $s "$TABLE2_RATES" --save-freq 20000 &
-  sleep 15
-done
-wait
+continue_seeds $W4 $W3 400000 "$TABLE2_RATES"
 summarize $W4 "6 7"
 R6=benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 6)
 for w in 1 2; do time $PY -m sb3_edsac select $R6 --from-steps 380000 --episodes 10 --seed 6000 --workers $w; done
-mkdir -p $L/selection_n3s_300k_ft_lr
-$PY -m sb3_edsac select $R6 benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 7) --from-steps 320000 \
-  --episodes 20 --rule faster --workers 2 --out $L/selection_n3s_300k_ft_lr/selection.md \
-  --json $L/selection_n3s_300k_ft_lr/selection.json
-for s in 6 7; do behaviour ${W4}_s$s $(final_zip $W4 $s) & done
-wait
-for s in 6 7; do
-  pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" \
-    $L/selection_n3s_300k_ft_lr/selection.json benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 $s))
-  case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${W4}_sel_s$s "$pick" & ;; esac
-done
-wait
+select_faster $W4 320000 selection_n3s_300k_ft_lr
 settle ${W4}_s7 $(final_zip $W4 7)
