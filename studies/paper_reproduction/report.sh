@@ -104,7 +104,7 @@ for wl in "wu20k:driver warm-up 20k" "wu50k:driver warm-up 50k" "wu20k_n3:noisy 
   "wu20k_n3s_te4:steering-noise warm-up, target entropy -1 to -4" "wu20k_n3s_cos:steering-noise warm-up, rates cos 3e-4 to 3e-5" \
   "wu20k_n3s_cos_g995:steering-noise warm-up, rates cos, gamma 0.995"; do
   wu=${wl%%:*} label=${wl#*:}
-  for s in 0 1 2 3 4 5 6 7; do
+  for s in 0 1 2 3 4 5 6 7 8 9; do
     [ -d "$B/highway_zoo_te1_${wu}_100k_s$s" ] || continue  # a row only for the seeds measured
     WU+=(--protocol "$label, seed $s, 100k=$B/highway_zoo_te1_${wu}_100k_s$s"
       --disturbance "$label, seed $s, 100k=$B/disturbance_test_road_zoo_te1_${wu}_100k_s$s")
@@ -135,9 +135,10 @@ for run in "zoo_te1_wu20k_n3s_cos 2" "zoo_te1_wu20k_n3s_cos 3" "zoo_te1_wu20k_n3
 done
 $PY benchmarks/protocol_table.py "${SEL[@]}" --off-road --out $B/zoo_te1_selection.md
 # The steering-noise seeds 6 and 7 continued to 300k (nineteenth session): the 300k models and the checkpoints picked by
-# sb3-edsac select --rule faster from 120k on; then the same seeds after 100k more with Table II's rates.
+# sb3-edsac select --rule faster from 120k on; then the same seeds after 100k more with Table II's rates. Seeds 8 and 9
+# (twentieth session): the same schedule from scratch, the picks from 320k on only.
 S3=()
-for s in 6 7; do
+for s in 6 7 8 9; do
   for row in "300k=zoo_te1_wu20k_n3s_300k_s$s" "held-out pick=zoo_te1_wu20k_n3s_300k_sel_s$s" \
     "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "Table II rates, held-out pick=zoo_te1_wu20k_n3s_300k_ft_lr_sel_s$s"; do
     [ -d "$B/highway_${row#*=}" ] || continue  # a pick that was the run's final model
@@ -145,3 +146,42 @@ for s in 6 7; do
   done
 done
 $PY benchmarks/protocol_table.py "${S3[@]}" --off-road --out $B/zoo_te1_300k_selection.md
+# Failures per 100 s driven (twentieth session): the training episodes over the last env steps before a model, the
+# fixed-seed evaluations over the same steps and the model's protocol, for every run whose model has a protocol folder.
+run_dir() {  # run_dir STUDY SEED: the run folder of that seed under benchmarks/results/STUDY
+  echo benchmarks/results/$1/edsac/$($PY -c "import json, pathlib, sys; print(next(p.parent.name for p in
+    sorted(pathlib.Path(sys.argv[1]).glob('edsac/*/sb3_edsac_run.json')) if json.loads(p.read_text())['seed'] == int(sys.argv[2])))" \
+    benchmarks/results/$1 $2)
+}
+failure_rates() {  # failure_rates START END OUT "STUDY SEED PROTOCOL_FOLDER" ...: one table of those runs over the window
+  local start=$1 end=$2 out=$3 rows=() r
+  shift 3
+  for r in "$@"; do
+    set -- $r
+    [ -d "$B/$3" ] && rows+=("$(run_dir $1 $2)=$B/$3")
+  done
+  $PY benchmarks/failure_rates.py --window $start $end "${rows[@]}" --out $B/$out
+}
+FR=()
+for s in 0 1 2 3 4 5 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s"); done
+for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_cos $s highway_zoo_te1_wu20k_n3s_cos_100k_s$s"); done
+for s in 0 1; do FR+=("zoo_te1_wu20k_n3s_cos_g995 $s highway_zoo_te1_wu20k_n3s_cos_g995_100k_s$s"); done
+for st in wu20k wu20k_n3 wu20k_n3s_te4 ho40k rs2k_wu20k wu50k; do
+  for s in 0 1 2 3; do FR+=("zoo_te1_$st $s highway_zoo_te1_${st}_100k_s$s"); done
+done
+for s in 0 1 2; do FR+=("zoo_te1_tf1 $s highway_zoo_te1_tf1_100k_s$s"); done
+FR+=("zoo_te1_500k 0 highway_zoo_te1_100k_s0" "zoo_te1_500k 2 highway_zoo_te1_100k_s2" "zoo_te1_100k 1 highway_zoo_te1_100k_rerun_s1"
+  "zoo_te1_100k 3 highway_zoo_te1_100k_rerun_s3")
+failure_rates 80000 100000 failure_rates_100k.md "${FR[@]}"
+FR=()
+for s in 0 1 2 3; do FR+=("zoo_te1_500k $s highway_zoo_te1_500k_s$s"); done
+failure_rates 400000 500000 failure_rates_500k.md "${FR[@]}"
+FR=()
+for s in 0 1 2 3; do FR+=("zoo_te1_ft_lr $s highway_ft_lr_600k_s$s" "zoo_te1_ft_plain $s highway_ft_plain_600k_s$s"); done
+failure_rates 500000 600000 failure_rates_600k.md "${FR[@]}"
+FR=()
+for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k $s highway_zoo_te1_wu20k_n3s_300k_s$s"); done
+failure_rates 200000 300000 failure_rates_n3s_300k.md "${FR[@]}"
+FR=()
+for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_s$s"); done
+failure_rates 300000 400000 failure_rates_n3s_400k.md "${FR[@]}"

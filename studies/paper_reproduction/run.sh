@@ -561,22 +561,22 @@ select_picks $WS "6 7" selection_n3s
 # Nineteenth session. The two steering-noise seeds with checkpoints (6, 7) continued from 100k to 300k env steps at
 # constant rates, checkpoints every 20k; the checkpoint chosen by sb3-edsac select --rule faster (the fewest failures
 # among the checkpoints at least as fast as the traffic) from 120k on, and the protocol of the 300k models and the picks.
-continue_seeds() {  # continue_seeds NEW_STUDY FROM_STUDY TOTAL_STEPS "HYPERPARAMS": seeds 6 and 7 at once, checkpoints every 20k
-  for s in 6 7; do
+continue_seeds() {  # continue_seeds NEW_STUDY FROM_STUDY TOTAL_STEPS "HYPERPARAMS": seeds $PAIR (6 7) at once, checkpoints every 20k
+  for s in ${PAIR:-6 7}; do
     resume $1 benchmarks/results/$2/edsac/$(run_of benchmarks/results/$2 $s) $3 $s "$4" --save-freq 20000 &
     sleep 15
   done
   wait
 }
-select_faster() {  # select_faster STUDY FROM_STEPS OUT: seeds 6 and 7 by --rule faster; the protocol of the finals and picks
+select_faster() {  # select_faster STUDY FROM_STEPS OUT: seeds $PAIR (6 7) by --rule faster; the protocol of the finals and picks
   local runs=() s pick
-  for s in 6 7; do runs+=(benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s)); done
+  for s in ${PAIR:-6 7}; do runs+=(benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s)); done
   mkdir -p $L/$3
   $PY -m sb3_edsac select "${runs[@]}" --from-steps $2 --episodes 20 --rule faster --workers 2 --out $L/$3/selection.md \
     --json $L/$3/selection.json
-  for s in 6 7; do behaviour ${1}_s$s $(final_zip $1 $s) & done
+  for s in ${PAIR:-6 7}; do behaviour ${1}_s$s $(final_zip $1 $s) & done
   wait
-  for s in 6 7; do
+  for s in ${PAIR:-6 7}; do
     pick=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['picks'][sys.argv[2]])" $L/$3/selection.json \
       benchmarks/results/$1/edsac/$(run_of benchmarks/results/$1 $s))
     case $pick in */edsac-Highway-v0.zip) ;; *) behaviour ${1}_sel_s$s "$pick" & ;; esac
@@ -598,3 +598,18 @@ R6=benchmarks/results/$W4/edsac/$(run_of benchmarks/results/$W4 6)
 for w in 1 2; do time $PY -m sb3_edsac select $R6 --from-steps 380000 --episodes 10 --seed 6000 --workers $w; done
 select_faster $W4 320000 selection_n3s_300k_ft_lr
 settle ${W4}_s7 $(final_zip $W4 7)
+# Twentieth session: the same schedule on two new seeds (8, 9) from scratch, to tell the schedule from seeds 6 and 7:
+# the steering-noise warm-up to 100k (checkpoints every 20k), 100k -> 300k at constant rates, 300k -> 400k with Table
+# II's rates (run as one chain per seed, both chains at once, from a frozen copy of the code); the protocol of the
+# 100k, 300k and 400k models and of the checkpoints picked by --rule faster from 320k on.
+SAVE_FREQ=20000 warmup_seeds $WS "8 9" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]"
+for s in 8 9; do behaviour ${WS}_100k_s$s $(final_zip $WS $s) & done
+wait
+PAIR="8 9" continue_seeds $W3 $WS 300000 ""
+for s in 8 9; do behaviour ${W3}_s$s $(final_zip $W3 $s) & done
+wait
+PAIR="8 9" continue_seeds $W4 $W3 400000 "$TABLE2_RATES"
+summarize $WS "0 1 2 3 4 5 6 7 8 9"
+summarize $W3 "6 7 8 9"
+summarize $W4 "6 7 8 9"
+PAIR="8 9" select_faster $W4 320000 selection_n3s_300k_ft_lr_s89
