@@ -136,7 +136,7 @@ done
 $PY benchmarks/protocol_table.py "${SEL[@]}" --off-road --out $B/zoo_te1_selection.md
 # The steering-noise seeds 6 and 7 continued to 300k (nineteenth session): the 300k models and the checkpoints picked by
 # sb3-edsac select --rule faster from 120k on; then the same seeds after 100k more with Table II's rates. Seeds 8 and 9
-# (twentieth session): the same schedule from scratch, the picks from 320k on only.
+# (twentieth session): the same schedule from scratch, no picks.
 S3=()
 for s in 6 7 8 9; do
   for row in "300k=zoo_te1_wu20k_n3s_300k_s$s" "held-out pick=zoo_te1_wu20k_n3s_300k_sel_s$s" \

@@ -601,7 +601,7 @@ settle ${W4}_s7 $(final_zip $W4 7)
 # Twentieth session: the same schedule on two new seeds (8, 9) from scratch, to tell the schedule from seeds 6 and 7:
 # the steering-noise warm-up to 100k (checkpoints every 20k), 100k -> 300k at constant rates, 300k -> 400k with Table
 # II's rates (run as one chain per seed, both chains at once, from a frozen copy of the code); the protocol of the
-# 100k, 300k and 400k models and of the checkpoints picked by --rule faster from 320k on.
+# 100k, 300k and 400k models (no selection: on seeds 6 and 7 it did not find safer checkpoints).
 SAVE_FREQ=20000 warmup_seeds $WS "8 9" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]"
 for s in 8 9; do behaviour ${WS}_100k_s$s $(final_zip $WS $s) & done
 wait
@@ -611,5 +611,6 @@ wait
 PAIR="8 9" continue_seeds $W4 $W3 400000 "$TABLE2_RATES"
 summarize $WS "0 1 2 3 4 5 6 7 8 9"
 summarize $W3 "6 7 8 9"
+for s in 8 9; do behaviour ${W4}_s$s $(final_zip $W4 $s) & done
+wait
 summarize $W4 "6 7 8 9"
-PAIR="8 9" select_faster $W4 320000 selection_n3s_300k_ft_lr_s89
