@@ -55,22 +55,22 @@ class Rate:
 
     :param episodes: episodes counted
     :param failures: episodes that ended in a failure
-    :param seconds: time driven over those episodes (s)
+    :param steps: env steps driven over those episodes (simulated; times the task's policy period)
     """
 
     episodes: int
     failures: int
-    seconds: float
+    steps: int
 
     @property
     def per_100s(self) -> float:
         """Failures per :data:`RATE_PER_S` s driven (NaN without driving)."""
-        return self.failures / self.seconds * RATE_PER_S if self.seconds > 0 else math.nan
+        return self.failures / (self.steps * STEP_S) * RATE_PER_S if self.steps > 0 else math.nan
 
     def interval(self, level: float = 0.95) -> tuple[float, float]:
         """Exact (Garwood) interval of the rate per :data:`RATE_PER_S` s: Poisson counts over the driven time."""
         low, high = poisson_interval(self.failures, level)
-        scale = RATE_PER_S / self.seconds if self.seconds > 0 else math.nan
+        scale = RATE_PER_S / (self.steps * STEP_S) if self.steps > 0 else math.nan
         return low * scale, high * scale
 
 
@@ -124,7 +124,7 @@ def training_rate(run_dir: Path, start: int, end: int, episode_steps: int = EPIS
     lengths = load_results(str(run_dir))["l"].to_numpy(dtype=np.int64)
     starts = resumed_at(run_dir) + np.concatenate([[0], np.cumsum(lengths)[:-1]])
     keep = (starts >= start) & (starts < end)
-    return Rate(int(keep.sum()), int((lengths[keep] < episode_steps).sum()), float(lengths[keep].sum()) * STEP_S)
+    return Rate(int(keep.sum()), int((lengths[keep] < episode_steps).sum()), int(lengths[keep].sum()))
 
 
 def resumed_at(run_dir: Path) -> int:
@@ -143,7 +143,7 @@ def evaluation_rate(run_dir: Path, start: int, end: int) -> Rate:
     the model the window ends with)."""
     records = [r for r in read_evaluations(run_dir) if start < int(r["steps"]) <= end]
     failures = sum(f is not None for r in records for f in r["failures"])
-    return Rate(sum(len(r["lengths"]) for r in records), failures, sum(sum(r["lengths"]) for r in records) * STEP_S)
+    return Rate(sum(len(r["lengths"]) for r in records), failures, sum(sum(r["lengths"]) for r in records))
 
 
 def protocol_rate(folder: Path, policy: str | None = None) -> Rate:
@@ -161,21 +161,21 @@ def protocol_rate(folder: Path, policy: str | None = None) -> Rate:
     rows = [r for r in rows if policy is None or r["policy"] == policy]
     if not rows:
         raise ValueError(f"{folder / EPISODES_CSV}: no episodes" + (f" of policy {policy!r} (has {names})" if policy else ""))
-    return Rate(len(rows), sum(r["failure"] != NO_FAILURE for r in rows), sum(float(r["duration_s"]) for r in rows))
+    return Rate(len(rows), sum(r["failure"] != NO_FAILURE for r in rows), sum(int(r["steps"]) for r in rows))
 
 
 def _cell(rate: Rate | None) -> str:
     if rate is None:
         return "-"
     low, high = rate.interval()
-    return f"{rate.failures} / {rate.episodes} ({rate.seconds:,.0f} s): {rate.per_100s:.3f} [{low:.3f}, {high:.3f}]"
+    return f"{rate.failures} / {rate.episodes} ({rate.steps:,} steps): {rate.per_100s:.3f} [{low:.3f}, {high:.3f}]"
 
 
 def table(rows: list[tuple[str, int | None, Rate, Rate, Rate | None]], start: int, end: int) -> str:
     """Markdown table: one row per run (label, seed, training, evaluations, protocol)."""
     lines = [
         f"Failures per {RATE_PER_S:.0f} s driven over env steps {start:,}-{end:,} [exact 95% Poisson interval]; "
-        "cells: failures / episodes (time driven): rate.",
+        "cells: failures / episodes (env steps driven): rate.",
         "",
         "| run | seed | training episodes (stochastic) | fixed-seed evaluations (5 x 500 steps) | protocol of the last model "
         f"(100 x 100 s) | protocol failures predicted by the training rate (per {RATE_PER_S:.0f} s episode) |",
@@ -192,9 +192,9 @@ def table(rows: list[tuple[str, int | None, Rate, Rate, Rate | None]], start: in
 
 def pooled(measured: list[tuple[Rate, Rate, Rate]]) -> str:
     """One paragraph over the runs with a protocol: each source's failures pooled over the runs (sums of failures and
-    of time driven) and the Spearman rank correlation of the training and the evaluation rates with the protocol's."""
+    of env steps driven) and the Spearman rank correlation of the training and the evaluation rates with the protocol's."""
     sources = {name: [m[i] for m in measured] for i, name in enumerate(("training", "evaluations", "protocol"))}
-    total = {name: Rate(sum(r.episodes for r in rs), sum(r.failures for r in rs), sum(r.seconds for r in rs))
+    total = {name: Rate(sum(r.episodes for r in rs), sum(r.failures for r in rs), sum(r.steps for r in rs))
              for name, rs in sources.items()}  # fmt: skip
     # Spearman's rho: Pearson's r of the average ranks (pandas' own spearman needs scipy, not a dependency)
     ranks = {name: pd.Series([r.per_100s for r in rs]).rank() for name, rs in sources.items()}

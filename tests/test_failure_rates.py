@@ -1,5 +1,5 @@
 """``benchmarks/failure_rates.py``: failures per 100 s driven from a run's Monitor file, its fixed-seed evaluations and
-a protocol folder, counted over the right window and the right time, with exact Poisson intervals.
+a protocol folder, counted over the right window and the env steps driven, with exact Poisson intervals.
 
 The run folders are written as the real writers write them: SB3's Monitor file format, the evaluation records'
 JSON lines, the run record, the protocol's CSV writer.
@@ -28,25 +28,25 @@ def _run(folder: Path, lengths: list[int], resumed_from: str | None = None, eval
     """A run folder: the Monitor file of training episodes of these lengths (env steps), a run record, evaluations."""
     run = folder / "study" / "edsac" / "edsac-Highway-v0_1"
     run.mkdir(parents=True)
-    rows = "".join(f"{float(n)},{n},{0.1 * i}\n" for i, n in enumerate(lengths))
+    rows = "".join(f"{float(n)},{n},0.0\n" for n in lengths)
     (run / "0.monitor.csv").write_text('#{"t_start": 0.0, "env_id": "edsac/Highway-v0"}\nr,l,t\n' + rows)
     write_run_record(run, seed=3, resumed_from=resumed_from)
     (run / EVALUATIONS_FILE).write_text("".join(json.dumps(r) + "\n" for r in evaluations or []))
     return run
 
 
-def _episode(policy: str, failure: str, duration_s: float) -> dict[str, Any]:
-    return {"policy": policy, "episode": 0, "failure": failure, "duration_s": duration_s}
+def _episode(policy: str, failure: str, steps: int) -> dict[str, Any]:
+    return {"policy": policy, "episode": 0, "failure": failure, "steps": steps}
 
 
-def test_training_rate_counts_the_episodes_that_start_in_the_window_by_time_driven(tmp_path: Path) -> None:
+def test_training_rate_counts_the_episodes_that_start_in_the_window_by_steps_driven(tmp_path: Path) -> None:
     fr = _script()
     # starts 0, 500, 700, 1200, 1500: the window [500, 1500) holds the episodes of 200, 500 and 300 steps
     run = _run(tmp_path, [500, 200, 500, 300, 500])
     rate = fr.training_rate(run, 500, 1500)
     assert (rate.episodes, rate.failures) == (3, 2)  # a full-length episode is no failure
-    assert rate.seconds == pytest.approx(1000 * fr.STEP_S)
-    assert rate.per_100s == pytest.approx(2 / (1000 * fr.STEP_S) * 100.0)  # by time driven, not per episode
+    assert rate.steps == 1000
+    assert rate.per_100s == pytest.approx(2 / (1000 * fr.STEP_S) * 100.0)  # by steps driven, not per episode
 
 
 def test_a_resumed_run_counts_its_episodes_from_the_checkpoint_it_resumed(tmp_path: Path) -> None:
@@ -74,18 +74,18 @@ def test_evaluation_rate_reads_the_records_after_the_window_start_up_to_its_end(
     ]
     rate = fr.evaluation_rate(_run(tmp_path, [500], evaluations=records), 5000, 10000)
     assert (rate.episodes, rate.failures) == (2, 1)
-    assert rate.seconds == pytest.approx(750 * fr.STEP_S)
+    assert rate.steps == 750
 
 
 def test_protocol_rate_counts_failed_episodes_of_the_named_policy(tmp_path: Path) -> None:
     fr = _script()
     write_csv(
         tmp_path / EPISODES_CSV,
-        [_episode("a", "none", 100.0), _episode("a", "collision", 20.0), _episode("b", "off_road", 5.0)],
+        [_episode("a", "none", 1000), _episode("a", "collision", 200), _episode("b", "off_road", 50)],
     )
     rate = fr.protocol_rate(tmp_path, "a")
-    assert (rate.episodes, rate.failures, rate.seconds) == (2, 1, 120.0)
-    assert rate.per_100s == pytest.approx(100.0 / 120.0)
+    assert (rate.episodes, rate.failures, rate.steps) == (2, 1, 1200)
+    assert rate.per_100s == pytest.approx(100.0 / (1200 * fr.STEP_S))
     with pytest.raises(ValueError, match="several policies"):
         fr.protocol_rate(tmp_path)
     with pytest.raises(ValueError, match="'c'"):
@@ -115,15 +115,16 @@ def test_the_table_puts_the_three_rates_of_a_run_side_by_side(tmp_path: Path, ca
     run = _run(tmp_path, [500, 200], evaluations=[{"steps": 1000, "failures": [None], "lengths": [500]}])
     protocol = tmp_path / "protocol"
     protocol.mkdir()
-    write_csv(protocol / EPISODES_CSV, [_episode("p", "collision", 50.0), _episode("p", "none", 100.0)])
+    write_csv(protocol / EPISODES_CSV, [_episode("p", "collision", 500), _episode("p", "none", 1000)])
     fr.main(["--window", "0", "1000", f"{run}={protocol}"])
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("| study/"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1] == "3"  # the seed from the run record
-    assert cells[2].startswith("1 / 2 (70 s): 1.429")  # training: one failure in 700 steps
-    assert cells[3].startswith("0 / 1 (50 s): 0.000")
-    assert cells[4].startswith("1 / 2 (150 s): 0.667")
-    assert cells[5] == f"{1.0 - math.exp(-100.0 / 70.0):.0%}"
+    rate = {steps: f"{100.0 / (steps * fr.STEP_S):.3f}" for steps in (700, 1500)}  # one failure in that many steps
+    assert cells[2].startswith(f"1 / 2 (700 steps): {rate[700]}")  # training: the 200-step episode failed
+    assert cells[3].startswith("0 / 1 (500 steps): 0.000")
+    assert cells[4].startswith(f"1 / 2 (1,500 steps): {rate[1500]}")
+    assert cells[5] == f"{1.0 - math.exp(-100.0 / (700 * fr.STEP_S)):.0%}"
 
 
 @pytest.mark.parametrize(
