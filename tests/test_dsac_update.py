@@ -244,10 +244,12 @@ def test_critic_steps_match_closed_form(variant, monkeypatch):
 
 
 @pytest.mark.parametrize("variant", ["v1", "t"])
-def test_actor_and_alpha_gradients_match_closed_form(variant, monkeypatch):
-    """Actor loss mean[alpha log pi - min_i mu_i] through the step's updated critic; alpha loss -log alpha (log pi + H)."""
+@pytest.mark.parametrize("risk_coef", [0.0, 0.7])
+def test_actor_and_alpha_gradients_match_closed_form(variant, risk_coef, monkeypatch):
+    """Actor loss mean[alpha log pi - min_i (mu_i - k sigma_i)] (k = risk_coef; 0 the papers') through the step's
+    updated critic; alpha loss -log alpha (log pi + H)."""
     target_entropy = -1.3
-    model = _model(variant, policy_delay=1, ent_coef=f"auto_{ALPHA}", target_entropy=target_entropy)
+    model = _model(variant, policy_delay=1, ent_coef=f"auto_{ALPHA}", target_entropy=target_entropy, risk_coef=risk_coef)
     _fix_draw(model, monkeypatch)
     batch = _batch()
     monkeypatch.setattr(model.replay_buffer, "sample", lambda *args, **kwargs: batch)
@@ -260,8 +262,8 @@ def test_actor_and_alpha_gradients_match_closed_form(variant, monkeypatch):
     critic = _critic_params(model.critic)
     leaves = [p.clone().requires_grad_(True) for p in actor_before]
     action, log_prob = _actor(leaves, batch.observations, eps_pi, variant)
-    mu_pi, _ = _critic(critic, batch.observations, action, variant)
-    actor_loss = (ALPHA * log_prob - mu_pi.min(dim=1).values).mean()
+    mu_pi, sigma_pi = _critic(critic, batch.observations, action, variant)
+    actor_loss = (ALPHA * log_prob - (mu_pi - risk_coef * sigma_pi).min(dim=1).values).mean()
     expected = th.autograd.grad(actor_loss, leaves)
     actor = model.actor
     actual = [p.grad for p in (actor.mu.weight, actor.mu.bias, actor.log_std.weight, actor.log_std.bias)]
@@ -332,6 +334,46 @@ def test_actor_step_raises_min_q(variant, monkeypatch):
         return _critic(critic, batch.observations, action, variant)[0].min(dim=1).values.mean().item()
 
     assert min_q(_actor_params(model.actor)) > min_q(actor_before)
+
+
+@pytest.mark.parametrize("variant", ["v1", "t"])
+def test_risk_averse_actor_step_lowers_the_critic_std(variant, monkeypatch):
+    """With alpha = 0 and a large risk_coef the actor step follows -sigma: the critic's std at the policy's actions falls
+    where the risk-neutral step (same batch, same draws) raises min mu."""
+    stds = {}
+    for risk_coef in (0.0, 50.0):
+        model = _model(variant, policy_delay=1, ent_coef=0.0, learning_rate=1e-3, risk_coef=risk_coef)
+        _fix_draw(model, monkeypatch)
+        batch = _batch()
+        monkeypatch.setattr(model.replay_buffer, "sample", lambda *args, _b=batch, **kwargs: _b)
+        actor_before = _actor_params(model.actor)
+        _, eps_pi = _policy_draws(2)
+        th.manual_seed(SEED)
+        model.train(gradient_steps=1, batch_size=BATCH)
+        critic = _critic_params(model.critic)
+
+        def std(params: list[th.Tensor], _params=critic, _eps=eps_pi, _obs=batch.observations) -> float:
+            action, _ = _actor(params, _obs, _eps, variant)
+            return _critic(_params, _obs, action, variant)[1].mean().item()
+
+        stds[risk_coef] = std(_actor_params(model.actor)) - std(actor_before)
+    assert stds[50.0] < 0.0
+    assert stds[50.0] < stds[0.0]
+
+
+@pytest.mark.parametrize("value", [-0.5, float("nan"), "high"])
+def test_risk_coef_must_be_a_nonnegative_float(value):
+    with pytest.raises(ValueError, match="risk_coef"):
+        _model("v1", risk_coef=value)
+
+
+def test_risk_coef_given_at_load_is_checked_and_used(tmp_path):
+    """SB3's load sets attributes without __init__ (``--resume --hyperparams risk_coef:...``): checked there too."""
+    model = _model("v1")
+    model.save(tmp_path / "m.zip")
+    assert DSAC.load(tmp_path / "m.zip", risk_coef=1.5).risk_coef == 1.5
+    with pytest.raises(ValueError, match="risk_coef"):
+        DSAC.load(tmp_path / "m.zip", risk_coef=-1.0)
 
 
 @pytest.mark.parametrize("variant", ["v1", "t"])

@@ -9,6 +9,7 @@ The formulas implemented are those of ``docs/dsac.md``; comments cite them.
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
@@ -88,6 +89,21 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
+def check_risk_coef(value: Any) -> float:
+    """Validate ``risk_coef`` (a finite float >= 0, in critic standard deviations) and return it as a float.
+
+    :param value: the requested pessimism of the policy objective
+    :raises ValueError: when it is not a finite number >= 0
+    """
+    try:
+        coef = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"risk_coef must be a float >= 0, got {value!r}") from None
+    if not math.isfinite(coef) or coef < 0.0:
+        raise ValueError(f"risk_coef must be a finite float >= 0 (0: the papers' risk-neutral policy), got {value!r}")
+    return coef
+
+
 def _parse_auto_ent_coef(value: str) -> float:
     """Initial alpha of ``"auto"`` (1.0) or ``"auto_<init>"``; anything else is an error naming the value."""
     if value == "auto":
@@ -118,7 +134,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
        (2 sigma^2) + log sigma]``; with ``grad_scaling`` (DSAC-T eq. 22-23) a surrogate whose gradients are
        ``dL/dmu = -(sigma_bar^2 + eps)(y_q - mu) / (sigma^2 + eps)`` and
        ``dL/dsigma = -(sigma_bar^2 + eps)((mu - y_b)^2 - sigma^2) / (sigma^3 + eps)``.
-    4. Every ``policy_delay`` critic updates: actor loss ``mean[alpha log pi(a|s) - min_i mu_i(s, a)]``, entropy
+    4. Every ``policy_delay`` critic updates: actor loss ``mean[alpha log pi(a|s) - min_i mu_i(s, a)]`` (with
+       ``risk_coef`` k > 0: ``min_i (mu_i - k sigma_i)``, not in the papers), entropy
        coefficient loss ``-log alpha (sg(log pi) + target_entropy)``, Polyak update of the target critic and actor.
 
     ``r`` is the reward as stored in the replay buffer, ``reward_scale`` times the env's reward, so ``mu``, ``sigma``,
@@ -170,6 +187,11 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     :param grad_eps: epsilon of the gradient adjustment (0.1)
     :param reward_scale: factor (> 0, dimensionless) applied to every reward as it enters the replay buffer, so the
         critic learns ``reward_scale * r`` (the DSAC authors use 0.2 with b = 10); the returns logged stay unscaled
+    :param risk_coef: pessimism of the policy objective, in critic standard deviations (>= 0; 0, the default, is the
+        papers' risk-neutral ``min_i mu_i``): the actor maximises ``min_i (mu_i - risk_coef sigma_i) - alpha log pi``,
+        a lower quantile of the learned Gaussian return (1.645: its 5 % quantile). The critic and its targets are
+        unchanged (it still learns the distribution of the soft return); only the policy improvement is risk-averse.
+        Not in either paper: a use of the distributional critic for safety (BENCHMARKS.md measures it)
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
         ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
@@ -214,6 +236,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     policy_delay: int
     tau_b: float
     reward_scale: float
+    # A class default, so models saved before the knob existed load as risk-neutral.
+    risk_coef: float = 0.0
     torch_threads: int | str | None
 
     def __init__(
@@ -251,6 +275,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         grad_scaling: bool | None = None,
         grad_eps: float | None = None,
         reward_scale: float = 1.0,
+        risk_coef: float = 0.0,
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
@@ -312,6 +337,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         )
         self.variant = variant
         self.reward_scale = reward_scale
+        self.risk_coef = check_risk_coef(risk_coef)
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
         self.warmup_handover = warmup_handover
@@ -386,6 +412,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         }
 
     def _setup_model(self) -> None:
+        # Also checked here: SB3's load (and so ``--resume --hyperparams risk_coef:...``) sets attributes without __init__.
+        self.risk_coef = check_risk_coef(self.risk_coef)
         with n_step_dict_buffer(self):
             super()._setup_model()
         self._create_aliases()
@@ -527,10 +555,13 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
                 log_prob = log_prob.reshape(-1, 1)
                 for p in critic_params:  # no gradient into the critic from the actor loss
                     p.requires_grad_(False)
-                mu_pi, _ = self.critic.from_features(features.detach(), actions_pi)
+                mu_pi, sigma_pi = self.critic.from_features(features.detach(), actions_pi)
                 for p in critic_params:
                     p.requires_grad_(True)
-                actor_loss = (ent_coef * log_prob - mu_pi.min(dim=1, keepdim=True).values).mean()
+                # Risk-neutral (the papers): min_i mu_i. With risk_coef k: min_i (mu_i - k sigma_i), the policy climbs a
+                # lower quantile of the learned return distribution (k = 1.645: its 5 % quantile) instead of its mean.
+                value_pi = mu_pi - self.risk_coef * sigma_pi if self.risk_coef else mu_pi
+                actor_loss = (ent_coef * log_prob - value_pi.min(dim=1, keepdim=True).values).mean()
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
                 self.actor.optimizer.step()
