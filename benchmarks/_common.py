@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import time
@@ -19,6 +20,18 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 
 RESULTS = Path(__file__).resolve().parent / "results"
+CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
+
+
+def buffer_of(checkpoint: Path) -> Path:
+    """The replay buffer SB3's ``CheckpointCallback`` saves beside ``rl_model_<k>_steps.zip``.
+
+    :raises ValueError: when the file name is not a checkpoint's
+    """
+    match = CHECKPOINT.search(checkpoint.name)
+    if match is None:
+        raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
+    return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
 
 
 def machine() -> dict[str, Any]:

@@ -16,29 +16,16 @@ the centre), the entropy coefficient alpha, and the target entropy the alpha los
 from __future__ import annotations
 
 import argparse
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch as th
+from _common import buffer_of
 from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_edsac import DSAC
 from sb3_edsac.harness.registry import ALGORITHMS
-
-CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
-
-
-def buffer_of(checkpoint: Path) -> Path:
-    """The replay buffer SB3's ``CheckpointCallback`` saves beside ``rl_model_<k>_steps.zip``.
-
-    :raises ValueError: when the file name is not a checkpoint's
-    """
-    match = CHECKPOINT.search(checkpoint.name)
-    if match is None:
-        raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
-    return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
 
 
 def actor_noise(model: DSAC, observations: dict[str, th.Tensor] | th.Tensor) -> dict[str, Any]:

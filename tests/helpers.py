@@ -74,10 +74,13 @@ def benchmark_script(name: str) -> ModuleType:
     """``benchmarks/<name>.py`` as a module (the benchmarks are scripts, not a package).
 
     :param name: the script's file name without ``.py``
-    :return: the executed module (registered in ``sys.modules`` as ``benchmarks_<name>``, as an import would, so that a
-        script's dataclasses can resolve their string annotations)
+    :return: the executed module, with ``benchmarks/`` on ``sys.path`` as for a script run (registered in
+        ``sys.modules`` as ``benchmarks_<name>``, as an import would, so that a script's dataclasses can resolve their
+        string annotations)
     """
     path = Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
+    if str(path.parent) not in sys.path:  # as running the script would: its folder first, for ``_common``
+        sys.path.insert(0, str(path.parent))
     spec = importlib.util.spec_from_file_location(f"benchmarks_{name}", path)
     assert spec is not None and spec.loader is not None, path
     module = importlib.util.module_from_spec(spec)

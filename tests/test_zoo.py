@@ -220,6 +220,17 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
         zoo.latest_checkpoint(tmp_path)
 
 
+def test_resume_sets_a_new_knob_on_the_model_and_refuses_a_key_the_algorithm_does_not_take(tmp_path: Path) -> None:
+    import rl_zoo3
+
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=200, extra=("--save-freq", "200"))
+    resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("risk_coef:1.5", "--resume", str(first)))
+    model: Any = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    assert model.risk_coef == 1.5 and model.num_timesteps == 300  # SB3's load set it and the run saved it
+    with pytest.raises(SystemExit, match="risk_cof"):
+        tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("risk_cof:1.5", "--resume", str(first)))
+
+
 def test_resume_with_a_larger_buffer_size_keeps_every_transition_and_the_curve(tmp_path: Path) -> None:
     from stable_baselines3.common.save_util import load_from_pkl
 

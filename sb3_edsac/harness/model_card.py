@@ -24,7 +24,6 @@ final model the two are equal).
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import platform
 import shlex
@@ -43,7 +42,7 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     evaluate_fixed_seeds,
     read_evaluations,
 )
-from sb3_edsac.harness.registry import algo_class
+from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.zoo.resume import checkpoint_steps, run_checkpoints
 from sb3_edsac.harness.zoo.run_folders import saved_hyperparams
 from sb3_edsac.harness.zoo.run_record import read_run_record
@@ -59,12 +58,6 @@ CONSTANT_RATE_KEYS = ("learning_rate", "critic_learning_rate", "actor_learning_r
 def _scalar(value: Any) -> bool:
     """Whether a hyper-parameter value is a plain JSON scalar (a keyword a model card can hold and a learner reuse)."""
     return isinstance(value, bool | int | float | str)
-
-
-def _init_keywords(cls: type) -> set[str]:
-    """Keyword arguments a class's constructor takes, those passed on through ``**kwargs`` to its bases included."""
-    inits = [vars(klass)["__init__"] for klass in cls.__mro__ if "__init__" in vars(klass)]
-    return {name for init in inits for name in inspect.signature(init).parameters}
 
 
 def run_source(run_dir: str | Path) -> dict[str, Any]:
@@ -84,7 +77,7 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
         if saved is None or not (run_dir / f"{saved[0].parent.name}.zip").is_file():
             raise FileNotFoundError(f"{run_dir}: no final model <EnvName>.zip with <EnvName>/config.yml (did the run finish?)")
         params, hyper = saved
-        accepted = _init_keywords(algo_class(record["algo"]))
+        accepted = init_keywords(algo_class(record["algo"]))
         skip = {"policy", "env", "seed", "buffer_size", "policy_kwargs", "verbose", "device"}
         settings = {k: v for k, v in hyper.items() if k in accepted and k not in skip and _scalar(v)}
         command = record.get("command") or ["sb3-edsac", "train", *record.get("argv", [])]

@@ -11,6 +11,7 @@ process.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from types import MappingProxyType
 
@@ -22,7 +23,7 @@ from sb3_edsac.dsac import DSAC
 from sb3_edsac.edsac import EDSAC
 from sb3_edsac.presets import EDDPG, ESAC, ETD3
 
-__all__ = ["ALGORITHMS", "ALGO_KEYS", "BASELINES", "OUR_ALGORITHMS", "algo_class", "normalise_key"]
+__all__ = ["ALGORITHMS", "ALGO_KEYS", "BASELINES", "OUR_ALGORITHMS", "algo_class", "init_keywords", "normalise_key"]
 
 #: Our algorithms, registered in rl_zoo3 under these keys. ``edsac_m6`` is E-DSAC on the six nearest vehicles (the
 #: paper's E-DSAC (M = 6)): the same class as ``edsac``, a separate key so its runs get their own ``logs/edsac_m6/``
@@ -65,3 +66,13 @@ def algo_class(name: str) -> type[BaseAlgorithm]:
     if key not in ALGORITHMS:
         raise ValueError(f"unknown algo {name!r}; expected one of {', '.join(ALGO_KEYS)}")
     return ALGORITHMS[key]
+
+
+def init_keywords(cls: type) -> set[str]:
+    """Keyword arguments a class's constructor takes, those passed on through ``**kwargs`` to its bases included.
+
+    :param cls: a model class (``EDSAC`` passes its other keywords on to ``DSAC``, which names them)
+    :return: the parameter names of every ``__init__`` along the MRO
+    """
+    inits = [vars(klass)["__init__"] for klass in cls.__mro__ if "__init__" in vars(klass)]
+    return {name for init in inits for name in inspect.signature(init).parameters}

@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import grow_replay_buffer
+from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.harness.zoo.resume import continue_counting
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
@@ -158,10 +159,22 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
             the loaded buffer, so the resumed run keeps every transition as a run started with that budget would
             (:func:`keep_every_transition`).
 
+            SB3's ``load`` sets every other keyword as an attribute without the constructor's checks, so a key the
+            algorithm's constructor does not take (a misspelt ``--hyperparams`` key) is refused here, by name, instead
+            of being set and ignored.
+
             :param hyperparams: the run's hyper-parameters
             :param env: the training env
             :return: the model
+            :raises SystemExit: naming the keys the algorithm does not take
             """
+            accepted = init_keywords(algo_class(self.algo))
+            unknown = sorted(key for key in hyperparams if key not in accepted)
+            if unknown:
+                raise SystemExit(
+                    f"--resume: {self.algo} takes no hyper-parameter {', '.join(map(repr, unknown))} (a resumed model "
+                    "would hold it and never read it)"
+                )
             model = super()._load_pretrained_agent(hyperparams, env)
             if run.resume_buffer and hasattr(model, "load_replay_buffer"):
                 model.load_replay_buffer(run.resume_buffer)
