@@ -185,3 +185,19 @@ failure_rates 200000 300000 failure_rates_n3s_300k.md "${FR[@]}"
 FR=()
 for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k.md "${FR[@]}"
+# The critic's mean and std in the replay buffer and 0-40 policy steps before its failures (twenty-first session).
+$PY benchmarks/critic_std.py --policy "seed 6, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 6)/rl_model_400000_steps.zip" \
+  --policy "seed 8, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 8)/rl_model_400000_steps.zip" --out $B/critic_std_n3s_400k.md
+# risk_coef 2 (twenty-first session): the same 300k models, 300k -> 400k with Table II's rates as above, the actor on
+# min_i (mu_i - 2 sigma_i) instead of min_i mu_i; next to the risk-neutral 400k models of the same seeds.
+RISK=()
+for s in 6 7 8 9; do
+  for row in "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "400k, Table II rates, risk_coef 2=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s"; do
+    [ -d "$B/highway_${row#*=}" ] || continue
+    RISK+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+$PY benchmarks/protocol_table.py "${RISK[@]}" --off-road --out $B/zoo_te1_risk.md
+FR=()
+for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0 $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s"); done
+failure_rates 300000 400000 failure_rates_n3s_400k_risk.md "${FR[@]}"

@@ -614,3 +614,15 @@ summarize $W3 "6 7 8 9"
 for s in 8 9; do behaviour ${W4}_s$s $(final_zip $W4 $s) & done
 wait
 summarize $W4 "6 7 8 9"
+# Twenty-first session: a risk-averse actor (risk_coef 2: the actor climbs min_i (mu_i - 2 sigma_i), a lower quantile
+# of the learned return, instead of min_i mu_i) on the same 300k models, 300k -> 400k with Table II's rates as W4, so
+# each seed's risk-neutral 400k model is its control; the critic's std before the buffer's failures first.
+$PY benchmarks/critic_std.py --policy "seed 6, 400k=$(dirname $(final_zip $W4 6))/rl_model_400000_steps.zip" \
+  --policy "seed 8, 400k=$(dirname $(final_zip $W4 8))/rl_model_400000_steps.zip" --out $B/critic_std_n3s_400k.md
+W5=${W3}_ft_lr_risk2.0
+for pair in "6 7" "8 9"; do
+  PAIR="$pair" continue_seeds $W5 $W3 400000 "$TABLE2_RATES risk_coef:2.0"
+  for s in $pair; do behaviour ${W5}_s$s $(final_zip $W5 $s) & done
+  wait
+done
+summarize $W5 "6 7 8 9"
