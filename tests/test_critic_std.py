@@ -1,6 +1,6 @@
 """``benchmarks/critic_std.py``: the critic's mean and std in the replay buffer and k steps before its failures.
 
-A hand-filled buffer with failures, a time limit and episode starts pins which transitions count as failures and which
+A hand-filled buffer with failures, a truncation and episode starts pins which transitions count as failures and which
 positions lie k steps before one (inside the failure's episode only); a critic with twin heads of known outputs pins
 that the std is read from the head with the smaller mean; one tiny training with SB3's checkpoint callback runs the
 script end to end on the files it writes.
@@ -27,26 +27,26 @@ def _script() -> Any:
 
 
 def _buffer(ends: dict[int, str], n: int = 20, size: int = 32) -> ReplayBuffer:
-    """``n`` transitions, observation = position; ``ends`` maps a position to "failure" or "time limit"."""
+    """``n`` transitions, observation = position; ``ends`` maps a position to "failure" or "truncated"."""
     obs_space = spaces.Box(-100.0, 100.0, (3,), np.float32)
     buffer = ReplayBuffer(size, obs_space, spaces.Box(-1.0, 1.0, (2,), np.float32), device="cpu")
     for t in range(n):
         end = ends.get(t)
         obs = np.full((1, 3), t, np.float32)
-        infos = [{"TimeLimit.truncated": True}] if end == "time limit" else [{}]
+        infos = [{"TimeLimit.truncated": True}] if end == "truncated" else [{}]
         buffer.add(obs, obs + 1, np.zeros((1, 2), np.float32), np.array([0.0]), np.array([end is not None]), infos)
     return buffer
 
 
-def test_failures_are_terminal_transitions_that_are_not_time_limits():
-    buffer = _buffer({4: "failure", 9: "time limit", 15: "failure"})
+def test_failures_are_terminal_transitions_that_are_not_truncations():
+    buffer = _buffer({4: "failure", 9: "truncated", 15: "failure"})
     assert _script().failure_positions(buffer).tolist() == [4, 15]
 
 
 def test_steps_before_a_failure_stay_inside_its_episode():
-    # episodes: 0-4 (failure), 5-9 (time limit), 10-15 (failure), 16-19 (running)
+    # episodes: 0-4 (failure), 5-9 (truncated), 10-15 (failure), 16-19 (running)
     script = _script()
-    buffer = _buffer({4: "failure", 9: "time limit", 15: "failure"})
+    buffer = _buffer({4: "failure", 9: "truncated", 15: "failure"})
     failures = script.failure_positions(buffer)
     assert script.before(buffer, failures, 0).tolist() == [4, 15]
     assert script.before(buffer, failures, 3).tolist() == [1, 12]
@@ -58,7 +58,7 @@ def test_steps_before_a_failure_stay_inside_its_episode():
 def test_a_wrapped_buffer_does_not_count_across_its_write_position():
     script = _script()
     # 40 transitions into a buffer of 32: positions 0-7 hold steps 32-39, the write position is 8.
-    buffer = _buffer({34: "failure", 20: "time limit"}, n=40, size=32)
+    buffer = _buffer({34: "failure", 20: "truncated"}, n=40, size=32)
     failures = script.failure_positions(buffer)
     assert failures.tolist() == [2]
     assert script.before(buffer, failures, 2).tolist() == [0]
@@ -111,7 +111,7 @@ def test_the_script_reads_a_trainings_checkpoint_and_buffer(tmp_path, capsys):
     out_file = tmp_path / "critic.md"
     args = ["--policy", f"forty={checkpoint}", "--algo", "dsac", "--states", "16", "--before", "0"]
     script.main([*args, "--out", str(out_file)])
-    # every bandit step is a terminal failure (it terminates without a time limit): k = 0 reads every stored one
+    # every bandit step is a terminal failure (it terminates without a truncation): k = 0 reads every stored one
     n = stored.size()
     expected = script.critic_at(saved, stored, np.arange(n))
     row = next(line for line in out_file.read_text().splitlines() if "0 steps before a failure" in line)
