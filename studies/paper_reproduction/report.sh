@@ -73,6 +73,8 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" \
   --protocol "steering-noise seed 7, 400k, Table II rates, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
   --protocol "steering-noise seed 7, 400k, Table II rates, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
+  --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
+  --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
   --out $B/checkpoint_rule_300_episodes.md
 # One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
 # the same env steps (100k) and at about the same updates (400k).
@@ -189,10 +191,12 @@ failure_rates 300000 400000 failure_rates_n3s_400k.md "${FR[@]}"
 $PY benchmarks/critic_std.py --policy "seed 6, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 6)/rl_model_400000_steps.zip" \
   --policy "seed 8, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 8)/rl_model_400000_steps.zip" --out $B/critic_std_n3s_400k.md
 # risk_coef 2 (twenty-first session): the same 300k models, 300k -> 400k with Table II's rates as above, the actor on
-# min_i (mu_i - 2 sigma_i) instead of min_i mu_i; next to the risk-neutral 400k models of the same seeds.
+# min_i (mu_i - 2 sigma_i) instead of min_i mu_i; next to the risk-neutral 400k models of the same seeds; risk_coef 5 on
+# seeds 6 and 7.
 RISK=()
 for s in 6 7 8 9; do
-  for row in "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "400k, Table II rates, risk_coef 2=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s"; do
+  for row in "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "400k, Table II rates, risk_coef 2=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s" \
+    "400k, Table II rates, risk_coef 5=zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0_s$s"; do
     [ -d "$B/highway_${row#*=}" ] || continue
     RISK+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
   done
@@ -201,3 +205,6 @@ $PY benchmarks/protocol_table.py "${RISK[@]}" --off-road --out $B/zoo_te1_risk.m
 FR=()
 for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0 $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k_risk.md "${FR[@]}"
+FR=()
+for s in 6 7; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0 $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0_s$s"); done
+failure_rates 300000 400000 failure_rates_n3s_400k_risk5.md "${FR[@]}"

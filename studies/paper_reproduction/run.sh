@@ -626,3 +626,10 @@ for pair in "6 7" "8 9"; do
   wait
 done
 summarize $W5 "6 7 8 9"
+settle ${W5}_s9 $(final_zip $W5 9)  # the fewest protocol failures of the four (9): the checkpoint rule's 200 more
+# risk_coef 5 on seeds 6 and 7 (the same resumption), for the size of the effect against k.
+W6=${W3}_ft_lr_risk5.0
+continue_seeds $W6 $W3 400000 "$TABLE2_RATES risk_coef:5.0"
+for s in 6 7; do behaviour ${W6}_s$s $(final_zip $W6 $s) & done
+wait
+summarize $W6 "6 7"
