@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
         if not sep:
             raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
         checkpoint = Path(path)
-        model = ALGORITHMS[args.algo].load(checkpoint, device="cpu")
+        model = cast(DSAC, ALGORITHMS[args.algo].load(checkpoint, device="cpu"))  # --algo offers DSAC subclasses only
         buffer = load_from_pkl(buffer_of(checkpoint))
         try:
             tables[name] = measure(model, buffer, args.states, args.before, args.seed)
