@@ -16,10 +16,15 @@ from sb3_edsac.harness.evaluation.fixed_seed import read_evaluations
 from sb3_edsac.harness.evaluation.protocol import DisturbanceConfig, EvalConfig, EvaluationResult, run_disturbances
 from sb3_edsac.harness.main_job import CARD_RTOL, MODEL_DIR, load_card, replay_card_episode
 
-# The study keeps its strongest non-bundled policy with a card made by the same `sb3-edsac bundle`: it must stay
-# loadable and replay its card too (a user evaluates it with the same commands).
-CANDIDATE_DIR = Path(__file__).resolve().parent.parent / "studies" / "paper_reproduction" / "candidates" / "ft_lr_700k_s0"
-CARD_DIRS = pytest.mark.parametrize("card_dir", [MODEL_DIR, CANDIDATE_DIR], ids=["bundled", "candidate"])
+# The study keeps its strongest non-bundled policies with cards made by the same `sb3-edsac bundle`: they must stay
+# loadable and replay their cards too (a user evaluates them with the same commands); the risk-averse one also
+# carries a knob older saves lack (risk_coef).
+CANDIDATES = Path(__file__).resolve().parent.parent / "studies" / "paper_reproduction" / "candidates"
+CARD_DIRS = pytest.mark.parametrize(
+    "card_dir",
+    [MODEL_DIR, CANDIDATES / "ft_lr_700k_s0", CANDIDATES / "risk2_400k_s9"],
+    ids=["bundled", "candidate", "candidate_risk"],
+)
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +69,7 @@ def test_bundled_model_replays_its_card_episode(card_dir: Path) -> None:
     card = load_card(card_dir)
     model = EDSAC.load(card_dir / "model.zip", device="cpu")
     assert model.reward_scale == card["settings"]["reward_scale"]
+    assert model.risk_coef == card["settings"].get("risk_coef", 0.0)  # saved with the model; older saves risk-neutral
     replayed, recorded = replay_card_episode(model, card, index=0)
     assert replayed["failure"] == recorded["failure"]
     assert replayed["length"] == recorded["length"]

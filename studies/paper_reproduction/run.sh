@@ -627,6 +627,8 @@ for pair in "6 7" "8 9"; do
 done
 summarize $W5 "6 7 8 9"
 settle ${W5}_s9 $(final_zip $W5 9)  # the fewest protocol failures of the four (9): the checkpoint rule's 200 more
+$PY -m sb3_edsac bundle $(dirname $(final_zip $W5 9)) --to studies/paper_reproduction/candidates/risk2_400k_s9 \
+  --notes studies/paper_reproduction/candidates/risk2_400k_s9_notes.md  # a candidate: 5 of 10 disturbances settle
 # risk_coef 5 on seeds 6 and 7 (the same resumption), for the size of the effect against k.
 W6=${W3}_ft_lr_risk5.0
 continue_seeds $W6 $W3 400000 "$TABLE2_RATES risk_coef:5.0"
