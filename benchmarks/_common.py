@@ -10,14 +10,19 @@ import re
 import statistics
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.save_util import load_from_pkl
+
+from sb3_edsac import DSAC
+from sb3_edsac.harness.registry import ALGORITHMS
 
 RESULTS = Path(__file__).resolve().parent / "results"
 CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
@@ -32,6 +37,32 @@ def buffer_of(checkpoint: Path) -> Path:
     if match is None:
         raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
     return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
+
+
+def add_checkpoint_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--policy NAME=PATH`` (repeatable, a checkpoint with its buffer beside it) and ``--algo`` (a DSAC key)."""
+    parser.add_argument("--policy", action="append", required=True, help="NAME=PATH of an rl_model_<k>_steps.zip")
+    parser.add_argument("--algo", default="edsac", choices=[k for k, v in ALGORITHMS.items() if issubclass(v, DSAC)])
+
+
+def load_checkpoints(specs: list[str], algo: str) -> Iterator[tuple[str, DSAC, ReplayBuffer]]:
+    """Each ``NAME=PATH`` checkpoint loaded on the CPU with the replay buffer saved beside it, one at a time (a buffer
+    of a long run holds hundreds of MB).
+
+    :param specs: the ``--policy`` values
+    :param algo: the ``--algo`` key (a DSAC subclass)
+    :raises SystemExit: naming a spec without ``=`` or a checkpoint whose buffer is empty
+    """
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        if not sep:
+            raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
+        checkpoint = Path(path)
+        model = cast(DSAC, ALGORITHMS[algo].load(checkpoint, device="cpu"))  # --algo offers DSAC subclasses only
+        buffer = load_from_pkl(buffer_of(checkpoint))
+        if buffer.size() == 0:
+            raise SystemExit(f"{buffer_of(checkpoint)}: the replay buffer is empty, no states to read the model at")
+        yield name, model, buffer
 
 
 def machine() -> dict[str, Any]:

@@ -21,11 +21,9 @@ from typing import Any
 
 import numpy as np
 import torch as th
-from _common import buffer_of
-from stable_baselines3.common.save_util import load_from_pkl
+from _common import add_checkpoint_arguments, load_checkpoints
 
 from sb3_edsac import DSAC
-from sb3_edsac.harness.registry import ALGORITHMS
 
 
 def actor_noise(model: DSAC, observations: dict[str, th.Tensor] | th.Tensor) -> dict[str, Any]:
@@ -61,22 +59,13 @@ def markdown(rows: dict[str, dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--policy", action="append", required=True, help="NAME=PATH of an rl_model_<k>_steps.zip")
-    parser.add_argument("--algo", default="edsac", choices=[k for k, v in ALGORITHMS.items() if issubclass(v, DSAC)])
+    add_checkpoint_arguments(parser)
     parser.add_argument("--states", type=int, default=2000, help="replay-buffer states to read the actor at")
     parser.add_argument("--seed", type=int, default=0, help="seed of np.random before each draw of states")
     parser.add_argument("--out", type=Path, help="also write the table to this Markdown file")
     args = parser.parse_args(argv)
     rows = {}
-    for spec in args.policy:
-        name, sep, path = spec.partition("=")
-        if not sep:
-            raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
-        checkpoint = Path(path)
-        model = ALGORITHMS[args.algo].load(checkpoint, device="cpu")
-        buffer = load_from_pkl(buffer_of(checkpoint))
-        if buffer.size() == 0:
-            raise SystemExit(f"{buffer_of(checkpoint)}: the replay buffer is empty, no states to read the actor at")
+    for name, model, buffer in load_checkpoints(args.policy, args.algo):
         np.random.seed(args.seed)  # SB3's buffers sample with np.random: the same states for every checkpoint's draw
         rows[name] = actor_noise(model, buffer.sample(args.states).observations)
     text = markdown(rows)

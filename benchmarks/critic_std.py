@@ -22,16 +22,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch as th
-from _common import buffer_of
+from _common import add_checkpoint_arguments, load_checkpoints
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
-from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_edsac import DSAC
-from sb3_edsac.harness.registry import ALGORITHMS
 
 QUANTILES = (0.1, 0.5, 0.9)
 
@@ -51,20 +49,16 @@ def before(buffer: ReplayBuffer, failures: np.ndarray, k: int) -> np.ndarray:
     A position counts only if none of the ``k`` transitions before the failure ends an episode and, once the
     buffer has wrapped, none of them is the write position (where the oldest and the newest transitions meet).
     """
-    n, size = buffer.size(), buffer.buffer_size
+    size = buffer.buffer_size
     if k == 0:
         return failures
-    keep = []
-    for position in failures:
-        steps = (position - np.arange(1, k + 1)) % size
-        if not buffer.full and (position - k) < 0:
-            continue
-        if buffer.full and np.any(steps == (buffer.pos - 1) % size):
-            continue
-        if np.any(buffer.dones[steps % n, 0] > 0):
-            continue
-        keep.append(steps[-1])
-    return np.asarray(keep, dtype=int)
+    steps = (failures[:, None] - np.arange(1, k + 1)[None, :]) % size  # (failures, k): the k positions before each
+    inside = ~np.any(buffer.dones[steps, 0] > 0, axis=1)
+    if buffer.full:
+        inside &= ~np.any(steps == (buffer.pos - 1) % size, axis=1)
+    else:
+        inside &= failures - k >= 0
+    return steps[inside, -1]
 
 
 def _observations(buffer: ReplayBuffer, positions: np.ndarray) -> dict[str, th.Tensor] | th.Tensor:
@@ -98,8 +92,6 @@ def critic_at(model: DSAC, buffer: ReplayBuffer, positions: np.ndarray) -> dict[
 def measure(model: DSAC, buffer: ReplayBuffer, states: int, before_steps: list[int], seed: int) -> dict[str, dict[str, Any]]:
     """The critic at random buffer states and ``k`` steps before the failures, one entry per row of the table."""
     n = buffer.size()
-    if n == 0:
-        raise ValueError("the replay buffer is empty: no states to read the critic at")
     rng = np.random.default_rng(seed)
     rows = {"random transitions": critic_at(model, buffer, rng.choice(n, size=min(states, n), replace=False))}
     failures = failure_positions(buffer)
@@ -125,8 +117,7 @@ def markdown(tables: dict[str, dict[str, dict[str, Any]]]) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--policy", action="append", required=True, help="NAME=PATH of an rl_model_<k>_steps.zip")
-    parser.add_argument("--algo", default="edsac", choices=[k for k, v in ALGORITHMS.items() if issubclass(v, DSAC)])
+    add_checkpoint_arguments(parser)
     parser.add_argument("--states", type=int, default=4000, help="random buffer transitions to read the critic at")
     parser.add_argument("--before", type=int, nargs="+", default=[0, 5, 10, 20, 40], help="policy steps before a failure")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random transitions")
@@ -135,17 +126,8 @@ def main(argv: list[str] | None = None) -> None:
     if any(k < 0 for k in args.before):
         raise SystemExit(f"--before {args.before}: steps before a failure must be >= 0")
     tables = {}
-    for spec in args.policy:
-        name, sep, path = spec.partition("=")
-        if not sep:
-            raise SystemExit(f"--policy {spec!r}: expected NAME=PATH")
-        checkpoint = Path(path)
-        model = cast(DSAC, ALGORITHMS[args.algo].load(checkpoint, device="cpu"))  # --algo offers DSAC subclasses only
-        buffer = load_from_pkl(buffer_of(checkpoint))
-        try:
-            tables[name] = measure(model, buffer, args.states, args.before, args.seed)
-        except ValueError as e:
-            raise SystemExit(f"{buffer_of(checkpoint)}: {e}") from None
+    for name, model, buffer in load_checkpoints(args.policy, args.algo):
+        tables[name] = measure(model, buffer, args.states, args.before, args.seed)
     text = markdown(tables)
     print(text, end="")
     if args.out:

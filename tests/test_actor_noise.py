@@ -50,17 +50,17 @@ def test_a_fixed_alpha_is_reported_as_it_is():
 
 
 def test_the_buffer_is_found_beside_the_checkpoint_and_other_names_are_refused():
-    script = _script()
-    assert script.buffer_of(Path("run/rl_model_25000_steps.zip")) == Path("run/rl_model_replay_buffer_25000_steps.pkl")
+    buffer_of = benchmark_script("_common").buffer_of  # shared by the scripts that read a checkpoint's buffer
+    assert buffer_of(Path("run/rl_model_25000_steps.zip")) == Path("run/rl_model_replay_buffer_25000_steps.pkl")
     with pytest.raises(ValueError, match=r"best_model\.zip"):
-        script.buffer_of(Path("run/best_model.zip"))
+        buffer_of(Path("run/best_model.zip"))
 
 
 def test_the_script_reads_a_trainings_checkpoint_and_buffer(tmp_path, capsys):
     model = DSAC("MlpPolicy", ConstantRewardBandit(), learning_starts=10, batch_size=8, policy_kwargs=dict(net_arch=[8]))
     model.learn(40, callback=CheckpointCallback(40, str(tmp_path), save_replay_buffer=True))
     checkpoint = tmp_path / "rl_model_40_steps.zip"
-    stored = load_from_pkl(_script().buffer_of(checkpoint))
+    stored = load_from_pkl(benchmark_script("_common").buffer_of(checkpoint))
     saved = DSAC.load(checkpoint)  # the model as the callback saved it (the run trained once more after it)
     out_file = tmp_path / "noise.md"
     _script().main(["--policy", f"forty={checkpoint}", "--algo", "dsac", "--states", "64", "--out", str(out_file)])

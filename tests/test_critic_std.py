@@ -33,8 +33,9 @@ def _buffer(ends: dict[int, str], n: int = 20, size: int = 32) -> ReplayBuffer:
     for t in range(n):
         end = ends.get(t)
         obs = np.full((1, 3), t, np.float32)
-        infos = [{"TimeLimit.truncated": True}] if end == "truncated" else [{}]
-        buffer.add(obs, obs + 1, np.zeros((1, 2), np.float32), np.array([0.0]), np.array([end is not None]), infos)
+        buffer.add(obs, obs + 1, np.zeros((1, 2), np.float32), np.array([0.0]), np.array([end is not None]), [{}])
+        if end == "truncated":  # what SB3's add stores for an episode cut by its step limit
+            buffer.timeouts[(buffer.pos - 1) % size, 0] = 1.0
     return buffer
 
 
@@ -106,7 +107,7 @@ def test_the_script_reads_a_trainings_checkpoint_and_buffer(tmp_path, capsys):
     model.learn(40, callback=CheckpointCallback(40, str(tmp_path), save_replay_buffer=True))
     checkpoint = tmp_path / "rl_model_40_steps.zip"
     script = _script()
-    stored = load_from_pkl(script.buffer_of(checkpoint))
+    stored = load_from_pkl(benchmark_script("_common").buffer_of(checkpoint))
     saved = DSAC.load(checkpoint)
     out_file = tmp_path / "critic.md"
     args = ["--policy", f"forty={checkpoint}", "--algo", "dsac", "--states", "16", "--before", "0"]

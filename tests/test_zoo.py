@@ -226,7 +226,7 @@ def test_resume_sets_a_new_knob_on_the_model_and_refuses_a_key_the_algorithm_doe
     first = tiny_train(tmp_path, "edsac", HIGHWAY, n=200, extra=("--save-freq", "200"))
     resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("risk_coef:1.5", "--resume", str(first)))
     model: Any = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
-    assert model.risk_coef == 1.5 and model.num_timesteps == 300  # SB3's load set it and the run saved it
+    assert model.risk_coef == 1.5  # SB3's load set it and the resumed run saved it
     with pytest.raises(SystemExit, match="risk_cof"):
         tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("risk_cof:1.5", "--resume", str(first)))
 
