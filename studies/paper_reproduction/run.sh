@@ -635,3 +635,19 @@ continue_seeds $W6 $W3 400000 "$TABLE2_RATES risk_coef:5.0"
 for s in 6 7; do behaviour ${W6}_s$s $(final_zip $W6 $s) & done
 wait
 summarize $W6 "6 7"
+# Twenty-second session: risk_coef 2 from the first update instead of a fine-tuning: the steering-noise warm-up
+# schedule from scratch to 100k (seeds 0-5, two chains of three seeds at once from a frozen copy of the code), each seed
+# against its risk-neutral run of the same schedule ($WS); the protocol and the disturbances of the 100k models.
+W7=${WS}_risk2.0
+for chain in "0 2 4" "1 3 5"; do
+  (
+    for s in $chain; do
+      SAVE_FREQ=20000 warmup_run $W7 $s warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" risk_coef:2.0
+      behaviour ${W7}_100k_s$s $(final_zip $W7 $s)
+    done
+  ) &
+  sleep 15
+done
+wait
+summarize $W7 "0 1 2 3 4 5"
+(cd $L && $PY ../../learning.py compare $WS $W7 --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_risk2)
