@@ -208,3 +208,18 @@ failure_rates 300000 400000 failure_rates_n3s_400k_risk.md "${FR[@]}"
 FR=()
 for s in 6 7; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0 $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k_risk5.md "${FR[@]}"
+# risk_coef 2 from the first update (twenty-second session): the steering-noise warm-up schedule to 100k, seeds 0-5,
+# next to the risk-neutral 100k models of the same seeds and schedule; failure rates over 80k-100k.
+RS=()
+for s in 0 1 2 3 4 5; do
+  for row in "100k=zoo_te1_wu20k_n3s_100k_s$s" "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s"; do
+    [ -d "$B/highway_${row#*=}" ] || continue
+    RS+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+$PY benchmarks/protocol_table.py "${RS[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch.md
+FR=()
+for s in 0 1 2 3 4 5; do
+  FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s" "zoo_te1_wu20k_n3s_risk2.0 $s highway_zoo_te1_wu20k_n3s_risk2.0_100k_s$s")
+done
+failure_rates 80000 100000 failure_rates_100k_risk.md "${FR[@]}"
