@@ -223,3 +223,4 @@ for s in 0 1 2 3 4 5; do
   FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s" "zoo_te1_wu20k_n3s_risk2.0 $s highway_zoo_te1_wu20k_n3s_risk2.0_100k_s$s")
 done
 failure_rates 80000 100000 failure_rates_100k_risk.md "${FR[@]}"
+failure_rates 20000 100000 failure_rates_20k_100k_risk.md "${FR[@]}"  # the training failures after the driver's 20k
