@@ -6,7 +6,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import statistics
 import subprocess
 import time
@@ -23,9 +22,9 @@ from stable_baselines3.common.save_util import load_from_pkl
 
 from sb3_edsac import DSAC
 from sb3_edsac.harness.registry import ALGORITHMS
+from sb3_edsac.harness.zoo.resume import checkpoint_steps, replay_buffer_path
 
 RESULTS = Path(__file__).resolve().parent / "results"
-CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
 
 def buffer_of(checkpoint: Path) -> Path:
@@ -33,10 +32,10 @@ def buffer_of(checkpoint: Path) -> Path:
 
     :raises ValueError: when the file name is not a checkpoint's
     """
-    match = CHECKPOINT.search(checkpoint.name)
-    if match is None:
+    steps = checkpoint_steps(checkpoint)
+    if steps is None:
         raise ValueError(f"{checkpoint}: expected a checkpoint named rl_model_<steps>_steps.zip (its buffer lies beside it)")
-    return checkpoint.with_name(f"rl_model_replay_buffer_{match.group(1)}_steps.pkl")
+    return replay_buffer_path(checkpoint.parent, steps)
 
 
 def add_checkpoint_arguments(parser: argparse.ArgumentParser) -> None:

@@ -18,6 +18,7 @@ import yaml
 
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.harness import cli, zoo
+from sb3_edsac.harness.zoo.resume import prune_replay_buffers, replay_buffer_path, run_checkpoints
 from sb3_edsac.schedules import CosineSchedule
 
 REPO = Path(__file__).resolve().parent.parent
@@ -218,6 +219,39 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(model.lr_schedules["actor"](0.0))
     with pytest.raises(FileNotFoundError, match="no rl_model"):
         zoo.latest_checkpoint(tmp_path)
+
+
+def test_keep_buffers_prunes_the_oldest_buffers_of_its_own_run_only(tmp_path: Path) -> None:
+    first = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=("--save-freq", "100", "--keep-buffers", "2"))
+    assert [k for k, _ in run_checkpoints(first)] == [100, 200, 300]  # every model checkpoint stays
+    assert sorted(p.name for p in first.glob("*.pkl")) == [
+        "rl_model_replay_buffer_200_steps.pkl",
+        "rl_model_replay_buffer_300_steps.pkl",
+    ]
+    assert zoo.latest_checkpoint(first)[1] == first / "rl_model_replay_buffer_300_steps.pkl"  # still resumable
+    resumed = tiny_train(
+        tmp_path, "edsac", HIGHWAY, n=400, extra=("--save-freq", "100", "--keep-buffers", "1", "--resume", str(first))
+    )
+    assert [p.name for p in resumed.glob("*.pkl")] == ["rl_model_replay_buffer_400_steps.pkl"]
+    assert len(list(first.glob("*.pkl"))) == 2  # the resumed run's source folder is not pruned
+    with pytest.raises(SystemExit, match=r"--keep-buffers '0'"):
+        tiny_train(tmp_path, "edsac", HIGHWAY, n=100, extra=("--keep-buffers", "0"))
+
+
+def test_prune_replay_buffers_orders_by_env_steps_not_by_name(tmp_path: Path) -> None:
+    for steps in (80_000, 90_000, 100_000, 110_000):
+        replay_buffer_path(tmp_path, steps).write_bytes(b"")
+    (tmp_path / "rl_model_100000_steps.zip").write_bytes(b"")
+    deleted = prune_replay_buffers(tmp_path, keep=2)
+    # by name "100000" < "80000" < "90000": a name sort would delete the two newest
+    assert deleted == [replay_buffer_path(tmp_path, 80_000), replay_buffer_path(tmp_path, 90_000)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "rl_model_100000_steps.zip",
+        "rl_model_replay_buffer_100000_steps.pkl",
+        "rl_model_replay_buffer_110000_steps.pkl",
+    ]
+    with pytest.raises(ValueError, match="keep=0"):
+        prune_replay_buffers(tmp_path, keep=0)
 
 
 def test_resume_sets_a_new_knob_on_the_model_and_refuses_a_key_the_algorithm_does_not_take(tmp_path: Path) -> None:

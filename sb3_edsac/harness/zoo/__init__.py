@@ -29,7 +29,8 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   replay buffer, step counter and learning-rate schedules) up to ``-n`` total steps, in a new run folder whose record
   names the one it resumed; a larger ``--hyperparams buffer_size:N`` grows the loaded buffer (no transition is
   dropped), and with ``--fixed-seed-eval`` the new folder starts with the resumed run's evaluations up to the
-  checkpoint, so its curve continues from step 0.
+  checkpoint, so its curve continues from step 0; ``--keep-buffers K`` keeps only the K newest replay buffers of the
+  run folder (:class:`~sb3_edsac.harness.zoo.experiment.KeepNewestBuffers`).
 
 Modules (none holds state of its own; the only state is what :func:`register` puts into rl_zoo3):
 

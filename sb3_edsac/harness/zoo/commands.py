@@ -58,6 +58,23 @@ def register() -> None:
     schedules.install(rl_zoo3.exp_manager.ExperimentManager)
 
 
+def _pop_positive(args: list[str], flag: str, unit: str) -> int | None:
+    """Remove ``flag N`` from ``args`` and return ``N``, a positive integer.
+
+    :param args: command-line arguments (modified in place)
+    :param flag: the option
+    :param unit: what ``N`` counts, for the error
+    :return: ``N``, or ``None`` when the option is absent
+    :raises SystemExit: naming the option and its value when ``N`` is not a positive integer
+    """
+    value = pop_option(args, flag)
+    if value is None:
+        return None
+    if not value.isdigit() or int(value) < 1:
+        raise SystemExit(f"{flag} {value!r}: expected a positive number of {unit}")
+    return int(value)
+
+
 def train(argv: Sequence[str]) -> int:
     """``sb3-edsac train``: rl_zoo3's train with our algorithms, configs, envs, schedules and unique run folders.
 
@@ -69,12 +86,14 @@ def train(argv: Sequence[str]) -> int:
     ``EVERY`` env steps on the fixed-seed 500-step episodes of the learning benchmark (on the training env) and appends
     one line per evaluation to the run folder's ``evaluations.jsonl`` (read by ``sb3-edsac plot --fixed-seed``).
     ``--warmup-driver idm`` lets the IDM + MOBIL driver act for the model's first ``warmup_steps`` env steps (give them
-    with ``--hyperparams warmup_steps:N``; :mod:`sb3_edsac.warmup`).
+    with ``--hyperparams warmup_steps:N``; :mod:`sb3_edsac.warmup`). ``--keep-buffers K`` keeps only the ``K`` newest
+    checkpoint replay buffers of the run folder (each holds the whole allocated ``buffer_size``: 260 MB per 100k
+    transitions of ``edsac/Highway-v0``); every model checkpoint stays and the newest checkpoint stays resumable.
 
     :param argv: command-line arguments after ``train``
     :return: 0 on success
     :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, one of our options without a value, or a
-        ``--fixed-seed-eval`` that is not a positive integer, or a ``--warmup-driver`` that is not one of
+        ``--fixed-seed-eval`` or ``--keep-buffers`` that is not a positive integer, or a ``--warmup-driver`` that is not one of
         :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`
     """
     args = list(argv)
@@ -82,12 +101,8 @@ def train(argv: Sequence[str]) -> int:
     run_key = pop_option(args, "--run-key")
     run_tag = pop_option(args, "--run-tag")
     resume = pop_option(args, "--resume")
-    fixed_seed = pop_option(args, "--fixed-seed-eval")
-    fixed_seed_every = None
-    if fixed_seed is not None:
-        if not fixed_seed.isdigit() or int(fixed_seed) < 1:
-            raise SystemExit(f"--fixed-seed-eval {fixed_seed!r}: expected a positive number of env steps")
-        fixed_seed_every = int(fixed_seed)
+    fixed_seed_every = _pop_positive(args, "--fixed-seed-eval", "env steps")
+    keep_buffers = _pop_positive(args, "--keep-buffers", "replay buffers to keep")
     warmup_driver = pop_option(args, "--warmup-driver")
     if warmup_driver is not None and warmup_driver not in WARMUP_DRIVERS:
         raise SystemExit(f"--warmup-driver {warmup_driver!r}: expected one of {list(WARMUP_DRIVERS)}")
@@ -113,6 +128,7 @@ def train(argv: Sequence[str]) -> int:
         resumed_steps=resumed_steps,
         fixed_seed_every=fixed_seed_every,
         warmup_driver=warmup_driver,
+        keep_buffers=keep_buffers,
     )
     try:
         with (

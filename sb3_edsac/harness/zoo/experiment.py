@@ -3,7 +3,8 @@
 The subclass reserves ``<log-folder>/<algo>/<env>_<N>/`` with an atomic ``mkdir`` (so concurrent runs never share a
 folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record
 (:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``,
-saves the replay buffer with every checkpoint and, for ``--resume``, loads the checkpoint's buffer and continues the
+saves the replay buffer with every checkpoint (keeping only the newest ``--keep-buffers`` of them when given,
+:class:`KeepNewestBuffers`) and, for ``--resume``, loads the checkpoint's buffer and continues the
 step counter up to the ``-n`` total. What the call knows before the zoo builds the manager (the grid key, the tag,
 the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train` needs back (the run folder) travel in one
 :class:`TrainRun`, owned by that call.
@@ -17,20 +18,20 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
-from sb3_edsac.harness.zoo.resume import continue_counting
+from sb3_edsac.harness.zoo.resume import continue_counting, prune_replay_buffers
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
 if TYPE_CHECKING:
     from rl_zoo3.exp_manager import ExperimentManager
 
-__all__ = ["TrainRun", "experiment_manager_class", "keep_every_transition"]
+__all__ = ["KeepNewestBuffers", "TrainRun", "experiment_manager_class", "keep_every_transition"]
 
 
 def keep_every_transition(model: BaseAlgorithm) -> None:
@@ -50,6 +51,37 @@ def keep_every_transition(model: BaseAlgorithm) -> None:
     grow_replay_buffer(buffer, wanted)
 
 
+class KeepNewestBuffers(BaseCallback):
+    """After each checkpoint of ``checkpoint``, delete all but the ``keep`` newest replay buffers of its folder.
+
+    Runs after the checkpoint callback in the same step (the zoo's callback list calls them in order), so the buffer
+    just written counts as the newest. The model checkpoints are never touched, and only the run's own folder is
+    pruned (a resumed run's source folder keeps its buffers).
+
+    :param checkpoint: the zoo's checkpoint callback (its ``save_path``, ``save_freq`` and call count)
+    :param keep: how many replay buffers stay (>= 1)
+    """
+
+    checkpoint: CheckpointCallback
+    keep: int
+
+    def __init__(self, checkpoint: CheckpointCallback, keep: int) -> None:
+        super().__init__()
+        if keep < 1:
+            raise ValueError(f"keep={keep!r}: at least the newest replay buffer must stay (keep >= 1)")
+        self.checkpoint = checkpoint
+        self.keep = keep
+
+    def _on_step(self) -> bool:
+        """Prune when the checkpoint callback saved at this call.
+
+        :return: ``True`` (never stops training)
+        """
+        if self.checkpoint.n_calls % self.checkpoint.save_freq == 0:
+            prune_replay_buffers(self.checkpoint.save_path, self.keep)
+        return True
+
+
 @dataclass
 class TrainRun:
     """One ``sb3-edsac train`` call, as its ExperimentManager sees it.
@@ -67,6 +99,8 @@ class TrainRun:
         appending to the run folder's ``evaluations.jsonl`` (the learning benchmark's yardstick); ``None``: not at all
     :param warmup_driver: the driver that acts for the model's first ``warmup_steps`` env steps (``--warmup-driver``,
         one of :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`), stored in the run record; ``None``: none
+    :param keep_buffers: keep only this many of the newest checkpoint replay buffers (``--keep-buffers``; every model
+        checkpoint stays); ``None``: keep every buffer
     :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
     """
 
@@ -79,6 +113,7 @@ class TrainRun:
     resumed_steps: int = 0
     fixed_seed_every: int | None = None
     warmup_driver: str | None = None
+    keep_buffers: int | None = None
     run_dir: str | None = None
 
 
@@ -131,9 +166,12 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
         def create_callbacks(self) -> None:
             """The zoo's callbacks, its checkpoints saving the replay buffer too, and the fixed-seed evaluation."""
             super().create_callbacks()
-            for callback in self.callbacks:
+            for callback in list(self.callbacks):
                 if isinstance(callback, CheckpointCallback):
                     callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
+                    if run.keep_buffers is not None:
+                        pruning = KeepNewestBuffers(callback, run.keep_buffers)
+                        self.callbacks.insert(self.callbacks.index(callback) + 1, pruning)
             if run.fixed_seed_every is not None and not self.optimize_hyperparameters:
                 # optional extra (envs): the fixed-seed episodes run on edsac_envs, which a zoo-only install lacks
                 from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, carry_evaluations

@@ -1,7 +1,10 @@
 """Resuming a run from its latest checkpoint: finding the checkpoint, and continuing the step counter.
 
 Checkpoints are the zoo's ``rl_model_<N>_steps.zip`` with their replay buffer ``rl_model_replay_buffer_<N>_steps.pkl``
-(written with ``save_replay_buffer`` by :mod:`sb3_edsac.harness.zoo.experiment`).
+(written with ``save_replay_buffer`` by :mod:`sb3_edsac.harness.zoo.experiment`). A buffer holds the whole allocated
+``buffer_size`` whatever its fill (260 MB at 100k transitions of ``edsac/Highway-v0``), so a long run with frequent
+checkpoints may keep only its newest buffers (:func:`prune_replay_buffers`, ``sb3-edsac train --keep-buffers K``);
+the model checkpoints are always kept.
 """
 
 from __future__ import annotations
@@ -14,10 +17,53 @@ from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ["CHECKPOINT_NAME", "checkpoint_steps", "continue_counting", "latest_checkpoint", "run_checkpoints"]
+__all__ = [
+    "CHECKPOINT_NAME",
+    "checkpoint_steps",
+    "continue_counting",
+    "latest_checkpoint",
+    "prune_replay_buffers",
+    "replay_buffer_path",
+    "run_checkpoints",
+]
 
 CHECKPOINT_NAME = re.compile(r"rl_model_(\d+)_steps\.zip")
 """SB3's ``CheckpointCallback`` model file name (the zoo's ``--save-freq``); the group is the env step count."""
+
+
+REPLAY_BUFFER_NAME = re.compile(r"rl_model_replay_buffer_(\d+)_steps\.pkl")
+"""The replay buffer saved with each checkpoint (``save_replay_buffer``); the group is the env step count."""
+
+
+def replay_buffer_path(run_dir: str | Path, steps: int) -> Path:
+    """The replay buffer file of the checkpoint at ``steps`` env steps (it may not exist).
+
+    :param run_dir: a zoo run folder
+    :param steps: the checkpoint's env step count
+    :return: ``run_dir/rl_model_replay_buffer_<steps>_steps.pkl``
+    """
+    return Path(run_dir) / f"rl_model_replay_buffer_{steps}_steps.pkl"
+
+
+def prune_replay_buffers(run_dir: str | Path, keep: int) -> list[Path]:
+    """Delete all but the ``keep`` newest checkpoint replay buffers of a run folder (by env steps, not file time).
+
+    :param run_dir: a zoo run folder; only its own ``rl_model_replay_buffer_<N>_steps.pkl`` files are touched
+    :param keep: how many of the newest buffers stay (at least 1, so the latest checkpoint stays resumable)
+    :return: the deleted files, oldest first
+    :raises ValueError: for ``keep`` below 1
+    """
+    if keep < 1:
+        raise ValueError(f"keep={keep!r}: at least the newest replay buffer must stay (keep >= 1)")
+    found = sorted(
+        (int(match.group(1)), path)
+        for path in Path(run_dir).glob("rl_model_replay_buffer_*_steps.pkl")
+        if (match := REPLAY_BUFFER_NAME.fullmatch(path.name)) is not None
+    )
+    old = [path for _, path in found[:-keep]]
+    for path in old:
+        path.unlink()
+    return old
 
 
 def checkpoint_steps(path: str | Path) -> int | None:
@@ -52,7 +98,7 @@ def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
     if not found:
         raise FileNotFoundError(f"--resume {run_dir}: no rl_model_<N>_steps.zip checkpoint in that folder")
     steps, path = max(found)
-    buffer = run_dir / f"rl_model_replay_buffer_{steps}_steps.pkl"
+    buffer = replay_buffer_path(run_dir, steps)
     return path, buffer if buffer.is_file() else None, steps
 
 
