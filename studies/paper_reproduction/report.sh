@@ -224,3 +224,26 @@ for s in 0 1 2 3 4 5; do
 done
 failure_rates 80000 100000 failure_rates_100k_risk.md "${FR[@]}"
 failure_rates 20000 100000 failure_rates_20k_100k_risk.md "${FR[@]}"  # the training failures after the driver's 20k
+# The risk-averse seeds 1 and 3 continued to 300k and 400k (twenty-third session), beside their 100k models; failure
+# rates over 200k-300k and 300k-400k, the windows of the risk-neutral seeds 6-9's tables above.
+RL=()
+for s in 1 3; do
+  for row in "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
+    "300k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_300k_s$s" \
+    "400k, Table II rates, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"; do
+    [ -d "$B/highway_${row#*=}" ] || continue
+    RL+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+for s in 6 7 8 9; do  # the risk-neutral reference: the same schedule's 300k and 400k models
+  for row in "300k=zoo_te1_wu20k_n3s_300k_s$s" "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s"; do
+    RL+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+$PY benchmarks/protocol_table.py "${RL[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch_400k.md
+FR=()
+for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_s$s"); done
+failure_rates 200000 300000 failure_rates_n3s_300k_risk_scratch.md "${FR[@]}"
+FR=()
+for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"); done
+failure_rates 300000 400000 failure_rates_n3s_400k_risk_scratch.md "${FR[@]}"
