@@ -653,20 +653,16 @@ summarize $W7 "0 1 2 3 4 5"
 (cd $L && $PY ../../learning.py compare $WS $W7 --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_risk2)
 # Twenty-third session: the two risk-averse 100k models with the fewest protocol failures (seeds 1 and 3: 3 and 2 of
 # 100) continued as the risk-neutral seeds 6-9 were (100k -> 300k at constant rates, then 300k -> 400k with Table
-# II's rates), risk_coef 2 kept; one chain per seed, both at once from a frozen copy of the code; the protocol and the
-# disturbances of the 300k and 400k models. The risk-neutral 300k / 400k models of seeds 6-9 are the reference.
+# II's rates), risk_coef 2 kept; the protocol and the disturbances of the 300k and 400k models. The risk-neutral 300k /
+# 400k models of seeds 6-9 are the reference. (Run as one chain per seed from a frozen copy of the code, the same
+# commands; the chains only skip the waits.)
 W8=${W7}_300k
 W9=${W8}_ft_lr
-for s in 1 3; do
-  (
-    resume $W8 benchmarks/results/$W7/edsac/$(run_of benchmarks/results/$W7 $s) 300000 $s "risk_coef:2.0" --save-freq 20000
-    behaviour ${W8}_s$s $(final_zip $W8 $s)
-    resume $W9 benchmarks/results/$W8/edsac/$(run_of benchmarks/results/$W8 $s) 400000 $s "$TABLE2_RATES risk_coef:2.0" \
-      --save-freq 20000
-    behaviour ${W9}_s$s $(final_zip $W9 $s)
-  ) &
-  sleep 15
-done
+PAIR="1 3" continue_seeds $W8 $W7 300000 "risk_coef:2.0"
+for s in 1 3; do behaviour ${W8}_s$s $(final_zip $W8 $s) & done
+wait
+PAIR="1 3" continue_seeds $W9 $W8 400000 "$TABLE2_RATES risk_coef:2.0"
+for s in 1 3; do behaviour ${W9}_s$s $(final_zip $W9 $s) & done
 wait
 summarize $W8 "1 3"
 summarize $W9 "1 3"

@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
-from sb3_edsac.harness.zoo.resume import continue_counting, prune_replay_buffers
+from sb3_edsac.harness.zoo.resume import check_keep, continue_counting, prune_replay_buffers
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
@@ -67,8 +67,7 @@ class KeepNewestBuffers(BaseCallback):
 
     def __init__(self, checkpoint: CheckpointCallback, keep: int) -> None:
         super().__init__()
-        if keep < 1:
-            raise ValueError(f"keep={keep!r}: at least the newest replay buffer must stay (keep >= 1)")
+        check_keep(keep)  # at construction, not at the first checkpoint hours later
         self.checkpoint = checkpoint
         self.keep = keep
 

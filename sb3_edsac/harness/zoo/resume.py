@@ -19,6 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "check_keep",
     "checkpoint_steps",
     "continue_counting",
     "latest_checkpoint",
@@ -45,6 +46,16 @@ def replay_buffer_path(run_dir: str | Path, steps: int) -> Path:
     return Path(run_dir) / f"rl_model_replay_buffer_{steps}_steps.pkl"
 
 
+def check_keep(keep: int) -> None:
+    """Refuse a number of replay buffers to keep below 1 (the newest checkpoint must stay resumable).
+
+    :param keep: how many of the newest buffers a run folder keeps
+    :raises ValueError: naming the value
+    """
+    if keep < 1:
+        raise ValueError(f"keep={keep!r}: at least the newest replay buffer must stay (keep >= 1)")
+
+
 def prune_replay_buffers(run_dir: str | Path, keep: int) -> list[Path]:
     """Delete all but the ``keep`` newest checkpoint replay buffers of a run folder (by env steps, not file time).
 
@@ -53,8 +64,7 @@ def prune_replay_buffers(run_dir: str | Path, keep: int) -> list[Path]:
     :return: the deleted files, oldest first
     :raises ValueError: for ``keep`` below 1
     """
-    if keep < 1:
-        raise ValueError(f"keep={keep!r}: at least the newest replay buffer must stay (keep >= 1)")
+    check_keep(keep)
     found = sorted(
         (int(match.group(1)), path)
         for path in Path(run_dir).glob("rl_model_replay_buffer_*_steps.pkl")
