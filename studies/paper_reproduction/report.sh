@@ -187,9 +187,8 @@ failure_rates 200000 300000 failure_rates_n3s_300k.md "${FR[@]}"
 FR=()
 for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k.md "${FR[@]}"
-# The critic's mean and std in the replay buffer and 0-40 policy steps before its failures (twenty-first session).
-$PY benchmarks/critic_std.py --policy "seed 6, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 6)/rl_model_400000_steps.zip" \
-  --policy "seed 8, 400k=$(run_dir zoo_te1_wu20k_n3s_300k_ft_lr 8)/rl_model_400000_steps.zip" --out $B/critic_std_n3s_400k.md
+# (critic_std_*.md, the critic's mean and std before the replay buffer's failures, are made by run.sh: they read the
+# checkpoints' replay buffers, which are not committed.)
 # risk_coef 2 (twenty-first session): the same 300k models, 300k -> 400k with Table II's rates as above, the actor on
 # min_i (mu_i - 2 sigma_i) instead of min_i mu_i; next to the risk-neutral 400k models of the same seeds; risk_coef 5 on
 # seeds 6 and 7.
@@ -247,3 +246,19 @@ failure_rates 200000 300000 failure_rates_n3s_300k_risk_scratch.md "${FR[@]}"
 FR=()
 for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k_risk_scratch.md "${FR[@]}"
+# DSAC-T on the same schedule to 100k (twenty-fourth session), risk-neutral and with risk_coef 2, seeds 0-2, next to
+# the DSAC-v1 runs of the same seeds; failure rates over 80k-100k.
+VT=()
+for s in 0 1 2; do
+  for row in "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1, risk_coef 2=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
+    "DSAC-T=zoo_te1_wu20k_n3s_t_100k_s$s" "DSAC-T, risk_coef 2=zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s"; do
+    [ -d "$B/highway_${row#*=}" ] || continue
+    VT+=(--protocol "seed $s, 100k, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, 100k, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+done
+$PY benchmarks/protocol_table.py "${VT[@]}" --intervals --off-road --out $B/zoo_te1_dsac_t.md
+FR=()
+for s in 0 1 2; do
+  FR+=("zoo_te1_wu20k_n3s_t $s highway_zoo_te1_wu20k_n3s_t_100k_s$s" "zoo_te1_wu20k_n3s_t_risk2.0 $s highway_zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s")
+done
+failure_rates 80000 100000 failure_rates_100k_dsac_t.md "${FR[@]}"

@@ -666,3 +666,32 @@ for s in 1 3; do behaviour ${W9}_s$s $(final_zip $W9 $s) & done
 wait
 summarize $W8 "1 3"
 summarize $W9 "1 3"
+# Twenty-fourth session: DSAC-T (variant t: twin critics, sigma's TD bound adaptive, 3 sigma_bar, instead of v1's
+# fixed b = 10) on the steering-noise warm-up schedule from scratch to 100k, risk-neutral and with risk_coef 2, seeds 0-2
+# (one chain per arm, both at once from a frozen copy of the code), against the DSAC-v1 runs of the same seeds and
+# schedule ($WS, $W7); the protocol and the disturbances of the 100k models.
+WT=${WS}_t
+WT2=${WS}_t_risk2.0
+t_chain() {  # t_chain STUDY HYPERPARAMS...: seeds 0, 1, 2 in turn of the schedule with DSAC-T, each followed by its behaviour
+  local study=$1 s
+  shift
+  for s in 0 1 2; do
+    SAVE_FREQ=20000 warmup_run $study $s warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "variant:'t'" "$@" --keep-buffers 1
+    behaviour ${study}_100k_s$s $(final_zip $study $s)
+  done
+}
+t_chain $WT &
+sleep 15
+t_chain $WT2 risk_coef:2.0 &
+wait
+summarize $WT "0 1 2"
+summarize $WT2 "0 1 2"
+# The critics' std at 100k before the buffers' failures: DSAC-T against v1 (v1 risk-neutral: seed 6, the first run of
+# this schedule that kept its 100k replay buffer).
+CS=(--policy "v1, seed 6=$(dirname $(final_zip $WS 6))/rl_model_100000_steps.zip")
+for s in 0 1 2; do
+  CS+=(--policy "v1, risk_coef 2, seed $s=$(dirname $(final_zip $W7 $s))/rl_model_100000_steps.zip"
+    --policy "DSAC-T, seed $s=$(dirname $(final_zip $WT $s))/rl_model_100000_steps.zip"
+    --policy "DSAC-T, risk_coef 2, seed $s=$(dirname $(final_zip $WT2 $s))/rl_model_100000_steps.zip")
+done
+$PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_dsac_t.md
