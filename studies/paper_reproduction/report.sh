@@ -75,6 +75,8 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "steering-noise seed 7, 400k, Table II rates, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
   --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
   --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
+  --protocol "steering-noise seed 1, 100k, DSAC-T, risk_coef 2, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_t_risk2.0_100k_s1" \
+  --protocol "steering-noise seed 1, 100k, DSAC-T, risk_coef 2, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_t_risk2.0_100k_s1" \
   --out $B/checkpoint_rule_300_episodes.md
 # One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
 # the same env steps (100k) and at about the same updates (400k).

@@ -684,8 +684,12 @@ t_chain $WT &
 sleep 15
 t_chain $WT2 risk_coef:2.0 &
 wait
+# The DSAC-T risk-averse seed 1 (1 protocol failure in 100, the fewest of the six): the checkpoint rule's 200 more
+# protocol episodes (seeds 100-299), picked by its protocol.
+settle ${WT2}_100k_s1 $(final_zip $WT2 1)
 summarize $WT "0 1 2"
 summarize $WT2 "0 1 2"
+(cd $L && $PY ../../learning.py compare $WS $W7 $WT $WT2 --seeds 0 1 2 --until 100000 --out comparison_n3s_dsac_t)
 # The critics' std at 100k before the buffers' failures: DSAC-T against v1 (v1 risk-neutral: seed 6, the first run of
 # this schedule that kept its 100k replay buffer).
 CS=(--policy "v1, seed 6=$(dirname $(final_zip $WS 6))/rl_model_100000_steps.zip")
