@@ -166,6 +166,15 @@ failure_rates() {  # failure_rates START END OUT "STUDY SEED PROTOCOL_FOLDER" ..
   done
   $PY benchmarks/failure_rates.py --window $start $end "${rows[@]}" --out $B/$out
 }
+behaviour_rows() {  # behaviour_rows PREFIX "LABEL=NAME"...: append to BR the --protocol / --disturbance pair of each
+  # behaviour folder NAME that exists (highway_NAME, disturbance_test_road_NAME), labelled "PREFIX, LABEL"
+  local prefix=$1 row
+  shift
+  for row in "$@"; do
+    [ -d "$B/highway_${row#*=}" ] || continue
+    BR+=(--protocol "$prefix, ${row%%=*}=$B/highway_${row#*=}" --disturbance "$prefix, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
+  done
+}
 FR=()
 for s in 0 1 2 3 4 5 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s"); done
 for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_cos $s highway_zoo_te1_wu20k_n3s_cos_100k_s$s"); done
@@ -194,15 +203,13 @@ failure_rates 300000 400000 failure_rates_n3s_400k.md "${FR[@]}"
 # risk_coef 2 (twenty-first session): the same 300k models, 300k -> 400k with Table II's rates as above, the actor on
 # min_i (mu_i - 2 sigma_i) instead of min_i mu_i; next to the risk-neutral 400k models of the same seeds; risk_coef 5 on
 # seeds 6 and 7.
-RISK=()
+BR=()
 for s in 6 7 8 9; do
-  for row in "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" "400k, Table II rates, risk_coef 2=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s" \
-    "400k, Table II rates, risk_coef 5=zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0_s$s"; do
-    [ -d "$B/highway_${row#*=}" ] || continue
-    RISK+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
-  done
+  behaviour_rows "seed $s" "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s" \
+    "400k, Table II rates, risk_coef 2=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s" \
+    "400k, Table II rates, risk_coef 5=zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0_s$s"
 done
-$PY benchmarks/protocol_table.py "${RISK[@]}" --off-road --out $B/zoo_te1_risk.md
+$PY benchmarks/protocol_table.py "${BR[@]}" --off-road --out $B/zoo_te1_risk.md
 FR=()
 for s in 6 7 8 9; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0 $s highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k_risk.md "${FR[@]}"
@@ -211,14 +218,11 @@ for s in 6 7; do FR+=("zoo_te1_wu20k_n3s_300k_ft_lr_risk5.0 $s highway_zoo_te1_w
 failure_rates 300000 400000 failure_rates_n3s_400k_risk5.md "${FR[@]}"
 # risk_coef 2 from the first update (twenty-second session): the steering-noise warm-up schedule to 100k, seeds 0-5,
 # next to the risk-neutral 100k models of the same seeds and schedule; failure rates over 80k-100k.
-RS=()
+BR=()
 for s in 0 1 2 3 4 5; do
-  for row in "100k=zoo_te1_wu20k_n3s_100k_s$s" "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s"; do
-    [ -d "$B/highway_${row#*=}" ] || continue
-    RS+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
-  done
+  behaviour_rows "seed $s" "100k=zoo_te1_wu20k_n3s_100k_s$s" "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s"
 done
-$PY benchmarks/protocol_table.py "${RS[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch.md
+$PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch.md
 FR=()
 for s in 0 1 2 3 4 5; do
   FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s" "zoo_te1_wu20k_n3s_risk2.0 $s highway_zoo_te1_wu20k_n3s_risk2.0_100k_s$s")
@@ -227,21 +231,16 @@ failure_rates 80000 100000 failure_rates_100k_risk.md "${FR[@]}"
 failure_rates 20000 100000 failure_rates_20k_100k_risk.md "${FR[@]}"  # the training failures after the driver's 20k
 # The risk-averse seeds 1 and 3 continued to 300k and 400k (twenty-third session), beside their 100k models; failure
 # rates over 200k-300k and 300k-400k, the windows of the risk-neutral seeds 6-9's tables above.
-RL=()
+BR=()
 for s in 1 3; do
-  for row in "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
+  behaviour_rows "seed $s" "100k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
     "300k, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_300k_s$s" \
-    "400k, Table II rates, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"; do
-    [ -d "$B/highway_${row#*=}" ] || continue
-    RL+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
-  done
+    "400k, Table II rates, risk_coef 2 from the start=zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"
 done
 for s in 6 7 8 9; do  # the risk-neutral reference: the same schedule's 300k and 400k models
-  for row in "300k=zoo_te1_wu20k_n3s_300k_s$s" "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s"; do
-    RL+=(--protocol "seed $s, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
-  done
+  behaviour_rows "seed $s" "300k=zoo_te1_wu20k_n3s_300k_s$s" "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s"
 done
-$PY benchmarks/protocol_table.py "${RL[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch_400k.md
+$PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch_400k.md
 FR=()
 for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_s$s"); done
 failure_rates 200000 300000 failure_rates_n3s_300k_risk_scratch.md "${FR[@]}"
@@ -250,15 +249,12 @@ for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr $s highway_zoo_te1_w
 failure_rates 300000 400000 failure_rates_n3s_400k_risk_scratch.md "${FR[@]}"
 # DSAC-T on the same schedule to 100k (twenty-fourth session), risk-neutral and with risk_coef 2, seeds 0-2, next to
 # the DSAC-v1 runs of the same seeds; failure rates over 80k-100k.
-VT=()
+BR=()
 for s in 0 1 2; do
-  for row in "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1, risk_coef 2=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
-    "DSAC-T=zoo_te1_wu20k_n3s_t_100k_s$s" "DSAC-T, risk_coef 2=zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s"; do
-    [ -d "$B/highway_${row#*=}" ] || continue
-    VT+=(--protocol "seed $s, 100k, ${row%%=*}=$B/highway_${row#*=}" --disturbance "seed $s, 100k, ${row%%=*}=$B/disturbance_test_road_${row#*=}")
-  done
+  behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1, risk_coef 2=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" \
+    "DSAC-T=zoo_te1_wu20k_n3s_t_100k_s$s" "DSAC-T, risk_coef 2=zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s"
 done
-$PY benchmarks/protocol_table.py "${VT[@]}" --intervals --off-road --out $B/zoo_te1_dsac_t.md
+$PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_dsac_t.md
 FR=()
 for s in 0 1 2; do
   FR+=("zoo_te1_wu20k_n3s_t $s highway_zoo_te1_wu20k_n3s_t_100k_s$s" "zoo_te1_wu20k_n3s_t_risk2.0 $s highway_zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s")
