@@ -699,3 +699,31 @@ for s in 0 1 2; do
     --policy "DSAC-T, risk_coef 2, seed $s=$(dirname $(final_zip $WT2 $s))/rl_model_100000_steps.zip")
 done
 $PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_dsac_t.md
+# Twenty-fifth session: the two DSAC-T risk-averse 100k models with the fewest protocol failures (seeds 1 and 0: 1 and
+# 10 of 100; picked by their protocol, as the v1 risk-averse seeds 1 and 3 were for $W8) continued 100k -> 300k at
+# constant rates, variant t and risk_coef 2 kept, the newest replay buffer kept (a 300k buffer is ~780 MB); the
+# protocol and the disturbances of the 200k checkpoints and the 300k models. Against $W8's v1 risk-averse seeds 1 and 3
+# at 300k. (Run as one chain per seed from a frozen copy of the code, the same commands.)
+WT3=${WT2}_300k
+for s in 1 0; do
+  resume $WT3 $(dirname $(final_zip $WT2 $s)) 300000 $s "variant:'t' risk_coef:2.0" --save-freq 20000 --keep-buffers 1 &
+  sleep 15
+done
+wait
+for s in 1 0; do
+  behaviour ${WT3}_200k_s$s $(dirname $(final_zip $WT3 $s))/rl_model_200000_steps.zip &
+  behaviour ${WT3}_s$s $(final_zip $WT3 $s)
+  wait
+done
+summarize $WT3 "0 1"
+# Then 300k -> 400k with Table II's rates, as $W9 for the v1 seeds; the protocol and the disturbances of the 400k models.
+WT4=${WT3}_ft_lr
+for s in 1 0; do
+  resume $WT4 $(dirname $(final_zip $WT3 $s)) 400000 $s "$TABLE2_RATES variant:'t' risk_coef:2.0" --save-freq 20000 \
+    --keep-buffers 1 &
+  sleep 15
+done
+wait
+for s in 1 0; do behaviour ${WT4}_s$s $(final_zip $WT4 $s) & done
+wait
+summarize $WT4 "0 1"
