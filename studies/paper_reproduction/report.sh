@@ -261,8 +261,8 @@ for s in 0 1 2; do
 done
 failure_rates 80000 100000 failure_rates_100k_dsac_t.md "${FR[@]}"
 # The DSAC-T risk-averse seeds 1 and 0 continued to 300k and 400k (twenty-fifth session), at 100k / 200k / 300k / 400k,
-# beside the v1 risk-averse seeds 1 and 3 continued the same way; failure rates over 200k-300k and 300k-400k (the
-# windows of the v1 tables above).
+# beside the v1 risk-averse seeds 1 and 3 continued the same way, and the risk-neutral DSAC-T seeds 2 and 1 continued
+# to 200k; failure rates over 200k-300k and 300k-400k (the windows of the v1 tables above), and over 100k-200k.
 BR=()
 for s in 1 0; do
   behaviour_rows "seed $s, DSAC-T, risk_coef 2" "100k=zoo_te1_wu20k_n3s_t_risk2.0_100k_s$s" \
@@ -273,6 +273,9 @@ for s in 1 3; do
   behaviour_rows "seed $s, v1, risk_coef 2" "300k=zoo_te1_wu20k_n3s_risk2.0_300k_s$s" \
     "400k, Table II rates=zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"
 done
+for s in 2 1; do  # and the risk-neutral DSAC-T seeds 2 and 1 continued to 200k
+  behaviour_rows "seed $s, DSAC-T" "100k=zoo_te1_wu20k_n3s_t_100k_s$s" "200k=zoo_te1_wu20k_n3s_t_200k_s$s"
+done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_dsac_t_400k.md
 FR=()
 for s in 1 0; do FR+=("zoo_te1_wu20k_n3s_t_risk2.0_300k $s highway_zoo_te1_wu20k_n3s_t_risk2.0_300k_s$s"); done
@@ -280,3 +283,6 @@ failure_rates 200000 300000 failure_rates_n3s_300k_dsac_t.md "${FR[@]}"
 FR=()
 for s in 1 0; do FR+=("zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr_s$s"); done
 failure_rates 300000 400000 failure_rates_n3s_400k_dsac_t.md "${FR[@]}"
+FR=()
+for s in 2 1; do FR+=("zoo_te1_wu20k_n3s_t_200k $s highway_zoo_te1_wu20k_n3s_t_200k_s$s"); done
+failure_rates 100000 200000 failure_rates_n3s_200k_dsac_t.md "${FR[@]}"

@@ -727,3 +727,15 @@ wait
 for s in 1 0; do behaviour ${WT4}_s$s $(final_zip $WT4 $s) & done
 wait
 summarize $WT4 "0 1"
+# The two risk-neutral DSAC-T 100k models with the fewest protocol failures (seeds 2 and 1: 26 and 43 of 100; seed 2
+# the one 100k policy of the schedule above the traffic) continued 100k -> 200k at constant rates; the protocol and
+# the disturbances of the 200k models.
+WT5=${WT}_200k
+for s in 2 1; do
+  resume $WT5 $(dirname $(final_zip $WT $s)) 200000 $s "variant:'t'" --save-freq 20000 --keep-buffers 1 &
+  sleep 15
+done
+wait
+for s in 2 1; do behaviour ${WT5}_s$s $(final_zip $WT5 $s) & done
+wait
+summarize $WT5 "1 2"
