@@ -166,6 +166,12 @@ failure_rates() {  # failure_rates START END OUT "STUDY SEED PROTOCOL_FOLDER" ..
   done
   $PY benchmarks/failure_rates.py --window $start $end "${rows[@]}" --out $B/$out
 }
+study_failure_rates() {  # study_failure_rates START END OUT STUDY "SEEDS": failure_rates of those seeds' runs of STUDY,
+  # each with its protocol folder highway_STUDY_s<seed>
+  local start=$1 end=$2 out=$3 study=$4 rows=() s
+  for s in $5; do rows+=("$study $s highway_${study}_s$s"); done
+  failure_rates $start $end $out "${rows[@]}"
+}
 behaviour_rows() {  # behaviour_rows PREFIX "LABEL=NAME"...: append to BR the --protocol / --disturbance pair of each
   # behaviour folder NAME that exists (highway_NAME, disturbance_test_road_NAME), labelled "PREFIX, LABEL"
   local prefix=$1 row
@@ -241,12 +247,8 @@ for s in 6 7 8 9; do  # the risk-neutral reference: the same schedule's 300k and
   behaviour_rows "seed $s" "300k=zoo_te1_wu20k_n3s_300k_s$s" "400k, Table II rates=zoo_te1_wu20k_n3s_300k_ft_lr_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_risk_scratch_400k.md
-FR=()
-for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_s$s"); done
-failure_rates 200000 300000 failure_rates_n3s_300k_risk_scratch.md "${FR[@]}"
-FR=()
-for s in 1 3; do FR+=("zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr_s$s"); done
-failure_rates 300000 400000 failure_rates_n3s_400k_risk_scratch.md "${FR[@]}"
+study_failure_rates 200000 300000 failure_rates_n3s_300k_risk_scratch.md zoo_te1_wu20k_n3s_risk2.0_300k "1 3"
+study_failure_rates 300000 400000 failure_rates_n3s_400k_risk_scratch.md zoo_te1_wu20k_n3s_risk2.0_300k_ft_lr "1 3"
 # DSAC-T on the same schedule to 100k (twenty-fourth session), risk-neutral and with risk_coef 2, seeds 0-2, next to
 # the DSAC-v1 runs of the same seeds; failure rates over 80k-100k.
 BR=()
@@ -277,12 +279,6 @@ for s in 2 1; do  # and the risk-neutral DSAC-T seeds 2 and 1 continued to 200k
   behaviour_rows "seed $s, DSAC-T" "100k=zoo_te1_wu20k_n3s_t_100k_s$s" "200k=zoo_te1_wu20k_n3s_t_200k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_dsac_t_400k.md
-FR=()
-for s in 1 0; do FR+=("zoo_te1_wu20k_n3s_t_risk2.0_300k $s highway_zoo_te1_wu20k_n3s_t_risk2.0_300k_s$s"); done
-failure_rates 200000 300000 failure_rates_n3s_300k_dsac_t.md "${FR[@]}"
-FR=()
-for s in 1 0; do FR+=("zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr $s highway_zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr_s$s"); done
-failure_rates 300000 400000 failure_rates_n3s_400k_dsac_t.md "${FR[@]}"
-FR=()
-for s in 2 1; do FR+=("zoo_te1_wu20k_n3s_t_200k $s highway_zoo_te1_wu20k_n3s_t_200k_s$s"); done
-failure_rates 100000 200000 failure_rates_n3s_200k_dsac_t.md "${FR[@]}"
+study_failure_rates 200000 300000 failure_rates_n3s_300k_dsac_t.md zoo_te1_wu20k_n3s_t_risk2.0_300k "1 0"
+study_failure_rates 300000 400000 failure_rates_n3s_400k_dsac_t.md zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr "1 0"
+study_failure_rates 100000 200000 failure_rates_n3s_200k_dsac_t.md zoo_te1_wu20k_n3s_t_200k "2 1"

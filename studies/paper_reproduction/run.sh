@@ -561,9 +561,12 @@ select_picks $WS "6 7" selection_n3s
 # Nineteenth session. The two steering-noise seeds with checkpoints (6, 7) continued from 100k to 300k env steps at
 # constant rates, checkpoints every 20k; the checkpoint chosen by sb3-edsac select --rule faster (the fewest failures
 # among the checkpoints at least as fast as the traffic) from 120k on, and the protocol of the 300k models and the picks.
-continue_seeds() {  # continue_seeds NEW_STUDY FROM_STUDY TOTAL_STEPS "HYPERPARAMS": seeds $PAIR (6 7) at once, checkpoints every 20k
+continue_seeds() {  # continue_seeds NEW_STUDY FROM_STUDY TOTAL_STEPS "HYPERPARAMS" [more train options]: seeds $PAIR
+  # (6 7) at once, checkpoints every 20k
+  local new=$1 from=$2 n=$3 hp=$4 s
+  shift 4
   for s in ${PAIR:-6 7}; do
-    resume $1 benchmarks/results/$2/edsac/$(run_of benchmarks/results/$2 $s) $3 $s "$4" --save-freq 20000 &
+    resume $new benchmarks/results/$from/edsac/$(run_of benchmarks/results/$from $s) $n $s "$hp" --save-freq 20000 "$@" &
     sleep 15
   done
   wait
@@ -705,11 +708,7 @@ $PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_dsac_t.md
 # protocol and the disturbances of the 200k checkpoints and the 300k models. Against $W8's v1 risk-averse seeds 1 and 3
 # at 300k. (Run as one chain per seed from a frozen copy of the code, the same commands.)
 WT3=${WT2}_300k
-for s in 1 0; do
-  resume $WT3 $(dirname $(final_zip $WT2 $s)) 300000 $s "variant:'t' risk_coef:2.0" --save-freq 20000 --keep-buffers 1 &
-  sleep 15
-done
-wait
+PAIR="1 0" continue_seeds $WT3 $WT2 300000 "variant:'t' risk_coef:2.0" --keep-buffers 1
 for s in 1 0; do
   behaviour ${WT3}_200k_s$s $(dirname $(final_zip $WT3 $s))/rl_model_200000_steps.zip &
   behaviour ${WT3}_s$s $(final_zip $WT3 $s)
@@ -718,12 +717,7 @@ done
 summarize $WT3 "0 1"
 # Then 300k -> 400k with Table II's rates, as $W9 for the v1 seeds; the protocol and the disturbances of the 400k models.
 WT4=${WT3}_ft_lr
-for s in 1 0; do
-  resume $WT4 $(dirname $(final_zip $WT3 $s)) 400000 $s "$TABLE2_RATES variant:'t' risk_coef:2.0" --save-freq 20000 \
-    --keep-buffers 1 &
-  sleep 15
-done
-wait
+PAIR="1 0" continue_seeds $WT4 $WT3 400000 "$TABLE2_RATES variant:'t' risk_coef:2.0" --keep-buffers 1
 for s in 1 0; do behaviour ${WT4}_s$s $(final_zip $WT4 $s) & done
 wait
 summarize $WT4 "0 1"
@@ -731,11 +725,7 @@ summarize $WT4 "0 1"
 # the one 100k policy of the schedule above the traffic) continued 100k -> 200k at constant rates; the protocol and
 # the disturbances of the 200k models.
 WT5=${WT}_200k
-for s in 2 1; do
-  resume $WT5 $(dirname $(final_zip $WT $s)) 200000 $s "variant:'t'" --save-freq 20000 --keep-buffers 1 &
-  sleep 15
-done
-wait
+PAIR="2 1" continue_seeds $WT5 $WT 200000 "variant:'t'" --keep-buffers 1
 for s in 2 1; do behaviour ${WT5}_s$s $(final_zip $WT5 $s) & done
 wait
 summarize $WT5 "1 2"
