@@ -44,7 +44,16 @@ if TYPE_CHECKING:
     #: ``*args`` typed as this may also pass its own defaults by keyword.
     PolicyArgs = tuple[spaces.Space, spaces.Box, Schedule]
 
-__all__ = ["CnnPolicy", "DSACActor", "DSACPolicy", "GaussianCritic", "MlpPolicy", "MultiInputPolicy", "smooth_bound"]
+__all__ = [
+    "CnnPolicy",
+    "DSACActor",
+    "DSACPolicy",
+    "GaussianCritic",
+    "MlpPolicy",
+    "MultiInputPolicy",
+    "critic_mlp",
+    "smooth_bound",
+]
 
 LOG_STD_BOUNDS = ("clamp", "smooth")
 CRITIC_STD_TYPES = ("softplus", "smooth_log_std")
@@ -64,6 +73,31 @@ def smooth_bound(x: th.Tensor, low: float, high: float) -> th.Tensor:
     """
     t = th.tanh(x / max(-low, high))
     return th.clamp_min(high * t, 0.0) + th.clamp_max(-low * t, 0.0)
+
+
+def critic_mlp(
+    input_dim: int, output_dim: int, net_arch: list[int], activation_fn: type[nn.Module], layer_norm: bool = False
+) -> nn.Sequential:
+    """One critic's MLP: SB3's ``create_mlp`` layers, or with ``layer_norm`` a LayerNorm after each hidden Linear.
+
+    With ``layer_norm`` each hidden layer is ``Linear -> LayerNorm -> activation`` (the order of RLPD, Ball et al. 2023,
+    and BRO, Nauman et al. 2024, where it bounds the critic's features and keeps high-replay training stable); the
+    output layer stays a plain Linear so the mean is unbounded. Not in the DSAC or E-DSAC papers. Without it the
+    layers (and so the state_dict keys) are exactly ``create_mlp``'s, so models saved before the option load unchanged.
+
+    :param input_dim: input size (features + action dimension)
+    :param output_dim: output size (2: the mean and the raw std of one Gaussian critic)
+    :param net_arch: hidden layer sizes
+    :param activation_fn: activation function
+    :param layer_norm: a LayerNorm (with learned scale and shift) after each hidden Linear
+    """
+    if not layer_norm:
+        return nn.Sequential(*create_mlp(input_dim, output_dim, net_arch, activation_fn))
+    layers: list[nn.Module] = []
+    for size_in, size_out in zip([input_dim, *net_arch[:-1]], net_arch):
+        layers += [nn.Linear(size_in, size_out), nn.LayerNorm(size_out), activation_fn()]
+    layers.append(nn.Linear(net_arch[-1] if net_arch else input_dim, output_dim))
+    return nn.Sequential(*layers)
 
 
 class DSACActor(Actor):
@@ -176,6 +210,7 @@ class GaussianCritic(BaseModel):
         (log sigma smoothly bounded to ``critic_log_std_bounds``, DSAC-v1)
     :param critic_log_std_bounds: bounds of log sigma for ``"smooth_log_std"``
     :param min_std: floor added to the softplus std (keeps 1/sigma finite)
+    :param layer_norm: a LayerNorm after each hidden layer of each critic (:func:`critic_mlp`; not in the papers)
     """
 
     features_extractor: BaseFeaturesExtractor
@@ -196,6 +231,7 @@ class GaussianCritic(BaseModel):
         critic_std: str = "softplus",
         critic_log_std_bounds: tuple[float, float] = (-0.1, 4.0),
         min_std: float = 1e-6,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
@@ -213,8 +249,9 @@ class GaussianCritic(BaseModel):
         self.critic_std = critic_std
         self.critic_log_std_bounds = (float(critic_log_std_bounds[0]), float(critic_log_std_bounds[1]))
         self.min_std = float(min_std)
+        self.layer_norm = bool(layer_norm)
         self.q_networks = nn.ModuleList(
-            nn.Sequential(*create_mlp(features_dim + action_dim, 2, net_arch, activation_fn)) for _ in range(n_critics)
+            critic_mlp(features_dim + action_dim, 2, net_arch, activation_fn, self.layer_norm) for _ in range(n_critics)
         )
         self.register_buffer("sigma_bar", th.zeros(n_critics))
         self.register_buffer("sigma_bar_initialized", th.zeros((), dtype=th.bool))
@@ -269,6 +306,8 @@ class DSACPolicy(BasePolicy):
     :param optimizer_kwargs: optimizer keyword arguments (without the learning rate)
     :param n_critics: number of Gaussian critics
     :param share_features_extractor: one critic-trained extractor for actor and critic (E-DSAC), see module docstring
+    :param critic_layer_norm: a LayerNorm after each hidden layer of the critics and target critics
+        (:func:`critic_mlp`; not in the papers, off by default); the actor is unchanged
     """
 
     actor: DSACActor
@@ -295,6 +334,7 @@ class DSACPolicy(BasePolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 2,
         share_features_extractor: bool = False,
+        critic_layer_norm: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -339,6 +379,7 @@ class DSACPolicy(BasePolicy):
             "share_features_extractor": share_features_extractor,
             "critic_std": critic_std,
             "critic_log_std_bounds": tuple(critic_log_std_bounds),
+            "layer_norm": bool(critic_layer_norm),
         }
         self._build(lr_schedule)
 
@@ -396,6 +437,7 @@ class DSACPolicy(BasePolicy):
             critic_log_std_bounds=self.critic_kwargs["critic_log_std_bounds"],
             n_critics=self.critic_kwargs["n_critics"],
             share_features_extractor=self.share_features_extractor,
+            critic_layer_norm=self.critic_kwargs["layer_norm"],
             lr_schedule=self._dummy_schedule,
             optimizer_class=self.optimizer_class,
             optimizer_kwargs=self.optimizer_kwargs,
