@@ -729,3 +729,17 @@ PAIR="2 1" continue_seeds $WT5 $WT 200000 "variant:'t'" --keep-buffers 1
 for s in 2 1; do behaviour ${WT5}_s$s $(final_zip $WT5 $s) & done
 wait
 summarize $WT5 "1 2"
+# Twenty-sixth session: a LayerNorm after each hidden layer of the critics (critic_layer_norm, new; RLPD's and BRO's
+# stabiliser of off-policy critics, not in the papers) on the steering-noise warm-up schedule from scratch to 100k,
+# seeds 0-2 and then 3-5, three processes at once on the 2 cores from a frozen copy of the code, against the v1 runs of
+# the same seeds and schedule ($WS); the reduced-budget policy_kwargs with the one new key. The protocol and the
+# disturbances of the 100k models (those of seeds 0-2 beside the training of seeds 3-5).
+WLN=${WS}_ln
+LN_KWARGS='policy_kwargs:"dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, critic_layer_norm=True, features_extractor_kwargs=dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, pooling='"'"'sum'"'"'))"'
+for seeds in "0 1 2" "3 4 5"; do
+  SAVE_FREQ=20000 warmup_seeds $WLN "$seeds" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "$LN_KWARGS" --keep-buffers 1
+  for s in $seeds; do behaviour ${WLN}_s$s $(final_zip $WLN $s) & done
+  wait
+done
+summarize $WLN "0 1 2 3 4 5"
+(cd $L && $PY ../../learning.py compare $WS $WLN --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_ln)
