@@ -743,3 +743,10 @@ for seeds in "0 1 2" "3 4 5"; do
 done
 summarize $WLN "0 1 2 3 4 5"
 (cd $L && $PY ../../learning.py compare $WS $WLN --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_ln)
+# The critics' mean and std at 100k before the buffers' failures: with LayerNorm against v1 (seed 6, the one risk-neutral
+# v1 run of this schedule that kept its 100k replay buffer; the runs of seeds 0-5 did not).
+CS=(--policy "v1, seed 6=$(dirname $(final_zip $WS 6))/rl_model_100000_steps.zip")
+for s in 0 1 2 3 4 5; do
+  CS+=(--policy "v1, critic LayerNorm, seed $s=$(dirname $(final_zip $WLN $s))/rl_model_100000_steps.zip")
+done
+$PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_critic_ln.md
