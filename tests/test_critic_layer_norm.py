@@ -91,3 +91,8 @@ def test_default_critic_is_create_mlp_so_saved_models_load():
     h = with_norm[1](with_norm[0](x))  # the first hidden layer's normalised pre-activations: mean 0, std 1 per row
     np.testing.assert_allclose(h.mean(dim=1).detach().numpy(), 0.0, atol=1e-5)
     np.testing.assert_allclose(h.std(dim=1, unbiased=False).detach().numpy(), 1.0, atol=1e-3)
+
+
+def test_a_non_boolean_flag_is_refused_by_name():
+    with pytest.raises(TypeError, match="critic_layer_norm='yes'"):
+        DSAC("MlpPolicy", ConstantRewardBandit(), policy_kwargs=dict(critic_layer_norm="yes"))

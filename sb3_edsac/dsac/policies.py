@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, cast
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
@@ -346,6 +347,8 @@ class DSACPolicy(BasePolicy):
             squash_output=True,
             normalize_images=normalize_images,
         )
+        if not isinstance(critic_layer_norm, bool | np.bool_):
+            raise TypeError(f"critic_layer_norm={critic_layer_norm!r}: expected True or False")
         if net_arch is None:
             net_arch = [256, 256, 256]
         if isinstance(net_arch, dict):
