@@ -283,10 +283,12 @@ study_failure_rates 200000 300000 failure_rates_n3s_300k_dsac_t.md zoo_te1_wu20k
 study_failure_rates 300000 400000 failure_rates_n3s_400k_dsac_t.md zoo_te1_wu20k_n3s_t_risk2.0_300k_ft_lr "1 0"
 study_failure_rates 100000 200000 failure_rates_n3s_200k_dsac_t.md zoo_te1_wu20k_n3s_t_200k "2 1"
 # The critics with LayerNorm on the same schedule to 100k (twenty-sixth session), seeds 0-5, next to the v1 runs of the
-# same seeds without it; failure rates over 80k-100k.
+# same seeds without it, and with the risk-averse actor (risk_coef 2: v1 seeds 0-5, LayerNorm seeds 0 and 1); failure
+# rates over 80k-100k.
 BR=()
 for s in 0 1 2 3 4 5; do
-  behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1, critic LayerNorm=zoo_te1_wu20k_n3s_ln_s$s"
+  behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1, critic LayerNorm=zoo_te1_wu20k_n3s_ln_s$s" \
+    "v1, risk_coef 2=zoo_te1_wu20k_n3s_risk2.0_100k_s$s" "v1, critic LayerNorm, risk_coef 2=zoo_te1_wu20k_n3s_ln_risk2.0_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_critic_ln.md
 FR=()
@@ -294,3 +296,9 @@ for s in 0 1 2 3 4 5; do
   FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s" "zoo_te1_wu20k_n3s_ln $s highway_zoo_te1_wu20k_n3s_ln_s$s")
 done
 failure_rates 80000 100000 failure_rates_100k_critic_ln.md "${FR[@]}"
+FR=()
+for s in 0 1; do
+  FR+=("zoo_te1_wu20k_n3s_risk2.0 $s highway_zoo_te1_wu20k_n3s_risk2.0_100k_s$s"
+    "zoo_te1_wu20k_n3s_ln_risk2.0 $s highway_zoo_te1_wu20k_n3s_ln_risk2.0_s$s")
+done
+failure_rates 80000 100000 failure_rates_100k_critic_ln_risk2.0.md "${FR[@]}"

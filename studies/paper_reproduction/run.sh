@@ -750,3 +750,12 @@ for s in 0 1 2 3 4 5; do
   CS+=(--policy "v1, critic LayerNorm, seed $s=$(dirname $(final_zip $WLN $s))/rl_model_100000_steps.zip")
 done
 $PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_critic_ln.md
+# Then the LayerNorm critics with the risk-averse actor (risk_coef 2) on seeds 0 and 1, both at once, against the v1
+# risk_coef 2 runs of the same seeds ($W7) and the LayerNorm runs above: does the risk-averse actor take back the
+# failures the LayerNorm policies' lane changes brought? The protocol and the disturbances of the 100k models.
+WLN2=${WLN}_risk2.0
+SAVE_FREQ=20000 warmup_seeds $WLN2 "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "$LN_KWARGS" risk_coef:2.0 \
+  --keep-buffers 1
+for s in 0 1; do behaviour ${WLN2}_s$s $(final_zip $WLN2 $s) & done
+wait
+summarize $WLN2 "0 1"
