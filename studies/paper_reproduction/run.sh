@@ -733,14 +733,20 @@ summarize $WT5 "1 2"
 # stabiliser of off-policy critics, not in the papers) on the steering-noise warm-up schedule from scratch to 100k,
 # seeds 0-2 and then 3-5, three processes at once on the 2 cores from a frozen copy of the code, against the v1 runs of
 # the same seeds and schedule ($WS); the reduced-budget policy_kwargs with the one new key. The protocol and the
-# disturbances of the 100k models (those of seeds 0-2 beside the training of seeds 3-5).
+# disturbances of the 100k models (here after each group; in the session those of seeds 0-2 ran beside the training
+# of seeds 3-5).
 WLN=${WS}_ln
 LN_KWARGS='policy_kwargs:"dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, critic_layer_norm=True, features_extractor_kwargs=dict(net_arch=[128, 128, 128, 128, 128], activation_fn=nn.GELU, pooling='"'"'sum'"'"'))"'
-for seeds in "0 1 2" "3 4 5"; do
-  SAVE_FREQ=20000 warmup_seeds $WLN "$seeds" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "$LN_KWARGS" --keep-buffers 1
-  for s in $seeds; do behaviour ${WLN}_s$s $(final_zip $WLN $s) & done
+ln_seeds() {  # ln_seeds STUDY "SEEDS" [HYPERPARAMS...]: the schedule with the LayerNorm critics for the seeds at once,
+  # then the protocol and the disturbances of each 100k model (behaviour folders STUDY_s<seed>)
+  local study=$1 seeds=$2 s
+  shift 2
+  SAVE_FREQ=20000 warmup_seeds $study "$seeds" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "$LN_KWARGS" "$@" \
+    --keep-buffers 1
+  for s in $seeds; do behaviour ${study}_s$s $(final_zip $study $s) & done
   wait
-done
+}
+for seeds in "0 1 2" "3 4 5"; do ln_seeds $WLN "$seeds"; done
 summarize $WLN "0 1 2 3 4 5"
 (cd $L && $PY ../../learning.py compare $WS $WLN --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_ln)
 # The critics' mean and std at 100k before the buffers' failures: with LayerNorm against v1 (seed 6, the one risk-neutral
@@ -754,8 +760,5 @@ $PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_critic_ln.md
 # risk_coef 2 runs of the same seeds ($W7) and the LayerNorm runs above: does the risk-averse actor take back the
 # failures the LayerNorm policies' lane changes brought? The protocol and the disturbances of the 100k models.
 WLN2=${WLN}_risk2.0
-SAVE_FREQ=20000 warmup_seeds $WLN2 "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "$LN_KWARGS" risk_coef:2.0 \
-  --keep-buffers 1
-for s in 0 1; do behaviour ${WLN2}_s$s $(final_zip $WLN2 $s) & done
-wait
+ln_seeds $WLN2 "0 1" risk_coef:2.0
 summarize $WLN2 "0 1"
