@@ -287,6 +287,26 @@ def test_resume_with_a_larger_buffer_size_keeps_every_transition_and_the_curve(t
     assert np.any(after.observations["ego"][before.pos : after.pos] != 0)  # the resumed steps were appended after them
 
 
+def test_a_dotted_hyperparams_key_changes_one_policy_option_and_keeps_the_others(tmp_path: Path) -> None:
+    """``policy_kwargs.critic_layer_norm:True`` after the tiny nets' ``policy_kwargs``: the LayerNorm critics with the
+    16-unit layers kept (a replacing override would drop them to the default sizes), and ``config.yml`` says so."""
+    import rl_zoo3
+
+    run = tiny_train(tmp_path, "edsac", HIGHWAY, n=200, extra=("policy_kwargs.critic_layer_norm:True",))
+    model: Any = rl_zoo3.ALGOS["edsac"].load(run / f"{env_name(HIGHWAY)}.zip", device="cpu")
+    critic = model.policy.critic
+    assert critic.layer_norm and critic.net_arch == [16]
+    saved = yaml.load((run / env_name(HIGHWAY) / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    # the tiny nets came as a dict (``-params policy_kwargs:dict(...)``), so the merge is a dict too
+    assert dict(saved)["policy_kwargs"] == {
+        "net_arch": [16],
+        "features_extractor_kwargs": {"net_arch": [16]},
+        "critic_layer_norm": True,
+    }
+    with pytest.raises(SystemExit, match=r"policy_kwargs\.\.x"):
+        tiny_train(tmp_path, "edsac", HIGHWAY, n=200, extra=("policy_kwargs..x:1",))
+
+
 def test_malformed_schedule_names_the_key(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="actor_learning_rate"):
         tiny_train(tmp_path, "dsac", "Pendulum-v1", n=200, extra=("actor_learning_rate:'cos_1e-3'",))

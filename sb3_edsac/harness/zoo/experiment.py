@@ -5,15 +5,17 @@ folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record
 (:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``,
 saves the replay buffer with every checkpoint (keeping only the newest ``--keep-buffers`` of them when given,
 :class:`KeepNewestBuffers`) and, for ``--resume``, loads the checkpoint's buffer and continues the
-step counter up to the ``-n`` total. What the call knows before the zoo builds the manager (the grid key, the tag,
-the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train` needs back (the run folder) travel in one
-:class:`TrainRun`, owned by that call.
+step counter up to the ``-n`` total. Dotted ``--hyperparams`` keys (``policy_kwargs.critic_layer_norm:True``) are
+merged into their parent entry (:mod:`~sb3_edsac.harness.zoo.nested_keys`). What the call knows before the zoo
+builds the manager (the grid key, the tag, the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train`
+needs back (the run folder) travel in one :class:`TrainRun`, owned by that call.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -24,6 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
+from sb3_edsac.harness.zoo.nested_keys import merge_dotted_keys
 from sb3_edsac.harness.zoo.resume import check_keep, continue_counting, prune_replay_buffers
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
@@ -161,6 +164,23 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
                 resumed_from=run.resumed_from,
                 warmup_driver=run.warmup_driver,
             )
+
+        def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+            """The zoo's YAML entry with the command line's ``--hyperparams``, dotted keys merged into their parent.
+
+            (:func:`~sb3_edsac.harness.zoo.nested_keys.merge_dotted_keys`: ``policy_kwargs.critic_layer_norm:True``
+            changes that entry of the YAML's ``policy_kwargs`` and keeps the others.) The saved ``config.yml`` gets
+            the merged entry.
+
+            :return: the hyper-parameters and their key-sorted copy that the zoo saves
+            :raises SystemExit: naming a dotted key that cannot be merged
+            """
+            hyperparams, _ = super().read_hyperparameters()
+            try:
+                merge_dotted_keys(hyperparams)
+            except ValueError as exc:
+                raise SystemExit(str(exc)) from None
+            return hyperparams, OrderedDict((key, hyperparams[key]) for key in sorted(hyperparams))
 
         def create_callbacks(self) -> None:
             """The zoo's callbacks, its checkpoints saving the replay buffer too, and the fixed-seed evaluation."""
