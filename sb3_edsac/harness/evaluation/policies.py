@@ -9,6 +9,9 @@
   ``"idm"`` / ``"sumo"`` name one of them explicitly;
 * ``"random"``: uniform actions from the action space (seeded per episode);
 * ``"zero"``: the zero action (keep the wheel, no acceleration request).
+
+:func:`critic_guided` wraps a learned DSAC / E-DSAC spec in :class:`sb3_edsac.dsac.action_selection.CriticGuidedPolicy`
+(``sb3-edsac evaluate --critic-candidates K``); the rule-based and builtin policies pass through unchanged.
 """
 
 from __future__ import annotations
@@ -20,9 +23,20 @@ import numpy as np
 from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.sumo_driver import SumoDriver
 
+from sb3_edsac.dsac.action_selection import CriticGuidedPolicy, check_candidates
+from sb3_edsac.dsac.dsac import check_risk_coef
 from sb3_edsac.harness.evaluation.loading import load_model
 
-__all__ = ["BUILTIN_POLICIES", "PolicyAdapter", "RandomPolicy", "ZeroPolicy", "make_policy", "policy_label"]
+__all__ = [
+    "BUILTIN_POLICIES",
+    "PolicyAdapter",
+    "RandomPolicy",
+    "ZeroPolicy",
+    "check_selection",
+    "critic_guided",
+    "make_policy",
+    "policy_label",
+]
 
 BUILTIN_POLICIES: tuple[str, ...] = ("rule", "idm", "sumo", "random", "zero")
 
@@ -87,9 +101,10 @@ class PolicyAdapter:
         self._start = True
 
     def reset(self, seed: int) -> None:
-        """Start an episode (recurrent state cleared, random policies reseeded with ``seed``)."""
+        """Start an episode (recurrent state cleared; a policy with ``reseed``, the random and the critic-guided
+        ones, restarts its draws from ``seed``, so every run of the protocol draws the same)."""
         self._state, self._start = None, True
-        if isinstance(self.policy, RandomPolicy):
+        if callable(getattr(self.policy, "reseed", None)):
             self.policy.reseed(seed)
 
     def act(self, obs: Any) -> np.ndarray:
@@ -102,6 +117,44 @@ class PolicyAdapter:
         if not np.all(np.isfinite(action)):
             raise ValueError(f"policy {self.name!r} returned a non-finite action {action.tolist()}")
         return action
+
+
+def check_selection(n_candidates: Any, risk_coef: Any) -> tuple[int, float]:
+    """Validate a critic-guided selection's candidate count and risk coefficient.
+
+    :param n_candidates: actions scored per step (>= 1)
+    :param risk_coef: pessimism of the score (>= 0)
+    :return: ``(n_candidates, risk_coef)`` as int and float
+    :raises ValueError: a bad value, or ``risk_coef > 0`` with one candidate (nothing to choose from), naming both
+    """
+    n, k = check_candidates(n_candidates), check_risk_coef(risk_coef)
+    if n == 1 and k > 0.0:
+        raise ValueError(f"critic risk_coef={k:g} with n_candidates=1: one candidate leaves nothing to choose")
+    return n, k
+
+
+def critic_guided(spec: Any, n_candidates: int, risk_coef: float = 0.0, algo: str | None = None) -> Any:
+    """``spec`` with its actions chosen by its critic (:class:`~sb3_edsac.dsac.action_selection.CriticGuidedPolicy`).
+
+    :param spec: a policy spec of :func:`make_policy`; builtin names (``rule``, ``random``, ...) and policy-like
+        objects other than models are returned unchanged
+    :param n_candidates: actions scored per step (1 with ``risk_coef`` 0: ``spec`` unchanged)
+    :param risk_coef: pessimism of the score, in critic standard deviations
+    :param algo: algorithm of a zip (default detected)
+    :return: the wrapped policy, or ``spec``
+    :raises ValueError: a bad count or coefficient, or ``risk_coef > 0`` with one candidate (nothing to choose from)
+    :raises TypeError: a learned policy without a distributional critic (SAC, TD3, E-SAC / E-TD3 / E-DDPG)
+    """
+    n_candidates, risk_coef = check_selection(n_candidates, risk_coef)
+    if n_candidates == 1:
+        return spec
+    if isinstance(spec, str) and spec.lower() in BUILTIN_POLICIES:
+        return spec
+    if isinstance(spec, str | Path):
+        return CriticGuidedPolicy(load_model(Path(spec), algo=algo), n_candidates, risk_coef)
+    if hasattr(spec, "policy") and hasattr(spec, "learn"):  # an SB3 model
+        return CriticGuidedPolicy(spec, n_candidates, risk_coef)
+    return spec
 
 
 def _is_sumo_env(env: Any) -> bool:

@@ -1,0 +1,157 @@
+"""Critic-guided action selection at deployment: the actor proposes, the learned return distribution chooses.
+
+A DSAC / E-DSAC model holds, besides its actor, a critic of the whole return distribution ``N(mu_i(s, a),
+sigma_i(s, a)^2)`` (DSAC-v1 eq. 9, DSAC-T's twin critics). The paper deploys the actor's deterministic action
+``tanh(mean(s))`` and uses the critic only in training. :class:`CriticGuidedPolicy` is a deployment option that is
+not in the papers: at every step it draws ``n_candidates - 1`` actions from the actor's own squashed Gaussian
+(the training-time exploration distribution, so candidates stay where the critic was trained), adds the
+deterministic action, and takes the candidate with the largest
+
+    score(a) = min_i (mu_i(s, a) - risk_coef * sigma_i(s, a)),
+
+the same pessimistic objective the actor climbs with ``DSAC(risk_coef=...)`` (``risk_coef`` 0: the papers'
+risk-neutral ``min_i mu_i``). With ``n_candidates = 1`` it is exactly the model's deterministic ``predict``.
+The online critic is used (the one the actor was trained against). Scores are in the critic's units (the scaled
+rewards, ``reward_scale`` times the env's). Candidate draws come from a seeded ``torch.Generator``; :meth:`reseed`
+restarts them (the evaluation protocol reseeds at every episode), so an evaluation is reproducible.
+
+It needs the critic at run time: :mod:`sb3_edsac.harness.export` exports the actor alone and does not carry it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_edsac.dsac.dsac import DSAC, check_risk_coef
+
+__all__ = ["CriticGuidedPolicy", "check_candidates"]
+
+
+def check_candidates(value: Any) -> int:
+    """Validate ``n_candidates`` (an integer >= 1; 1 = the actor's deterministic action alone) and return it.
+
+    :param value: the candidate count
+    :return: it as an int
+    :raises ValueError: naming the value
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or int(value) < 1:
+        raise ValueError(f"n_candidates must be an integer >= 1 (1: the actor's deterministic action), got {value!r}")
+    return int(value)
+
+
+class CriticGuidedPolicy:
+    """A DSAC / E-DSAC model whose actions are chosen among actor proposals by the distributional critic.
+
+    SB3's ``predict`` signature, so it drops in wherever a model is evaluated (``sb3-edsac evaluate
+    --critic-candidates K``, :func:`sb3_edsac.harness.evaluation.policies.make_policy`).
+
+    :param model: a trained :class:`~sb3_edsac.dsac.DSAC` (E-DSAC included)
+    :param n_candidates: actions scored per step, the deterministic one included (>= 1)
+    :param risk_coef: pessimism of the score, in critic standard deviations (>= 0)
+    :param seed: seed of the candidate draws (:meth:`reseed` restarts them)
+    :raises TypeError: for a model without a distributional critic (SAC, TD3, the E-SAC / E-TD3 / E-DDPG presets)
+    :raises ValueError: for a bad ``n_candidates`` or ``risk_coef``, naming the value
+    """
+
+    model: DSAC
+    n_candidates: int
+    risk_coef: float
+
+    def __init__(self, model: DSAC, n_candidates: int = 16, risk_coef: float = 0.0, seed: int = 0) -> None:
+        if not isinstance(model, DSAC):
+            raise TypeError(
+                f"critic-guided selection needs a DSAC / E-DSAC model (a distributional critic); got {type(model).__name__}"
+            )
+        self.model = model
+        self.n_candidates = check_candidates(n_candidates)
+        self.risk_coef = check_risk_coef(risk_coef)
+        self.generator = th.Generator(device=model.device)
+        self.reseed(seed)
+        model.policy.set_training_mode(False)
+
+    @property
+    def observation_space(self) -> Any:
+        """The model's observation space."""
+        return self.model.observation_space
+
+    @property
+    def action_space(self) -> Any:
+        """The model's action space."""
+        return self.model.action_space
+
+    def reseed(self, seed: int) -> None:
+        """Restart the candidate draws from ``seed``."""
+        self.generator.manual_seed(int(seed))
+
+    @th.no_grad()
+    def scores(self, observation: dict[str, th.Tensor] | th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """``min_i (mu_i - risk_coef sigma_i)`` of each candidate.
+
+        :param observation: a batch of ``B`` observations as tensors (the policy's ``obs_to_tensor``)
+        :param actions: ``(B, K, action_dim)`` candidate actions, squashed to [-1, 1]
+        :return: ``(B, K)`` scores in the critic's (scaled reward) units
+        """
+        critic = self.model.policy.critic
+        b, k, dim = actions.shape
+        features = critic.features(observation)
+        mean, std = critic.from_features(features.repeat_interleave(k, dim=0), actions.reshape(b * k, dim))
+        return (mean - self.risk_coef * std).min(dim=1).values.reshape(b, k)
+
+    @th.no_grad()
+    def candidates(self, observation: dict[str, th.Tensor] | th.Tensor) -> th.Tensor:
+        """The deterministic action first, then ``n_candidates - 1`` draws of the actor's squashed Gaussian.
+
+        :param observation: a batch of ``B`` observations as tensors
+        :return: ``(B, n_candidates, action_dim)`` actions in [-1, 1]
+        """
+        actor = self.model.policy.actor
+        mean, log_std = actor.dist_params_from_features(actor.features(observation))
+        noise = th.randn(
+            (mean.shape[0], self.n_candidates - 1, mean.shape[1]),
+            generator=self.generator,
+            device=mean.device,
+            dtype=mean.dtype,
+        )
+        pre = th.cat([mean[:, None, :], mean[:, None, :] + log_std.exp()[:, None, :] * noise], dim=1)
+        return th.tanh(pre)
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """The best-scoring candidate action, in the env's units (SB3's ``predict`` signature).
+
+        :param observation: one observation or a batch, as the env returns it
+        :param state: passed through (the policy has no recurrent state)
+        :param episode_start: unused
+        :param deterministic: must be True: the choice is a deterministic rule given the seeded candidate draws
+        :return: ``(action, state)``
+        :raises ValueError: for ``deterministic=False``
+        """
+        if not deterministic:
+            raise ValueError(
+                "CriticGuidedPolicy.predict(deterministic=False): the critic's choice is deterministic given the "
+                "seeded draws; sample from the model itself for stochastic actions"
+            )
+        policy = self.model.policy
+        obs, vectorized = policy.obs_to_tensor(observation)
+        if self.n_candidates == 1:
+            with th.no_grad():
+                chosen = policy.actor(obs, deterministic=True)
+        else:
+            actions = self.candidates(obs)
+            best = self.scores(obs, actions).argmax(dim=1)
+            chosen = actions[th.arange(actions.shape[0], device=actions.device), best]
+        out = policy.unscale_action(chosen.float().cpu().numpy().reshape((-1, *self.action_space.shape)))
+        return (out if vectorized else out[0]), state
+
+    def __repr__(self) -> str:
+        return (
+            f"CriticGuidedPolicy({type(self.model).__name__}, n_candidates={self.n_candidates}, risk_coef={self.risk_coef:g})"
+        )

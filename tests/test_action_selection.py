@@ -1,0 +1,166 @@
+"""Critic-guided action selection: the deterministic action among the candidates, the critic's best one taken,
+pessimism in critic standard deviations, the minimum over twin critics, reproducible draws, clear errors.
+
+The critics are given hand-set output layers (a real ``nn.Linear`` reading only the action) so the best candidate
+is known in closed form; the selection code runs unchanged on them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import edsac_envs  # noqa: F401
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import SAC
+from torch import nn
+
+from sb3_edsac import DSAC, EDSAC
+from sb3_edsac.dsac.action_selection import CriticGuidedPolicy
+from sb3_edsac.harness.evaluation.cli import main
+from sb3_edsac.harness.evaluation.policies import check_selection, critic_guided, make_policy
+
+
+def _model(variant: str = "v1") -> DSAC:
+    return DSAC("MlpPolicy", "Pendulum-v1", policy_kwargs=dict(net_arch=[16, 16]), variant=variant, seed=3)
+
+
+def _observations(n: int = 6) -> np.ndarray:
+    return np.random.default_rng(0).uniform(-1.0, 1.0, size=(n, 3)).astype(np.float32)
+
+
+def _set_critics(model: DSAC, rows: list[tuple[float, float]]) -> None:
+    """Critic i's output: ``mu_i = mean_slope_i * a`` and raw std ``= std_slope_i * a`` (a in [-1, 1]), nothing from s."""
+    critic = model.policy.critic
+    width = critic.q_networks[0][0].in_features  # features + action
+    layers = []
+    for mean_slope, std_slope in rows:
+        layer = nn.Linear(width, 2)
+        with th.no_grad():
+            layer.weight.zero_()
+            layer.bias.zero_()
+            layer.weight[0, -1] = mean_slope
+            layer.weight[1, -1] = std_slope
+        layers.append(layer)
+    critic.q_networks = nn.ModuleList(layers)
+
+
+def _scaled(model: DSAC, actions: np.ndarray) -> np.ndarray:
+    return model.policy.scale_action(np.asarray(actions, dtype=np.float32))
+
+
+def test_one_candidate_is_the_models_deterministic_action():
+    model = _model()
+    obs = _observations()
+    expected, _ = model.predict(obs, deterministic=True)
+    got, _ = CriticGuidedPolicy(model, n_candidates=1).predict(obs)
+    np.testing.assert_array_equal(got, expected)
+    single, _ = CriticGuidedPolicy(model, n_candidates=1).predict(obs[0])
+    np.testing.assert_array_equal(single, expected[0])
+    # with more candidates the deterministic action is always the first of them (then the actor's draws)
+    obs_t, _ = model.policy.obs_to_tensor(obs)
+    candidates = CriticGuidedPolicy(model, n_candidates=8).candidates(obs_t).numpy()
+    np.testing.assert_allclose(candidates[:, 0], _scaled(model, expected), rtol=0, atol=1e-6)
+    assert np.all(np.abs(candidates[:, 1:] - candidates[:, :1]) > 0)
+
+
+@pytest.mark.parametrize("slope", [1.0, -1.0])
+def test_the_critics_best_candidate_is_taken(slope):
+    """mu = slope * a: the choice lies on the critic's side of the actor's deterministic action, never the other.
+
+    An argmin, a flipped score or a missing deterministic candidate would put it on the wrong side.
+    """
+    model = _model()
+    _set_critics(model, [(slope, 0.0)])
+    obs = _observations()
+    deterministic, _ = model.predict(obs, deterministic=True)
+    chosen, _ = CriticGuidedPolicy(model, n_candidates=64).predict(obs)
+    gain = slope * (_scaled(model, chosen) - _scaled(model, deterministic))
+    assert np.all(gain > 0.0)
+    assert np.all(np.abs(_scaled(model, chosen)) <= 1.0)
+
+
+def test_risk_coef_prices_the_critics_spread():
+    """mu = a and sigma = softplus(3 a) growing with a (DSAC-T's std head): risk 0 takes the largest a, risk 10 the
+    smallest (a flipped or missing risk term takes the largest in both)."""
+    model = _model("t")
+    _set_critics(model, [(1.0, 3.0), (1.0, 3.0)])
+    obs = _observations()
+    deterministic = _scaled(model, model.predict(obs, deterministic=True)[0])
+    neutral = _scaled(model, CriticGuidedPolicy(model, 64, risk_coef=0.0).predict(obs)[0])
+    averse = _scaled(model, CriticGuidedPolicy(model, 64, risk_coef=10.0).predict(obs)[0])
+    assert np.all(averse < deterministic) and np.all(deterministic < neutral)
+
+
+def test_twin_critics_score_by_their_minimum():
+    """DSAC-T's two critics, mu_1 = a and mu_2 = -a: min_i mu_i = -|a| picks the candidate nearest 0 (a max over the
+    critics would pick the farthest)."""
+    model = _model("t")
+    _set_critics(model, [(1.0, 0.0), (-1.0, 0.0)])
+    guided = CriticGuidedPolicy(model, 32, seed=5)
+    obs = _observations()
+    obs_t, _ = model.policy.obs_to_tensor(obs)
+    candidates = guided.candidates(obs_t)[..., 0].numpy()  # (batch, 32), the draws of seed 5
+    guided.reseed(5)
+    chosen = _scaled(model, guided.predict(obs)[0])[:, 0]
+    nearest = candidates[np.arange(len(obs)), np.abs(candidates).argmin(axis=1)]
+    np.testing.assert_allclose(chosen, nearest, rtol=0, atol=1e-6)
+    assert np.all(np.abs(chosen) <= np.abs(candidates[:, 0]))  # at least as near as the deterministic action
+
+
+def test_draws_restart_with_the_episode_seed():
+    """The protocol's adapter reseeds the candidates at every episode: the same seed gives the same actions."""
+    model = _model()
+    _set_critics(model, [(1.0, 0.0)])
+    env = gym.make("Pendulum-v1")
+    adapter = make_policy(CriticGuidedPolicy(model, 8), env)
+    obs = _observations(1)[0]
+
+    def episode(seed: int) -> np.ndarray:
+        adapter.reset(seed)
+        return np.stack([adapter.act(obs) for _ in range(5)])
+
+    first, again, other = episode(11), episode(11), episode(12)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    env.close()
+
+
+def test_bad_settings_are_refused_by_name():
+    model = _model()
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="n_candidates"):
+            CriticGuidedPolicy(model, bad)
+    with pytest.raises(ValueError, match="risk_coef"):
+        CriticGuidedPolicy(model, 4, risk_coef=-1.0)
+    with pytest.raises(ValueError, match="n_candidates=1"):
+        check_selection(1, 2.0)
+    with pytest.raises(ValueError, match="deterministic=False"):
+        CriticGuidedPolicy(model, 4).predict(_observations(), deterministic=False)
+    with pytest.raises(TypeError, match="DSAC"):
+        CriticGuidedPolicy(SAC("MlpPolicy", "Pendulum-v1"), 4)
+    assert critic_guided("rule", 8) == "rule"  # the rule-based drivers have no critic: unchanged
+
+
+@pytest.fixture(scope="module")
+def edsac_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    env = gym.make("edsac/Highway-v0")
+    path = tmp_path_factory.mktemp("model") / "edsac_tiny.zip"
+    small = {"net_arch": [16], "features_extractor_kwargs": {"net_arch": [16]}}
+    EDSAC("MultiInputPolicy", env, seed=0, policy_kwargs=small).save(path)
+    env.close()
+    return path
+
+
+def test_evaluate_cli_with_critic_candidates(edsac_zip: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """E-DSAC's dict observations through the encoder, the summary saying what chose the actions, bad flags refused."""
+    out = tmp_path / "eval"
+    args = ["--policy", f"edsac={edsac_zip}", "--episodes", "1", "--duration", "1", "--no-plots", "--quiet"]
+    assert main([*args, "--critic-candidates", "4", "--critic-risk", "1", "--out", str(out)]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "the best of 4 actions" in summary and "mu_i - 1 sigma_i" in summary
+    assert "| metric | edsac |" in summary  # the label the user gave, not the wrapper's class name
+    assert main([*args, "--critic-risk", "1", "--out", str(tmp_path / "bad")]) == 2
+    assert "n_candidates=1" in capsys.readouterr().err
