@@ -18,9 +18,9 @@ from stable_baselines3 import SAC
 from torch import nn
 
 from sb3_edsac import DSAC, EDSAC
-from sb3_edsac.dsac.action_selection import CriticGuidedPolicy
+from sb3_edsac.dsac.action_selection import CriticGuidedPolicy, CriticSelection
 from sb3_edsac.harness.evaluation.cli import main
-from sb3_edsac.harness.evaluation.policies import check_selection, critic_guided, make_policy
+from sb3_edsac.harness.evaluation.policies import critic_guided, make_policy
 
 
 def _model(variant: str = "v1") -> DSAC:
@@ -110,6 +110,35 @@ def test_twin_critics_score_by_their_minimum():
     assert np.all(np.abs(chosen) <= np.abs(candidates[:, 0]))  # at least as near as the deterministic action
 
 
+def test_spread_scales_the_draws_around_the_actors_mean():
+    """The pre-squash deviations of the draws are ``spread`` times the actor's: same seed, three times as far."""
+    model = _model()
+    obs_t, _ = model.policy.obs_to_tensor(_observations())
+    narrow = CriticGuidedPolicy(model, 8, seed=2).candidates(obs_t).double()
+    wide = CriticGuidedPolicy(model, 8, seed=2, spread=3.0).candidates(obs_t).double()
+    mean = th.atanh(narrow[:, :1])
+    np.testing.assert_allclose(
+        (th.atanh(wide[:, 1:]) - mean).numpy(), 3.0 * (th.atanh(narrow[:, 1:]) - mean).numpy(), atol=2e-4
+    )
+
+
+def test_the_danger_gate_keeps_the_actors_action_where_it_scores_well():
+    """mu = a + 10 (the deterministic action scores about 10): a gate below that keeps it, a gate above it chooses
+    as the ungated selection does (a gate that compared the wrong way round would do the opposite)."""
+    model = _model()
+    _set_critics(model, [(1.0, 0.0)])
+    with th.no_grad():
+        model.policy.critic.q_networks[0].bias[0] = 10.0
+    obs = _observations()
+    deterministic, _ = model.predict(obs, deterministic=True)
+    ungated, _ = CriticGuidedPolicy(model, 16).predict(obs)
+    kept, _ = CriticGuidedPolicy(model, 16, danger_below=5.0).predict(obs)
+    chosen, _ = CriticGuidedPolicy(model, 16, danger_below=15.0).predict(obs)
+    np.testing.assert_array_equal(kept, deterministic)
+    np.testing.assert_array_equal(chosen, ungated)
+    assert not np.array_equal(ungated, deterministic)
+
+
 def test_draws_restart_with_the_episode_seed():
     """The protocol's adapter reseeds the candidates at every episode: the same seed gives the same actions."""
     model = _model()
@@ -135,13 +164,20 @@ def test_bad_settings_are_refused_by_name():
             CriticGuidedPolicy(model, bad)
     with pytest.raises(ValueError, match="risk_coef"):
         CriticGuidedPolicy(model, 4, risk_coef=-1.0)
-    with pytest.raises(ValueError, match="n_candidates=1"):
-        check_selection(1, 2.0)
+    with pytest.raises(ValueError, match="risk_coef with n_candidates=1"):
+        CriticSelection(1, 2.0)
+    with pytest.raises(ValueError, match="spread, danger_below with n_candidates=1"):
+        CriticSelection(1, spread=2.0, danger_below=0.0)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="spread"):
+            CriticGuidedPolicy(model, 4, spread=bad)
+    with pytest.raises(ValueError, match="danger_below"):
+        CriticGuidedPolicy(model, 4, danger_below=float("inf"))
     with pytest.raises(ValueError, match="deterministic=False"):
         CriticGuidedPolicy(model, 4).predict(_observations(), deterministic=False)
     with pytest.raises(TypeError, match="DSAC"):
         CriticGuidedPolicy(SAC("MlpPolicy", "Pendulum-v1"), 4)
-    assert critic_guided("rule", 8) == "rule"  # the rule-based drivers have no critic: unchanged
+    assert critic_guided("rule", CriticSelection(8)) == "rule"  # the rule-based drivers have no critic: unchanged
 
 
 @pytest.fixture(scope="module")
@@ -158,9 +194,11 @@ def test_evaluate_cli_with_critic_candidates(edsac_zip: Path, tmp_path: Path, ca
     """E-DSAC's dict observations through the encoder, the summary saying what chose the actions, bad flags refused."""
     out = tmp_path / "eval"
     args = ["--policy", f"edsac={edsac_zip}", "--episodes", "1", "--duration", "1", "--no-plots", "--quiet"]
-    assert main([*args, "--critic-candidates", "4", "--critic-risk", "1", "--out", str(out)]) == 0
+    flags = ["--critic-candidates", "4", "--critic-risk", "1", "--critic-spread", "2", "--critic-danger-below", "30"]
+    assert main([*args, *flags, "--out", str(out)]) == 0
     summary = (out / "summary.md").read_text()
     assert "the best of 4 actions" in summary and "mu_i - 1 sigma_i" in summary
+    assert "std x 2" in summary and "scores below 30" in summary
     assert "| metric | edsac |" in summary  # the label the user gave, not the wrapper's class name
     assert main([*args, "--critic-risk", "1", "--out", str(tmp_path / "bad")]) == 2
     assert "n_candidates=1" in capsys.readouterr().err

@@ -11,6 +11,10 @@ deterministic action, and takes the candidate with the largest
 
 the same pessimistic objective the actor climbs with ``DSAC(risk_coef=...)`` (``risk_coef`` 0: the papers'
 risk-neutral ``min_i mu_i``). With ``n_candidates = 1`` it is exactly the model's deterministic ``predict``.
+``spread`` widens the draws (the actor's std times ``spread``, so proposals reach actions the trained actor rarely
+takes, such as hard braking); ``danger_below`` makes the choice a gate: the deterministic action is kept while its
+own score is at least that value and the candidates are scored only below it (the critic's mean falls from ~45 to
+below ~10 in the 2-4 s before a failure on this project's driving task, ``benchmarks/critic_std.py``).
 The online critic is used (the one the actor was trained against). Scores are in the critic's units (the scaled
 rewards, ``reward_scale`` times the env's). Candidate draws come from a seeded ``torch.Generator``; :meth:`reseed`
 restarts them (the evaluation protocol reseeds at every episode), so an evaluation is reproducible.
@@ -20,6 +24,8 @@ It needs the critic at run time: :mod:`sb3_edsac.harness.export` exports the act
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,7 +33,7 @@ import torch as th
 
 from sb3_edsac.dsac.dsac import DSAC, check_risk_coef
 
-__all__ = ["CriticGuidedPolicy", "check_candidates"]
+__all__ = ["CriticGuidedPolicy", "CriticSelection", "check_candidates", "check_danger_below", "check_spread"]
 
 
 def check_candidates(value: Any) -> int:
@@ -42,6 +48,36 @@ def check_candidates(value: Any) -> int:
     return int(value)
 
 
+def check_spread(value: Any) -> float:
+    """Validate ``spread`` (a finite float > 0, a factor on the actor's standard deviation) and return it.
+
+    :raises ValueError: naming the value
+    """
+    try:
+        spread = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"spread must be a float > 0, got {value!r}") from None
+    if not math.isfinite(spread) or spread <= 0.0:
+        raise ValueError(f"spread must be a finite float > 0 (1: the actor's own std), got {value!r}")
+    return spread
+
+
+def check_danger_below(value: Any) -> float | None:
+    """Validate ``danger_below`` (``None`` or a finite float, in critic units) and return it.
+
+    :raises ValueError: naming the value
+    """
+    if value is None:
+        return None
+    try:
+        level = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"danger_below must be None or a float, got {value!r}") from None
+    if not math.isfinite(level):
+        raise ValueError(f"danger_below must be finite (None: always choose), got {value!r}")
+    return level
+
+
 class CriticGuidedPolicy:
     """A DSAC / E-DSAC model whose actions are chosen among actor proposals by the distributional critic.
 
@@ -52,15 +88,28 @@ class CriticGuidedPolicy:
     :param n_candidates: actions scored per step, the deterministic one included (>= 1)
     :param risk_coef: pessimism of the score, in critic standard deviations (>= 0)
     :param seed: seed of the candidate draws (:meth:`reseed` restarts them)
+    :param spread: factor on the actor's standard deviation for the draws (> 0; 1: the actor's own distribution)
+    :param danger_below: keep the deterministic action while its score is at least this (critic units, the scaled
+        rewards); ``None``: always take the best candidate
     :raises TypeError: for a model without a distributional critic (SAC, TD3, the E-SAC / E-TD3 / E-DDPG presets)
-    :raises ValueError: for a bad ``n_candidates`` or ``risk_coef``, naming the value
+    :raises ValueError: for a bad ``n_candidates``, ``risk_coef``, ``spread`` or ``danger_below``, naming the value
     """
 
     model: DSAC
     n_candidates: int
     risk_coef: float
+    spread: float
+    danger_below: float | None
 
-    def __init__(self, model: DSAC, n_candidates: int = 16, risk_coef: float = 0.0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        model: DSAC,
+        n_candidates: int = 16,
+        risk_coef: float = 0.0,
+        seed: int = 0,
+        spread: float = 1.0,
+        danger_below: float | None = None,
+    ) -> None:
         if not isinstance(model, DSAC):
             raise TypeError(
                 f"critic-guided selection needs a DSAC / E-DSAC model (a distributional critic); got {type(model).__name__}"
@@ -68,6 +117,8 @@ class CriticGuidedPolicy:
         self.model = model
         self.n_candidates = check_candidates(n_candidates)
         self.risk_coef = check_risk_coef(risk_coef)
+        self.spread = check_spread(spread)
+        self.danger_below = check_danger_below(danger_below)
         self.generator = th.Generator(device=model.device)
         self.reseed(seed)
         model.policy.set_training_mode(False)
@@ -115,7 +166,8 @@ class CriticGuidedPolicy:
             device=mean.device,
             dtype=mean.dtype,
         )
-        pre = th.cat([mean[:, None, :], mean[:, None, :] + log_std.exp()[:, None, :] * noise], dim=1)
+        std = self.spread * log_std.exp()
+        pre = th.cat([mean[:, None, :], mean[:, None, :] + std[:, None, :] * noise], dim=1)
         return th.tanh(pre)
 
     def predict(
@@ -146,7 +198,10 @@ class CriticGuidedPolicy:
                 chosen = policy.actor(obs, deterministic=True)
         else:
             actions = self.candidates(obs)
-            best = self.scores(obs, actions).argmax(dim=1)
+            scores = self.scores(obs, actions)
+            best = scores.argmax(dim=1)
+            if self.danger_below is not None:  # the gate: the deterministic action (index 0) wherever it scores well
+                best = th.where(scores[:, 0] >= self.danger_below, th.zeros_like(best), best)
             chosen = actions[th.arange(actions.shape[0], device=actions.device), best]
         out = policy.unscale_action(chosen.float().cpu().numpy().reshape((-1, *self.action_space.shape)))
         return (out if vectorized else out[0]), state
@@ -154,4 +209,60 @@ class CriticGuidedPolicy:
     def __repr__(self) -> str:
         return (
             f"CriticGuidedPolicy({type(self.model).__name__}, n_candidates={self.n_candidates}, risk_coef={self.risk_coef:g})"
+        )
+
+
+@dataclass(frozen=True)
+class CriticSelection:
+    """The settings of a critic-guided selection, validated; :meth:`wrap` applies them to a model.
+
+    :param n_candidates: actions scored per step, the deterministic one included (1: the model's own action)
+    :param risk_coef: pessimism of the score, in critic standard deviations
+    :param spread: factor on the actor's standard deviation for the draws
+    :param danger_below: keep the deterministic action while its score is at least this (critic units); ``None``:
+        always take the best candidate
+    :raises ValueError: a bad value, or settings that need candidates (``risk_coef``, ``spread``, ``danger_below``)
+        with ``n_candidates = 1``, naming them
+    """
+
+    n_candidates: int = 1
+    risk_coef: float = 0.0
+    spread: float = 1.0
+    danger_below: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n_candidates", check_candidates(self.n_candidates))
+        object.__setattr__(self, "risk_coef", check_risk_coef(self.risk_coef))
+        object.__setattr__(self, "spread", check_spread(self.spread))
+        object.__setattr__(self, "danger_below", check_danger_below(self.danger_below))
+        if self.n_candidates == 1:
+            given = {
+                "risk_coef": self.risk_coef != 0.0,
+                "spread": self.spread != 1.0,
+                "danger_below": self.danger_below is not None,
+            }
+            if any(given.values()):
+                names = ", ".join(name for name, on in given.items() if on)
+                raise ValueError(f"{names} with n_candidates=1: one candidate leaves nothing to choose")
+
+    @property
+    def active(self) -> bool:
+        """Whether the selection changes anything (more than one candidate)."""
+        return self.n_candidates > 1
+
+    def wrap(self, model: DSAC, seed: int = 0) -> CriticGuidedPolicy:
+        """``model`` with these settings.
+
+        :param model: a DSAC / E-DSAC model
+        :param seed: seed of the candidate draws
+        :return: the critic-guided policy
+        """
+        return CriticGuidedPolicy(model, self.n_candidates, self.risk_coef, seed, self.spread, self.danger_below)
+
+    def describe(self) -> str:
+        """One line for reports: what chose the actions."""
+        gate = "" if self.danger_below is None else f", only where the actor's own action scores below {self.danger_below:g}"
+        return (
+            f"the best of {self.n_candidates} actions (the actor's deterministic one and {self.n_candidates - 1} draws "
+            f"of its Gaussian, std x {self.spread:g}) by the critic's min_i (mu_i - {self.risk_coef:g} sigma_i){gate}"
         )

@@ -10,8 +10,9 @@ IDM+MOBIL on ``edsac/Highway-v0``, SUMO's Krauss+SL2015 on ``edsac/SumoHighway-v
 ``zero``. Writes the CSV tables, ``summary.md``, the figures and optionally a video into ``--out`` and prints the paths.
 While it runs, each policy reports ``[evaluate] <name>: <done>/<total> episodes, <elapsed> s, ETA <eta> s`` on stderr
 (at most one line per 5 s, plus its first and last episode); ``--quiet`` turns these lines off.
-``--critic-candidates K [--critic-risk k]`` lets each learned DSAC / E-DSAC policy choose its action among the
-deterministic one and ``K - 1`` draws of its actor by its critic's ``min_i (mu_i - k sigma_i)``
+``--critic-candidates K [--critic-risk k] [--critic-spread s] [--critic-danger-below v]`` lets each learned DSAC /
+E-DSAC policy choose its action among the deterministic one and ``K - 1`` draws of its actor (std x s) by its
+critic's ``min_i (mu_i - k sigma_i)``, optionally only where its own action scores below v
 (:mod:`sb3_edsac.dsac.action_selection`; not in the paper, off by default); the rule-based policies are unchanged.
 """
 
@@ -25,8 +26,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sb3_edsac.dsac.action_selection import CriticSelection
 from sb3_edsac.harness.evaluation.plots import plot_all
-from sb3_edsac.harness.evaluation.policies import check_selection, critic_guided, policy_label
+from sb3_edsac.harness.evaluation.policies import critic_guided, policy_label
 from sb3_edsac.harness.evaluation.protocol import (
     PAPER_TEST_SPEED_KMH,
     PROGRESS_EVERY_S,
@@ -114,6 +116,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.0,
         help="score of a proposal: min_i (mu_i - RISK sigma_i) of the critic (critic standard deviations, >= 0)",
     )
+    p.add_argument(
+        "--critic-spread",
+        type=float,
+        default=1.0,
+        help="the proposals' std as a multiple of the actor's (> 0)",
+    )
+    p.add_argument(
+        "--critic-danger-below",
+        type=float,
+        default=None,
+        help="keep the actor's action while its score is at least this (critic units); default: always choose",
+    )
     p.add_argument("--video", choices=["none", "gif", "mp4"], default="none", help="record one episode per policy")
     p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -157,8 +171,7 @@ def run_evaluation(
     notes: list[str] | None = None,
     progress: bool | Callable[[str], None] = True,
     progress_every_s: float | None = None,
-    critic_candidates: int = 1,
-    critic_risk: float = 0.0,
+    critic_selection: CriticSelection | None = None,
 ) -> dict[str, Path]:
     """Evaluate every policy with the same protocol and write tables, figures and videos into ``out``.
 
@@ -175,17 +188,13 @@ def run_evaluation(
         see :func:`~sb3_edsac.harness.evaluation.protocol.evaluate_progress_line`)
     :param progress_every_s: at most one progress line per this many seconds and policy (s; default
         :data:`~sb3_edsac.harness.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
-    :param critic_candidates: learned DSAC / E-DSAC policies choose among this many actor proposals by their critic
-        (:func:`~sb3_edsac.harness.evaluation.policies.critic_guided`; 1: the actor's deterministic action)
-    :param critic_risk: pessimism of that choice, in critic standard deviations
+    :param critic_selection: learned DSAC / E-DSAC policies choose their actions among actor proposals by their
+        critic (:func:`~sb3_edsac.harness.evaluation.policies.critic_guided`); ``None``: the actor's own actions
     :return: written files by name
     """
-    critic_candidates, critic_risk = check_selection(critic_candidates, critic_risk)
-    guided = critic_candidates > 1
-    policies = [
-        (name or policy_label(spec), critic_guided(spec, critic_candidates, critic_risk, algo)) if guided else (name, spec)
-        for name, spec in policies
-    ]
+    guided = critic_selection if critic_selection is not None and critic_selection.active else None
+    if guided is not None:
+        policies = [(name or policy_label(spec), critic_guided(spec, guided, algo)) for name, spec in policies]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -205,14 +214,7 @@ def run_evaluation(
         names.add(res.name)
         results.append(res)
     lane = "random" if config.start_lane is None else config.start_lane
-    selection = (
-        [
-            f"learned policies: the best of {critic_candidates} actions (the actor's deterministic one and "
-            f"{critic_candidates - 1} draws of its Gaussian) by their critic's min_i (mu_i - {critic_risk:g} sigma_i)"
-        ]
-        if guided
-        else []
-    )
+    selection = [] if guided is None else [f"learned policies: {guided.describe()}"]
     notes = [
         *(notes or []),
         *selection,
@@ -259,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
             env_config=_env_config(args.env_config),
             lane_change_window_s=args.lane_change_window,
         )
-        check_selection(args.critic_candidates, args.critic_risk)
+        selection = CriticSelection(args.critic_candidates, args.critic_risk, args.critic_spread, args.critic_danger_below)
     except ValueError as exc:
         parser.print_usage(sys.stderr)
         print(f"sb3-edsac evaluate: error: {exc}", file=sys.stderr)
@@ -288,8 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         not args.no_plots,
         args.algo,
         progress=not args.quiet,
-        critic_candidates=args.critic_candidates,
-        critic_risk=args.critic_risk,
+        critic_selection=selection,
     )
     print(f"evaluation done in {time.perf_counter() - t0:.1f} s; results in {Path(args.out).resolve()}")
     for key, path in files.items():

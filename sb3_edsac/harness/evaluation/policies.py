@@ -11,7 +11,8 @@
 * ``"zero"``: the zero action (keep the wheel, no acceleration request).
 
 :func:`critic_guided` wraps a learned DSAC / E-DSAC spec in :class:`sb3_edsac.dsac.action_selection.CriticGuidedPolicy`
-(``sb3-edsac evaluate --critic-candidates K``); the rule-based and builtin policies pass through unchanged.
+(``sb3-edsac evaluate --critic-candidates K``, settings in :class:`~sb3_edsac.dsac.action_selection.CriticSelection`);
+the rule-based and builtin policies pass through unchanged.
 """
 
 from __future__ import annotations
@@ -23,8 +24,7 @@ import numpy as np
 from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.sumo_driver import SumoDriver
 
-from sb3_edsac.dsac.action_selection import CriticGuidedPolicy, check_candidates
-from sb3_edsac.dsac.dsac import check_risk_coef
+from sb3_edsac.dsac.action_selection import CriticSelection
 from sb3_edsac.harness.evaluation.loading import load_model
 
 __all__ = [
@@ -32,7 +32,6 @@ __all__ = [
     "PolicyAdapter",
     "RandomPolicy",
     "ZeroPolicy",
-    "check_selection",
     "critic_guided",
     "make_policy",
     "policy_label",
@@ -119,41 +118,22 @@ class PolicyAdapter:
         return action
 
 
-def check_selection(n_candidates: Any, risk_coef: Any) -> tuple[int, float]:
-    """Validate a critic-guided selection's candidate count and risk coefficient.
-
-    :param n_candidates: actions scored per step (>= 1)
-    :param risk_coef: pessimism of the score (>= 0)
-    :return: ``(n_candidates, risk_coef)`` as int and float
-    :raises ValueError: a bad value, or ``risk_coef > 0`` with one candidate (nothing to choose from), naming both
-    """
-    n, k = check_candidates(n_candidates), check_risk_coef(risk_coef)
-    if n == 1 and k > 0.0:
-        raise ValueError(f"critic risk_coef={k:g} with n_candidates=1: one candidate leaves nothing to choose")
-    return n, k
-
-
-def critic_guided(spec: Any, n_candidates: int, risk_coef: float = 0.0, algo: str | None = None) -> Any:
+def critic_guided(spec: Any, selection: CriticSelection, algo: str | None = None) -> Any:
     """``spec`` with its actions chosen by its critic (:class:`~sb3_edsac.dsac.action_selection.CriticGuidedPolicy`).
 
     :param spec: a policy spec of :func:`make_policy`; builtin names (``rule``, ``random``, ...) and policy-like
         objects other than models are returned unchanged
-    :param n_candidates: actions scored per step (1 with ``risk_coef`` 0: ``spec`` unchanged)
-    :param risk_coef: pessimism of the score, in critic standard deviations
+    :param selection: the settings (one candidate: ``spec`` unchanged)
     :param algo: algorithm of a zip (default detected)
     :return: the wrapped policy, or ``spec``
-    :raises ValueError: a bad count or coefficient, or ``risk_coef > 0`` with one candidate (nothing to choose from)
     :raises TypeError: a learned policy without a distributional critic (SAC, TD3, E-SAC / E-TD3 / E-DDPG)
     """
-    n_candidates, risk_coef = check_selection(n_candidates, risk_coef)
-    if n_candidates == 1:
-        return spec
-    if isinstance(spec, str) and spec.lower() in BUILTIN_POLICIES:
+    if not selection.active or (isinstance(spec, str) and spec.lower() in BUILTIN_POLICIES):
         return spec
     if isinstance(spec, str | Path):
-        return CriticGuidedPolicy(load_model(Path(spec), algo=algo), n_candidates, risk_coef)
+        return selection.wrap(load_model(Path(spec), algo=algo))
     if hasattr(spec, "policy") and hasattr(spec, "learn"):  # an SB3 model
-        return CriticGuidedPolicy(spec, n_candidates, risk_coef)
+        return selection.wrap(spec)
     return spec
 
 
