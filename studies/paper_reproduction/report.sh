@@ -302,3 +302,23 @@ for s in 0 1; do
     "zoo_te1_wu20k_n3s_ln_risk2.0 $s highway_zoo_te1_wu20k_n3s_ln_risk2.0_s$s")
 done
 failure_rates 80000 100000 failure_rates_100k_critic_ln_risk2.0.md "${FR[@]}"
+# Critic-guided action selection at deployment (twenty-seventh session; sb3-edsac evaluate --critic-candidates): the
+# protocol of the bundled checkpoint and of the four steering-noise seeds at 400k (Table II rates over 300k-400k) with
+# the actor alone (K = 1, rerun with the same code) and with the choices among K candidates; the LayerNorm 100k seeds
+# with K = 16, risk 4 next to their own protocol runs; the bundled checkpoint on the checkpoint rule's seeds 100-299.
+SEL=(k1_r0 k16_r0 k16_r2 k16_r4 k16_r8 k64_r2 k64_r0_s3_d15 k64_r2_s3_d15)
+CR=()
+for m in ck500k_s1 ft400k_s6 ft400k_s7 ft400k_s8 ft400k_s9; do
+  for v in "${SEL[@]}"; do
+    [ -d "$B/highway_critic_sel_${m}_$v" ] && CR+=(--protocol "$m, $v=$B/highway_critic_sel_${m}_$v")
+  done
+done
+for sd in 100 200; do
+  for v in k1_r0 k16_r4; do CR+=(--protocol "ck500k_s1, $v, seeds $sd-$((sd + 99))=$B/highway_critic_sel_ck500k_s1_${v}_seeds$sd"); done
+done
+for s in 0 1 2 3 4 5; do
+  CR+=(--protocol "ln100k_s$s, k1_r0=$B/highway_zoo_te1_wu20k_n3s_ln_s$s")
+  [ -d "$B/highway_critic_sel_ln100k_s${s}_k1_r0" ] && CR+=(--protocol "ln100k_s$s, k1_r0 (rerun)=$B/highway_critic_sel_ln100k_s${s}_k1_r0")
+  CR+=(--protocol "ln100k_s$s, k16_r4=$B/highway_critic_sel_ln100k_s${s}_k16_r4")
+done
+$PY benchmarks/protocol_table.py "${CR[@]}" --out $B/critic_selection.md

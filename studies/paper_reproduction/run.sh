@@ -762,3 +762,36 @@ $PY benchmarks/critic_std.py "${CS[@]}" --out $B/critic_std_100k_critic_ln.md
 WLN2=${WLN}_risk2.0
 ln_seeds $WLN2 "0 1" risk_coef:2.0
 summarize $WLN2 "0 1"
+# Twenty-seventh session: critic-guided action selection at deployment (sb3-edsac evaluate --critic-candidates K
+# --critic-risk k [--critic-spread s --critic-danger-below v]; sb3_edsac/dsac/action_selection.py, not in the papers).
+# No training: the protocol of existing models whose actions are chosen among the actor's deterministic action and
+# K - 1 draws of its Gaussian (std x s) by the critic's min_i (mu_i - k sigma_i) (with v: only where the actor's own
+# action scores below v). The bundled checkpoint (seed 1, 500k) and the four steering-noise seeds at 400k ($W4), each
+# also with K = 1 (the actor alone, the reference rerun with the same code), then the bundled checkpoint on the
+# checkpoint rule's seeds 100-299 and the LayerNorm 100k seeds ($WLN) with K = 16, k = 4 (the best of the first
+# round). Two evaluations at once, from a frozen copy of the code.
+critic_sel() {  # critic_sel NAME ZIP K RISK [SPREAD [DANGER]] (SEED0: first episode seed, default 0): 100 episodes
+  # -> behaviour/highway_critic_sel_NAME_kK_rRISK[_sSPREAD[_dDANGER]][_seedsSEED0]
+  local name=$1 zip=$2 k=$3 r=$4 tag=k$3_r$4 extra=()
+  [ -n "${5:-}" ] && { tag=${tag}_s$5; extra+=(--critic-spread "$5"); }
+  [ -n "${6:-}" ] && { tag=${tag}_d$6; extra+=(--critic-danger-below "$6"); }
+  [ "${SEED0:-0}" != 0 ] && tag=${tag}_seeds$SEED0
+  $PY -m sb3_edsac evaluate --policy "${name}_$tag=$zip" --episodes 100 --seed "${SEED0:-0}" --duration 100 --video none \
+    --no-plots --critic-candidates "$k" --critic-risk "$r" "${extra[@]}" --quiet --out $B/highway_critic_sel_${name}_$tag
+}
+CSEL=("ck500k_s1 models/edsac_highway/model.zip")
+for s in 6 7 9 8; do CSEL+=("ft400k_s$s $(final_zip $W4 $s)"); done
+for v in "1 0" "16 0" "16 2" "64 0 3 15" "64 2 3 15" "16 4" "64 2" "16 8"; do
+  for m in "${CSEL[@]}"; do
+    critic_sel $m $v &
+    [ "$(jobs -r | wc -l)" -ge 2 ] && wait -n
+  done
+done
+wait
+for sd in 100 200; do for v in "1 0" "16 4"; do SEED0=$sd critic_sel ${CSEL[0]} $v & done; wait; done
+for s in 0 1 2 3 4 5; do
+  critic_sel ln100k_s$s $(final_zip $WLN $s) 16 4 &
+  [ "$(jobs -r | wc -l)" -ge 2 ] && wait -n
+done
+critic_sel ln100k_s0 $(final_zip $WLN 0) 1 0  # the K = 1 rerun of one LayerNorm seed: equal to its committed protocol
+wait
