@@ -13,7 +13,7 @@ the same pessimistic objective the actor climbs with ``DSAC(risk_coef=...)`` (``
 risk-neutral ``min_i mu_i``). With ``n_candidates = 1`` it is exactly the model's deterministic ``predict``.
 ``spread`` widens the draws (the actor's std times ``spread``, so proposals reach actions the trained actor rarely
 takes, such as hard braking); ``danger_below`` makes the choice a gate: the deterministic action is kept while its
-own score is at least that value and the candidates are scored only below it (the critic's mean falls from ~45 to
+own score is at least that value and the best candidate is taken only below it (the critic's mean falls from ~45 to
 below ~10 in the 2-4 s before a failure on this project's driving task, ``benchmarks/critic_std.py``).
 The online critic is used (the one the actor was trained against). Scores are in the critic's units (the scaled
 rewards, ``reward_scale`` times the env's). Candidate draws come from a seeded ``torch.Generator``; :meth:`reseed`

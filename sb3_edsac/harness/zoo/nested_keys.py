@@ -30,8 +30,10 @@ def _value_source(key: str, value: Any) -> str:
 
     :raises ValueError: for a value that is neither a literal nor a ``torch.nn`` class, naming the key
     """
-    if isinstance(value, type) and getattr(nn, value.__name__, None) is value:
-        return f"nn.{value.__name__}"
+    if isinstance(value, type):
+        name = value.__name__
+        if getattr(nn, name, None) is value:
+            return f"nn.{name}"
     source = repr(value)
     try:
         same = ast.literal_eval(source) == value
