@@ -322,3 +322,10 @@ for s in 0 1 2 3 4 5; do
   CR+=(--protocol "ln100k_s$s, k16_r4=$B/highway_critic_sel_ln100k_s${s}_k16_r4")
 done
 $PY benchmarks/protocol_table.py "${CR[@]}" --out $B/critic_selection.md
+# The bundled checkpoint with and without the selection on SUMO and under the test-road disturbances.
+CS=()
+for v in k1_r0 k16_r4; do
+  CS+=(--protocol "ck500k_s1, $v (protocol on SUMO)=$B/sumo_critic_sel_ck500k_s1_$v"
+    --disturbance "ck500k_s1, $v (protocol on SUMO)=$B/disturbance_test_road_critic_sel_ck500k_s1_$v")
+done
+$PY benchmarks/protocol_table.py "${CS[@]}" --out $B/critic_selection_sumo_disturbances.md

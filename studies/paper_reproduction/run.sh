@@ -795,3 +795,19 @@ for s in 0 1 2 3 4 5; do
 done
 critic_sel ln100k_s0 $(final_zip $WLN 0) 1 0  # the K = 1 rerun of one LayerNorm seed: equal to its committed protocol
 wait
+# The bundled checkpoint with and without the selection (K = 16, k = 4) on the SUMO backend (100 x 100 s) and under the
+# test-road steering disturbances (5 seeds per angle), both settings at once.
+for v in "1 0" "16 4"; do
+  set -- $v
+  $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy "ck500k_s1_k$1_r$2=models/edsac_highway/model.zip" \
+    --episodes 100 --duration 100 --video none --no-plots --critic-candidates $1 --critic-risk $2 --quiet \
+    --out $B/sumo_critic_sel_ck500k_s1_k$1_r$2 &
+done
+wait
+for v in "1 0" "16 4"; do
+  set -- $v
+  $PY -m sb3_edsac evaluate --policy "ck500k_s1_k$1_r$2=models/edsac_highway/model.zip" --episodes 1 --duration 10 \
+    --disturbance --disturbance-seeds 5 --video none --no-plots --critic-candidates $1 --critic-risk $2 --quiet \
+    --out $B/disturbance_test_road_critic_sel_ck500k_s1_k$1_r$2 &
+done
+wait
