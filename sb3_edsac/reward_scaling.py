@@ -14,10 +14,11 @@ A buffer saved with one scale and reloaded under another mixes both: keep the sc
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
+
+from sb3_edsac.validation import finite_float
 
 __all__ = ["RewardScaleMixin", "check_reward_scale"]
 
@@ -28,13 +29,7 @@ def check_reward_scale(value: Any) -> float:
     :param value: the requested scale (dimensionless)
     :raises ValueError: when it is not a finite positive number
     """
-    try:
-        scale = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"reward_scale must be a positive float, got {value!r}") from None
-    if not math.isfinite(scale) or scale <= 0.0:
-        raise ValueError(f"reward_scale must be a finite float > 0, got {value!r}")
-    return scale
+    return finite_float("reward_scale", value, above=0.0, hint="dimensionless")
 
 
 class RewardScaleMixin:

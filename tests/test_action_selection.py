@@ -202,3 +202,20 @@ def test_evaluate_cli_with_critic_candidates(edsac_zip: Path, tmp_path: Path, ca
     assert "| metric | edsac |" in summary  # the label the user gave, not the wrapper's class name
     assert main([*args, "--critic-risk", "1", "--out", str(tmp_path / "bad")]) == 2
     assert "n_candidates=1" in capsys.readouterr().err
+
+
+def test_edsac_one_encoder_pass_gives_the_same_choice(edsac_zip: Path) -> None:
+    """E-DSAC's actor reads the critic's encoder, so predict computes it once: the same action as the two-pass path
+    (candidates and scores each encoding the observation)."""
+    model = EDSAC.load(edsac_zip, device="cpu")
+    env = gym.make("edsac/Highway-v0")
+    obs, _ = env.reset(seed=4)
+    env.close()
+    guided = CriticGuidedPolicy(model, 16, risk_coef=1.0, seed=9)
+    assert model.policy.actor.features_extractor is model.policy.critic.features_extractor
+    chosen, _ = guided.predict(obs)
+    guided.reseed(9)
+    obs_t, _ = model.policy.obs_to_tensor(obs)
+    actions = guided.candidates(obs_t)
+    best = actions[0, guided.scores(obs_t, actions)[0].argmax()].numpy()
+    np.testing.assert_allclose(chosen, model.policy.unscale_action(best[None])[0], rtol=0, atol=1e-6)

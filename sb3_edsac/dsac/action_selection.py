@@ -24,7 +24,6 @@ It needs the critic at run time: :mod:`sb3_edsac.harness.export` exports the act
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +31,7 @@ import numpy as np
 import torch as th
 
 from sb3_edsac.dsac.dsac import DSAC, check_risk_coef
+from sb3_edsac.validation import finite_float
 
 __all__ = ["CriticGuidedPolicy", "CriticSelection", "check_candidates", "check_danger_below", "check_spread"]
 
@@ -53,13 +53,7 @@ def check_spread(value: Any) -> float:
 
     :raises ValueError: naming the value
     """
-    try:
-        spread = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"spread must be a float > 0, got {value!r}") from None
-    if not math.isfinite(spread) or spread <= 0.0:
-        raise ValueError(f"spread must be a finite float > 0 (1: the actor's own std), got {value!r}")
-    return spread
+    return finite_float("spread", value, above=0.0, hint="1: the actor's own std")
 
 
 def check_danger_below(value: Any) -> float | None:
@@ -67,15 +61,7 @@ def check_danger_below(value: Any) -> float | None:
 
     :raises ValueError: naming the value
     """
-    if value is None:
-        return None
-    try:
-        level = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"danger_below must be None or a float, got {value!r}") from None
-    if not math.isfinite(level):
-        raise ValueError(f"danger_below must be finite (None: always choose), got {value!r}")
-    return level
+    return None if value is None else finite_float("danger_below", value, hint="None: always choose")
 
 
 class CriticGuidedPolicy:
@@ -138,28 +124,35 @@ class CriticGuidedPolicy:
         self.generator.manual_seed(int(seed))
 
     @th.no_grad()
-    def scores(self, observation: dict[str, th.Tensor] | th.Tensor, actions: th.Tensor) -> th.Tensor:
+    def scores(
+        self, observation: dict[str, th.Tensor] | th.Tensor, actions: th.Tensor, features: th.Tensor | None = None
+    ) -> th.Tensor:
         """``min_i (mu_i - risk_coef sigma_i)`` of each candidate.
 
         :param observation: a batch of ``B`` observations as tensors (the policy's ``obs_to_tensor``)
         :param actions: ``(B, K, action_dim)`` candidate actions, squashed to [-1, 1]
+        :param features: the critic's features of ``observation`` when already computed
         :return: ``(B, K)`` scores in the critic's (scaled reward) units
         """
         critic = self.model.policy.critic
         b, k, dim = actions.shape
-        features = critic.features(observation)
+        if features is None:
+            features = critic.features(observation)
         mean, std = critic.from_features(features.repeat_interleave(k, dim=0), actions.reshape(b * k, dim))
         return (mean - self.risk_coef * std).min(dim=1).values.reshape(b, k)
 
     @th.no_grad()
-    def candidates(self, observation: dict[str, th.Tensor] | th.Tensor) -> th.Tensor:
+    def candidates(self, observation: dict[str, th.Tensor] | th.Tensor, features: th.Tensor | None = None) -> th.Tensor:
         """The deterministic action first, then ``n_candidates - 1`` draws of the actor's squashed Gaussian.
 
         :param observation: a batch of ``B`` observations as tensors
+        :param features: the actor's features of ``observation`` when already computed
         :return: ``(B, n_candidates, action_dim)`` actions in [-1, 1]
         """
         actor = self.model.policy.actor
-        mean, log_std = actor.dist_params_from_features(actor.features(observation))
+        if features is None:
+            features = actor.features(observation)
+        mean, log_std = actor.dist_params_from_features(features)
         noise = th.randn(
             (mean.shape[0], self.n_candidates - 1, mean.shape[1]),
             generator=self.generator,
@@ -197,8 +190,12 @@ class CriticGuidedPolicy:
             with th.no_grad():
                 chosen = policy.actor(obs, deterministic=True)
         else:
-            actions = self.candidates(obs)
-            scores = self.scores(obs, actions)
+            with th.no_grad():
+                critic_features = policy.critic.features(obs)
+            # E-DSAC's actor reads the critic's encoder: one encoder pass per step serves both
+            shared = policy.actor.features_extractor is policy.critic.features_extractor
+            actions = self.candidates(obs, critic_features if shared else None)
+            scores = self.scores(obs, actions, critic_features)
             best = scores.argmax(dim=1)
             if self.danger_below is not None:  # the gate: the deterministic action (index 0) wherever it scores well
                 best = th.where(scores[:, 0] >= self.danger_below, th.zeros_like(best), best)

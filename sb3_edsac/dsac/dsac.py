@@ -9,7 +9,6 @@ The formulas implemented are those of ``docs/dsac.md``; comments cite them.
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar, TypeVar, cast
 
 import numpy as np
@@ -36,6 +35,7 @@ from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
 from sb3_edsac.schedules import as_schedule
 from sb3_edsac.target_entropy import check_target_entropy_decay, target_entropy_at
+from sb3_edsac.validation import finite_float
 from sb3_edsac.warmup import (
     WarmupPolicyMixin,
     check_warmup_handover,
@@ -95,13 +95,7 @@ def check_risk_coef(value: Any) -> float:
     :param value: the requested pessimism of the policy objective
     :raises ValueError: when it is not a finite number >= 0
     """
-    try:
-        coef = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"risk_coef must be a float >= 0, got {value!r}") from None
-    if not math.isfinite(coef) or coef < 0.0:
-        raise ValueError(f"risk_coef must be a finite float >= 0 (0: the papers' risk-neutral policy), got {value!r}")
-    return coef
+    return finite_float("risk_coef", value, at_least=0.0, hint="0: the papers' risk-neutral policy")
 
 
 def _parse_auto_ent_coef(value: str) -> float:

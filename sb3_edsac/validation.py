@@ -1,0 +1,37 @@
+"""Validation of numeric hyper-parameters: one rule for "a finite float, maybe bounded", errors naming the key.
+
+Used by the algorithms' ``check_*`` functions (``reward_scale``, ``risk_coef``, ``target_entropy_final``) and the
+critic-guided selection's settings, so every such key is refused the same way: ``<name> must be a finite float
+[> / >= bound][ (hint)], got <value>``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["finite_float"]
+
+
+def finite_float(name: str, value: Any, *, above: float | None = None, at_least: float | None = None, hint: str = "") -> float:
+    """``value`` as a finite float, strictly above ``above`` and / or at least ``at_least`` when given.
+
+    :param name: the key, for the message
+    :param value: the given value
+    :param above: exclusive lower bound
+    :param at_least: inclusive lower bound
+    :param hint: what the value means, appended to the message in parentheses
+    :return: the float
+    :raises ValueError: naming ``name`` and ``value`` (booleans are refused too: ``True`` is no scale)
+    """
+    bound = "".join([f" > {above:g}" if above is not None else "", f" >= {at_least:g}" if at_least is not None else ""])
+    message = f"{name} must be a finite float{bound}{f' ({hint})' if hint else ''}, got {value!r}"
+    if isinstance(value, bool):
+        raise ValueError(message)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(message) from None
+    if not math.isfinite(number) or (above is not None and number <= above) or (at_least is not None and number < at_least):
+        raise ValueError(message)
+    return number
