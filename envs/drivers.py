@@ -75,6 +75,10 @@ class IDMMobilDriver:
     :param min_lanekeep_time: no lane change before this time in lane (s; the task's 3 s rule plus a margin)
     :param lateral_gain: gain from lateral offset (m) to desired heading (rad per m, scaled by 10 m/s over speed)
     :param heading_gain: gain from heading error (rad) to yaw rate (1/s)
+    :param lane_memory: keep the lane target between steps (a lane change, once begun, is driven to its end unless
+        aborted); ``False`` decides afresh at every step from the ego's current lane (MOBIL from there, else that
+        lane's centre), so the action depends on the scene only, not on what the driver did before: what the driver
+        would do in a scene another policy drove into
     """
 
     def __init__(
@@ -87,8 +91,10 @@ class IDMMobilDriver:
         min_lanekeep_time: float = 3.5,
         lateral_gain: float = 0.15,
         heading_gain: float = 1.5,
+        lane_memory: bool = True,
     ) -> None:
         self.env = env
+        self.lane_memory = bool(lane_memory)
         self.sub = list(env.envs) if hasattr(env, "envs") else None
         given = dict(
             min_acc_gain=min_acc_gain,
@@ -352,7 +358,7 @@ class IDMMobilDriver:
         self._idm_params, self._mobil = self._params_by_key[key]
         p, mob = self.params, self._mobil
         road, e = task.road, task.ego
-        target = self._target.get(key, task.lane)
+        target = self._target.get(key, task.lane) if self.lane_memory else task.lane
         if abs(task.d - float(road.lane_center(target))) > 1.5 * road.lane_width:
             target = task.lane  # a new episode started elsewhere: re-sync
         t_now = task.t_lanekeep

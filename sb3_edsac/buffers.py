@@ -12,6 +12,9 @@ and including the first done or timeout, the bootstrap observation is ``next_obs
 ``gamma^m`` replaces gamma in the target, and the done flag is that of step t+m-1 unless it was a timeout
 (``handle_timeout_termination``). The newest stored step is treated as a cut, so a sequence never runs from the
 newest transition into the oldest one of a full circular buffer.
+
+:class:`DriverLabelledDictReplayBuffer` also keeps, per transition, what a reference driver would have done in its
+observation (``sb3_edsac.driver_guidance``: the labels of a Q-filtered behaviour-cloning term).
 """
 
 from __future__ import annotations
@@ -19,15 +22,28 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.type_aliases import DictReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
-__all__ = ["NStepDictReplayBuffer", "grow_replay_buffer", "n_step_dict_buffer", "n_step_targets"]
+__all__ = [
+    "DRIVER_ACTION_KEY",
+    "DriverLabelledDictReplayBuffer",
+    "DriverLabelledSamples",
+    "NStepDictReplayBuffer",
+    "grow_replay_buffer",
+    "n_step_dict_buffer",
+    "n_step_targets",
+]
+
+DRIVER_ACTION_KEY = "driver_action"
+"""The ``info`` key under which a transition's driver label (its action in the scaled units [-1, 1]) reaches
+:class:`DriverLabelledDictReplayBuffer`."""
 
 
 def n_step_targets(
@@ -98,6 +114,12 @@ class NStepDictReplayBuffer(DictReplayBuffer):
         self, batch_inds: np.ndarray, env: VecNormalize | None = None
     ) -> DictReplayBufferSamples:
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        return self._samples_at(batch_inds, env_indices, env)
+
+    def _samples_at(
+        self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None = None
+    ) -> DictReplayBufferSamples:
+        """The n-step samples of the stored transitions ``(batch_inds[i], env_indices[i])``."""
         returns, discounts, last, dones = n_step_targets(
             self.rewards,
             self.dones,
@@ -123,6 +145,64 @@ class NStepDictReplayBuffer(DictReplayBuffer):
         )
 
 
+class DriverLabelledSamples(NamedTuple):
+    """:class:`~stable_baselines3.common.type_aliases.DictReplayBufferSamples` plus each sample's driver label."""
+
+    observations: dict[str, th.Tensor]
+    actions: th.Tensor
+    next_observations: dict[str, th.Tensor]
+    dones: th.Tensor
+    rewards: th.Tensor
+    discounts: th.Tensor | None
+    #: what the label driver would have done in ``observations`` (scaled units [-1, 1]); NaN rows: no label
+    driver_actions: th.Tensor
+
+
+class DriverLabelledDictReplayBuffer(NStepDictReplayBuffer):
+    """:class:`NStepDictReplayBuffer` that also stores, per transition, a driver's action for its observation.
+
+    The label comes with the transition, in ``infos[i][DRIVER_ACTION_KEY]`` (the action in the scaled units [-1, 1]
+    that a reference driver would have taken in the transition's observation, whoever acted); a transition without
+    one is stored as NaN, which the learner reads as "no label". Samples are :class:`DriverLabelledSamples`; the
+    label belongs to the sampled observation (step t), not to the n-step bootstrap one.
+
+    :param args: ``DictReplayBuffer`` arguments (buffer_size, observation_space, action_space, device, n_envs)
+    :param kwargs: :class:`NStepDictReplayBuffer` keywords (``n_steps``, ``gamma``, ``handle_timeout_termination``)
+    """
+
+    driver_actions: np.ndarray
+    #: fill value of the stored arrays that :func:`grow_replay_buffer` pads (NaN labels: none, not a zero action)
+    grow_fill: ClassVar[dict[str, float]] = {"driver_actions": float("nan")}
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.driver_actions = np.full((self.buffer_size, self.n_envs, self.action_dim), np.nan, dtype=np.float32)
+
+    def add(  # type: ignore[override]  # DictReplayBuffer's signature
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        labels = np.full((self.n_envs, self.action_dim), np.nan, dtype=np.float32)
+        for i, info in enumerate(infos):
+            label = info.get(DRIVER_ACTION_KEY)
+            if label is not None:
+                labels[i] = np.asarray(label, dtype=np.float32).reshape(self.action_dim)
+        self.driver_actions[self.pos] = labels  # before super().add moves pos on
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def _get_samples(  # type: ignore[override]  # as SB3's DictReplayBuffer: ReplayBuffer declares ReplayBufferSamples
+        self, batch_inds: np.ndarray, env: VecNormalize | None = None
+    ) -> DriverLabelledSamples:
+        env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))
+        samples = self._samples_at(batch_inds, env_indices, env)
+        return DriverLabelledSamples(*samples, driver_actions=self.to_torch(self.driver_actions[batch_inds, env_indices]))
+
+
 @contextlib.contextmanager
 def n_step_dict_buffer(model: Any) -> Iterator[None]:
     """Around ``OffPolicyAlgorithm._setup_model``: give a Dict-observation learner with ``n_steps > 1`` and no buffer
@@ -134,11 +214,12 @@ def n_step_dict_buffer(model: Any) -> Iterator[None]:
 
     :param model: the learner being set up (reads ``observation_space``, ``n_steps``, ``gamma``, ``replay_buffer_class``)
     """
-    ours = model.replay_buffer_class in (None, NStepDictReplayBuffer)  # None: a new model; ours: a loaded one
+    cls = model.replay_buffer_class
+    ours = cls is None or (isinstance(cls, type) and issubclass(cls, NStepDictReplayBuffer))  # None: a new model
     if not (isinstance(model.observation_space, spaces.Dict) and model.n_steps > 1 and ours):
         yield
         return
-    model.replay_buffer_class = NStepDictReplayBuffer
+    model.replay_buffer_class = cls or NStepDictReplayBuffer
     model.replay_buffer_kwargs = {**model.replay_buffer_kwargs, "n_steps": model.n_steps, "gamma": model.gamma}
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom `replay_buffer_class`")
@@ -151,7 +232,8 @@ def grow_replay_buffer(buffer: ReplayBuffer, buffer_size: int) -> None:
     For a run resumed with a longer budget whose buffer was sized to keep every transition of the shorter one (the
     learning benchmark's ``buffer_size = steps + 1``): without it, the resumed run would drop its oldest transitions
     once the old size is reached, unlike a run started with the longer budget. Works for ``ReplayBuffer``,
-    ``DictReplayBuffer`` and their subclasses (every array whose first axis is the buffer's size grows, zero-padded).
+    ``DictReplayBuffer`` and their subclasses (every array whose first axis is the buffer's size grows, zero-padded, or
+    padded with the buffer's ``grow_fill`` value for that array).
 
     :param buffer: a buffer that has not wrapped around yet (``full`` is False)
     :param buffer_size: the new total size (transitions over all envs, as SB3's ``buffer_size`` argument)
@@ -164,14 +246,16 @@ def grow_replay_buffer(buffer: ReplayBuffer, buffer_size: int) -> None:
     if new <= old:
         raise ValueError(f"buffer_size={buffer_size}: the buffer already holds {old * buffer.n_envs} transitions")
 
-    def grown(a: np.ndarray) -> np.ndarray:
-        out = np.zeros((new, *a.shape[1:]), dtype=a.dtype)
+    fills: dict[str, float] = getattr(buffer, "grow_fill", {})
+
+    def grown(a: np.ndarray, fill: float = 0.0) -> np.ndarray:
+        out = np.full((new, *a.shape[1:]), fill, dtype=a.dtype)
         out[:old] = a
         return out
 
     for name, value in vars(buffer).items():
         if isinstance(value, np.ndarray) and value.ndim > 0 and value.shape[0] == old:
-            setattr(buffer, name, grown(value))
+            setattr(buffer, name, grown(value, fills.get(name, 0.0)))
         elif (
             isinstance(value, dict) and value and all(isinstance(v, np.ndarray) and v.shape[0] == old for v in value.values())
         ):

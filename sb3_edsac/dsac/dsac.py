@@ -28,7 +28,8 @@ from stable_baselines3.common.type_aliases import (
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_edsac.buffers import n_step_dict_buffer
+from sb3_edsac.buffers import DriverLabelledDictReplayBuffer, n_step_dict_buffer
+from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, q_filtered_bc_loss
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
 from sb3_edsac.fast_path import check_threads, learner_update
@@ -112,7 +113,7 @@ def _parse_auto_ent_coef(value: str) -> float:
     return init
 
 
-class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
+class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     """Distributional Soft Actor-Critic, variants DSAC-v1 (``variant="v1"``) and DSAC-T (``variant="t"``).
 
     The critic learns a Gaussian soft-return distribution ``N(mu, sigma^2)`` (DSAC eq. 8). Each gradient step:
@@ -186,6 +187,11 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         a lower quantile of the learned Gaussian return (1.645: its 5 % quantile). The critic and its targets are
         unchanged (it still learns the distribution of the soft return); only the policy improvement is risk-averse.
         Not in either paper: a use of the distributional critic for safety (BENCHMARKS.md measures it)
+    :param driver_bc_coef: weight lambda (>= 0; critic units per squared scaled action) of a Q-filtered
+        behaviour-cloning term toward ``label_policy``'s actions (set on the model before ``learn``, e.g. the IDM + MOBIL
+        driver with ``lane_memory=False``), asked at every env step and stored with the transition: the actor loss gains
+        ``lambda * mean[1[V(s, a_d) > V(s, a_pi)] ||a_pi - a_d||^2]`` (:mod:`sb3_edsac.driver_guidance`; 0, the default,
+        is the papers' actor loss). Needs Dict observations (the labelled buffer is an n-step Dict buffer)
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
         ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
@@ -232,6 +238,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     reward_scale: float
     # A class default, so models saved before the knob existed load as risk-neutral.
     risk_coef: float = 0.0
+    driver_bc_coef: float = 0.0
     torch_threads: int | str | None
 
     def __init__(
@@ -270,6 +277,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         grad_eps: float | None = None,
         reward_scale: float = 1.0,
         risk_coef: float = 0.0,
+        driver_bc_coef: float = 0.0,
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
@@ -332,6 +340,7 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         self.variant = variant
         self.reward_scale = reward_scale
         self.risk_coef = check_risk_coef(risk_coef)
+        self.driver_bc_coef = check_driver_bc_coef(driver_bc_coef)
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
         self.warmup_handover = warmup_handover
@@ -408,6 +417,8 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
     def _setup_model(self) -> None:
         # Also checked here: SB3's load (and so ``--resume --hyperparams risk_coef:...``) sets attributes without __init__.
         self.risk_coef = check_risk_coef(self.risk_coef)
+        self.driver_bc_coef = check_driver_bc_coef(self.driver_bc_coef)
+        self._select_labelled_buffer()
         with n_step_dict_buffer(self):
             super()._setup_model()
         self._create_aliases()
@@ -437,6 +448,25 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
             except ValueError as e:
                 raise ValueError(f"ent_coef={self.ent_coef!r}: expected 'auto', 'auto_<init>' or a float") from e
             self.ent_coef_tensor = th.tensor(value, device=self.device)
+
+    def _select_labelled_buffer(self) -> None:
+        """With ``driver_bc_coef > 0``: the replay buffer that keeps the driver's labels (checked, not guessed)."""
+        if self.driver_bc_coef <= 0:
+            return
+        if not isinstance(self.observation_space, spaces.Dict):
+            raise ValueError(
+                f"driver_bc_coef={self.driver_bc_coef}: the driver labels are kept by a Dict-observation buffer; the "
+                f"observation space is {type(self.observation_space).__name__}"
+            )
+        cls = self.replay_buffer_class
+        if cls is None:
+            self.replay_buffer_class = DriverLabelledDictReplayBuffer
+            self.replay_buffer_kwargs = {**self.replay_buffer_kwargs, "n_steps": self.n_steps, "gamma": self.gamma}
+        elif not (isinstance(cls, type) and issubclass(cls, DriverLabelledDictReplayBuffer)):
+            raise ValueError(
+                f"driver_bc_coef={self.driver_bc_coef}: replay_buffer_class {getattr(cls, '__name__', cls)} keeps no "
+                "driver labels (leave it unset, or use sb3_edsac.buffers.DriverLabelledDictReplayBuffer)"
+            )
 
     def _create_aliases(self) -> None:
         self.actor = self.policy.actor
@@ -509,7 +539,17 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         shared = self.policy.share_features_extractor
         logs: dict[str, list[float]] = {
             k: []
-            for k in ("critic_loss", "critic_objective", "actor_loss", "ent_coef", "ent_coef_loss", "q_mean", "sigma_mean")
+            for k in (
+                "critic_loss",
+                "critic_objective",
+                "actor_loss",
+                "ent_coef",
+                "ent_coef_loss",
+                "q_mean",
+                "sigma_mean",
+                "bc_loss",
+                "bc_fraction",
+            )
         }
         clip_fractions: list[th.Tensor] = []
         critic_params = list(self.critic.parameters())
@@ -556,6 +596,11 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
                 # lower quantile of the learned return distribution (k = 1.645: its 5 % quantile) instead of its mean.
                 value_pi = mu_pi - self.risk_coef * sigma_pi if self.risk_coef else mu_pi
                 actor_loss = (ent_coef * log_prob - value_pi.min(dim=1, keepdim=True).values).mean()
+                if self.driver_bc_coef > 0:
+                    bc_loss, bc_fraction = self._driver_bc(data, features.detach(), actor_features)
+                    actor_loss = actor_loss + self.driver_bc_coef * bc_loss
+                    logs["bc_loss"].append(bc_loss.item())
+                    logs["bc_fraction"].append(bc_fraction.item())
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
                 self.actor.optimizer.step()
@@ -584,6 +629,29 @@ class DSAC(WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgorithm):
         for i, value in enumerate(self.critic.sigma_bar.tolist()):
             self.logger.record(f"train/running_sigma_{i}", value)
         self.logger.record("train/target_entropy", self.current_target_entropy())
+
+    def _critic_value(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        """The score the actor climbs, ``min_i (mu_i - risk_coef sigma_i)``, ``(batch, 1)``, without gradient."""
+        with th.no_grad():
+            mu, sigma = self.critic.from_features(features, actions)
+            value = mu - self.risk_coef * sigma if self.risk_coef else mu
+            return value.min(dim=1, keepdim=True).values
+
+    def _driver_bc(self, data: Any, critic_features: th.Tensor, actor_features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Q-filtered behaviour cloning toward the batch's driver labels (:func:`q_filtered_bc_loss`).
+
+        :param data: the sampled batch (:class:`~sb3_edsac.buffers.DriverLabelledSamples`)
+        :param critic_features: the critic's features of the batch's observations (detached)
+        :param actor_features: the actor's features of them
+        :return: ``(loss with gradient into the actor, fraction of the batch pulled toward its label)``
+        """
+        labels = data.driver_actions
+        mean_actions, _ = self.actor.dist_params_from_features(actor_features)
+        actor_action = th.tanh(mean_actions)  # the deterministic action, scaled units
+        filled = th.where(th.isfinite(labels), labels, th.zeros_like(labels))
+        value_driver = self._critic_value(critic_features, filled)
+        value_actor = self._critic_value(critic_features, actor_action.detach())
+        return q_filtered_bc_loss(actor_action, labels, value_driver, value_actor)
 
     def current_target_entropy(self) -> float:
         """The alpha loss's target entropy now (nats): ``target_entropy``, or on its way to ``target_entropy_final``."""

@@ -4,7 +4,7 @@
 :func:`attach_warmup_driver` builds one on the model's training env. Only the IDM + MOBIL driver of
 ``edsac/Highway-v0`` (``"idm"``): it reads each sub-env's task core, so the training envs must live in this process
 (a ``DummyVecEnv``, the zoo's default on that env). SUMO's own driver takes the ego out of the learner's hands for
-whole episodes and is not offered.
+whole episodes and is not offered. The same option gives a model with ``driver_bc_coef > 0`` its label driver.
 """
 
 from __future__ import annotations
@@ -18,22 +18,25 @@ WARMUP_DRIVERS: tuple[str, ...] = ("idm",)
 
 
 def attach_warmup_driver(model: Any, name: str) -> Any:
-    """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env.
+    """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env, and with
+    ``driver_bc_coef > 0`` ``model.label_policy`` to the same driver deciding afresh at each step (no lane memory:
+    its label for a scene does not depend on who drove into it; :mod:`sb3_edsac.driver_guidance`).
 
     :param model: a model with ``warmup_steps`` (DSAC, E-DSAC and the E-SAC / E-TD3 / E-DDPG presets) and its env
     :param name: one of :data:`WARMUP_DRIVERS`
-    :return: the driver
-    :raises ValueError: an unknown name, a model without ``warmup_steps`` or with ``warmup_steps = 0``, or training
-        envs outside this process
+    :return: the warm-up driver (``None`` when only labels are asked for: ``warmup_steps = 0``)
+    :raises ValueError: an unknown name, a model without ``warmup_steps``, one with neither ``warmup_steps`` nor
+        ``driver_bc_coef`` above 0, or training envs outside this process
     """
     if name not in WARMUP_DRIVERS:
         raise ValueError(f"warmup driver {name!r}: expected one of {list(WARMUP_DRIVERS)}")
     if not hasattr(model, "warmup_steps"):
         raise ValueError(f"warmup driver {name!r}: {type(model).__name__} has no warmup_steps (use an sb3_edsac algorithm)")
-    if int(model.warmup_steps) <= 0:
+    labels = float(getattr(model, "driver_bc_coef", 0.0)) > 0
+    if int(model.warmup_steps) <= 0 and not labels:
         raise ValueError(
-            f"warmup driver {name!r}: the model's warmup_steps is {model.warmup_steps}; give the warm-up length, "
-            "e.g. --hyperparams warmup_steps:20000"
+            f"warmup driver {name!r}: the model's warmup_steps is {model.warmup_steps} and it has no driver_bc_coef; "
+            "give the warm-up length, e.g. --hyperparams warmup_steps:20000, or driver_bc_coef:1.0 for labels only"
         )
     env = model.get_env()
     if env is None or not hasattr(env, "envs"):
@@ -43,5 +46,8 @@ def attach_warmup_driver(model: Any, name: str) -> Any:
         )
     from edsac_envs.drivers import IDMMobilDriver  # the env package (optional extra envs) only when a driver is asked for
 
-    model.warmup_policy = IDMMobilDriver(env)
+    if labels:
+        model.label_policy = IDMMobilDriver(env, lane_memory=False)
+    if int(model.warmup_steps) > 0:
+        model.warmup_policy = IDMMobilDriver(env)
     return model.warmup_policy

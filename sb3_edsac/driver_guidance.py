@@ -1,0 +1,117 @@
+"""Driver guidance: a Q-filtered behaviour-cloning term toward a reference driver's labels (not in the paper).
+
+With ``driver_bc_coef`` lambda > 0 the learner asks a reference driver (``label_policy``, e.g. the IDM + MOBIL driver
+deciding afresh at each step) at every env step what it would do in the current scene, whoever acts, and stores that
+label with the transition (:class:`~sb3_edsac.buffers.DriverLabelledDictReplayBuffer`; the labels of DAgger, Ross et
+al. 2011, on the learner's own states). The actor loss then gains
+
+    lambda * mean_batch[ 1[V(s, a_d) > V(s, a_pi)] * ||a_pi - a_d||^2 ]
+
+with ``a_pi = tanh(mean(s))`` the actor's deterministic action, ``a_d`` the label (both in the scaled units [-1,
+1], so ``||.||^2`` is at most 4 per action dimension), and ``V = min_i (mu_i - risk_coef sigma_i)`` the critic's
+score the actor climbs. The indicator is the Q-filter of Nair et al. 2018 ("Overcoming exploration in reinforcement
+learning with demonstrations"): the actor is pulled toward the driver only where the critic scores the driver's
+action above its own, so once it has learned to do better (to overtake where the driver follows) the term falls
+silent there. lambda is in the critic's units (the scaled reward) per squared scaled action. Samples without a label
+(NaN) never count. The critic, its targets and the entropy terms are unchanged.
+
+Why: the learner's failures are collisions in scenes it drives into itself, and the critic knows more than the actor
+uses (deployment-time selection among actor proposals by the critic halves them); the rule driver never fails, and
+its action is a candidate the actor's gradient ascent on the critic need not find.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sb3_edsac.buffers import DRIVER_ACTION_KEY
+from sb3_edsac.validation import finite_float
+
+__all__ = ["DriverLabelMixin", "check_driver_bc_coef", "q_filtered_bc_loss"]
+
+
+def check_driver_bc_coef(value: Any) -> float:
+    """Validate ``driver_bc_coef`` (a finite float >= 0; critic units per squared scaled action) and return it.
+
+    :param value: the requested coefficient
+    :raises ValueError: when it is negative, not finite or not a number
+    """
+    return finite_float("driver_bc_coef", value, at_least=0.0, hint="0: no driver guidance, the paper's actor loss")
+
+
+def q_filtered_bc_loss(
+    actor_action: th.Tensor, driver_action: th.Tensor, value_driver: th.Tensor, value_actor: th.Tensor
+) -> tuple[th.Tensor, th.Tensor]:
+    """The Q-filtered behaviour-cloning loss and the fraction of the batch it applies to.
+
+    :param actor_action: the actor's deterministic action, ``(batch, action_dim)`` in [-1, 1] (carries the gradient)
+    :param driver_action: the labels, same shape (NaN rows: no label)
+    :param value_driver: the critic's score of the labels, ``(batch, 1)`` (no gradient needed)
+    :param value_actor: the critic's score of ``actor_action``, ``(batch, 1)``
+    :return: ``(mean over the batch of mask * ||actor_action - driver_action||^2, mean of the mask)``, the mask being
+        "labelled and ``value_driver > value_actor``"
+    """
+    labelled = th.isfinite(driver_action).all(dim=1, keepdim=True)
+    mask = (labelled & (value_driver.detach() > value_actor.detach())).to(actor_action.dtype)
+    target = th.where(labelled, driver_action, th.zeros_like(driver_action))
+    squared = ((actor_action - target) ** 2).sum(dim=1, keepdim=True)
+    return (mask * squared).mean(), mask.mean()
+
+
+class DriverLabelMixin:
+    """Label every collected transition with ``label_policy``'s action (put it before the SB3 class).
+
+    The subclass sets ``self.driver_bc_coef`` (through :func:`check_driver_bc_coef`); ``label_policy`` (an object with
+    SB3's ``predict(observation, state, episode_start, deterministic)`` returning env actions, one row per sub-env) is
+    set on the model before ``learn``, like ``warmup_policy``. With ``driver_bc_coef = 0`` nothing is asked or stored.
+    """
+
+    driver_bc_coef: float = 0.0
+    label_policy: Any = None
+    _pending_labels: np.ndarray | None = None  # the labels of the observation being acted on, scaled
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        """SB3's ``_setup_learn``, then a clear error when labels are needed but there is no label policy."""
+        out = super()._setup_learn(*args, **kwargs)  # type: ignore[misc]  # a mixin of SB3's off-policy algorithm
+        if self.driver_bc_coef > 0 and self.label_policy is None:
+            raise ValueError(
+                f"driver_bc_coef={self.driver_bc_coef}: the behaviour-cloning term needs labels but no label_policy is "
+                "set (set model.label_policy, e.g. edsac_envs.drivers.IDMMobilDriver(model.get_env(), lane_memory=False), "
+                "or use sb3-edsac train --warmup-driver idm)"
+            )
+        if self.label_policy is not None and not hasattr(self.label_policy, "predict"):
+            raise TypeError(f"label_policy has no predict(); got {type(self.label_policy).__name__}")
+        return out
+
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's (or the warm-up's) action; first the label policy's action for the same observation."""
+        if self.driver_bc_coef > 0 and self.label_policy is not None:
+            unscaled, _ = self.label_policy.predict(self._last_obs, deterministic=True)  # type: ignore[attr-defined]
+            unscaled = np.asarray(unscaled, dtype=np.float32).reshape(n_envs, -1)
+            if not np.all(np.isfinite(unscaled)):
+                raise ValueError(f"label_policy returned a non-finite action {unscaled.tolist()}")
+            policy = self.policy  # type: ignore[attr-defined]
+            self._pending_labels = np.clip(policy.scale_action(unscaled), -1.0, 1.0).astype(np.float32)
+        return super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
+
+    def _store_transition(
+        self,
+        replay_buffer: Any,
+        buffer_action: np.ndarray,
+        new_obs: Any,
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """SB3's ``_store_transition`` with each sub-env's label in its ``info`` (read by the labelled buffer)."""
+        labels, self._pending_labels = self._pending_labels, None
+        if labels is not None:
+            infos = [{**info, DRIVER_ACTION_KEY: labels[i]} for i, info in enumerate(infos)]
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)  # type: ignore[misc]
+
+    def _excluded_save_params(self) -> list[str]:
+        """SB3's list plus ``label_policy`` (it holds the training env) and the pending labels."""
+        return [*super()._excluded_save_params(), "label_policy", "_pending_labels"]  # type: ignore[misc]
