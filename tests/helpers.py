@@ -6,10 +6,13 @@ import importlib.util
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from gymnasium import spaces
+from torch import nn
 
 
 class TargetDictEnv(gym.Env):
@@ -68,6 +71,31 @@ class ConstantRewardBandit(gym.Env):
 
     def step(self, action):
         return self._draw(), self.reward, True, False, {}
+
+
+def set_action_critics(model: Any, rows: list[tuple[float, float]]) -> None:
+    """Give a DSAC model's critics hand-set output layers: critic i's ``mu_i = mean_slope_i * a_last`` and raw std
+    ``= std_slope_i * a_last`` (``a_last`` the last action dimension, scaled to [-1, 1]), nothing from the state.
+
+    A real ``nn.Linear`` over the critic's input (features + action), so the code under test runs unchanged on it.
+
+    The target critic gets the same layers.
+
+    :param model: a DSAC / E-DSAC model
+    :param rows: ``(mean_slope, std_slope)`` per critic
+    """
+    for critic in (model.policy.critic, model.policy.critic_target):  # the target alike, so Polyak updates keep working
+        width = critic.q_networks[0][0].in_features  # features + action
+        layers = []
+        for mean_slope, std_slope in rows:
+            layer = nn.Linear(width, 2)
+            with th.no_grad():
+                layer.weight.zero_()
+                layer.bias.zero_()
+                layer.weight[0, -1] = mean_slope
+                layer.weight[1, -1] = std_slope
+            layers.append(layer)
+        critic.q_networks = nn.ModuleList(layers)
 
 
 def benchmark_script(name: str) -> ModuleType:

@@ -14,8 +14,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from helpers import set_action_critics
 from stable_baselines3 import SAC
-from torch import nn
 
 from sb3_edsac import DSAC, EDSAC
 from sb3_edsac.dsac.action_selection import CriticGuidedPolicy, CriticSelection
@@ -31,22 +31,6 @@ def _observations(n: int = 6) -> np.ndarray:
     return np.random.default_rng(0).uniform(-1.0, 1.0, size=(n, 3)).astype(np.float32)
 
 
-def _set_critics(model: DSAC, rows: list[tuple[float, float]]) -> None:
-    """Critic i's output: ``mu_i = mean_slope_i * a`` and raw std ``= std_slope_i * a`` (a in [-1, 1]), nothing from s."""
-    critic = model.policy.critic
-    width = critic.q_networks[0][0].in_features  # features + action
-    layers = []
-    for mean_slope, std_slope in rows:
-        layer = nn.Linear(width, 2)
-        with th.no_grad():
-            layer.weight.zero_()
-            layer.bias.zero_()
-            layer.weight[0, -1] = mean_slope
-            layer.weight[1, -1] = std_slope
-        layers.append(layer)
-    critic.q_networks = nn.ModuleList(layers)
-
-
 def _scaled(model: DSAC, actions: np.ndarray) -> np.ndarray:
     return model.policy.scale_action(np.asarray(actions, dtype=np.float32))
 
@@ -58,7 +42,8 @@ def test_one_candidate_is_the_models_deterministic_action():
     got, _ = CriticGuidedPolicy(model, n_candidates=1).predict(obs)
     np.testing.assert_array_equal(got, expected)
     single, _ = CriticGuidedPolicy(model, n_candidates=1).predict(obs[0])
-    np.testing.assert_array_equal(single, expected[0])
+    # against the model's own single-observation predict: a batch of one may round differently from a row of a batch
+    np.testing.assert_array_equal(single, model.predict(obs[0], deterministic=True)[0])
     # with more candidates the deterministic action is always the first of them (then the actor's draws)
     obs_t, _ = model.policy.obs_to_tensor(obs)
     candidates = CriticGuidedPolicy(model, n_candidates=8).candidates(obs_t).numpy()
@@ -73,7 +58,7 @@ def test_the_critics_best_candidate_is_taken(slope):
     An argmin, a flipped score or a missing deterministic candidate would put it on the wrong side.
     """
     model = _model()
-    _set_critics(model, [(slope, 0.0)])
+    set_action_critics(model, [(slope, 0.0)])
     obs = _observations()
     deterministic, _ = model.predict(obs, deterministic=True)
     chosen, _ = CriticGuidedPolicy(model, n_candidates=64).predict(obs)
@@ -86,7 +71,7 @@ def test_risk_coef_prices_the_critics_spread():
     """mu = a and sigma = softplus(3 a) growing with a (DSAC-T's std head): risk 0 takes the largest a, risk 10 the
     smallest (a flipped or missing risk term takes the largest in both)."""
     model = _model("t")
-    _set_critics(model, [(1.0, 3.0), (1.0, 3.0)])
+    set_action_critics(model, [(1.0, 3.0), (1.0, 3.0)])
     obs = _observations()
     deterministic = _scaled(model, model.predict(obs, deterministic=True)[0])
     neutral = _scaled(model, CriticGuidedPolicy(model, 64, risk_coef=0.0).predict(obs)[0])
@@ -98,7 +83,7 @@ def test_twin_critics_score_by_their_minimum():
     """DSAC-T's two critics, mu_1 = a and mu_2 = -a: min_i mu_i = -|a| picks the candidate nearest 0 (a max over the
     critics would pick the farthest)."""
     model = _model("t")
-    _set_critics(model, [(1.0, 0.0), (-1.0, 0.0)])
+    set_action_critics(model, [(1.0, 0.0), (-1.0, 0.0)])
     guided = CriticGuidedPolicy(model, 32, seed=5)
     obs = _observations()
     obs_t, _ = model.policy.obs_to_tensor(obs)
@@ -126,7 +111,7 @@ def test_the_danger_gate_keeps_the_actors_action_where_it_scores_well():
     """mu = a + 10 (the deterministic action scores about 10): a gate below that keeps it, a gate above it chooses
     as the ungated selection does (a gate that compared the wrong way round would do the opposite)."""
     model = _model()
-    _set_critics(model, [(1.0, 0.0)])
+    set_action_critics(model, [(1.0, 0.0)])
     with th.no_grad():
         model.policy.critic.q_networks[0].bias[0] = 10.0
     obs = _observations()
@@ -142,7 +127,7 @@ def test_the_danger_gate_keeps_the_actors_action_where_it_scores_well():
 def test_draws_restart_with_the_episode_seed():
     """The protocol's adapter reseeds the candidates at every episode: the same seed gives the same actions."""
     model = _model()
-    _set_critics(model, [(1.0, 0.0)])
+    set_action_critics(model, [(1.0, 0.0)])
     env = gym.make("Pendulum-v1")
     adapter = make_policy(CriticGuidedPolicy(model, 8), env)
     obs = _observations(1)[0]

@@ -811,3 +811,14 @@ for v in "1 0" "16 4"; do
     --out $B/disturbance_test_road_critic_sel_ck500k_s1_k$1_r$2 &
 done
 wait
+# --- Twenty-eighth session: driver guidance (driver_bc_coef lambda: a Q-filtered behaviour-cloning term toward the
+# IDM + MOBIL driver's labels, sb3_edsac/driver_guidance.py) on the steering-noise warm-up schedule to 100k, lambda 5,
+# seeds 0 and 1 (two processes from a frozen copy of the code; lambda 1 on the same seeds was started beside them and
+# stopped at 15k-20k for compute, not for its results), each seed against its run of the same schedule without the
+# term ($WS); the protocol and the disturbances of the 100k models, learning curves and failure rates.
+WB=${WS}_bc5
+warmup_seeds $WB "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:5.0
+summarize $WB "0 1"
+(cd $L && $PY ../../learning.py compare $WS $WB --seeds 0 1 --until 100000 --out comparison_n3s_bc5)
+for s in 0 1; do behaviour ${WB}_100k_s$s $(final_zip $WB $s) & done
+wait
