@@ -12,8 +12,11 @@ with ``a_pi = tanh(mean(s))`` the actor's deterministic action, ``a_d`` the labe
 score the actor climbs. The indicator is the Q-filter of Nair et al. 2018 ("Overcoming exploration in reinforcement
 learning with demonstrations"): the actor is pulled toward the driver only where the critic scores the driver's
 action above its own, so once it has learned to do better (to overtake where the driver follows) the term falls
-silent there. lambda is in the critic's units (the scaled reward) per squared scaled action. Samples without a label
-(NaN) never count. The critic, its targets and the entropy terms are unchanged.
+silent there. With ``driver_bc_filter="none"`` the indicator is dropped: every labelled sample pulls (behaviour
+cloning as a regulariser, as TD3+BC does with its data), so the actor stays where the critic's gain outweighs
+lambda's pull, ``|dV/da| = 2 lambda |a_pi - a_d|`` per dimension. lambda is in the critic's units (the scaled
+reward) per squared scaled action. Samples without a label (NaN) never count. The critic, its targets and the entropy
+terms are unchanged.
 
 Why: the learner's failures are collisions in scenes it drives into itself, and the critic knows more than the actor
 uses (deployment-time selection among actor proposals by the critic halves them); the rule driver never fails, and
@@ -30,7 +33,11 @@ import torch as th
 from sb3_edsac.buffers import DRIVER_ACTION_KEY
 from sb3_edsac.validation import finite_float
 
-__all__ = ["DriverLabelMixin", "check_driver_bc_coef", "q_filtered_bc_loss"]
+__all__ = ["BC_FILTERS", "DriverLabelMixin", "check_driver_bc_coef", "check_driver_bc_filter", "q_filtered_bc_loss"]
+
+BC_FILTERS: tuple[str, ...] = ("q", "none")
+"""``driver_bc_filter`` values: ``"q"`` (Nair et al.'s Q-filter) or ``"none"`` (every labelled sample: plain behaviour
+cloning as a regulariser, the actor tethered to the driver with the critic's gain against lambda's pull)."""
 
 
 def check_driver_bc_coef(value: Any) -> float:
@@ -42,20 +49,40 @@ def check_driver_bc_coef(value: Any) -> float:
     return finite_float("driver_bc_coef", value, at_least=0.0, hint="0: no driver guidance, the paper's actor loss")
 
 
+def check_driver_bc_filter(value: Any) -> str:
+    """Validate ``driver_bc_filter`` (one of :data:`BC_FILTERS`) and return it.
+
+    :param value: the requested filter
+    :raises ValueError: for any other value
+    """
+    if value not in BC_FILTERS:
+        raise ValueError(f"driver_bc_filter={value!r}: expected one of {list(BC_FILTERS)}")
+    return str(value)
+
+
 def q_filtered_bc_loss(
-    actor_action: th.Tensor, driver_action: th.Tensor, value_driver: th.Tensor, value_actor: th.Tensor
+    actor_action: th.Tensor,
+    driver_action: th.Tensor,
+    value_driver: th.Tensor | None,
+    value_actor: th.Tensor | None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """The Q-filtered behaviour-cloning loss and the fraction of the batch it applies to.
 
     :param actor_action: the actor's deterministic action, ``(batch, action_dim)`` in [-1, 1] (carries the gradient)
     :param driver_action: the labels, same shape (NaN rows: no label)
-    :param value_driver: the critic's score of the labels, ``(batch, 1)`` (no gradient needed)
+    :param value_driver: the critic's score of the labels, ``(batch, 1)`` (no gradient needed); ``None`` with
+        ``value_actor`` ``None``: no filter
     :param value_actor: the critic's score of ``actor_action``, ``(batch, 1)``
     :return: ``(mean over the batch of mask * ||actor_action - driver_action||^2, mean of the mask)``, the mask being
-        "labelled and ``value_driver > value_actor``"
+        "labelled and ``value_driver > value_actor``" (without scores: "labelled")
     """
     labelled = th.isfinite(driver_action).all(dim=1, keepdim=True)
-    mask = (labelled & (value_driver.detach() > value_actor.detach())).to(actor_action.dtype)
+    if (value_driver is None) != (value_actor is None):
+        raise ValueError("q_filtered_bc_loss: give both critic scores (the Q-filter) or neither (no filter)")
+    keep = (
+        labelled if value_driver is None or value_actor is None else labelled & (value_driver.detach() > value_actor.detach())
+    )
+    mask = keep.to(actor_action.dtype)
     target = th.where(labelled, driver_action, th.zeros_like(driver_action))
     squared = ((actor_action - target) ** 2).sum(dim=1, keepdim=True)
     return (mask * squared).mean(), mask.mean()

@@ -45,11 +45,23 @@ def test_loss_gradient_pulls_the_actor_toward_the_label():
     assert th.all(th.sign(-actor.grad) == th.sign(driver - actor.detach()))
 
 
+def test_without_the_filter_every_labelled_sample_pulls():
+    actor = th.tensor([[0.0, 0.0], [0.5, -0.5], [0.2, 0.2]])
+    driver = th.tensor([[1.0, 0.0], [0.0, 0.0], [float("nan"), 0.0]])
+    loss, fraction = q_filtered_bc_loss(actor, driver, None, None)
+    assert loss.item() == pytest.approx((1.0 + 0.5) / 3)
+    assert fraction.item() == pytest.approx(2 / 3)
+    with pytest.raises(ValueError, match="both critic scores"):
+        q_filtered_bc_loss(actor, driver, th.zeros(3, 1), None)
+
+
 def test_coefficient_is_validated_by_name():
     assert check_driver_bc_coef(2) == 2.0
     for bad in (-1.0, float("nan"), "x", True):
         with pytest.raises(ValueError, match="driver_bc_coef"):
             check_driver_bc_coef(bad)
+    with pytest.raises(ValueError, match="driver_bc_filter"):
+        DSAC("MultiInputPolicy", TargetDictEnv(), driver_bc_coef=1.0, driver_bc_filter="Q")
 
 
 def _buffer(n_steps: int = 3, size: int = 40) -> DriverLabelledDictReplayBuffer:
@@ -115,12 +127,13 @@ def test_collected_labels_belong_to_the_observation_acted_on():
     assert not np.allclose(stored.driver_actions[1:60, 0], np.tanh(obs[:59, :2]), atol=1e-3)  # one step off differs
 
 
-def _guided(coef: float) -> DSAC:
+def _guided(coef: float, bc_filter: str = "q") -> DSAC:
     model = DSAC(
         "MultiInputPolicy",
         TargetDictEnv(),
         learning_starts=1000,
         driver_bc_coef=coef,
+        driver_bc_filter=bc_filter,
         learning_rate=3e-3,
         critic_learning_rate=0.0,  # the hand-set critics stay as set
         ent_coef=1e-4,
@@ -160,6 +173,20 @@ def test_actor_walks_to_the_label_only_where_the_critic_prefers_it(label_first, 
     else:
         assert np.abs(after + 0.5).mean() > 0.7 * np.abs(before + 0.5).mean()
         assert fraction < 0.1
+
+
+def test_without_the_filter_the_actor_walks_to_the_label_against_the_critic():
+    """The same hand-set critics with labels the critic scores lower (a_1 = -0.95): without the filter dimension 0 still
+    walks to -0.5, and a_1 settles between the critic's +1 and the label, where 2 lambda |a_1 + 0.95| meets the slope."""
+    model = _guided(coef=20.0, bc_filter="none")
+    set_action_critics(model, [(1.0, 0.0), (1.0, 0.0)])
+    model.replay_buffer.driver_actions[:200, 0] = (-0.5, -0.95)
+    before = _deterministic(model)[:, 0]
+    model.train(gradient_steps=300, batch_size=64)
+    after = _deterministic(model)
+    assert np.abs(after[:, 0] + 0.5).mean() < 0.3 * np.abs(before + 0.5).mean()
+    assert model.logger.name_to_value["train/bc_fraction"] == 1.0
+    assert np.all(after[:, 1] < -0.8)  # lambda 20 against a slope of 1: within 1 / 40 of the label, up to the actor's fit
 
 
 def test_without_the_coefficient_nothing_is_labelled_or_pulled():

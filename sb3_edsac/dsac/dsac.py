@@ -29,7 +29,7 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import DriverLabelledDictReplayBuffer, n_step_dict_buffer
-from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, q_filtered_bc_loss
+from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, check_driver_bc_filter, q_filtered_bc_loss
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
 from sb3_edsac.fast_path import check_threads, learner_update
@@ -192,6 +192,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         driver with ``lane_memory=False``), asked at every env step and stored with the transition: the actor loss gains
         ``lambda * mean[1[V(s, a_d) > V(s, a_pi)] ||a_pi - a_d||^2]`` (:mod:`sb3_edsac.driver_guidance`; 0, the default,
         is the papers' actor loss). Needs Dict observations (the labelled buffer is an n-step Dict buffer)
+    :param driver_bc_filter: ``"q"`` (the Q-filter above, default) or ``"none"`` (every labelled sample pulls: the
+        actor tethered to the driver, deviating where the critic's gain outweighs lambda's pull)
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
         ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
@@ -239,6 +241,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
     # A class default, so models saved before the knob existed load as risk-neutral.
     risk_coef: float = 0.0
     driver_bc_coef: float = 0.0
+    driver_bc_filter: str = "q"
     torch_threads: int | str | None
 
     def __init__(
@@ -278,6 +281,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         reward_scale: float = 1.0,
         risk_coef: float = 0.0,
         driver_bc_coef: float = 0.0,
+        driver_bc_filter: str = "q",
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
@@ -341,6 +345,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         self.reward_scale = reward_scale
         self.risk_coef = check_risk_coef(risk_coef)
         self.driver_bc_coef = check_driver_bc_coef(driver_bc_coef)
+        self.driver_bc_filter = check_driver_bc_filter(driver_bc_filter)
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
         self.warmup_handover = warmup_handover
@@ -418,6 +423,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         # Also checked here: SB3's load (and so ``--resume --hyperparams risk_coef:...``) sets attributes without __init__.
         self.risk_coef = check_risk_coef(self.risk_coef)
         self.driver_bc_coef = check_driver_bc_coef(self.driver_bc_coef)
+        self.driver_bc_filter = check_driver_bc_filter(self.driver_bc_filter)
         self._select_labelled_buffer()
         with n_step_dict_buffer(self):
             super()._setup_model()
@@ -648,6 +654,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         labels = data.driver_actions
         mean_actions, _ = self.actor.dist_params_from_features(actor_features)
         actor_action = th.tanh(mean_actions)  # the deterministic action, scaled units
+        if self.driver_bc_filter == "none":
+            return q_filtered_bc_loss(actor_action, labels, None, None)
         filled = th.where(th.isfinite(labels), labels, th.zeros_like(labels))
         value_driver = self._critic_value(critic_features, filled)
         value_actor = self._critic_value(critic_features, actor_action.detach())
