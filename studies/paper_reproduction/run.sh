@@ -811,14 +811,19 @@ for v in "1 0" "16 4"; do
     --out $B/disturbance_test_road_critic_sel_ck500k_s1_k$1_r$2 &
 done
 wait
-# --- Twenty-eighth session: driver guidance (driver_bc_coef lambda: a Q-filtered behaviour-cloning term toward the
-# IDM + MOBIL driver's labels, sb3_edsac/driver_guidance.py) on the steering-noise warm-up schedule to 100k, lambda 5,
-# seeds 0 and 1 (two processes from a frozen copy of the code; lambda 1 on the same seeds was started beside them and
-# stopped at 15k-20k for compute, not for its results), each seed against its run of the same schedule without the
-# term ($WS); the protocol and the disturbances of the 100k models, learning curves and failure rates.
+# --- Twenty-eighth session: driver guidance (driver_bc_coef lambda: a behaviour-cloning term toward the IDM + MOBIL
+# driver's labels, sb3_edsac/driver_guidance.py) on the steering-noise warm-up schedule, seeds 0 and 1, each against
+# its run of the same schedule without the term ($WS), from a frozen copy of the code. First the Q-filtered term
+# (lambda 1 and 5, four processes at once): lambda 1 was stopped at 15k-20k for compute (its records are not kept);
+# lambda 5 was stopped at 20k, where its filter had gone silent (train/bc_fraction 0.000 / 0.004: the critic scores
+# the actor's own action above the driver's almost everywhere), its records to 20k kept. Then the unfiltered term
+# (every labelled sample pulls), lambda 0.5, seeds 0 and 1 to 100k (two processes); the protocol and the disturbances
+# of the 100k models, learning curves and failure rates.
 WB=${WS}_bc5
-warmup_seeds $WB "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:5.0
-summarize $WB "0 1"
-(cd $L && $PY ../../learning.py compare $WS $WB --seeds 0 1 --until 100000 --out comparison_n3s_bc5)
-for s in 0 1; do behaviour ${WB}_100k_s$s $(final_zip $WB $s) & done
+warmup_seeds $WB "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:5.0  # stopped at 20k
+WN=${WS}_bc0.5_nofilter
+warmup_seeds $WN "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:0.5 "driver_bc_filter:'none'"
+summarize $WN "0 1"
+(cd $L && $PY ../../learning.py compare $WS $WN --seeds 0 1 --until 100000 --out comparison_n3s_bc_nofilter)
+for s in 0 1; do behaviour ${WN}_100k_s$s $(final_zip $WN $s) & done
 wait
