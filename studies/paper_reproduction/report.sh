@@ -330,17 +330,22 @@ for v in k1_r0 k16_r4; do
 done
 $PY benchmarks/protocol_table.py "${CS[@]}" --out $B/critic_selection_sumo_disturbances.md
 # Driver guidance without the Q-filter (twenty-eighth session): the steering-noise warm-up schedule with the
-# behaviour-cloning term toward the IDM + MOBIL driver's labels (lambda 0.5, every labelled sample), seeds 0 and 1,
-# next to the runs of the same seeds and schedule without it and the rule driver; failure rates over 80k-100k.
+# behaviour-cloning term toward the IDM + MOBIL driver's labels (every labelled sample; lambda 2 on seeds 0-5, lambda
+# 5 and 0.5 on seed 0), next to the runs of the same seeds and schedule without it (the fifteenth to seventeenth
+# sessions' and, seeds 0 and 1, this session's rerun) and the rule driver; failure rates over 80k-100k.
 BR=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
-for s in 0 1; do
-  behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" \
-    "v1, driver guidance (lambda 0.5, no filter)=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
+for s in 0 1 2 3 4 5; do
+  behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1 (rerun, this session)=zoo_te1_wu20k_n3s_rerun28_100k_s$s" \
+    "driver guidance, lambda 2=zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s" \
+    "driver guidance, lambda 5=zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s" \
+    "driver guidance, lambda 0.5=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
-for s in 0 1; do
+for s in 0 1 2 3 4 5; do
   FR+=("zoo_te1_wu20k_n3s $s highway_zoo_te1_wu20k_n3s_100k_s$s"
-    "zoo_te1_wu20k_n3s_bc0.5_nofilter $s highway_zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s")
+    "zoo_te1_wu20k_n3s_rerun28 $s highway_zoo_te1_wu20k_n3s_rerun28_100k_s$s"
+    "zoo_te1_wu20k_n3s_bc2.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s")
 done
+for c in 5.0 0.5; do FR+=("zoo_te1_wu20k_n3s_bc${c}_nofilter 0 highway_zoo_te1_wu20k_n3s_bc${c}_nofilter_100k_s0"); done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"

@@ -812,18 +812,30 @@ for v in "1 0" "16 4"; do
 done
 wait
 # --- Twenty-eighth session: driver guidance (driver_bc_coef lambda: a behaviour-cloning term toward the IDM + MOBIL
-# driver's labels, sb3_edsac/driver_guidance.py) on the steering-noise warm-up schedule, seeds 0 and 1, each against
-# its run of the same schedule without the term ($WS), from a frozen copy of the code. First the Q-filtered term
-# (lambda 1 and 5, four processes at once): lambda 1 was stopped at 15k-20k for compute (its records are not kept);
-# lambda 5 was stopped at 20k, where its filter had gone silent (train/bc_fraction 0.000 / 0.004: the critic scores
-# the actor's own action above the driver's almost everywhere), its records to 20k kept. Then the unfiltered term
-# (every labelled sample pulls), lambda 0.5, seeds 0 and 1 to 100k (two processes); the protocol and the disturbances
-# of the 100k models, learning curves and failure rates.
+# driver's labels, sb3_edsac/driver_guidance.py) on the steering-noise warm-up schedule, from a frozen copy of the
+# code. First the Q-filtered term (lambda 1 and 5, seeds 0 and 1, four processes at once): lambda 1 was stopped at
+# 15k-20k for compute (records not kept); lambda 5 was stopped at 20k, where its filter had gone silent
+# (train/bc_fraction 0.000 / 0.004: the critic scores the actor's own action above the driver's almost everywhere),
+# its records to 20k kept. Then the unfiltered term (every labelled sample pulls): lambda 2, seeds 0-5 (two processes
+# at once), lambda 5 and lambda 0.5 on seed 0, and the schedule without the term rerun on this machine (seeds 0 and 1,
+# the same code: the reference measured in the same session); the protocol and the disturbances of the 100k models,
+# learning curves and failure rates.
 WB=${WS}_bc5
 warmup_seeds $WB "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:5.0  # stopped at 20k
-WN=${WS}_bc0.5_nofilter
-warmup_seeds $WN "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:0.5 "driver_bc_filter:'none'"
-summarize $WN "0 1"
-(cd $L && $PY ../../learning.py compare $WS $WN --seeds 0 1 --until 100000 --out comparison_n3s_bc_nofilter)
-for s in 0 1; do behaviour ${WN}_100k_s$s $(final_zip $WN $s) & done
+WN=${WS}_bc2.0_nofilter
+WR=${WS}_rerun28
+for pair in "0 1" "2 3" "4 5"; do
+  warmup_seeds $WN "$pair" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:2.0 "driver_bc_filter:'none'"
+done
+warmup_seeds $WR "0 1" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]"
+for c in 5.0 0.5; do
+  warmup_run ${WS}_bc${c}_nofilter 0 warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:$c "driver_bc_filter:'none'" &
+  sleep 12
+done
 wait
+summarize $WN "0 1 2 3 4 5"
+summarize $WR "0 1"
+(cd $L && $PY ../../learning.py compare $WS $WR $WN --seeds 0 1 --until 100000 --out comparison_n3s_driver_guidance)
+for s in 0 1 2 3 4 5; do behaviour ${WN}_100k_s$s $(final_zip $WN $s); done
+for s in 0 1; do behaviour ${WR}_100k_s$s $(final_zip $WR $s); done
+for c in 5.0 0.5; do behaviour ${WS}_bc${c}_nofilter_100k_s0 $(final_zip ${WS}_bc${c}_nofilter 0); done
