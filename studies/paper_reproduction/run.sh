@@ -836,6 +836,7 @@ wait
 summarize $WN "0 1 2 3 4 5"
 summarize $WR "0 1"
 (cd $L && $PY ../../learning.py compare $WS $WR $WN --seeds 0 1 --until 100000 --out comparison_n3s_driver_guidance)
+(cd $L && $PY ../../learning.py compare $WS $WN --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_driver_guidance6)
 for s in 0 1 2 3 4 5; do behaviour ${WN}_100k_s$s $(final_zip $WN $s); done
 for s in 0 1; do behaviour ${WR}_100k_s$s $(final_zip $WR $s); done
 for c in 5.0 0.5; do behaviour ${WS}_bc${c}_nofilter_100k_s0 $(final_zip ${WS}_bc${c}_nofilter 0); done
