@@ -331,7 +331,7 @@ done
 $PY benchmarks/protocol_table.py "${CS[@]}" --out $B/critic_selection_sumo_disturbances.md
 # Driver guidance without the Q-filter (twenty-eighth session): the steering-noise warm-up schedule with the
 # behaviour-cloning term toward the IDM + MOBIL driver's labels (every labelled sample; lambda 2 on seeds 0-5, lambda
-# 5 and 0.5 on seed 0), next to the runs of the same seeds and schedule without it (the fifteenth to seventeenth
+# 5 on seeds 0-2, lambda 0.5 on seed 0), next to the runs of the same seeds and schedule without it (the fifteenth to seventeenth
 # sessions' and, seeds 0 and 1, this session's rerun) and the rule driver; failure rates over 80k-100k.
 BR=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
 for s in 0 1 2 3 4 5; do
@@ -347,5 +347,6 @@ for s in 0 1 2 3 4 5; do
     "zoo_te1_wu20k_n3s_rerun28 $s highway_zoo_te1_wu20k_n3s_rerun28_100k_s$s"
     "zoo_te1_wu20k_n3s_bc2.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s")
 done
-for c in 5.0 0.5; do FR+=("zoo_te1_wu20k_n3s_bc${c}_nofilter 0 highway_zoo_te1_wu20k_n3s_bc${c}_nofilter_100k_s0"); done
+for s in 0 1 2; do FR+=("zoo_te1_wu20k_n3s_bc5.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s"); done
+FR+=("zoo_te1_wu20k_n3s_bc0.5_nofilter 0 highway_zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s0")
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"

@@ -817,7 +817,7 @@ wait
 # 15k-20k for compute (records not kept); lambda 5 was stopped at 20k, where its filter had gone silent
 # (train/bc_fraction 0.000 / 0.004: the critic scores the actor's own action above the driver's almost everywhere),
 # its records to 20k kept. Then the unfiltered term (every labelled sample pulls): lambda 2, seeds 0-5 (two processes
-# at once), lambda 5 and lambda 0.5 on seed 0, and the schedule without the term rerun on this machine (seeds 0 and 1,
+# at once), lambda 5 on seeds 0-2, lambda 0.5 on seed 0, and the schedule without the term rerun on this machine (seeds 0 and 1,
 # the same code: the reference measured in the same session); the protocol and the disturbances of the 100k models,
 # learning curves and failure rates.
 WB=${WS}_bc5
@@ -833,6 +833,9 @@ for c in 5.0 0.5; do
   sleep 12
 done
 wait
+warmup_seeds ${WS}_bc5.0_nofilter "1 2" warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" driver_bc_coef:5.0 "driver_bc_filter:'none'"
+summarize ${WS}_bc5.0_nofilter "0 1 2"
+summarize ${WS}_bc0.5_nofilter "0"
 summarize $WN "0 1 2 3 4 5"
 summarize $WR "0 1"
 (cd $L && $PY ../../learning.py compare $WS $WR $WN --seeds 0 1 --until 100000 --out comparison_n3s_driver_guidance)
@@ -840,3 +843,4 @@ summarize $WR "0 1"
 for s in 0 1 2 3 4 5; do behaviour ${WN}_100k_s$s $(final_zip $WN $s); done
 for s in 0 1; do behaviour ${WR}_100k_s$s $(final_zip $WR $s); done
 for c in 5.0 0.5; do behaviour ${WS}_bc${c}_nofilter_100k_s0 $(final_zip ${WS}_bc${c}_nofilter 0); done
+for s in 1 2; do behaviour ${WS}_bc5.0_nofilter_100k_s$s $(final_zip ${WS}_bc5.0_nofilter $s); done
