@@ -33,7 +33,7 @@ import torch as th
 from sb3_edsac.buffers import DRIVER_ACTION_KEY
 from sb3_edsac.validation import finite_float
 
-__all__ = ["BC_FILTERS", "DriverLabelMixin", "check_driver_bc_coef", "check_driver_bc_filter", "q_filtered_bc_loss"]
+__all__ = ["BC_FILTERS", "DriverLabelMixin", "check_driver_bc_coef", "check_driver_bc_filter", "driver_bc_loss"]
 
 BC_FILTERS: tuple[str, ...] = ("q", "none")
 """``driver_bc_filter`` values: ``"q"`` (Nair et al.'s Q-filter) or ``"none"`` (every labelled sample: plain behaviour
@@ -60,13 +60,14 @@ def check_driver_bc_filter(value: Any) -> str:
     return str(value)
 
 
-def q_filtered_bc_loss(
+def driver_bc_loss(
     actor_action: th.Tensor,
     driver_action: th.Tensor,
     value_driver: th.Tensor | None,
     value_actor: th.Tensor | None,
 ) -> tuple[th.Tensor, th.Tensor]:
-    """The Q-filtered behaviour-cloning loss and the fraction of the batch it applies to.
+    """The behaviour-cloning loss (Q-filtered when the critic's scores are given) and the fraction of the batch it
+    applies to.
 
     :param actor_action: the actor's deterministic action, ``(batch, action_dim)`` in [-1, 1] (carries the gradient)
     :param driver_action: the labels, same shape (NaN rows: no label)
@@ -78,7 +79,7 @@ def q_filtered_bc_loss(
     """
     labelled = th.isfinite(driver_action).all(dim=1, keepdim=True)
     if (value_driver is None) != (value_actor is None):
-        raise ValueError("q_filtered_bc_loss: give both critic scores (the Q-filter) or neither (no filter)")
+        raise ValueError("driver_bc_loss: give both critic scores (the Q-filter) or neither (no filter)")
     keep = (
         labelled if value_driver is None or value_actor is None else labelled & (value_driver.detach() > value_actor.detach())
     )

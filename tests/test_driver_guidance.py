@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_edsac import DSAC, EDSAC
 from sb3_edsac.buffers import DRIVER_ACTION_KEY, DriverLabelledDictReplayBuffer, NStepDictReplayBuffer, grow_replay_buffer
-from sb3_edsac.driver_guidance import check_driver_bc_coef, q_filtered_bc_loss
+from sb3_edsac.driver_guidance import check_driver_bc_coef, driver_bc_loss
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 
 
@@ -29,7 +29,7 @@ def test_loss_counts_only_labelled_samples_the_critic_prefers_the_driver_on():
     driver = th.tensor([[1.0, 0.0], [0.0, 0.0], [float("nan"), 0.0], [0.4, 0.3]])
     v_driver = th.tensor([[2.0], [1.0], [5.0], [0.5]])
     v_actor = th.tensor([[1.0], [1.0], [0.0], [1.0]])
-    loss, fraction = q_filtered_bc_loss(actor, driver, v_driver, v_actor)
+    loss, fraction = driver_bc_loss(actor, driver, v_driver, v_actor)
     # row 0: the driver scores higher -> (1 - 0)^2; row 1: equal scores, no pull; row 2: no label; row 3: lower score
     assert loss.item() == pytest.approx(1.0 / 4)
     assert fraction.item() == pytest.approx(1.0 / 4)
@@ -38,7 +38,7 @@ def test_loss_counts_only_labelled_samples_the_critic_prefers_the_driver_on():
 def test_loss_gradient_pulls_the_actor_toward_the_label():
     actor = th.tensor([[0.0, 0.6], [-0.3, 0.1]], requires_grad=True)
     driver = th.tensor([[0.5, 0.2], [0.2, -0.4]])
-    loss, _ = q_filtered_bc_loss(actor, driver, th.ones(2, 1), th.zeros(2, 1))
+    loss, _ = driver_bc_loss(actor, driver, th.ones(2, 1), th.zeros(2, 1))
     loss.backward()
     assert actor.grad is not None
     # gradient descent moves every component toward its label
@@ -48,11 +48,11 @@ def test_loss_gradient_pulls_the_actor_toward_the_label():
 def test_without_the_filter_every_labelled_sample_pulls():
     actor = th.tensor([[0.0, 0.0], [0.5, -0.5], [0.2, 0.2]])
     driver = th.tensor([[1.0, 0.0], [0.0, 0.0], [float("nan"), 0.0]])
-    loss, fraction = q_filtered_bc_loss(actor, driver, None, None)
+    loss, fraction = driver_bc_loss(actor, driver, None, None)
     assert loss.item() == pytest.approx((1.0 + 0.5) / 3)
     assert fraction.item() == pytest.approx(2 / 3)
     with pytest.raises(ValueError, match="both critic scores"):
-        q_filtered_bc_loss(actor, driver, th.zeros(3, 1), None)
+        driver_bc_loss(actor, driver, th.zeros(3, 1), None)
 
 
 def test_coefficient_is_validated_by_name():

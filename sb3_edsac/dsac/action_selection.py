@@ -31,6 +31,7 @@ import numpy as np
 import torch as th
 
 from sb3_edsac.dsac.dsac import DSAC, check_risk_coef
+from sb3_edsac.dsac.losses import risk_adjusted_value
 from sb3_edsac.validation import finite_float
 
 __all__ = ["CriticGuidedPolicy", "CriticSelection", "check_candidates", "check_danger_below", "check_spread"]
@@ -139,7 +140,7 @@ class CriticGuidedPolicy:
         if features is None:
             features = critic.features(observation)
         mean, std = critic.from_features(features.repeat_interleave(k, dim=0), actions.reshape(b * k, dim))
-        return (mean - self.risk_coef * std).min(dim=1).values.reshape(b, k)
+        return risk_adjusted_value(mean, std, self.risk_coef).reshape(b, k)
 
     @th.no_grad()
     def candidates(self, observation: dict[str, th.Tensor] | th.Tensor, features: th.Tensor | None = None) -> th.Tensor:

@@ -29,8 +29,8 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import DriverLabelledDictReplayBuffer, n_step_dict_buffer
-from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, check_driver_bc_filter, q_filtered_bc_loss
-from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll
+from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, check_driver_bc_filter, driver_bc_loss
+from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll, risk_adjusted_value
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
 from sb3_edsac.fast_path import check_threads, learner_update
 from sb3_edsac.reward_scaling import RewardScaleMixin, check_reward_scale
@@ -591,7 +591,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
             if self._n_updates % self.policy_delay == 0:
                 # Policy update: s = U(O; phi) is fixed (detached) when the critic owns the encoder (E-DSAC).
                 actor_features = features.detach() if shared else self.actor.features(data.observations)
-                actions_pi, log_prob = self.actor.action_log_prob_from_features(actor_features)
+                mean_actions, log_std = self.actor.dist_params_from_features(actor_features)  # once, also for the BC term
+                actions_pi, log_prob = self.actor.action_log_prob_from_params(mean_actions, log_std)
                 log_prob = log_prob.reshape(-1, 1)
                 for p in critic_params:  # no gradient into the critic from the actor loss
                     p.requires_grad_(False)
@@ -600,10 +601,9 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
                     p.requires_grad_(True)
                 # Risk-neutral (the papers): min_i mu_i. With risk_coef k: min_i (mu_i - k sigma_i), the policy climbs a
                 # lower quantile of the learned return distribution (k = 1.645: its 5 % quantile) instead of its mean.
-                value_pi = mu_pi - self.risk_coef * sigma_pi if self.risk_coef else mu_pi
-                actor_loss = (ent_coef * log_prob - value_pi.min(dim=1, keepdim=True).values).mean()
+                actor_loss = (ent_coef * log_prob - risk_adjusted_value(mu_pi, sigma_pi, self.risk_coef)).mean()
                 if self.driver_bc_coef > 0:
-                    bc_loss, bc_fraction = self._driver_bc(data, features.detach(), actor_features)
+                    bc_loss, bc_fraction = self._driver_bc(data, features.detach(), th.tanh(mean_actions))
                     actor_loss = actor_loss + self.driver_bc_coef * bc_loss
                     logs["bc_loss"].append(bc_loss.item())
                     logs["bc_fraction"].append(bc_fraction.item())
@@ -637,29 +637,26 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         self.logger.record("train/target_entropy", self.current_target_entropy())
 
     def _critic_value(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
-        """The score the actor climbs, ``min_i (mu_i - risk_coef sigma_i)``, ``(batch, 1)``, without gradient."""
+        """The score the actor climbs (:func:`risk_adjusted_value`), ``(batch, 1)``, without gradient."""
         with th.no_grad():
-            mu, sigma = self.critic.from_features(features, actions)
-            value = mu - self.risk_coef * sigma if self.risk_coef else mu
-            return value.min(dim=1, keepdim=True).values
+            return risk_adjusted_value(*self.critic.from_features(features, actions), self.risk_coef)
 
-    def _driver_bc(self, data: Any, critic_features: th.Tensor, actor_features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Q-filtered behaviour cloning toward the batch's driver labels (:func:`q_filtered_bc_loss`).
+    def _driver_bc(self, data: Any, critic_features: th.Tensor, actor_action: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Behaviour cloning toward the batch's driver labels, Q-filtered or not (:func:`driver_bc_loss`).
 
         :param data: the sampled batch (:class:`~sb3_edsac.buffers.DriverLabelledSamples`)
         :param critic_features: the critic's features of the batch's observations (detached)
-        :param actor_features: the actor's features of them
+        :param actor_action: the actor's deterministic action ``tanh(mean)`` (scaled units, with gradient), from the
+            same forward pass as the policy loss's draw
         :return: ``(loss with gradient into the actor, fraction of the batch pulled toward its label)``
         """
         labels = data.driver_actions
-        mean_actions, _ = self.actor.dist_params_from_features(actor_features)
-        actor_action = th.tanh(mean_actions)  # the deterministic action, scaled units
         if self.driver_bc_filter == "none":
-            return q_filtered_bc_loss(actor_action, labels, None, None)
+            return driver_bc_loss(actor_action, labels, None, None)
         filled = th.where(th.isfinite(labels), labels, th.zeros_like(labels))
         value_driver = self._critic_value(critic_features, filled)
         value_actor = self._critic_value(critic_features, actor_action.detach())
-        return q_filtered_bc_loss(actor_action, labels, value_driver, value_actor)
+        return driver_bc_loss(actor_action, labels, value_driver, value_actor)
 
     def current_target_entropy(self) -> float:
         """The alpha loss's target entropy now (nats): ``target_entropy``, or on its way to ``target_entropy_final``."""

@@ -10,9 +10,23 @@ import math
 
 import torch as th
 
-__all__ = ["bounded_target", "critic_objective", "gaussian_nll"]
+__all__ = ["bounded_target", "critic_objective", "gaussian_nll", "risk_adjusted_value"]
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def risk_adjusted_value(mu: th.Tensor, sigma: th.Tensor, risk_coef: float) -> th.Tensor:
+    """The score the policy climbs, ``min_i (mu_i - risk_coef sigma_i)``, ``(batch, 1)``.
+
+    ``risk_coef`` 0 is the papers' risk-neutral ``min_i mu_i`` (sigma is then not read, so it stays exact); k > 0 is the
+    Gaussian return's quantile k standard deviations below its mean, the minimum over the twin critics.
+
+    :param mu: critic means, ``(batch, n_critics)``
+    :param sigma: critic standard deviations, same shape
+    :param risk_coef: k >= 0, in critic standard deviations
+    """
+    value = mu - risk_coef * sigma if risk_coef else mu
+    return value.min(dim=1, keepdim=True).values
 
 
 def bounded_target(y_z: th.Tensor, mu: th.Tensor, bound: th.Tensor | float) -> tuple[th.Tensor, th.Tensor]:

@@ -186,7 +186,10 @@ class DSACActor(Actor):
 
     def action_log_prob_from_features(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Reparameterised squashed action in [-1, 1] and its log-probability (shape ``(batch,)``)."""
-        mean_actions, log_std = self.dist_params_from_features(features)
+        return self.action_log_prob_from_params(*self.dist_params_from_features(features))
+
+    def action_log_prob_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """:meth:`action_log_prob_from_features` from the Gaussian's already computed mean and bounded log-std."""
         # use_sde=False: SB3's Actor built the squashed Gaussian (its attribute's type is the gSDE distribution's)
         dist = cast(SquashedDiagGaussianDistribution, self.action_dist)
         return dist.log_prob_from_params(mean_actions, log_std)
