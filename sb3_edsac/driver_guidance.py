@@ -18,6 +18,11 @@ lambda's pull, ``|dV/da| = 2 lambda |a_pi - a_d|`` per dimension. lambda is in t
 reward) per squared scaled action. Samples without a label (NaN) never count. The critic, its targets and the entropy
 terms are unchanged.
 
+lambda may fall (or rise) over training: ``driver_bc_coef_final`` and ``driver_bc_decay = (start, end)`` ramp it
+linearly over those env steps (:mod:`sb3_edsac.step_ramps`, resumable), e.g. tethered to the driver while the critic
+is young and freer once it knows the task. Labels are asked for and stored whenever lambda is above 0 anywhere on the
+ramp, so a lambda that reaches 0 still logs how far the actor is from the driver (``train/bc_loss``).
+
 Why: the learner's failures are collisions in scenes it drives into itself, and the critic knows more than the actor
 uses (deployment-time selection among actor proposals by the critic halves them); the rule driver never fails, and
 its action is a candidate the actor's gradient ascent on the critic need not find.
@@ -31,9 +36,17 @@ import numpy as np
 import torch as th
 
 from sb3_edsac.buffers import DRIVER_ACTION_KEY
+from sb3_edsac.step_ramps import check_ramp, ramp_at
 from sb3_edsac.validation import finite_float
 
-__all__ = ["BC_FILTERS", "DriverLabelMixin", "check_driver_bc_coef", "check_driver_bc_filter", "driver_bc_loss"]
+__all__ = [
+    "BC_FILTERS",
+    "DriverLabelMixin",
+    "check_driver_bc_coef",
+    "check_driver_bc_decay",
+    "check_driver_bc_filter",
+    "driver_bc_loss",
+]
 
 BC_FILTERS: tuple[str, ...] = ("q", "none")
 """``driver_bc_filter`` values: ``"q"`` (Nair et al.'s Q-filter) or ``"none"`` (every labelled sample: plain behaviour
@@ -47,6 +60,18 @@ def check_driver_bc_coef(value: Any) -> float:
     :raises ValueError: when it is negative, not finite or not a number
     """
     return finite_float("driver_bc_coef", value, at_least=0.0, hint="0: no driver guidance, the paper's actor loss")
+
+
+def check_driver_bc_decay(final: Any, decay: Any) -> tuple[float | None, tuple[int, int] | None]:
+    """Validate ``driver_bc_coef_final`` (>= 0) and ``driver_bc_decay`` (``(start, end)`` env steps) together.
+
+    :param final: lambda at and after the end of the decay, or ``None`` for a constant lambda
+    :param decay: ``(start, end)`` env steps over which lambda moves linearly from ``driver_bc_coef`` to ``final``, or
+        ``None`` together with ``final=None``
+    :return: ``(final, (start, end))``, or ``(None, None)``
+    :raises ValueError: naming the key (only one given, a negative or non-finite final, a bad span)
+    """
+    return check_ramp("driver_bc_coef_final", final, "driver_bc_decay", decay, at_least=0.0)
 
 
 def check_driver_bc_filter(value: Any) -> str:
@@ -92,21 +117,35 @@ def driver_bc_loss(
 class DriverLabelMixin:
     """Label every collected transition with ``label_policy``'s action (put it before the SB3 class).
 
-    The subclass sets ``self.driver_bc_coef`` (through :func:`check_driver_bc_coef`); ``label_policy`` (an object with
-    SB3's ``predict(observation, state, episode_start, deterministic)`` returning env actions, one row per sub-env) is
-    set on the model before ``learn``, like ``warmup_policy``. With ``driver_bc_coef = 0`` nothing is asked or stored.
+    The subclass sets ``self.driver_bc_coef`` (through :func:`check_driver_bc_coef`) and optionally its ramp
+    ``self.driver_bc_coef_final`` / ``self.driver_bc_decay`` (through :func:`check_driver_bc_decay`); ``label_policy``
+    (an object with SB3's ``predict(observation, state, episode_start, deterministic)`` returning env actions, one row
+    per sub-env) is set on the model before ``learn``, like ``warmup_policy``. With lambda 0 all along nothing is asked
+    or stored.
     """
 
     driver_bc_coef: float = 0.0
+    driver_bc_coef_final: float | None = None
+    driver_bc_decay: tuple[int, int] | None = None
     label_policy: Any = None
     _pending_labels: np.ndarray | None = None  # the labels of the observation being acted on, scaled
+
+    @property
+    def uses_driver_labels(self) -> bool:
+        """Whether lambda is above 0 anywhere on its ramp (then every transition is labelled)."""
+        return max(self.driver_bc_coef, self.driver_bc_coef_final or 0.0) > 0
+
+    def current_driver_bc_coef(self) -> float:
+        """lambda now: ``driver_bc_coef``, or on its ramp to ``driver_bc_coef_final`` at this env step."""
+        return ramp_at(self.driver_bc_coef, self.driver_bc_coef_final, self.driver_bc_decay, self.num_timesteps)  # type: ignore[attr-defined]
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
         """SB3's ``_setup_learn``, then a clear error when labels are needed but there is no label policy."""
         out = super()._setup_learn(*args, **kwargs)  # type: ignore[misc]  # a mixin of SB3's off-policy algorithm
-        if self.driver_bc_coef > 0 and self.label_policy is None:
+        if self.uses_driver_labels and self.label_policy is None:
             raise ValueError(
-                f"driver_bc_coef={self.driver_bc_coef}: the behaviour-cloning term needs labels but no label_policy is "
+                f"driver_bc_coef={self.driver_bc_coef} (final {self.driver_bc_coef_final}): the behaviour-cloning term "
+                "needs labels but no label_policy is "
                 "set (set model.label_policy, e.g. edsac_envs.drivers.IDMMobilDriver(model.get_env(), lane_memory=False), "
                 "or use sb3-edsac train --warmup-driver idm)"
             )
@@ -116,7 +155,7 @@ class DriverLabelMixin:
 
     def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """SB3's (or the warm-up's) action; first the label policy's action for the same observation."""
-        if self.driver_bc_coef > 0 and self.label_policy is not None:
+        if self.uses_driver_labels and self.label_policy is not None:
             unscaled, _ = self.label_policy.predict(self._last_obs, deterministic=True)  # type: ignore[attr-defined]
             unscaled = np.asarray(unscaled, dtype=np.float32).reshape(n_envs, -1)
             if not np.all(np.isfinite(unscaled)):

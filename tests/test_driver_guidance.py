@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_edsac import DSAC, EDSAC
 from sb3_edsac.buffers import DRIVER_ACTION_KEY, DriverLabelledDictReplayBuffer, NStepDictReplayBuffer, grow_replay_buffer
-from sb3_edsac.driver_guidance import check_driver_bc_coef, driver_bc_loss
+from sb3_edsac.driver_guidance import check_driver_bc_coef, check_driver_bc_decay, driver_bc_loss
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 
 
@@ -127,13 +127,14 @@ def test_collected_labels_belong_to_the_observation_acted_on():
     assert not np.allclose(stored.driver_actions[1:60, 0], np.tanh(obs[:59, :2]), atol=1e-3)  # one step off differs
 
 
-def _guided(coef: float, bc_filter: str = "q") -> DSAC:
+def _guided(coef: float, bc_filter: str = "q", **kwargs) -> DSAC:
     model = DSAC(
         "MultiInputPolicy",
         TargetDictEnv(),
         learning_starts=1000,
         driver_bc_coef=coef,
         driver_bc_filter=bc_filter,
+        **kwargs,
         learning_rate=3e-3,
         critic_learning_rate=0.0,  # the hand-set critics stay as set
         ent_coef=1e-4,
@@ -187,6 +188,51 @@ def test_without_the_filter_the_actor_walks_to_the_label_against_the_critic():
     assert np.abs(after[:, 0] + 0.5).mean() < 0.3 * np.abs(before + 0.5).mean()
     assert model.logger.name_to_value["train/bc_fraction"] == 1.0
     assert np.all(after[:, 1] < -0.8)  # lambda 20 against a slope of 1: within 1 / 40 of the label, up to the actor's fit
+
+
+@pytest.mark.parametrize(("coef", "final", "pulled"), [(20.0, 0.0, False), (0.0, 20.0, True)])
+def test_the_pull_has_the_weight_of_its_ramp_at_this_env_step(coef, final, pulled):
+    """lambda ramps from ``coef`` to ``final`` over env steps 0-100; after the 200 collected steps it is ``final``.
+    Fallen to 0, the label no longer moves the actor's dimension 0 (which carries no critic gradient); risen from 0,
+    labels were collected all along and it walks there. The initial lambda used throughout, the ramp read backwards or
+    no labels while lambda starts at 0 fail here."""
+    model = _guided(coef=coef, bc_filter="none", driver_bc_coef_final=final, driver_bc_decay=(0, 100))
+    assert isinstance(model.replay_buffer, DriverLabelledDictReplayBuffer)
+    assert np.isfinite(model.replay_buffer.driver_actions[:200, 0]).all()
+    set_action_critics(model, [(1.0, 0.0), (1.0, 0.0)])
+    model.replay_buffer.driver_actions[:200, 0] = (-0.5, 0.95)
+    before = _deterministic(model)[:, 0]
+    model.train(gradient_steps=300, batch_size=64)
+    after = _deterministic(model)[:, 0]
+    assert model.logger.name_to_value["train/bc_coef"] == final
+    if pulled:
+        assert np.abs(after + 0.5).mean() < 0.3 * np.abs(before + 0.5).mean()
+    else:  # dimension 0 drifts a little with the shared layers, not to the label
+        assert np.abs(after + 0.5).mean() > 0.7 * np.abs(before + 0.5).mean()
+
+
+def test_the_ramp_is_linear_over_its_span_validated_and_saved(tmp_path):
+    model = DSAC(
+        "MultiInputPolicy", TargetDictEnv(), driver_bc_coef=5.0, driver_bc_coef_final=1.0, driver_bc_decay=[20, 100], seed=0
+    )
+    for step, expected in ((0, 5.0), (20, 5.0), (60, 3.0), (100, 1.0), (10**6, 1.0)):
+        model.num_timesteps = step
+        assert model.current_driver_bc_coef() == pytest.approx(expected)
+    model.num_timesteps = 60
+    model.save(tmp_path / "m.zip")
+    loaded = DSAC.load(tmp_path / "m.zip", env=TargetDictEnv())
+    assert (loaded.driver_bc_coef_final, loaded.driver_bc_decay) == (1.0, (20, 100))
+    assert loaded.current_driver_bc_coef() == pytest.approx(3.0)  # a resumed run continues the ramp
+    assert check_driver_bc_decay(None, None) == (None, None)
+    for final, decay, key in (
+        (-1.0, (0, 10), "driver_bc_coef_final"),
+        (1.0, None, "driver_bc_decay"),
+        (1.0, (5, 5), "driver_bc_decay"),
+    ):
+        with pytest.raises(ValueError, match=key):
+            check_driver_bc_decay(final, decay)
+    with pytest.raises(ValueError, match="driver_bc_decay"):
+        DSAC("MultiInputPolicy", TargetDictEnv(), driver_bc_coef_final=1.0)
 
 
 def test_without_the_coefficient_nothing_is_labelled_or_pulled():

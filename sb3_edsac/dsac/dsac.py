@@ -29,7 +29,13 @@ from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import DriverLabelledDictReplayBuffer, n_step_dict_buffer
-from sb3_edsac.driver_guidance import DriverLabelMixin, check_driver_bc_coef, check_driver_bc_filter, driver_bc_loss
+from sb3_edsac.driver_guidance import (
+    DriverLabelMixin,
+    check_driver_bc_coef,
+    check_driver_bc_decay,
+    check_driver_bc_filter,
+    driver_bc_loss,
+)
 from sb3_edsac.dsac.losses import bounded_target, critic_objective, gaussian_nll, risk_adjusted_value
 from sb3_edsac.dsac.policies import CnnPolicy, DSACActor, DSACPolicy, GaussianCritic, MlpPolicy, MultiInputPolicy
 from sb3_edsac.fast_path import check_threads, learner_update
@@ -194,6 +200,11 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         is the papers' actor loss). Needs Dict observations (the labelled buffer is an n-step Dict buffer)
     :param driver_bc_filter: ``"q"`` (the Q-filter above, default) or ``"none"`` (every labelled sample pulls: the
         actor tethered to the driver, deviating where the critic's gain outweighs lambda's pull)
+    :param driver_bc_coef_final: lambda at and after the end of ``driver_bc_decay`` (>= 0; ``None`` = a constant
+        ``driver_bc_coef``)
+    :param driver_bc_decay: ``(start, end)``: the env steps over which lambda moves linearly from ``driver_bc_coef`` to
+        ``driver_bc_coef_final`` (``None`` with ``driver_bc_coef_final=None``; a ramp over env steps, so a resumed run
+        continues it)
     :param warmup_steps: env steps at the start of training acted by ``warmup_policy`` (set on the model before
         ``learn``, e.g. the IDM + MOBIL driver) instead of the learner; updates still start at ``learning_starts``
         (:mod:`sb3_edsac.warmup`; 0 = none, the paper's setting)
@@ -242,6 +253,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
     risk_coef: float = 0.0
     driver_bc_coef: float = 0.0
     driver_bc_filter: str = "q"
+    driver_bc_coef_final: float | None = None
+    driver_bc_decay: tuple[int, int] | None = None
     torch_threads: int | str | None
 
     def __init__(
@@ -282,6 +295,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         risk_coef: float = 0.0,
         driver_bc_coef: float = 0.0,
         driver_bc_filter: str = "q",
+        driver_bc_coef_final: float | None = None,
+        driver_bc_decay: tuple[int, int] | None = None,
         warmup_steps: int = 0,
         warmup_noise_std: float | tuple[float, ...] = 0.0,
         warmup_handover: int = 0,
@@ -346,6 +361,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         self.risk_coef = check_risk_coef(risk_coef)
         self.driver_bc_coef = check_driver_bc_coef(driver_bc_coef)
         self.driver_bc_filter = check_driver_bc_filter(driver_bc_filter)
+        self.driver_bc_coef_final, self.driver_bc_decay = check_driver_bc_decay(driver_bc_coef_final, driver_bc_decay)
         self.warmup_steps = warmup_steps
         self.warmup_noise_std = warmup_noise_std
         self.warmup_handover = warmup_handover
@@ -424,6 +440,9 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         self.risk_coef = check_risk_coef(self.risk_coef)
         self.driver_bc_coef = check_driver_bc_coef(self.driver_bc_coef)
         self.driver_bc_filter = check_driver_bc_filter(self.driver_bc_filter)
+        self.driver_bc_coef_final, self.driver_bc_decay = check_driver_bc_decay(
+            self.driver_bc_coef_final, self.driver_bc_decay
+        )
         self._select_labelled_buffer()
         with n_step_dict_buffer(self):
             super()._setup_model()
@@ -456,8 +475,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
             self.ent_coef_tensor = th.tensor(value, device=self.device)
 
     def _select_labelled_buffer(self) -> None:
-        """With ``driver_bc_coef > 0``: the replay buffer that keeps the driver's labels (checked, not guessed)."""
-        if self.driver_bc_coef <= 0:
+        """With driver labels (lambda > 0 somewhere on its ramp): the replay buffer that keeps them (checked, not guessed)."""
+        if not self.uses_driver_labels:
             return
         if not isinstance(self.observation_space, spaces.Dict):
             raise ValueError(
@@ -558,6 +577,7 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
             )
         }
         clip_fractions: list[th.Tensor] = []
+        bc_coef = self.current_driver_bc_coef()  # lambda of this train() call (its ramp moves with env steps)
         critic_params = list(self.critic.parameters())
 
         for _ in range(gradient_steps):
@@ -602,9 +622,9 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
                 # Risk-neutral (the papers): min_i mu_i. With risk_coef k: min_i (mu_i - k sigma_i), the policy climbs a
                 # lower quantile of the learned return distribution (k = 1.645: its 5 % quantile) instead of its mean.
                 actor_loss = (ent_coef * log_prob - risk_adjusted_value(mu_pi, sigma_pi, self.risk_coef)).mean()
-                if self.driver_bc_coef > 0:
+                if self.uses_driver_labels:
                     bc_loss, bc_fraction = self._driver_bc(data, features.detach(), th.tanh(mean_actions))
-                    actor_loss = actor_loss + self.driver_bc_coef * bc_loss
+                    actor_loss = actor_loss + bc_coef * bc_loss
                     logs["bc_loss"].append(bc_loss.item())
                     logs["bc_fraction"].append(bc_fraction.item())
                 self.actor.optimizer.zero_grad()
@@ -635,6 +655,8 @@ class DSAC(DriverLabelMixin, WarmupPolicyMixin, RewardScaleMixin, OffPolicyAlgor
         for i, value in enumerate(self.critic.sigma_bar.tolist()):
             self.logger.record(f"train/running_sigma_{i}", value)
         self.logger.record("train/target_entropy", self.current_target_entropy())
+        if self.uses_driver_labels:
+            self.logger.record("train/bc_coef", bc_coef)
 
     def _critic_value(self, features: th.Tensor, actions: th.Tensor) -> th.Tensor:
         """The score the actor climbs (:func:`risk_adjusted_value`), ``(batch, 1)``, without gradient."""

@@ -18,9 +18,10 @@ WARMUP_DRIVERS: tuple[str, ...] = ("idm",)
 
 
 def attach_warmup_driver(model: Any, name: str) -> Any:
-    """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env, and with
-    ``driver_bc_coef > 0`` ``model.label_policy`` to the same driver deciding afresh at each step (no lane memory:
-    its label for a scene does not depend on who drove into it; :mod:`sb3_edsac.driver_guidance`).
+    """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env, and with driver labels
+    (``driver_bc_coef`` or its ramp's final value above 0) ``model.label_policy`` to the same driver deciding afresh at
+    each step (no lane memory: its label for a scene does not depend on who drove into it;
+    :mod:`sb3_edsac.driver_guidance`).
 
     :param model: a model with ``warmup_steps`` (DSAC, E-DSAC and the E-SAC / E-TD3 / E-DDPG presets) and its env
     :param name: one of :data:`WARMUP_DRIVERS`
@@ -32,7 +33,7 @@ def attach_warmup_driver(model: Any, name: str) -> Any:
         raise ValueError(f"warmup driver {name!r}: expected one of {list(WARMUP_DRIVERS)}")
     if not hasattr(model, "warmup_steps"):
         raise ValueError(f"warmup driver {name!r}: {type(model).__name__} has no warmup_steps (use an sb3_edsac algorithm)")
-    labels = float(getattr(model, "driver_bc_coef", 0.0)) > 0
+    labels = bool(getattr(model, "uses_driver_labels", False))
     if int(model.warmup_steps) <= 0 and not labels:
         raise ValueError(
             f"warmup driver {name!r}: the model's warmup_steps is {model.warmup_steps} and it has no driver_bc_coef; "
