@@ -44,12 +44,14 @@ from edsac_envs.traffic.idm import (
     mobil_safe,
 )
 
-__all__ = ["ABORT_OFFSET", "MOBIL_KEYS", "IDMMobilDriver"]
+__all__ = ["ABORT_OFFSET", "DRIVER_SETTINGS", "MOBIL_KEYS", "IDMMobilDriver"]
 
 ABORT_OFFSET = 0.9
 """A lane change is aborted only while the ego's centre is within this lateral distance of its lane centre (m)."""
 MOBIL_KEYS = ("politeness", "min_acc_gain", "max_braking_imposed", "keep_right_bias")
 """The ``traffic.mobil`` keys the driver uses (``enabled`` and ``decision_period`` are the traffic's own)."""
+DRIVER_SETTINGS = (*MOBIL_KEYS, "min_lanekeep_time", "lateral_gain", "heading_gain")
+"""The driver's numeric keyword arguments (the MOBIL overrides and its own controller settings; see its ``:param:``s)."""
 
 
 def _traffic_section(env: Any, name: str) -> Mapping[str, Any] | None:

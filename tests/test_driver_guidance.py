@@ -287,3 +287,19 @@ def test_attach_gives_a_labels_only_model_its_label_driver():
     plain = EDSAC("MultiInputPolicy", env, seed=0)
     with pytest.raises(ValueError, match="driver_bc_coef"):
         attach_warmup_driver(plain, "idm")
+
+
+def test_attach_gives_both_drivers_the_settings():
+    """Both drivers act with the given settings (a lateral gain that changes the steering), the label driver
+    memoryless: their actions are those of drivers built with them, not the env's settings' driver's."""
+    env = make_vec_env("edsac/Highway-v0", n_envs=1, seed=0, vec_env_cls=DummyVecEnv)
+    model = EDSAC("MultiInputPolicy", env, driver_bc_coef=1.0, warmup_steps=10, seed=0)
+    settings = {"lateral_gain": 0.6, "heading_gain": 3.0}
+    attach_warmup_driver(model, "idm", settings)
+    env.reset()
+    for _ in range(3):  # a little off the lane centre first, where the gains matter (no steering at its bound)
+        env.step(np.array([[0.01, 0.0]]))
+    label = model.label_policy.predict(None)[0]
+    np.testing.assert_array_equal(label, IDMMobilDriver(env, lane_memory=False, **settings).predict(None)[0])
+    np.testing.assert_array_equal(model.warmup_policy.predict(None)[0], IDMMobilDriver(env, **settings).predict(None)[0])
+    assert not np.allclose(label, IDMMobilDriver(env, lane_memory=False).predict(None)[0])

@@ -481,3 +481,53 @@ def test_warmup_driver_drives_the_first_episode_as_the_idm_driver(tmp_path: Path
     assert json.loads((run / zoo.RUN_RECORD).read_text())["warmup_driver"] == "idm"
     with pytest.raises(SystemExit, match="--warmup-driver 'sumo'"):
         cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "--warmup-driver", "sumo"])
+
+
+def test_driver_kwargs_reach_the_warmup_and_label_drivers(tmp_path: Path) -> None:
+    """With ``--driver-kwargs`` the first training episode is the driver with those settings on that seed, to the
+    digit, not the driver with the env's settings, and the run record keeps them (the label driver's settings:
+    tests/test_driver_guidance.py)."""
+    from sb3_edsac.harness.driver_options import IDMDriverSpec
+    from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
+
+    seed, settings = 3, {"lateral_gain": 0.3}
+    run = tiny_train(
+        tmp_path,
+        "edsac",
+        HIGHWAY,
+        seed=seed,
+        n=540,
+        extra=(
+            "warmup_steps:500",
+            "learning_starts:540",
+            "--warmup-driver",
+            "idm",
+            "--driver-kwargs",
+            json.dumps(settings),
+            "--save-freq",
+            "100000",
+        ),
+    )
+    ret = float((run / "0.monitor.csv").read_text().splitlines()[2].split(",")[0])
+    tuned = evaluate_fixed_seeds(IDMDriverSpec(settings), seeds=(seed,))["returns"][0]
+    default = evaluate_fixed_seeds("idm", seeds=(seed,))["returns"][0]
+    assert ret == pytest.approx(tuned, rel=1e-6) and ret != pytest.approx(default, rel=1e-6)
+    assert json.loads((run / zoo.RUN_RECORD).read_text())["driver_kwargs"] == settings
+    with pytest.raises(SystemExit, match="--driver-kwargs"):
+        cli.main(["train", "--algo", "edsac", "--env", HIGHWAY, "-n", "10", "--driver-kwargs", "{}"])
+    with pytest.raises(SystemExit, match="'b_safe'"):
+        cli.main(
+            [
+                "train",
+                "--algo",
+                "edsac",
+                "--env",
+                HIGHWAY,
+                "-n",
+                "10",
+                "--warmup-driver",
+                "idm",
+                "--driver-kwargs",
+                '{"b_safe": 4}',
+            ]
+        )

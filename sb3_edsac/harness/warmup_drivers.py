@@ -9,7 +9,10 @@ whole episodes and is not offered. The same option gives a model with ``driver_b
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
+
+from sb3_edsac.harness.driver_options import IDMDriverSpec
 
 __all__ = ["WARMUP_DRIVERS", "attach_warmup_driver"]
 
@@ -17,7 +20,7 @@ WARMUP_DRIVERS: tuple[str, ...] = ("idm",)
 """Names accepted by ``--warmup-driver``."""
 
 
-def attach_warmup_driver(model: Any, name: str) -> Any:
+def attach_warmup_driver(model: Any, name: str, settings: Mapping[str, float] | None = None) -> Any:
     """Set ``model.warmup_policy`` to the driver ``name`` bound to the model's training env, and with driver labels
     (``driver_bc_coef`` or its ramp's final value above 0) ``model.label_policy`` to the same driver deciding afresh at
     each step (no lane memory: its label for a scene does not depend on who drove into it;
@@ -25,6 +28,8 @@ def attach_warmup_driver(model: Any, name: str) -> Any:
 
     :param model: a model with ``warmup_steps`` (DSAC, E-DSAC and the E-SAC / E-TD3 / E-DDPG presets) and its env
     :param name: one of :data:`WARMUP_DRIVERS`
+    :param settings: keyword arguments of both drivers (:func:`~sb3_edsac.harness.driver_options.parse_driver_kwargs`;
+        ``None``: the env's settings)
     :return: the warm-up driver (``None`` when only labels are asked for: ``warmup_steps = 0``)
     :raises ValueError: an unknown name, a model without ``warmup_steps``, one with neither ``warmup_steps`` nor
         ``driver_bc_coef`` above 0, or training envs outside this process
@@ -45,10 +50,9 @@ def attach_warmup_driver(model: Any, name: str) -> Any:
             f"warmup driver {name!r} reads each training env's task core: it needs the envs in this process "
             f"(DummyVecEnv, --vec-env dummy), got {type(env).__name__}"
         )
-    from edsac_envs.drivers import IDMMobilDriver  # the env package (optional extra envs) only when a driver is asked for
-
+    spec = IDMDriverSpec(dict(settings or {}))
     if labels:
-        model.label_policy = IDMMobilDriver(env, lane_memory=False)
+        model.label_policy = spec.build(env, lane_memory=False)
     if int(model.warmup_steps) > 0:
-        model.warmup_policy = IDMMobilDriver(env)
+        model.warmup_policy = spec.build(env)
     return model.warmup_policy

@@ -14,6 +14,8 @@ While it runs, each policy reports ``[evaluate] <name>: <done>/<total> episodes,
 E-DSAC policy choose its action among the deterministic one and ``K - 1`` draws of its actor (std x s) by its
 critic's ``min_i (mu_i - k sigma_i)``, optionally only where its own action scores below v
 (:mod:`sb3_edsac.dsac.action_selection`; not in the paper, off by default); the rule-based policies are unchanged.
+``--driver-kwargs JSON`` gives the ``idm`` policies other settings (:mod:`sb3_edsac.harness.driver_options`, e.g.
+``'{"max_braking_imposed": 4.0}'``), noted in ``summary.md``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from edsac_envs.drivers import DRIVER_SETTINGS
+
 from sb3_edsac.dsac.action_selection import CriticSelection
+from sb3_edsac.harness.driver_options import IDMDriverSpec, parse_driver_kwargs
 from sb3_edsac.harness.evaluation.plots import plot_all
 from sb3_edsac.harness.evaluation.policies import critic_guided, policy_label
 from sb3_edsac.harness.evaluation.protocol import (
@@ -103,6 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=1,
         help="disturbance episodes per angle (seeds --seed, --seed + 1, ...)",
+    )
+    p.add_argument(
+        "--driver-kwargs",
+        default=None,
+        help="settings of the idm policies as a JSON object, e.g. '{\"max_braking_imposed\": 4.0}' (keys: "
+        + ", ".join(DRIVER_SETTINGS)
+        + ")",
     )
     p.add_argument(
         "--critic-candidates",
@@ -250,7 +262,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        policies = [_parse_policy(p) for p in args.policy]
+        policies: list[tuple[str | None, Any]] = [_parse_policy(p) for p in args.policy]
+        notes = []
+        if args.driver_kwargs is not None:
+            settings = parse_driver_kwargs(args.driver_kwargs)
+            if not any(spec.lower() == "idm" for _, spec in policies):
+                raise ValueError("--driver-kwargs: no --policy idm to give them to")
+            policies = [(name, IDMDriverSpec(settings) if spec.lower() == "idm" else spec) for name, spec in policies]
+            notes.append(f"IDM + MOBIL driver settings: {json.dumps(settings, sort_keys=True)}")
         lane = None if str(args.start_lane).lower() == "random" else int(args.start_lane)
         config = EvalConfig(
             env_id=args.env,
@@ -289,6 +308,7 @@ def main(argv: list[str] | None = None) -> int:
         args.video_seconds,
         not args.no_plots,
         args.algo,
+        notes=notes,
         progress=not args.quiet,
         critic_selection=selection,
     )

@@ -23,6 +23,8 @@ from edsac_envs.drivers import IDMMobilDriver
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_edsac.harness.driver_options import IDMDriverSpec
+
 __all__ = [
     "EPISODE_STEPS",
     "EVALUATIONS_FILE",
@@ -84,7 +86,8 @@ def evaluate_fixed_seeds(
 ) -> dict[str, list]:
     """One deterministic episode per seed.
 
-    :param policy: an SB3 model (anything with ``predict``), or ``"idm"`` for the IDM + MOBIL reference driver
+    :param policy: an SB3 model (anything with ``predict``), ``"idm"`` for the IDM + MOBIL reference driver, or an
+        :class:`~sb3_edsac.harness.driver_options.IDMDriverSpec` for that driver with other settings
     :param seeds: env reset seeds
     :param env_id: the env
     :param steps: episode length cap (steps of 0.1 s)
@@ -95,7 +98,10 @@ def evaluate_fixed_seeds(
     try:
         for seed in seeds:
             obs, _ = env.reset(seed=int(seed))
-            actor = IDMMobilDriver(env) if isinstance(policy, str) and policy == "idm" else policy
+            if isinstance(policy, IDMDriverSpec):
+                actor = policy.build(env)
+            else:
+                actor = IDMMobilDriver(env) if isinstance(policy, str) and policy == "idm" else policy
             ret, speeds, failure, n = 0.0, [], None, 0
             while n < steps:
                 action, _ = actor.predict(obs, deterministic=True)

@@ -7,6 +7,8 @@
 * ``"rule"``: the env's rule-based driver (``edsac/Highway-v0``: :class:`edsac_envs.drivers.IDMMobilDriver`;
   ``edsac/SumoHighway-v0``: :class:`edsac_envs.sumo_driver.SumoDriver`, SUMO's Krauss + SL2015 driving the ego);
   ``"idm"`` / ``"sumo"`` name one of them explicitly;
+* an :class:`~sb3_edsac.harness.driver_options.IDMDriverSpec`: the IDM + MOBIL driver with its settings
+  (``sb3-edsac evaluate --driver-kwargs``);
 * ``"random"``: uniform actions from the action space (seeded per episode);
 * ``"zero"``: the zero action (keep the wheel, no acceleration request).
 
@@ -25,6 +27,7 @@ from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.sumo_driver import SumoDriver
 
 from sb3_edsac.dsac.action_selection import CriticSelection
+from sb3_edsac.harness.driver_options import IDMDriverSpec
 from sb3_edsac.harness.evaluation.loading import load_model
 
 __all__ = [
@@ -79,6 +82,8 @@ def policy_label(spec: Any) -> str:
     if isinstance(spec, str | Path):
         p = Path(spec)
         return p.stem if p.suffix == ".zip" or p.exists() else str(spec)
+    if isinstance(spec, IDMDriverSpec):
+        return "idm"
     return type(spec).__name__
 
 
@@ -158,6 +163,8 @@ def make_policy(
     :raises ValueError: unknown string spec, or a driver that does not fit the env
     """
     label = name or policy_label(spec)
+    if isinstance(spec, IDMDriverSpec):
+        return PolicyAdapter(spec.build(env), label)
     if isinstance(spec, str) and spec.lower() in BUILTIN_POLICIES:
         key = spec.lower()
         if key == "rule":

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from typing import Any
 
+from sb3_edsac.harness.driver_options import parse_driver_kwargs
 from sb3_edsac.harness.registry import OUR_ALGORITHMS
 from sb3_edsac.harness.warmup_drivers import WARMUP_DRIVERS
 from sb3_edsac.harness.zoo import sampling, schedules
@@ -86,7 +87,9 @@ def train(argv: Sequence[str]) -> int:
     ``EVERY`` env steps on the fixed-seed 500-step episodes of the learning benchmark (on the training env) and appends
     one line per evaluation to the run folder's ``evaluations.jsonl`` (read by ``sb3-edsac plot --fixed-seed``).
     ``--warmup-driver idm`` lets the IDM + MOBIL driver act for the model's first ``warmup_steps`` env steps (give them
-    with ``--hyperparams warmup_steps:N``; :mod:`sb3_edsac.warmup`). ``--keep-buffers K`` keeps only the ``K`` newest
+    with ``--hyperparams warmup_steps:N``; :mod:`sb3_edsac.warmup`), and ``--driver-kwargs JSON`` gives that driver
+    (and the label driver of ``driver_bc_coef``) other settings (:mod:`sb3_edsac.harness.driver_options`), stored in
+    the run record. ``--keep-buffers K`` keeps only the ``K`` newest
     checkpoint replay buffers of the run folder (each holds the whole allocated ``buffer_size``: 260 MB per 100k
     transitions of ``edsac/Highway-v0``); every model checkpoint stays and the newest checkpoint stays resumable.
 
@@ -94,7 +97,8 @@ def train(argv: Sequence[str]) -> int:
     :return: 0 on success
     :raises SystemExit: for ``--resume`` with ``-i`` / ``--trained-agent``, one of our options without a value, or a
         ``--fixed-seed-eval`` or ``--keep-buffers`` that is not a positive integer, or a ``--warmup-driver`` that is not one of
-        :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`
+        :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`, or ``--driver-kwargs`` without ``--warmup-driver`` or
+        with a bad setting
     """
     args = list(argv)
     command = ["sb3-edsac", "train", *args]
@@ -106,6 +110,15 @@ def train(argv: Sequence[str]) -> int:
     warmup_driver = pop_option(args, "--warmup-driver")
     if warmup_driver is not None and warmup_driver not in WARMUP_DRIVERS:
         raise SystemExit(f"--warmup-driver {warmup_driver!r}: expected one of {list(WARMUP_DRIVERS)}")
+    driver_text = pop_option(args, "--driver-kwargs")
+    driver_kwargs = None
+    if driver_text is not None:
+        if warmup_driver is None:
+            raise SystemExit("--driver-kwargs: settings of the --warmup-driver, which is not given")
+        try:
+            driver_kwargs = parse_driver_kwargs(driver_text)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
     resumed_from = resume_buffer = None
     resumed_steps = 0
     if resume is not None:
@@ -128,6 +141,7 @@ def train(argv: Sequence[str]) -> int:
         resumed_steps=resumed_steps,
         fixed_seed_every=fixed_seed_every,
         warmup_driver=warmup_driver,
+        driver_kwargs=driver_kwargs,
         keep_buffers=keep_buffers,
     )
     try:

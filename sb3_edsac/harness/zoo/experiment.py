@@ -101,6 +101,8 @@ class TrainRun:
         appending to the run folder's ``evaluations.jsonl`` (the learning benchmark's yardstick); ``None``: not at all
     :param warmup_driver: the driver that acts for the model's first ``warmup_steps`` env steps (``--warmup-driver``,
         one of :data:`~sb3_edsac.harness.warmup_drivers.WARMUP_DRIVERS`), stored in the run record; ``None``: none
+    :param driver_kwargs: that driver's settings (``--driver-kwargs``, :mod:`sb3_edsac.harness.driver_options`), also
+        for the label driver, stored in the run record; ``None``: the env's
     :param keep_buffers: keep only this many of the newest checkpoint replay buffers (``--keep-buffers``; every model
         checkpoint stays); ``None``: keep every buffer
     :param run_dir: set by the manager once it reserved the run folder (``None`` before, and for ``-optimize``)
@@ -115,6 +117,7 @@ class TrainRun:
     resumed_steps: int = 0
     fixed_seed_every: int | None = None
     warmup_driver: str | None = None
+    driver_kwargs: dict[str, float] | None = None
     keep_buffers: int | None = None
     run_dir: str | None = None
 
@@ -163,6 +166,7 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
                 command=run.command,
                 resumed_from=run.resumed_from,
                 warmup_driver=run.warmup_driver,
+                driver_kwargs=run.driver_kwargs,
             )
 
         def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -248,7 +252,7 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
             """
             target = int(self.n_timesteps)
             if run.warmup_driver is not None:
-                attach_warmup_driver(model, run.warmup_driver)
+                attach_warmup_driver(model, run.warmup_driver, run.driver_kwargs)
             if run.resumed_from:
                 # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
                 self.n_timesteps = max(target - int(model.num_timesteps), 0)
