@@ -71,6 +71,34 @@ def test_zoo_run_records_fixed_seed_evaluations_and_bundles(tmp_path: Path) -> N
     env.close()
 
 
+def test_a_guided_run_bundles_its_driver_and_the_main_job_retrains_with_it(tmp_path: Path) -> None:
+    """A run with a warm-up and driver labels: the card keeps its list-valued settings and its driver with the
+    driver's settings, and the main job's from-scratch run gets that driver (without it, ``learn`` refuses to start:
+    the labels need a label policy)."""
+    from sb3_edsac.harness.main_job import train_from_scratch
+
+    tuned = {"lateral_gain": 0.3}
+    extra = ("warmup_steps:150", "driver_bc_coef:1.0", "warmup_noise_std:[0.1,0.0]", "--fixed-seed-eval", "150")
+    run = tiny_train(
+        tmp_path, "edsac", HIGHWAY, n=300, extra=(*extra, "--warmup-driver", "idm", "--driver-kwargs", json.dumps(tuned))
+    )
+    card = bundle_run(run, tmp_path / "ckpt")
+    assert card["settings"]["warmup_noise_std"] == [0.1, 0.0] and card["settings"]["driver_bc_coef"] == 1.0
+    assert card["driver"] == {"name": "idm", "settings": tuned}
+    assert '`idm` with {"lateral_gain": 0.3}' in (tmp_path / "ckpt" / "MODEL_CARD.md").read_text()
+    budget = {"train_steps": 200, "train_minutes": 5.0, "eval_every": 200, "learning_starts": 100, "batch_size": 16}
+    budget.update(net=[16, 16], eval_seeds=EVAL_SEEDS[:1])
+    (tmp_path / "scratch").mkdir()
+    model, record = train_from_scratch(tmp_path / "scratch", card, budget, seed=0)
+    assert record["timesteps"] == 200
+    assert model.label_policy.params["lateral_gain"] == model.warmup_policy.params["lateral_gain"] == 0.3
+    assert np.isfinite(model.replay_buffer.driver_actions[:200, 0]).all()
+    plain = bundle_run(
+        tiny_train(tmp_path / "plain", "edsac", HIGHWAY, n=300, extra=("--fixed-seed-eval", "150")), tmp_path / "p"
+    )
+    assert plain["driver"] is None and "label driver" not in (tmp_path / "p" / "MODEL_CARD.md").read_text()
+
+
 def test_bundle_a_checkpoint_of_a_run_instead_of_its_final_model(tmp_path: Path) -> None:
     """The card is the checkpoint's: its step count, its curve cut at it, its own rerun evaluation, its file name."""
     import rl_zoo3

@@ -52,6 +52,7 @@ from sb3_edsac.harness.evaluation.protocol import TEST_ROAD_MARGIN_KMH, Disturba
 from sb3_edsac.harness.evaluation.video import record_video
 from sb3_edsac.harness.export import collect_observations, export_model
 from sb3_edsac.harness.model_card import CARD_FILE, MODEL_FILE
+from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 
 __all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
 
@@ -154,7 +155,8 @@ def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], 
     """E-DSAC from scratch with the checkpoint's settings, evaluated on the card's seeds; returns the model and a record.
 
     :param out: folder of ``evaluations.jsonl``, ``model.zip`` and ``train.monitor.csv``
-    :param card: the checkpoint's model card (its ``settings`` are reused)
+    :param card: the checkpoint's model card (its ``settings`` are reused, and its ``driver``, the rule driver of a
+        warm-up or of driver labels, is attached as in ``sb3-edsac train --warmup-driver``)
     :param budget: the job's budget
     :param seed: training seed
     """
@@ -170,6 +172,9 @@ def train_from_scratch(out: Path, card: dict[str, Any], budget: dict[str, Any], 
     model = EDSAC(
         "MultiInputPolicy", env, seed=seed, verbose=0, buffer_size=int(budget["train_steps"]) + 1, **settings, **kwargs
     )
+    driver = card.get("driver")
+    if driver:
+        attach_warmup_driver(model, driver["name"], driver["settings"])
     deadline = _Deadline(budget["train_minutes"] * 60.0)
     evals = FixedSeedEvalCallback(out, budget["eval_every"], budget["train_steps"], budget["eval_seeds"], label="scratch")
     t0 = time.perf_counter()

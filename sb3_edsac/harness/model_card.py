@@ -56,7 +56,10 @@ CONSTANT_RATE_KEYS = ("learning_rate", "critic_learning_rate", "actor_learning_r
 
 
 def _scalar(value: Any) -> bool:
-    """Whether a hyper-parameter value is a plain JSON scalar (a keyword a model card can hold and a learner reuse)."""
+    """Whether a hyper-parameter value is a plain JSON scalar or a list of them (a keyword a model card can hold and a
+    learner reuse, e.g. ``warmup_noise_std: [0.3, 0.0]``)."""
+    if isinstance(value, list | tuple):
+        return all(isinstance(v, bool | int | float | str) for v in value)
     return isinstance(value, bool | int | float | str)
 
 
@@ -64,8 +67,10 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
     """What a run folder says about its final model: the zip, algo, env, seed, command and settings.
 
     :param run_dir: a ``sb3-edsac train`` run folder or a ``benchmarks/learning.py run`` seed folder
-    :return: ``{"model", "algo", "env", "seed", "command", "settings"}``; ``settings`` are keyword arguments of the
-        algorithm's constructor (what the main job's from-scratch run reuses)
+    :return: ``{"model", "algo", "env", "seed", "command", "settings", "driver"}``; ``settings`` are keyword arguments
+        of the algorithm's constructor (what the main job's from-scratch run reuses), ``driver`` the run's
+        ``--warmup-driver`` and its ``--driver-kwargs`` (``{"name": ..., "settings": {...}}``, ``None`` without one:
+        a learner with a warm-up or driver labels needs it)
     :raises FileNotFoundError: when the folder is neither kind, or lacks its final model or fixed-seed evaluations
     """
     run_dir = Path(run_dir)
@@ -79,8 +84,13 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
         params, hyper = saved
         accepted = init_keywords(algo_class(record["algo"]))
         skip = {"policy", "env", "seed", "buffer_size", "policy_kwargs", "verbose", "device"}
-        settings = {k: v for k, v in hyper.items() if k in accepted and k not in skip and _scalar(v)}
+        settings = {
+            k: list(v) if isinstance(v, tuple) else v
+            for k, v in hyper.items()
+            if k in accepted and k not in skip and _scalar(v)
+        }
         command = record.get("command") or ["sb3-edsac", "train", *record.get("argv", [])]
+        driver = record.get("warmup_driver")
         return {
             "model": run_dir / f"{params.parent.name}.zip",
             "algo": str(record["algo"]),
@@ -88,6 +98,7 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
             "seed": int(record["seed"]),
             "command": shlex.join(command),
             "settings": settings,
+            "driver": None if driver is None else {"name": str(driver), "settings": dict(record.get("driver_kwargs") or {})},
         }
     config_file = run_dir / RUN_CONFIG_FILE
     if not config_file.is_file():
@@ -106,6 +117,7 @@ def run_source(run_dir: str | Path) -> dict[str, Any]:
         "seed": int(cfg["seed"]),
         "command": str(cfg["command"]),
         "settings": settings,
+        "driver": None,
     }
 
 
@@ -123,6 +135,7 @@ def _card_text(card: dict[str, Any], notes: str) -> str:
     )
     fails = sum(f is not None for f in ev["failures"])
     ref_fails = sum(f is not None for f in ref["failures"])
+    driver = _driver_line(card)
     return f"""# Model card: {card["algo"]} on {card["env"]} (bundled checkpoint)
 
 Trained by this project (`sb3_edsac`, {card["algo"]}: {card["algo_class"]}) on the calibrated `{card["env"]}` task.
@@ -130,7 +143,7 @@ Trained by this project (`sb3_edsac`, {card["algo"]}: {card["algo_class"]}) on t
 - command: `{card["command"]}`
 - seed {card["seed"]}, {card["env_steps"]} env steps, {card["updates"]} gradient updates, {card["wall_minutes"]:.0f} min wall
   time on {card["machine"]}
-- settings (the paper-silent knobs of the learning benchmark, see BENCHMARKS.md): {json.dumps(card["settings"])}
+- settings (the paper-silent knobs of the learning benchmark, see BENCHMARKS.md): {json.dumps(card["settings"])}{driver}
 - {_provenance(card)}; its learning curve is `{EVALUATIONS_FILE}`
 
 ## Evaluation (deterministic policy, {card["evaluation"]["episode_steps"]}-step episodes, fixed seeds; rerun from this zip)
@@ -146,6 +159,15 @@ failures {fails}/{len(ev["seeds"])} (driver {ref_fails}), mean speed {np.mean(ev
 `tests/test_bundled_model.py` replays the first episode of this table; `make run` evaluates the checkpoint with the
 paper's behaviour protocol on both backends.
 {notes}"""
+
+
+def _driver_line(card: dict[str, Any]) -> str:
+    """The card's line on the rule driver of the run's warm-up and labels (empty without one)."""
+    driver = card.get("driver")
+    if not driver:
+        return ""
+    tuned = f" with {json.dumps(driver['settings'], sort_keys=True)}" if driver["settings"] else " with the env's settings"
+    return f"\n- warm-up and label driver: `{driver['name']}`{tuned} (`--warmup-driver`, `--driver-kwargs`)"
 
 
 def _provenance(card: dict[str, Any]) -> str:
@@ -217,6 +239,7 @@ def bundle_run(
         "command": src["command"],
         "machine": machine,
         "settings": src["settings"],
+        "driver": src["driver"],
         "evaluation": {"seeds": list(EVAL_SEEDS), "episode_steps": EPISODE_STEPS, **evaluate_fixed_seeds(model, EVAL_SEEDS)},
         "reference_idm": evaluate_fixed_seeds("idm", EVAL_SEEDS),
         "python": platform.python_version(),
