@@ -334,10 +334,16 @@ $PY benchmarks/protocol_table.py "${CS[@]}" --out $B/critic_selection_sumo_distu
 # 5 on seeds 0-2, lambda 0.5 on seed 0), next to the runs of the same seeds and schedule without it (the fifteenth to seventeenth
 # sessions' and, seeds 0 and 1, this session's rerun) and the rule driver; failure rates over 80k-100k.
 BR=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
+# (twenty-ninth session) the label driver with MOBIL's braking bound 6 m/s^2 and no keep-right bias, its own row
+[ -d "$B/highway_idm_bsafe6" ] && BR+=(--protocol "IDM + MOBIL, b_safe 6, no keep-right bias=$B/highway_idm_bsafe6"
+  --disturbance "IDM + MOBIL, b_safe 6, no keep-right bias=$B/disturbance_test_road_idm_bsafe6")
 for s in 0 1 2 3 4 5; do
   behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1 (rerun, this session)=zoo_te1_wu20k_n3s_rerun28_100k_s$s" \
     "driver guidance, lambda 2=zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s" \
+    "driver guidance, lambda 3=zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s$s" \
     "driver guidance, lambda 5=zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s" \
+    "driver guidance, lambda 5 -> 1 over 20k-100k=zoo_te1_wu20k_n3s_bc5to1_nofilter_100k_s$s" \
+    "driver guidance, lambda 5, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s$s" \
     "driver guidance, lambda 0.5=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
@@ -349,4 +355,7 @@ for s in 0 1 2 3 4 5; do
 done
 for s in 0 1 2; do FR+=("zoo_te1_wu20k_n3s_bc5.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s"); done
 FR+=("zoo_te1_wu20k_n3s_bc0.5_nofilter 0 highway_zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s0")
+for st in bc3.0_nofilter bc5to1_nofilter bc5.0_nofilter_bsafe6; do  # twenty-ninth session (failure_rates skips missing folders)
+  for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_$st $s highway_zoo_te1_wu20k_n3s_${st}_100k_s$s"); done
+done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"

@@ -250,12 +250,12 @@ settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes 
     --out $B/highway_seeds100_$1
 }
 warmup_run() {  # warmup_run STUDY SEED HYPERPARAMS...: 100k env steps of the 500k runs' setting with the IDM + MOBIL warm-up
-  # (SAVE_FREQ: env steps between checkpoints, 25k unless set)
+  # (SAVE_FREQ: env steps between checkpoints, 25k unless set; DRIVER_KWARGS: the driver's settings as JSON, if set)
   local study=$1 seed=$2
   shift 2
   $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
     --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq "${SAVE_FREQ:-25000}" \
-    --warmup-driver idm --hyperparams target_entropy:-1.0 "$@"
+    --warmup-driver idm ${DRIVER_KWARGS:+--driver-kwargs "$DRIVER_KWARGS"} --hyperparams target_entropy:-1.0 "$@"
 }
 warmup_seeds() {  # warmup_seeds STUDY "SEEDS" HYPERPARAMS...: warmup_run for each seed at once (12 s apart), then wait
   local study=$1 seeds=$2
@@ -844,3 +844,27 @@ for s in 0 1 2 3 4 5; do behaviour ${WN}_100k_s$s $(final_zip $WN $s); done
 for s in 0 1; do behaviour ${WR}_100k_s$s $(final_zip $WR $s); done
 for c in 5.0 0.5; do behaviour ${WS}_bc${c}_nofilter_100k_s0 $(final_zip ${WS}_bc${c}_nofilter 0); done
 for s in 1 2; do behaviour ${WS}_bc5.0_nofilter_100k_s$s $(final_zip ${WS}_bc5.0_nofilter $s); done
+# --- Twenty-ninth session: driver guidance without the Q-filter, continued (from frozen copies of the code, two
+# processes at once, each run followed by its protocol and disturbances): lambda 3 on seeds 0-5; lambda 5 with a
+# faster label (and warm-up) driver, the IDM + MOBIL driver with MOBIL's braking bound 6 m/s^2 and no keep-right
+# bias (--driver-kwargs; its own protocol first: 0 failures in 100 at 96.1 km/h), seeds 0-5; lambda ramped from 5 to 1
+# over env steps 20k-100k (driver_bc_coef_final, driver_bc_decay), seeds 0 and 1.
+BSAFE6='{"max_braking_imposed": 6.0, "keep_right_bias": 0.0}'
+$PY -m sb3_edsac evaluate --policy "idm_bsafe6=idm" --driver-kwargs "$BSAFE6" --episodes 100 --duration 100 --video none \
+  --no-plots --out $B/highway_idm_bsafe6
+$PY -m sb3_edsac evaluate --policy "idm_bsafe6=idm" --driver-kwargs "$BSAFE6" --episodes 1 --duration 10 --disturbance \
+  --disturbance-seeds 5 --video none --no-plots --out $B/disturbance_test_road_idm_bsafe6
+GUIDE=(warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "driver_bc_filter:'none'")
+for pair in "0 1" "2 3" "4 5"; do
+  warmup_seeds ${WS}_bc3.0_nofilter "$pair" "${GUIDE[@]}" driver_bc_coef:3.0
+  DRIVER_KWARGS=$BSAFE6 warmup_seeds ${WS}_bc5.0_nofilter_bsafe6 "$pair" "${GUIDE[@]}" driver_bc_coef:5.0
+done
+warmup_seeds ${WS}_bc5to1_nofilter "0 1" "${GUIDE[@]}" driver_bc_coef:5.0 driver_bc_coef_final:1.0 "driver_bc_decay:[20000,100000]"
+for st in bc3.0_nofilter bc5.0_nofilter_bsafe6; do
+  summarize ${WS}_$st "0 1 2 3 4 5"
+  for s in 0 1 2 3 4 5; do behaviour ${WS}_${st}_100k_s$s $(final_zip ${WS}_$st $s); done
+done
+summarize ${WS}_bc5to1_nofilter "0 1"
+for s in 0 1; do behaviour ${WS}_bc5to1_nofilter_100k_s$s $(final_zip ${WS}_bc5to1_nofilter $s); done
+(cd $L && $PY ../../learning.py compare $WS ${WS}_bc2.0_nofilter ${WS}_bc3.0_nofilter ${WS}_bc5.0_nofilter_bsafe6 \
+  --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_driver_guidance_29)
