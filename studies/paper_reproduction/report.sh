@@ -69,14 +69,24 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "seed 0, 600k, no knob, seeds 100-299=$B/highway_seeds100_ft_plain_600k_s0" \
   --protocol "seed 0, 700k, Table II rates, seeds 0-99=$B/highway_ft_lr_700k_s0" \
   --protocol "seed 0, 700k, Table II rates, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0" \
-  --protocol "seed 1, 500k (bundled since), seeds 0-99=$B/highway_zoo_te1_500k_s1" \
-  --protocol "seed 1, 500k (bundled since), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" \
+  --protocol "seed 1, 500k (bundled from the tenth to the twenty-ninth session), seeds 0-99=$B/highway_zoo_te1_500k_s1" \
+  --protocol "seed 1, 500k (bundled from the tenth to the twenty-ninth session), seeds 100-299=$B/highway_seeds100_zoo_te1_500k_s1" \
   --protocol "steering-noise seed 7, 400k, Table II rates, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
   --protocol "steering-noise seed 7, 400k, Table II rates, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_s7" \
   --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
   --protocol "steering-noise seed 9, 400k, Table II rates, risk_coef 2, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9" \
   --protocol "steering-noise seed 1, 100k, DSAC-T, risk_coef 2, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_t_risk2.0_100k_s1" \
   --protocol "steering-noise seed 1, 100k, DSAC-T, risk_coef 2, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_t_risk2.0_100k_s1" \
+  --protocol "IDM + MOBIL, seeds 0-99=$B/highway_headway:idm" \
+  --protocol "IDM + MOBIL, seeds 100-299=$B/highway_seeds100_idm" \
+  --protocol "IDM + MOBIL, b_safe 6, no keep-right bias, seeds 0-99=$B/highway_idm_bsafe6" \
+  --protocol "IDM + MOBIL, b_safe 6, no keep-right bias, seeds 100-299=$B/highway_seeds100_idm_bsafe6" \
+  --protocol "driver guidance lambda 3, seed 0, 100k, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s0" \
+  --protocol "driver guidance lambda 3, seed 0, 100k, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s0" \
+  --protocol "driver guidance lambda 3, seed 2, 100k, seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s2" \
+  --protocol "driver guidance lambda 3, seed 2, 100k, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s2" \
+  --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 100k (bundled now), seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0" \
+  --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 100k (bundled now), seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0" \
   --out $B/checkpoint_rule_300_episodes.md
 # One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
 # the same env steps (100k) and at about the same updates (400k).
