@@ -7,11 +7,13 @@ Through ``sb3-edsac train``: tests/test_zoo.py.
 
 from __future__ import annotations
 
+import inspect
 import itertools
 
 import edsac_envs  # noqa: F401
 import gymnasium as gym
 import pytest
+from edsac_envs.drivers import DRIVER_SETTINGS, IDMMobilDriver
 
 from sb3_edsac.harness.driver_options import IDMDriverSpec, parse_driver_kwargs
 from sb3_edsac.harness.evaluation.cli import main
@@ -19,6 +21,13 @@ from sb3_edsac.harness.evaluation.policies import make_policy, policy_label
 from sb3_edsac.harness.evaluation.protocol import EvalConfig, evaluate_policy_protocol
 
 KEEP_LANE = {"min_lanekeep_time": 1000.0}  # s: longer than any episode here
+
+
+def test_the_settings_are_the_drivers_numeric_keywords():
+    """DRIVER_SETTINGS lists every keyword of the driver but its env and its role's lane memory (a new gain added to
+    the driver without it would be refused on the command line)."""
+    keywords = set(inspect.signature(IDMMobilDriver).parameters) - {"env", "lane_memory"}
+    assert set(DRIVER_SETTINGS) == keywords and len(DRIVER_SETTINGS) == len(keywords)
 
 
 def test_settings_are_parsed_to_floats():

@@ -96,7 +96,7 @@ def test_a_guided_run_bundles_its_driver_and_the_main_job_retrains_with_it(tmp_p
     plain = bundle_run(
         tiny_train(tmp_path / "plain", "edsac", HIGHWAY, n=300, extra=("--fixed-seed-eval", "150")), tmp_path / "p"
     )
-    assert plain["driver"] is None and "label driver" not in (tmp_path / "p" / "MODEL_CARD.md").read_text()
+    assert plain["driver"] is None and "rule driver of the warm-up" not in (tmp_path / "p" / "MODEL_CARD.md").read_text()
 
 
 def test_bundle_a_checkpoint_of_a_run_instead_of_its_final_model(tmp_path: Path) -> None:

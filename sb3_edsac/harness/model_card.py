@@ -162,12 +162,13 @@ paper's behaviour protocol on both backends.
 
 
 def _driver_line(card: dict[str, Any]) -> str:
-    """The card's line on the rule driver of the run's warm-up and labels (empty without one)."""
+    """The card's line on the rule driver of the run's warm-up and driver labels (empty without one)."""
     driver = card.get("driver")
     if not driver:
         return ""
     tuned = f" with {json.dumps(driver['settings'], sort_keys=True)}" if driver["settings"] else " with the env's settings"
-    return f"\n- warm-up and label driver: `{driver['name']}`{tuned} (`--warmup-driver`, `--driver-kwargs`)"
+    flags = "(`--warmup-driver`, `--driver-kwargs`)"
+    return f"\n- rule driver of the warm-up and the driver labels: `{driver['name']}`{tuned} {flags}"
 
 
 def _provenance(card: dict[str, Any]) -> str:
