@@ -352,7 +352,7 @@ for s in 0 1 2 3 4 5; do
     "driver guidance, lambda 2=zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s" \
     "driver guidance, lambda 3=zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s$s" \
     "driver guidance, lambda 5=zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s" \
-    "driver guidance, lambda 5 -> 1 over 20k-100k=zoo_te1_wu20k_n3s_bc5to1_nofilter_100k_s$s" \
+    "driver guidance, lambda 5 -> 1 over 20k-100k, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5to1_nofilter_bsafe6_100k_s$s" \
     "driver guidance, lambda 5, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s$s" \
     "driver guidance, lambda 0.5=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
 done
@@ -365,7 +365,7 @@ for s in 0 1 2 3 4 5; do
 done
 for s in 0 1 2; do FR+=("zoo_te1_wu20k_n3s_bc5.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s"); done
 FR+=("zoo_te1_wu20k_n3s_bc0.5_nofilter 0 highway_zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s0")
-for st in bc3.0_nofilter bc5to1_nofilter bc5.0_nofilter_bsafe6; do  # twenty-ninth session (failure_rates skips missing folders)
+for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twenty-ninth session (failure_rates skips missing folders)
   for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_$st $s highway_zoo_te1_wu20k_n3s_${st}_100k_s$s"); done
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"

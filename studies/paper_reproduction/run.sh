@@ -847,8 +847,8 @@ for s in 1 2; do behaviour ${WS}_bc5.0_nofilter_100k_s$s $(final_zip ${WS}_bc5.0
 # --- Twenty-ninth session: driver guidance without the Q-filter, continued (from frozen copies of the code, two
 # processes at once, each run followed by its protocol and disturbances): lambda 3 on seeds 0-3 (seeds 4 and 5 were
 # dropped for time); lambda 5 with a faster label (and warm-up) driver, the IDM + MOBIL driver with MOBIL's braking
-# bound 6 m/s^2 and no keep-right bias (--driver-kwargs; its own protocol first), seeds 0-5. The ramped lambda
-# (driver_bc_coef_final, driver_bc_decay) was not run. Then the checkpoint rule's 200 more protocol episodes for the
+# bound 6 m/s^2 and no keep-right bias (--driver-kwargs; its own protocol first), seeds 0-5; the same with lambda
+# ramped from 5 to 1 over env steps 20k-100k (driver_bc_coef_final, driver_bc_decay), seeds 0 and 1. Then the checkpoint rule's 200 more protocol episodes for the
 # candidates that passed the return and disturbance measurements, both drivers on those seeds, SUMO's protocol, and
 # the bundle of the pick (the fewest failures over 300 episodes).
 BSAFE6='{"max_braking_imposed": 6.0, "keep_right_bias": 0.0}'
@@ -859,8 +859,12 @@ $PY -m sb3_edsac evaluate --policy "idm_bsafe6=idm" --driver-kwargs "$BSAFE6" --
 GUIDE=(warmup_steps:20000 "warmup_noise_std:[0.3,0.0]" "driver_bc_filter:'none'")
 for pair in "0 1" "2 3"; do warmup_seeds ${WS}_bc3.0_nofilter "$pair" "${GUIDE[@]}" driver_bc_coef:3.0; done
 for pair in "0 1" "2 3" "4 5"; do DRIVER_KWARGS=$BSAFE6 warmup_seeds ${WS}_bc5.0_nofilter_bsafe6 "$pair" "${GUIDE[@]}" driver_bc_coef:5.0; done
+DRIVER_KWARGS=$BSAFE6 warmup_seeds ${WS}_bc5to1_nofilter_bsafe6 "0 1" "${GUIDE[@]}" driver_bc_coef:5.0 driver_bc_coef_final:1.0 \
+  "driver_bc_decay:[20000,100000]"
 summarize ${WS}_bc3.0_nofilter "0 1 2 3"
 summarize ${WS}_bc5.0_nofilter_bsafe6 "0 1 2 3 4 5"
+summarize ${WS}_bc5to1_nofilter_bsafe6 "0 1"
+for s in 0 1; do behaviour ${WS}_bc5to1_nofilter_bsafe6_100k_s$s $(final_zip ${WS}_bc5to1_nofilter_bsafe6 $s); done
 for s in 0 1 2 3; do behaviour ${WS}_bc3.0_nofilter_100k_s$s $(final_zip ${WS}_bc3.0_nofilter $s); done
 for s in 0 1 2 3 4 5; do behaviour ${WS}_bc5.0_nofilter_bsafe6_100k_s$s $(final_zip ${WS}_bc5.0_nofilter_bsafe6 $s); done
 (cd $L && $PY ../../learning.py compare $WS ${WS}_bc2.0_nofilter ${WS}_bc3.0_nofilter ${WS}_bc5.0_nofilter_bsafe6 \
