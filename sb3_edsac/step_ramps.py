@@ -9,11 +9,12 @@ the span means the same whatever ``total_timesteps`` a ``learn`` call is given. 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from sb3_edsac.validation import finite_float
 
 __all__ = ["check_ramp", "ramp_at"]
 
@@ -41,13 +42,7 @@ def check_ramp(
             f"{final_name}={final!r}, {span_name}={span!r}: give both (the final value and the (start, end) env steps "
             "over which it is reached) or neither"
         )
-    try:
-        final_value = float(final) if not isinstance(final, bool) else math.nan
-    except (TypeError, ValueError):
-        final_value = math.nan
-    if not math.isfinite(final_value) or (at_least is not None and final_value < at_least):
-        bound = "" if at_least is None else f" >= {at_least:g}"
-        raise ValueError(f"{final_name}={final!r}: expected a finite number{bound}{f' ({unit})' if unit else ''}")
+    final_value = finite_float(final_name, final, at_least=at_least, hint=unit)
     if (
         isinstance(span, str | bytes)
         or not isinstance(span, Sequence)

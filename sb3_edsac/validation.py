@@ -1,4 +1,7 @@
-"""Validation of numeric hyper-parameters: one rule for "a finite float, maybe bounded", errors naming the key.
+"""Validation of numeric hyper-parameters and JSON-object options, errors naming the key.
+
+One rule for "a finite float, maybe bounded" (:func:`finite_float`) and one for "a JSON object" (:func:`json_object`,
+the command lines' ``--env-config`` and ``--driver-kwargs``).
 
 Used by the algorithms' ``check_*`` functions (``reward_scale``, ``risk_coef``, ``target_entropy_final``) and the
 critic-guided selection's settings, so every such key is refused the same way: ``<name> must be a finite float
@@ -7,10 +10,11 @@ critic-guided selection's settings, so every such key is refused the same way: `
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
-__all__ = ["finite_float"]
+__all__ = ["finite_float", "json_object"]
 
 
 def finite_float(name: str, value: Any, *, above: float | None = None, at_least: float | None = None, hint: str = "") -> float:
@@ -35,3 +39,20 @@ def finite_float(name: str, value: Any, *, above: float | None = None, at_least:
     if not math.isfinite(number) or (above is not None and number <= above) or (at_least is not None and number < at_least):
         raise ValueError(message)
     return number
+
+
+def json_object(name: str, text: str) -> dict[str, Any]:
+    """``text`` parsed as a JSON object.
+
+    :param name: the option, for the message
+    :param text: the JSON text
+    :return: the object
+    :raises ValueError: naming ``name`` when ``text`` is not JSON or not an object
+    """
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{name} is not valid JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{name} must be a JSON object, got {type(value).__name__}")
+    return value

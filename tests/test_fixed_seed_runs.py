@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +87,8 @@ def test_a_guided_run_bundles_its_driver_and_the_main_job_retrains_with_it(tmp_p
     assert card["settings"]["warmup_noise_std"] == [0.1, 0.0] and card["settings"]["driver_bc_coef"] == 1.0
     assert card["driver"] == {"name": "idm", "settings": tuned}
     assert '`idm` with {"lateral_gain": 0.3}' in (tmp_path / "ckpt" / "MODEL_CARD.md").read_text()
-    budget = {"train_steps": 200, "train_minutes": 5.0, "eval_every": 200, "learning_starts": 100, "batch_size": 16}
+    # no wall-clock cap (the main job's time limit would make the step count depend on the machine's speed)
+    budget = {"train_steps": 200, "train_minutes": math.inf, "eval_every": 200, "learning_starts": 100, "batch_size": 16}
     budget.update(net=[16, 16], eval_seeds=EVAL_SEEDS[:1])
     (tmp_path / "scratch").mkdir()
     model, record = train_from_scratch(tmp_path / "scratch", card, budget, seed=0)

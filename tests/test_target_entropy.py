@@ -30,8 +30,8 @@ def test_no_final_is_a_constant_target():
     [
         (-4.0, None, "target_entropy_decay=None"),
         (None, (0, 10), "target_entropy_final=None"),
-        ("low", (0, 10), "target_entropy_final='low'"),
-        (float("nan"), (0, 10), "target_entropy_final=nan"),
+        ("low", (0, 10), "target_entropy_final must be a finite float (nats), got 'low'"),
+        (float("nan"), (0, 10), "target_entropy_final must be a finite float (nats), got nan"),
         (-4.0, (10, 10), "target_entropy_decay=(10, 10)"),
         (-4.0, (-5, 10), "target_entropy_decay=(-5, 10)"),
         (-4.0, (0, 10.5), "target_entropy_decay=(0, 10.5)"),

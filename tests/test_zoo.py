@@ -460,19 +460,19 @@ def test_cli_dispatch_errors(capsys: pytest.CaptureFixture[str], monkeypatch: py
     assert all(c in out.stdout for c in ("train", "enjoy", "plot", "grid", "evaluate", "export"))
 
 
+def _warmup_run(root: Path, seed: int, *options: str) -> tuple[Path, float, float]:
+    """A 540-step run whose first 500 steps the warm-up driver drives (``options``: more train options), its first
+    training episode's return and length."""
+    extra = ("warmup_steps:500", "learning_starts:540", "--warmup-driver", "idm", *options, "--save-freq", "100000")
+    run = tiny_train(root, "edsac", HIGHWAY, seed=seed, n=540, extra=extra)
+    ret, length = (float(x) for x in (run / "0.monitor.csv").read_text().splitlines()[2].split(",")[:2])
+    return run, ret, length
+
+
 def test_warmup_driver_drives_the_first_episode_as_the_idm_driver(tmp_path: Path) -> None:
     """The first training episode (reset seed = the run's seed) is the IDM + MOBIL driver's on that seed, to the digit."""
     seed = 3
-    run = tiny_train(
-        tmp_path,
-        "edsac",
-        HIGHWAY,
-        seed=seed,
-        n=540,
-        extra=("warmup_steps:500", "learning_starts:540", "--warmup-driver", "idm", "--save-freq", "100000"),
-    )
-    rows = (run / "0.monitor.csv").read_text().splitlines()[2:]
-    ret, length = (float(x) for x in rows[0].split(",")[:2])
+    run, ret, length = _warmup_run(tmp_path, seed)
     from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
 
     driver = evaluate_fixed_seeds("idm", seeds=(seed,))
@@ -491,24 +491,7 @@ def test_driver_kwargs_reach_the_warmup_and_label_drivers(tmp_path: Path) -> Non
     from sb3_edsac.harness.evaluation.fixed_seed import evaluate_fixed_seeds
 
     seed, settings = 3, {"lateral_gain": 0.3}
-    run = tiny_train(
-        tmp_path,
-        "edsac",
-        HIGHWAY,
-        seed=seed,
-        n=540,
-        extra=(
-            "warmup_steps:500",
-            "learning_starts:540",
-            "--warmup-driver",
-            "idm",
-            "--driver-kwargs",
-            json.dumps(settings),
-            "--save-freq",
-            "100000",
-        ),
-    )
-    ret = float((run / "0.monitor.csv").read_text().splitlines()[2].split(",")[0])
+    run, ret, _ = _warmup_run(tmp_path, seed, "--driver-kwargs", json.dumps(settings))
     tuned = evaluate_fixed_seeds(IDMDriverSpec(settings), seeds=(seed,))["returns"][0]
     default = evaluate_fixed_seeds("idm", seeds=(seed,))["returns"][0]
     assert ret == pytest.approx(tuned, rel=1e-6) and ret != pytest.approx(default, rel=1e-6)

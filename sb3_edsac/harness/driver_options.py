@@ -12,10 +12,11 @@ imported only when a driver is built or its settings are checked (it is an optio
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
+
+from sb3_edsac.validation import json_object
 
 __all__ = ["IDMDriverSpec", "parse_driver_kwargs"]
 
@@ -30,12 +31,7 @@ def parse_driver_kwargs(text: str, option: str = "--driver-kwargs") -> dict[str,
     """
     from edsac_envs.drivers import DRIVER_SETTINGS
 
-    try:
-        given = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{option} {text!r} is not valid JSON: {exc}") from None
-    if not isinstance(given, dict):
-        raise ValueError(f"{option} must be a JSON object of driver settings, got {type(given).__name__}")
+    given = json_object(option, text)
     out: dict[str, float] = {}
     for key, value in given.items():
         if key not in DRIVER_SETTINGS:

@@ -43,6 +43,7 @@ from sb3_edsac.harness.evaluation.protocol import (
 )
 from sb3_edsac.harness.evaluation.report import write_tables
 from sb3_edsac.harness.evaluation.video import record_video
+from sb3_edsac.validation import json_object
 
 __all__ = ["build_parser", "main", "run_evaluation"]
 
@@ -162,13 +163,7 @@ def _env_config(text: str | None) -> dict[str, Any]:
         return {}
     if text.startswith("@"):
         text = Path(text[1:]).read_text()
-    try:
-        cfg = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--env-config is not valid JSON: {exc}") from exc
-    if not isinstance(cfg, dict):
-        raise ValueError(f"--env-config must be a JSON object, got {type(cfg).__name__}")
-    return cfg
+    return json_object("--env-config", text)
 
 
 def run_evaluation(

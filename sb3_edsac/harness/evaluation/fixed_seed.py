@@ -19,7 +19,6 @@ from typing import Any, cast
 import edsac_envs  # noqa: F401  (registers the env ids)
 import gymnasium as gym
 import numpy as np
-from edsac_envs.drivers import IDMMobilDriver
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
@@ -93,15 +92,14 @@ def evaluate_fixed_seeds(
     :param steps: episode length cap (steps of 0.1 s)
     :return: lists ``returns`` (paper units), ``failures`` (``None`` or the failure name), ``speed_kmh``, ``lengths``
     """
+    if isinstance(policy, str) and policy == "idm":
+        policy = IDMDriverSpec()  # the env's settings
     env = gym.make(env_id, config={"max_episode_steps": int(steps)})
     out: dict[str, list] = {"returns": [], "failures": [], "speed_kmh": [], "lengths": []}
     try:
         for seed in seeds:
             obs, _ = env.reset(seed=int(seed))
-            if isinstance(policy, IDMDriverSpec):
-                actor = policy.build(env)
-            else:
-                actor = IDMMobilDriver(env) if isinstance(policy, str) and policy == "idm" else policy
+            actor = policy.build(env) if isinstance(policy, IDMDriverSpec) else policy
             ret, speeds, failure, n = 0.0, [], None, 0
             while n < steps:
                 action, _ = actor.predict(obs, deterministic=True)

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.sumo_driver import SumoDriver
 
 from sb3_edsac.dsac.action_selection import CriticSelection
@@ -174,7 +173,7 @@ def make_policy(
                 raise ValueError("policy 'sumo' (SUMO's own ego driver) needs edsac/SumoHighway-v0")
             return PolicyAdapter(SumoDriver(env), name or "sumo")
         if key == "idm":
-            return PolicyAdapter(IDMMobilDriver(env), name or "idm")
+            return PolicyAdapter(IDMDriverSpec().build(env), name or "idm")
         if key == "random":
             return PolicyAdapter(RandomPolicy(env.action_space), name or "random")
         return PolicyAdapter(ZeroPolicy(env.action_space), name or "zero")
