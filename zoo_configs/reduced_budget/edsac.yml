@@ -1,6 +1,5 @@
-# E-DSAC (M in [1, N]) at a reduced budget: the settings of the learning benchmark (BENCHMARKS.md) that made the
-# bundled checkpoint models/edsac_highway/, for 100k env steps on one CPU core (~15-25 min) instead of the paper's
-# ~1e6 updates. Give this file explicitly:
+# E-DSAC (M in [1, N]) at a reduced budget: the settings of the learning benchmark (BENCHMARKS.md) for 100k env steps
+# on one CPU core (~15-25 min) instead of the paper's ~1e6 updates. Give this file explicitly:
 #   sb3-edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml \
 #     --seed 0 --fixed-seed-eval 5000
 # Table II where it is kept: batch 256, gamma 0.99, update delay m = 2, target entropy -2, 5 x 128 GELU nets.
@@ -9,8 +8,9 @@
 # tau 0.005 (Table II 0.001), learning_starts 2000, train_freq 4 (4 env steps per gradient step: 25k updates;
 # one per env step was measured worse at the same env steps and at the same updates, BENCHMARKS.md).
 # Not in the paper: reward_scale 0.01 (the critic learns 0.01 x the paper's rewards), 5-step returns.
-# Not set: warmup_steps (with --warmup-driver idm the rule driver acts first): better 500-step returns at 100k env
-# steps but more protocol failures, BENCHMARKS.md.
+# The bundled checkpoint models/edsac_highway/ was trained with this file plus command-line options that are not in
+# the paper (a rule driver for the warm-up and the driver-guidance term, target entropy -1; the command is in its
+# MODEL_CARD.md). They stay out of this file so that it trains the paper's method; BENCHMARKS.md measures both.
 # benchmarks/learning.py builds the same model (a test checks that the two agree).
 edsac/Highway-v0: &highway
   n_timesteps: 100000
