@@ -5,7 +5,9 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import os
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -18,6 +20,7 @@ import yaml
 
 from sb3_edsac.encoders.esc import PAPER_NET_ARCH
 from sb3_edsac.harness import cli, zoo
+from sb3_edsac.harness.zoo.interruption import sigterm_as_interrupt
 from sb3_edsac.harness.zoo.resume import prune_replay_buffers, replay_buffer_path, run_checkpoints
 from sb3_edsac.schedules import CosineSchedule
 
@@ -69,8 +72,8 @@ def run_dirs(root: Path, algo: str, env: str) -> list[Path]:
     return sorted((root / algo).glob(f"{env_name(env)}_*"))
 
 
-def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, extra: tuple[str, ...] = ()) -> Path:
-    """``sb3-edsac train`` with a tiny budget and tiny nets, through the CLI.
+def tiny_argv(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, extra: tuple[str, ...] = ()) -> list[str]:
+    """The arguments of ``sb3-edsac train`` with a tiny budget and tiny nets.
 
     :param root: the ``-f`` folder
     :param algo: zoo algorithm key
@@ -78,9 +81,9 @@ def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, ext
     :param seed: training seed
     :param n: env steps (``-n``); evaluations at ``n // 2`` and ``n``
     :param extra: further arguments (``-params`` entries continue the ones given here)
-    :return: the newest run folder of ``algo`` on ``env``
+    :return: the arguments after ``sb3-edsac``
     """
-    argv = [
+    return [
         "train",
         "--algo",
         algo,
@@ -105,7 +108,20 @@ def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, ext
         f"policy_kwargs:{small_policy_kwargs(algo, env)}",
         *extra,
     ]
-    assert cli.main(argv) == 0
+
+
+def tiny_train(root: Path, algo: str, env: str, seed: int = 0, n: int = 300, extra: tuple[str, ...] = ()) -> Path:
+    """``sb3-edsac train`` with a tiny budget and tiny nets, through the CLI (:func:`tiny_argv`).
+
+    :param root: the ``-f`` folder
+    :param algo: zoo algorithm key
+    :param env: env id
+    :param seed: training seed
+    :param n: env steps (``-n``)
+    :param extra: further arguments
+    :return: the newest run folder of ``algo`` on ``env``
+    """
+    assert cli.main(tiny_argv(root, algo, env, seed, n, extra)) == 0
     dirs = run_dirs(root, algo, env)
     assert dirs, f"no run folder for {algo} on {env}"
     return dirs[-1]
@@ -219,6 +235,55 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(model.lr_schedules["actor"](0.0))
     with pytest.raises(FileNotFoundError, match="no rl_model"):
         zoo.latest_checkpoint(tmp_path)
+
+
+def test_sigterm_as_interrupt_raises_keyboard_interrupt_in_its_block_and_restores_the_handler() -> None:
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"), sigterm_as_interrupt():
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(10**7):  # the handler runs between two bytecodes of this thread, long before this loop ends
+            pass
+    assert signal.getsignal(signal.SIGTERM) is before  # a later SIGTERM of the process is not turned into Ctrl-C
+
+
+def test_a_sigterm_stops_training_with_a_checkpoint_where_it_stopped_and_resume_continues_from_it(tmp_path: Path) -> None:
+    import rl_zoo3
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    # No periodic checkpoint before the budget (100k): the only checkpoint can be the one the stop writes.
+    argv = tiny_argv(tmp_path, "edsac", HIGHWAY, n=100_000, extra=("--fixed-seed-eval", "200", "--save-freq", "100000"))
+    child = subprocess.Popen(
+        [sys.executable, "-m", "sb3_edsac", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    assert child.stdout is not None
+    seen = []
+    for line in child.stdout:  # training is under way once the first fixed-seed evaluation reports
+        seen.append(line)
+        if "] 200 steps  eval return" in line:
+            break
+    child.send_signal(signal.SIGTERM)
+    rest, _ = child.communicate()
+    assert child.returncode == 0, "".join(seen) + rest
+    run = run_dirs(tmp_path, "edsac", HIGHWAY)[-1]
+    record = json.loads((run / zoo.RUN_RECORD).read_text())
+    assert record["status"] == "interrupted"
+    stopped = record["num_timesteps"]
+    assert 200 <= stopped < 100_000
+    checkpoint, buffer_file, steps = zoo.latest_checkpoint(run)
+    assert steps == stopped and checkpoint == run / f"rl_model_{stopped}_steps.zip" and buffer_file is not None
+    assert not list(run.glob("*.partial"))
+    model: Any = rl_zoo3.ALGOS["edsac"].load(checkpoint, device="cpu")
+    assert model.num_timesteps == stopped
+    buffer = load_from_pkl(buffer_file)  # every transition up to the stop, one per env step
+    assert buffer.pos == stopped % buffer.buffer_size and buffer.full == (stopped >= buffer.buffer_size)
+    resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=stopped + 100, extra=("--save-freq", "100000", "--resume", str(run)))
+    record = json.loads((resumed / zoo.RUN_RECORD).read_text())
+    assert record["status"] == "done" and record["resumed_from"] == str(checkpoint)
+    assert rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu").num_timesteps == stopped + 100
 
 
 def test_keep_buffers_prunes_the_oldest_buffers_of_its_own_run_only(tmp_path: Path) -> None:

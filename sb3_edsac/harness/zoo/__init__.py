@@ -40,6 +40,7 @@ Modules (none holds state of its own; the only state is what :func:`register` pu
 - :mod:`~sb3_edsac.harness.zoo.run_record`: the run record (file name, writer, readers);
 - :mod:`~sb3_edsac.harness.zoo.run_folders`: atomic reservation of a run folder;
 - :mod:`~sb3_edsac.harness.zoo.resume`: the latest checkpoint of a run, continuing its step counter;
+- :mod:`~sb3_edsac.harness.zoo.interruption`: SIGTERM handled as Ctrl-C, and a resumable checkpoint where a run stopped;
 - :mod:`~sb3_edsac.harness.zoo.argv`: the zoo command line we build;
 - :mod:`~sb3_edsac.harness.zoo.experiment`: the zoo's ExperimentManager subclassed for one training call;
 - :mod:`~sb3_edsac.harness.zoo.commands`: :func:`register`, :func:`train`, :func:`enjoy`.

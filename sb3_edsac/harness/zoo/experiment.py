@@ -2,7 +2,8 @@
 
 The subclass reserves ``<log-folder>/<algo>/<env>_<N>/`` with an atomic ``mkdir`` (so concurrent runs never share a
 folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record
-(:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``,
+(:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``
+(Ctrl-C or SIGTERM: then also a resumable checkpoint at that step, :mod:`~sb3_edsac.harness.zoo.interruption`),
 saves the replay buffer with every checkpoint (keeping only the newest ``--keep-buffers`` of them when given,
 :class:`KeepNewestBuffers`) and, for ``--resume``, loads the checkpoint's buffer and continues the
 step counter up to the ``-n`` total. Dotted ``--hyperparams`` keys (``policy_kwargs.critic_layer_norm:True``) are
@@ -26,6 +27,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_edsac.buffers import grow_replay_buffer
 from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
+from sb3_edsac.harness.zoo.interruption import save_stop_checkpoint, sigterm_as_interrupt
 from sb3_edsac.harness.zoo.nested_keys import merge_dotted_keys
 from sb3_edsac.harness.zoo.resume import check_keep, continue_counting, prune_replay_buffers
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
@@ -253,22 +255,29 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
             target = int(self.n_timesteps)
             if run.warmup_driver is not None:
                 attach_warmup_driver(model, run.warmup_driver, run.driver_kwargs)
-            if run.resumed_from:
-                # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
-                self.n_timesteps = max(target - int(model.num_timesteps), 0)
-                with continue_counting(type(model)):
-                    super().learn(model)
-            else:
-                super().learn(model)  # the zoo swallows KeyboardInterrupt: check that the budget was reached
+            with sigterm_as_interrupt():  # a SIGTERM stops training as Ctrl-C does: the model is saved, not lost
+                if run.resumed_from:
+                    # Continue the step counter (and so every schedule) up to the -n total instead of restarting at 0.
+                    self.n_timesteps = max(target - int(model.num_timesteps), 0)
+                    with continue_counting(type(model)):
+                        super().learn(model)
+                else:
+                    super().learn(model)  # the zoo swallows KeyboardInterrupt: check that the budget was reached
             self._final_timesteps = int(model.num_timesteps)
             self._completed = model.num_timesteps >= target
 
         def save_trained_model(self, model: BaseAlgorithm) -> None:
             """The zoo's save, then the record's final status: ``done`` when the budget was reached, else ``interrupted``.
 
+            An interrupted run (Ctrl-C, SIGTERM) also gets a checkpoint with its replay buffer at the step where it
+            stopped (:func:`~sb3_edsac.harness.zoo.interruption.save_stop_checkpoint`), so ``--resume`` continues from
+            that step; ``--keep-buffers`` then applies to it as to the periodic ones.
+
             :param model: the trained model
             """
             super().save_trained_model(model)
+            if not self.optimize_hyperparameters and not self._completed:
+                save_stop_checkpoint(model, self.save_path, run.keep_buffers)
             if not self.optimize_hyperparameters:
                 write_run_record(
                     self.save_path,

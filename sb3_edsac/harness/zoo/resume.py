@@ -20,6 +20,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 __all__ = [
     "CHECKPOINT_NAME",
     "check_keep",
+    "checkpoint_path",
     "checkpoint_steps",
     "continue_counting",
     "latest_checkpoint",
@@ -34,6 +35,16 @@ CHECKPOINT_NAME = re.compile(r"rl_model_(\d+)_steps\.zip")
 
 REPLAY_BUFFER_NAME = re.compile(r"rl_model_replay_buffer_(\d+)_steps\.pkl")
 """The replay buffer saved with each checkpoint (``save_replay_buffer``); the group is the env step count."""
+
+
+def checkpoint_path(run_dir: str | Path, steps: int) -> Path:
+    """The model file of the checkpoint at ``steps`` env steps (it may not exist), named as SB3's ``CheckpointCallback``.
+
+    :param run_dir: a zoo run folder
+    :param steps: the checkpoint's env step count
+    :return: ``run_dir/rl_model_<steps>_steps.zip``
+    """
+    return Path(run_dir) / f"rl_model_{steps}_steps.zip"
 
 
 def replay_buffer_path(run_dir: str | Path, steps: int) -> Path:

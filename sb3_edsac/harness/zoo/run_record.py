@@ -6,7 +6,8 @@ Fields (JSON object; every write merges into what is there):
 - at the start: ``algo``, ``env``, ``seed``, ``run_key`` (the grid point, or ``null``), ``tag`` (hyper-parameter
   override label, ``""`` for none), ``status`` = ``"running"``, ``n_timesteps`` = ``null``, ``started`` (Unix time, s),
   ``pid``, ``argv`` (the zoo command line), ``resumed_from`` (checkpoint zip, or ``null``);
-- at the end: ``status`` = ``"done"`` (the ``-n`` budget was reached) or ``"interrupted"``, ``n_timesteps`` (the steps
+- at the end: ``status`` = ``"done"`` (the ``-n`` budget was reached) or ``"interrupted"`` (Ctrl-C or SIGTERM; the run
+  folder then has a checkpoint at ``num_timesteps``, :mod:`~sb3_edsac.harness.zoo.interruption`), ``n_timesteps`` (the steps
   the zoo was asked for), ``num_timesteps`` (the model's step counter), ``finished`` (Unix time, s);
 - on an exception: ``status`` = ``"failed"``, ``error`` (type and message, at most 2000 characters).
 """
