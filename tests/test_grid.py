@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import re
+import subprocess
+import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
+from sb3_edsac import EDSAC
 from sb3_edsac.harness import cli, grid, zoo
 from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS
 
@@ -183,3 +187,44 @@ def test_grid_progress_line_format(capsys: pytest.CaptureFixture) -> None:
     with pytest.raises(SystemExit):
         grid.main(["--algos", "edsac", "--envs", ENV, "--progress-every", "0"])
     assert "--progress-every must be > 0" in capsys.readouterr().err
+
+
+@pytest.mark.xdist_group("ray")
+def test_a_killed_point_resumes_from_its_newest_checkpoint_and_keeps_its_curve(tmp_path: Path) -> None:
+    logs = (tmp_path / "logs").resolve()
+    point = grid.GridPoint("edsac", ENV, 3)
+    every = ["--eval-freq", "100", "--save-freq", "100", *TINY[4:]]  # TINY without its -n and --eval-freq
+    # the point's own command with a budget it will not reach, killed (SIGKILL: no handler runs, as when the machine
+    # goes down) once its 200-step checkpoint is complete
+    child = subprocess.Popen(
+        grid.point_command(point, logs, ["-n", "100000", *every]), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT
+    )
+    while not list(logs.glob("edsac/*/rl_model_replay_buffer_200_steps.pkl")):
+        assert child.poll() is None, "the run ended before its 200-step checkpoint"
+        time.sleep(0.05)
+    child.kill()
+    child.wait()
+    [(killed, record)] = zoo.iter_run_records(logs)
+    assert record["status"] == "running"  # what a dead process leaves behind
+    _, _, stopped = zoo.latest_checkpoint(killed)
+    assert stopped >= 200
+    with np.load(killed / zoo.ZOO_EVALUATIONS) as data:  # which evaluations ran before the kill depends on timing
+        before = [int(t) for t in data["timesteps"] if t <= stopped]
+    assert before[0] == 100
+    # a failed attempt would start over: only a stopped or killed one continues
+    assert grid.resume_source([{**record, "status": "failed", "path": str(killed)}]) is None
+    assert grid.resume_source([{**record, "path": str(killed)}]) == str(killed)
+
+    argv = ["grid", "--algos", "edsac", "--envs", ENV, "--seeds", "3", "-f", str(logs), "--num-cpus", "1", "--quiet"]
+    assert cli.main([*argv, "--", "-n", str(stopped + 100), *every]) == 0
+    status = pd.read_csv(logs / "grid_status.csv")
+    assert status[["status", "attempts", "resumed_from"]].values.tolist() == [["done", 2, str(killed)]]
+    resumed = Path(status["run"].iloc[0])
+    new_record = zoo.read_run_record(resumed) or {}
+    assert new_record["status"] == "done" and new_record["resumed_from"] == str(killed / f"rl_model_{stopped}_steps.zip")
+    model = EDSAC.load(resumed / f"{ENV.replace('/', '-')}.zip", device="cpu")
+    assert model.num_timesteps == stopped + 100  # 100 more steps, not a new run of stopped + 100
+    # the table holds the whole curve in the finished folder: the killed attempt's evaluations up to its checkpoint,
+    # then the resumed attempt's own
+    steps = pd.read_csv(logs / "grid_results.csv")["step"].tolist()
+    assert steps == [*before, stopped + 100]

@@ -222,7 +222,9 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
     for steps in (100, 200, 300):
         assert (first / f"rl_model_{steps}_steps.zip").is_file()
         assert (first / f"rl_model_replay_buffer_{steps}_steps.pkl").is_file()
-    (first / "rl_model_300_steps.zip").unlink()  # as if the run had died between the 200th and the 300th step
+    # as if the run had been killed while saving its last checkpoint: SB3 writes the zip first, then the buffer
+    (first / "rl_model_replay_buffer_300_steps.pkl").unlink()
+    assert zoo.latest_checkpoint(first)[1:] == (first / "rl_model_replay_buffer_200_steps.pkl", 200)
     resumed = tiny_train(tmp_path, "edsac", HIGHWAY, n=400, extra=("--save-freq", "100", "--resume", str(first)))
     assert resumed != first
     record = json.loads((resumed / zoo.RUN_RECORD).read_text())
@@ -231,10 +233,40 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
     model: Any = rl_zoo3.ALGOS["edsac"].load(resumed / f"{env_name(HIGHWAY)}.zip", device="cpu")
     assert model.num_timesteps == 400  # continued from 200 to the -n total, not 200 + 400
     assert (resumed / "rl_model_400_steps.zip").is_file() and not (resumed / "rl_model_200_steps.zip").exists()
+    # the zoo's evaluations.npz of the new folder is the whole curve: the first run's evaluation at 150 (its 300 lies
+    # after the resumed checkpoint), then the resumed run's own at 400
+    with np.load(first / "evaluations.npz") as source, np.load(resumed / "evaluations.npz") as curve:
+        assert curve["timesteps"].tolist() == [150, 400]
+        np.testing.assert_array_equal(curve["results"][0], source["results"][0])
     # the schedules continued too: the last update ran at progress 0 (end of the cosine), as in an uninterrupted run
     assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(model.lr_schedules["actor"](0.0))
     with pytest.raises(FileNotFoundError, match="no rl_model"):
         zoo.latest_checkpoint(tmp_path)
+
+
+def test_carried_zoo_evaluations_stop_at_the_checkpoint_and_refuse_another_episode_count(tmp_path: Path) -> None:
+    import gymnasium as gym
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    source = tmp_path / "source"
+    source.mkdir()
+    steps, results = np.array([100, 200, 300]), np.arange(6.0).reshape(3, 2)
+    np.savez(source / zoo.ZOO_EVALUATIONS, timesteps=steps, results=results, ep_lengths=np.full((3, 2), 5))
+
+    def callback(episodes: int, name: str) -> EvalCallback:
+        """:return: an evaluation callback of ``episodes`` episodes logging to ``tmp_path/name``"""
+        return EvalCallback(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), n_eval_episodes=episodes, log_path=tmp_path / name)
+
+    same = callback(2, "same")
+    assert zoo.carry_zoo_evaluations(same, source, up_to_steps=250) == 2
+    assert same.evaluations_timesteps == [100, 200] and same.evaluations_results == [[0.0, 1.0], [2.0, 3.0]]
+    with np.load(tmp_path / "same" / zoo.ZOO_EVALUATIONS) as written:  # on disk before the first new evaluation
+        assert written["timesteps"].tolist() == [100, 200] and written["ep_lengths"].tolist() == [[5, 5], [5, 5]]
+    other = callback(3, "other")  # 3 episodes per row cannot join rows of 2 in one array
+    with pytest.warns(UserWarning, match="2 episodes per evaluation, this run evaluates 3"):
+        assert zoo.carry_zoo_evaluations(other, source, up_to_steps=300) == 0
+    assert other.evaluations_timesteps == [] and not (tmp_path / "other").exists()
 
 
 def test_sigterm_as_interrupt_raises_keyboard_interrupt_in_its_block_and_restores_the_handler() -> None:

@@ -8,12 +8,17 @@ hand. All runs write into one zoo log folder (``-f``, default ``logs``) in the z
 
 - **Local** by default: ``ray.init(num_cpus=--num-cpus)`` on this machine; ``--address auto`` / ``ray://host:10001``
   joins a cluster (the log folder must then be on a filesystem every node sees, and each node needs this package).
-- **Resumable**: points whose record says ``done`` are skipped; ``failed`` / ``interrupted`` / stale ``running``
-  points are run again in a new folder (``--skip-failed`` reports them instead). Run records of earlier attempts
-  stay for debugging; :func:`sb3_edsac.harness.analysis.load_runs` ignores unfinished runs.
-- **Results**: ``<folder>/grid_status.csv`` (one row per point: status, run folder, exit code, log file) and
-  ``<folder>/grid_results.csv``, the tidy table (algo, env, seed, tag, run, step, eval_return, eval_return_std,
-  episode_length, n_episodes) of the grid's finished runs. Each run's output is in ``<folder>/grid_logs/``.
+- **Resumable**: points whose record says ``done`` are skipped; the others run again in a new folder
+  (``--skip-failed`` reports them instead). A point whose newest attempt was stopped (``interrupted``: Ctrl-C or
+  SIGTERM, which write a checkpoint where they stopped) or killed (its record still says ``running``: the machine
+  went down) continues from that attempt's newest checkpoint with its replay buffer (``sb3-edsac train --resume``;
+  the new folder's evaluations start with the carried ones, so its curve is the whole run's); a ``failed`` attempt,
+  or one without a resumable checkpoint, starts from scratch. Run records of earlier attempts stay for debugging;
+  :func:`sb3_edsac.harness.analysis.load_runs` ignores unfinished runs.
+- **Results**: ``<folder>/grid_status.csv`` (one row per point: status, attempts, the folder it resumed from, exit
+  code, run folder, log file) and ``<folder>/grid_results.csv``, the tidy table (algo, env, seed, tag, run, step,
+  eval_return, eval_return_std, episode_length, n_episodes) of the grid's finished runs. Each run's output is in
+  ``<folder>/grid_logs/``.
 - **Progress**: while runs execute, ``[grid] runs done <d> / running <r> / failed <f> of <n>, elapsed <t> s`` on
   stderr every ``--progress-every`` seconds (default 5), one at the start and one at the end (``--quiet``: none; the
   per-run results and the summary still print). ``running`` counts the runs whose log file was written since this
@@ -51,9 +56,25 @@ import pandas as pd
 
 from sb3_edsac.harness.analysis.loading import TIDY_COLUMNS, load_run
 from sb3_edsac.harness.zoo.argv import has_flag
+from sb3_edsac.harness.zoo.resume import ZOO_EVALUATIONS, latest_checkpoint
 from sb3_edsac.harness.zoo.run_record import iter_run_records
 
-__all__ = ["GridPoint", "build_points", "grid_progress_line", "main", "point_command", "run_grid", "scan_records"]
+__all__ = [
+    "RESUMABLE_STATUSES",
+    "GridPoint",
+    "build_points",
+    "grid_progress_line",
+    "main",
+    "point_command",
+    "resume_source",
+    "run_grid",
+    "scan_records",
+]
+
+RESUMABLE_STATUSES = ("interrupted", "running")
+"""Run-record statuses of an attempt that the grid continues from its checkpoint: stopped by a signal, or killed
+(a record still ``running`` when the grid starts belongs to a process that died, as the grid runs each point once).
+A ``failed`` attempt raised an error, which its checkpoint may carry (a NaN, a bad setting), so it starts over."""
 
 _PARAMS_FLAGS = ("-params", "--hyperparams")
 
@@ -148,6 +169,7 @@ def point_command(
     python: str | None = None,
     num_threads: int = 1,
     conf_dir: str | Path | None = None,
+    resume: str | Path | None = None,
 ) -> list[str]:
     """The ``sb3-edsac train`` command of one point.
 
@@ -158,6 +180,7 @@ def point_command(
     :param num_threads: torch threads of the run (``--num-threads``) unless ``extra`` sets it
     :param conf_dir: folder of ``<algo>.yml`` files: each point gets ``--conf-file <conf_dir>/<algo>.yml`` (e.g.
         ``zoo_configs/reduced_budget``); ``None``: the zoo's default lookup (``zoo_configs/<algo>.yml``)
+    :param resume: run folder of an earlier attempt to continue (``--resume``, :func:`resume_source`), else ``None``
     :return: the argument vector
     """
     rest, params = _split_params(extra)
@@ -184,6 +207,8 @@ def point_command(
         cmd += ["--conf-file", str(Path(conf_dir).resolve() / f"{point.algo}.yml")]
     if "--num-threads" not in rest:
         cmd += ["--num-threads", str(num_threads)]
+    if resume is not None:
+        cmd += ["--resume", str(resume)]
     params = params + list(point.params)
     if params:
         cmd += ["-params", *params]
@@ -204,6 +229,31 @@ def scan_records(folder: str | Path) -> dict[str, list[dict[str, Any]]]:
     for records in out.values():
         records.sort(key=lambda r: r.get("started") or 0.0)
     return out
+
+
+def resume_source(attempts: Sequence[dict[str, Any]]) -> str | None:
+    """The run folder a point continues from: its newest attempt's, if that attempt may resume and can.
+
+    The newest attempt must have a :data:`RESUMABLE_STATUSES` status and a checkpoint with its replay buffer, in its
+    own folder or, if it stopped before its first checkpoint, in the folder it had itself resumed from.
+
+    :param attempts: the point's run records, oldest first (:func:`scan_records`)
+    :return: the folder for ``--resume``, or ``None`` to start from scratch
+    """
+    if not attempts or attempts[-1].get("status") not in RESUMABLE_STATUSES:
+        return None
+    newest = attempts[-1]
+    folders = [Path(newest["path"])]
+    if newest.get("resumed_from"):
+        folders.append(Path(newest["resumed_from"]).parent)
+    for folder in folders:
+        try:
+            _, buffer, _ = latest_checkpoint(folder)
+        except FileNotFoundError:
+            continue
+        if buffer is not None:
+            return str(folder)
+    return None
 
 
 def _run_subprocess(cmd: list[str], log_file: str, cwd: str, threads: int) -> dict[str, Any]:
@@ -316,6 +366,7 @@ def run_grid(
             "seed": point.seed,
             "tag": point.tag,
             "attempts": len(attempts),
+            "resumed_from": None,
             "rc": None,
             "log": str(logs / f"{point.slug}.log"),
         }
@@ -325,9 +376,13 @@ def run_grid(
             status[point.key] = {**row, "status": f"failed ({attempts[-1].get('status')})", "run": attempts[-1]["path"]}
         else:
             todo.append(point)
-            status[point.key] = {**row, "status": "pending", "run": None}
+            status[point.key] = {**row, "status": "pending", "run": None, "resumed_from": resume_source(attempts)}
     if verbose:
-        print(f"grid: {len(points)} points, {len(points) - len(todo)} already finished or not retried, {len(todo)} to run")
+        n_resumed = sum(status[p.key]["resumed_from"] is not None for p in todo)
+        print(
+            f"grid: {len(points)} points, {len(points) - len(todo)} already finished or not retried, {len(todo)} to run "
+            f"({n_resumed} from a checkpoint)"
+        )
     if todo:
         import ray  # optional extra (zoo): only a grid with points to run starts Ray
 
@@ -345,7 +400,10 @@ def run_grid(
             next_line = t0 + progress_every_s
             pending = {
                 task.remote(
-                    point_command(p, folder, extra, python, threads, conf_dir), status[p.key]["log"], os.getcwd(), threads
+                    point_command(p, folder, extra, python, threads, conf_dir, status[p.key]["resumed_from"]),
+                    status[p.key]["log"],
+                    os.getcwd(),
+                    threads,
                 ): p
                 for p in todo
             }
@@ -385,11 +443,12 @@ def run_grid(
         finally:
             ray.shutdown()
     status_frame = pd.DataFrame(
-        list(status.values()), columns=["key", "algo", "env", "seed", "tag", "status", "attempts", "rc", "run", "log"]
+        list(status.values()),
+        columns=["key", "algo", "env", "seed", "tag", "status", "attempts", "resumed_from", "rc", "run", "log"],
     )
     status_frame.to_csv(folder / "grid_status.csv", index=False)
     finished = status_frame[status_frame["status"].isin(["done", "skipped (done)"])]
-    frames = [load_run(r) for r in finished["run"] if (Path(r) / "evaluations.npz").is_file()]
+    frames = [load_run(r) for r in finished["run"] if (Path(r) / ZOO_EVALUATIONS).is_file()]
     frames = [f for f in frames if len(f)]
     results = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=TIDY_COLUMNS)
     results.to_csv(folder / "grid_results.csv", index=False)
@@ -458,8 +517,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if missing:
             parser.error(f"--conf-dir {args.conf_dir}: no config for {', '.join(missing)}")
     if args.dry_run:
+        folder = Path(args.folder).resolve()
+        records = scan_records(folder) if folder.is_dir() else {}
         for p in points:
-            print(" ".join(point_command(p, Path(args.folder).resolve(), extra, args.python, conf_dir=args.conf_dir)))
+            resume = resume_source(records.get(p.key, []))
+            print(" ".join(point_command(p, folder, extra, args.python, conf_dir=args.conf_dir, resume=resume)))
         return 0
     if not args.progress_every > 0:
         parser.error(f"--progress-every must be > 0, got {args.progress_every}")

@@ -18,6 +18,7 @@ import pandas as pd
 import yaml
 
 from sb3_edsac.harness.evaluation.fixed_seed import EVALUATIONS_FILE, RUN_CONFIG_FILE, read_evaluations
+from sb3_edsac.harness.zoo.resume import ZOO_EVALUATIONS
 from sb3_edsac.harness.zoo.run_record import read_run_record
 
 __all__ = ["TIDY_COLUMNS", "final_returns", "find_runs", "load_fixed_seed_study", "load_run", "load_runs", "load_study"]
@@ -67,7 +68,7 @@ def find_runs(root: str | Path) -> list[Path]:
     :param root: the zoo's ``-f`` folder (``<root>/<algo>/<env>_<N>/``)
     :return: sorted run folders
     """
-    return sorted(p.parent for p in Path(root).glob("*/*/evaluations.npz"))
+    return sorted(p.parent for p in Path(root).glob(f"*/*/{ZOO_EVALUATIONS}"))
 
 
 def load_run(run_dir: str | Path) -> pd.DataFrame:
@@ -78,7 +79,7 @@ def load_run(run_dir: str | Path) -> pd.DataFrame:
     """
     run_dir = Path(run_dir)
     meta = _run_meta(run_dir)
-    with np.load(run_dir / "evaluations.npz") as data:
+    with np.load(run_dir / ZOO_EVALUATIONS) as data:
         steps = np.asarray(data["timesteps"], dtype=np.int64)
         results = np.asarray(data["results"], dtype=float).reshape(len(steps), -1)
         lengths = np.asarray(data["ep_lengths"], dtype=float).reshape(len(steps), -1)

@@ -27,9 +27,10 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   ``--save-freq`` is given, each with its replay buffer (``rl_model_<N>_steps.zip`` +
   ``rl_model_replay_buffer_<N>_steps.pkl``); ``--resume RUN_DIR`` continues the latest checkpoint of a run (model,
   replay buffer, step counter and learning-rate schedules) up to ``-n`` total steps, in a new run folder whose record
-  names the one it resumed; a larger ``--hyperparams buffer_size:N`` grows the loaded buffer (no transition is
-  dropped), and with ``--fixed-seed-eval`` the new folder starts with the resumed run's evaluations up to the
-  checkpoint, so its curve continues from step 0; ``--keep-buffers K`` keeps only the K newest replay buffers of the
+  names the one it resumed (the newest checkpoint that has its buffer: one killed mid-save is passed over); a larger
+  ``--hyperparams buffer_size:N`` grows the loaded buffer (no transition is dropped), and the new folder's
+  ``evaluations.npz`` (and, with ``--fixed-seed-eval``, its fixed-seed log) starts with the resumed run's evaluations
+  up to the checkpoint, so its curve continues from step 0; ``--keep-buffers K`` keeps only the K newest replay buffers of the
   run folder (:class:`~sb3_edsac.harness.zoo.experiment.KeepNewestBuffers`).
 
 Modules (none holds state of its own; the only state is what :func:`register` puts into rl_zoo3):
@@ -60,7 +61,7 @@ from sb3_edsac.harness.zoo.argv import (
 from sb3_edsac.harness.zoo.commands import enjoy, register, train
 from sb3_edsac.harness.zoo.configs import find_config, zoo_configs_dir
 from sb3_edsac.harness.zoo.experiment import TrainRun, experiment_manager_class
-from sb3_edsac.harness.zoo.resume import latest_checkpoint
+from sb3_edsac.harness.zoo.resume import ZOO_EVALUATIONS, carry_zoo_evaluations, latest_checkpoint
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import RUN_RECORD, iter_run_records, read_run_record, write_run_record
 from sb3_edsac.harness.zoo.sampling import convert_dsac_params, sample_dsac_params
@@ -75,7 +76,9 @@ __all__ = [
     "PAPER_EVAL_EPISODES",
     "PAPER_EVAL_FREQ",
     "RUN_RECORD",
+    "ZOO_EVALUATIONS",
     "TrainRun",
+    "carry_zoo_evaluations",
     "convert_dsac_params",
     "enjoy",
     "experiment_manager_class",

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import grow_replay_buffer
@@ -29,14 +29,14 @@ from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.harness.zoo.interruption import save_stop_checkpoint, sigterm_as_interrupt
 from sb3_edsac.harness.zoo.nested_keys import merge_dotted_keys
-from sb3_edsac.harness.zoo.resume import check_keep, continue_counting, prune_replay_buffers
+from sb3_edsac.harness.zoo.resume import carry_zoo_evaluations, check_keep, continue_counting, prune_replay_buffers
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
 if TYPE_CHECKING:
     from rl_zoo3.exp_manager import ExperimentManager
 
-__all__ = ["KeepNewestBuffers", "TrainRun", "experiment_manager_class", "keep_every_transition"]
+__all__ = ["KeepNewestBuffers", "TrainRun", "adapt_zoo_callbacks", "experiment_manager_class", "keep_every_transition"]
 
 
 def keep_every_transition(model: BaseAlgorithm) -> None:
@@ -124,6 +124,25 @@ class TrainRun:
     run_dir: str | None = None
 
 
+def adapt_zoo_callbacks(callbacks: list[BaseCallback], run: TrainRun) -> None:
+    """Adapt the zoo's callbacks to one training call, in place.
+
+    Each ``CheckpointCallback`` saves the replay buffer too (followed by :class:`KeepNewestBuffers` with
+    ``--keep-buffers``); for ``--resume`` the ``EvalCallback`` starts with the resumed run's evaluations up to the
+    checkpoint (:func:`~sb3_edsac.harness.zoo.resume.carry_zoo_evaluations`).
+
+    :param callbacks: the zoo's callback list
+    :param run: the call's options
+    """
+    for callback in list(callbacks):
+        if isinstance(callback, EvalCallback) and run.resumed_from:
+            carry_zoo_evaluations(callback, os.path.dirname(run.resumed_from), run.resumed_steps)
+        if isinstance(callback, CheckpointCallback):
+            callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
+            if run.keep_buffers is not None:
+                callbacks.insert(callbacks.index(callback) + 1, KeepNewestBuffers(callback, run.keep_buffers))
+
+
 def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
     """The zoo's ExperimentManager subclass for one training call (built on call: rl_zoo3 is an optional extra).
 
@@ -189,14 +208,13 @@ def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:
             return hyperparams, OrderedDict((key, hyperparams[key]) for key in sorted(hyperparams))
 
         def create_callbacks(self) -> None:
-            """The zoo's callbacks, its checkpoints saving the replay buffer too, and the fixed-seed evaluation."""
+            """The zoo's callbacks, its checkpoints saving the replay buffer too, and the fixed-seed evaluation.
+
+            For ``--resume`` both evaluation logs start with the resumed run's evaluations up to the checkpoint.
+            """
             super().create_callbacks()
-            for callback in list(self.callbacks):
-                if isinstance(callback, CheckpointCallback):
-                    callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
-                    if run.keep_buffers is not None:
-                        pruning = KeepNewestBuffers(callback, run.keep_buffers)
-                        self.callbacks.insert(self.callbacks.index(callback) + 1, pruning)
+            if not self.optimize_hyperparameters:
+                adapt_zoo_callbacks(self.callbacks, run)
             if run.fixed_seed_every is not None and not self.optimize_hyperparameters:
                 # optional extra (envs): the fixed-seed episodes run on edsac_envs, which a zoo-only install lacks
                 from sb3_edsac.harness.evaluation.fixed_seed import FixedSeedEvalCallback, carry_evaluations

@@ -11,14 +11,19 @@ from __future__ import annotations
 
 import contextlib
 import re
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import EvalCallback
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "ZOO_EVALUATIONS",
+    "carry_zoo_evaluations",
     "check_keep",
     "checkpoint_path",
     "checkpoint_steps",
@@ -55,6 +60,58 @@ def replay_buffer_path(run_dir: str | Path, steps: int) -> Path:
     :return: ``run_dir/rl_model_replay_buffer_<steps>_steps.pkl``
     """
     return Path(run_dir) / f"rl_model_replay_buffer_{steps}_steps.pkl"
+
+
+ZOO_EVALUATIONS = "evaluations.npz"
+"""The file of SB3's ``EvalCallback`` in a run folder (the zoo's ``--eval-freq`` evaluations)."""
+
+
+def carry_zoo_evaluations(callback: EvalCallback, source: str | Path, up_to_steps: int) -> int:
+    """Start a resumed run's ``EvalCallback`` with the resumed run's evaluations up to its checkpoint.
+
+    The callback rewrites its whole ``evaluations.npz`` at each evaluation from its lists, so pre-filling them makes the
+    new folder's file (written here at once as well) the continuous curve from step 0, as a run that was never
+    stopped would have; the analysis (``sb3-edsac plot``, the grid's table) reads one folder per run. Evaluations
+    after ``up_to_steps`` (of steps the checkpoint does not contain) stay behind. ``best_model.zip`` of the new folder
+    is still the best since the resume.
+
+    :param callback: the resumed run's evaluation callback (before training starts)
+    :param source: the resumed run's folder
+    :param up_to_steps: the resumed checkpoint's env steps
+    :return: the number of evaluations carried (0 when the source has none, or a different number of episodes per
+        evaluation, which the callback's file cannot hold in one array: then a warning says so)
+    """
+    path = Path(source) / ZOO_EVALUATIONS
+    if not path.is_file():
+        return 0
+    with np.load(path) as data:
+        keep = data["timesteps"] <= int(up_to_steps)
+        timesteps, results, lengths = data["timesteps"][keep], data["results"][keep], data["ep_lengths"][keep]
+        successes = data["successes"][keep] if "successes" in data.files else None
+    if results.size and results.shape[1] != callback.n_eval_episodes:
+        warnings.warn(
+            f"{path}: {results.shape[1]} episodes per evaluation, this run evaluates {callback.n_eval_episodes}; "
+            "its earlier evaluations are not carried into the new run folder",
+            stacklevel=2,
+        )
+        return 0
+    callback.evaluations_timesteps = [int(t) for t in timesteps]
+    callback.evaluations_results = [list(map(float, row)) for row in results]
+    callback.evaluations_length = [list(map(int, row)) for row in lengths]
+    extra: dict[str, Any] = {}
+    if successes is not None:
+        callback.evaluations_successes = [list(map(bool, row)) for row in successes]
+        extra["successes"] = callback.evaluations_successes
+    if callback.log_path is not None and len(timesteps):
+        Path(callback.log_path).parent.mkdir(parents=True, exist_ok=True)  # as the callback's own _init_callback does
+        np.savez(
+            callback.log_path,
+            timesteps=callback.evaluations_timesteps,
+            results=callback.evaluations_results,
+            ep_lengths=callback.evaluations_length,
+            **extra,
+        )
+    return len(timesteps)
 
 
 def check_keep(keep: int) -> None:
@@ -108,7 +165,13 @@ def run_checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
 
 
 def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
-    """The newest ``rl_model_<N>_steps.zip`` of a run folder and its replay buffer.
+    """The newest ``rl_model_<N>_steps.zip`` of a run folder that has its replay buffer, and that buffer.
+
+    SB3's ``CheckpointCallback`` writes the model, then the buffer, both under their final names: a run killed during a
+    save leaves a newest zip without its buffer (or a truncated zip). A checkpoint with its buffer was completely
+    written, and resuming an off-policy run with an empty buffer would throw away what it collected, so the newest
+    such checkpoint is chosen; only when no checkpoint has a buffer (e.g. they were deleted) is the newest zip
+    returned alone.
 
     :param run_dir: a zoo run folder (``logs/<algo>/<env>_<N>``)
     :return: ``(model zip, replay buffer pkl or None, N)``
@@ -118,9 +181,12 @@ def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
     found = run_checkpoints(run_dir)
     if not found:
         raise FileNotFoundError(f"--resume {run_dir}: no rl_model_<N>_steps.zip checkpoint in that folder")
-    steps, path = max(found)
-    buffer = replay_buffer_path(run_dir, steps)
-    return path, buffer if buffer.is_file() else None, steps
+    for steps, path in reversed(found):
+        buffer = replay_buffer_path(run_dir, steps)
+        if buffer.is_file():
+            return path, buffer, steps
+    steps, path = found[-1]
+    return path, None, steps
 
 
 @contextlib.contextmanager
