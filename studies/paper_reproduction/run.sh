@@ -250,12 +250,14 @@ settle() {  # settle NAME ZIP: the checkpoint rule's 200 more protocol episodes 
     --out $B/highway_seeds100_$1
 }
 warmup_run() {  # warmup_run STUDY SEED HYPERPARAMS...: 100k env steps of the 500k runs' setting with the IDM + MOBIL warm-up
-  # (SAVE_FREQ: env steps between checkpoints, 25k unless set; DRIVER_KWARGS: the driver's settings as JSON, if set)
+  # (SAVE_FREQ: env steps between checkpoints, 25k unless set; DRIVER_KWARGS: the driver's settings as JSON, if set;
+  # N_STEPS: the budget, 100k unless set; KEEP_BUFFERS: --keep-buffers, if set)
   local study=$1 seed=$2
   shift 2
-  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml -n 100000 \
-    --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 --save-freq "${SAVE_FREQ:-25000}" \
-    --warmup-driver idm ${DRIVER_KWARGS:+--driver-kwargs "$DRIVER_KWARGS"} --hyperparams target_entropy:-1.0 "$@"
+  $PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 --conf-file zoo_configs/reduced_budget/edsac.yml \
+    -n "${N_STEPS:-100000}" --seed "$seed" --fixed-seed-eval 5000 -f benchmarks/results/$study --verbose 0 \
+    --save-freq "${SAVE_FREQ:-25000}" ${KEEP_BUFFERS:+--keep-buffers "$KEEP_BUFFERS"} --warmup-driver idm \
+    ${DRIVER_KWARGS:+--driver-kwargs "$DRIVER_KWARGS"} --hyperparams target_entropy:-1.0 "$@"
 }
 warmup_seeds() {  # warmup_seeds STUDY "SEEDS" HYPERPARAMS...: warmup_run for each seed at once (12 s apart), then wait
   local study=$1 seeds=$2
@@ -881,3 +883,14 @@ for v in "bc3.0_nofilter 2" "bc5.0_nofilter_bsafe6 0"; do
 done
 $PY -m sb3_edsac bundle $(dirname $(final_zip ${WS}_bc5.0_nofilter_bsafe6 0)) --to models/edsac_highway \
   --notes studies/paper_reproduction/checkpoint_notes.md
+# --- Thirty-third session: the bundled checkpoint's recipe (lambda 5, label driver b_safe 6) at twice the budget, 200k
+# env steps from scratch with a buffer that holds them all; the first 100k are the 100k runs' (seed 0's 100k evaluation
+# is the model card's 22,530). Seeds 0-3 two at a time, each followed by its protocol and disturbances (run from a
+# frozen copy of the code at commit 93fabe4 into a folder outside the repository, the run records copied here: the
+# machine's restarts had deleted the ignored run folders of two earlier tries, models and buffers included).
+W2=${WS}_bc5.0_nofilter_bsafe6_200k
+for pair in "0 1" "2 3"; do
+  N_STEPS=200000 KEEP_BUFFERS=1 DRIVER_KWARGS=$BSAFE6 warmup_seeds $W2 "$pair" buffer_size:200001 "${GUIDE[@]}" driver_bc_coef:5.0
+done
+summarize $W2 "0 1 2 3"
+for s in 0 1 2 3; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
