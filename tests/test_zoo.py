@@ -244,6 +244,42 @@ def test_checkpoints_carry_the_replay_buffer_and_resume_continues(tmp_path: Path
         zoo.latest_checkpoint(tmp_path)
 
 
+def test_a_run_killed_while_saving_a_buffer_leaves_no_truncated_buffer_under_a_checkpoint_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    from sb3_edsac.harness.zoo.experiment import TrainRun, adapt_zoo_callbacks
+
+    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), learning_starts=1000, buffer_size=500, seed=0, device="cpu")
+    callbacks: list[Any] = [CheckpointCallback(50, str(tmp_path), name_prefix="rl_model", save_replay_buffer=True)]
+    adapt_zoo_callbacks(callbacks, TrainRun())  # as the zoo's checkpoint callback is adapted in every training run
+    save = model.save_replay_buffer
+    calls = []
+
+    def dies_while_writing(path: Any) -> None:
+        """The first save completes; the second writes half a buffer, then the process 'dies'."""
+        calls.append(Path(path))
+        if len(calls) == 1:
+            return save(path)
+        Path(path).write_bytes(b"half a pickle")
+        raise RuntimeError("killed")
+
+    monkeypatch.setattr(model, "save_replay_buffer", dies_while_writing)
+    with pytest.raises(RuntimeError, match="killed"):
+        model.learn(100, callback=callbacks)
+    assert (tmp_path / "rl_model_100_steps.zip").is_file()  # SB3 wrote the model before the buffer
+    assert not replay_buffer_path(tmp_path, 100).exists() and not list(tmp_path.glob("*.partial"))
+    # so --resume picks the last complete checkpoint, whose buffer loads (SB3 calls the callbacks of step N before it
+    # stores that step's transition: a checkpoint at N holds N - 1)
+    checkpoint, buffer_file, steps = zoo.latest_checkpoint(tmp_path)
+    assert (checkpoint.name, buffer_file, steps) == ("rl_model_50_steps.zip", replay_buffer_path(tmp_path, 50), 50)
+    assert buffer_file is not None and load_from_pkl(buffer_file).pos == 49
+
+
 def test_carried_zoo_evaluations_stop_at_the_checkpoint_and_refuse_another_episode_count(tmp_path: Path) -> None:
     import gymnasium as gym
     from stable_baselines3.common.callbacks import EvalCallback

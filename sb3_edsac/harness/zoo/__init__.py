@@ -30,8 +30,8 @@ What :func:`train` / :func:`enjoy` add to the zoo's own command line:
   names the one it resumed (the newest checkpoint that has its buffer: one killed mid-save is passed over); a larger
   ``--hyperparams buffer_size:N`` grows the loaded buffer (no transition is dropped), and the new folder's
   ``evaluations.npz`` (and, with ``--fixed-seed-eval``, its fixed-seed log) starts with the resumed run's evaluations
-  up to the checkpoint, so its curve continues from step 0; ``--keep-buffers K`` keeps only the K newest replay buffers of the
-  run folder (:class:`~sb3_edsac.harness.zoo.experiment.KeepNewestBuffers`).
+  up to the checkpoint, so its curve continues from step 0; ``--keep-buffers K`` keeps only the K newest replay
+  buffers of the run folder (:class:`~sb3_edsac.harness.zoo.experiment.CheckpointReplayBuffer`).
 
 Modules (none holds state of its own; the only state is what :func:`register` puts into rl_zoo3):
 

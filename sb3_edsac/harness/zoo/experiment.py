@@ -1,15 +1,15 @@
 """The zoo's ``ExperimentManager``, subclassed for one ``sb3-edsac train`` call (:func:`experiment_manager_class`).
 
 The subclass reserves ``<log-folder>/<algo>/<env>_<N>/`` with an atomic ``mkdir`` (so concurrent runs never share a
-folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record
-(:mod:`~sb3_edsac.harness.zoo.run_record`) with status ``running`` -> ``done`` (budget reached) or ``interrupted``
-(Ctrl-C or SIGTERM: then also a resumable checkpoint at that step, :mod:`~sb3_edsac.harness.zoo.interruption`),
-saves the replay buffer with every checkpoint (keeping only the newest ``--keep-buffers`` of them when given,
-:class:`KeepNewestBuffers`) and, for ``--resume``, loads the checkpoint's buffer and continues the
-step counter up to the ``-n`` total. Dotted ``--hyperparams`` keys (``policy_kwargs.critic_layer_norm:True``) are
-merged into their parent entry (:mod:`~sb3_edsac.harness.zoo.nested_keys`). What the call knows before the zoo
-builds the manager (the grid key, the tag, the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train`
-needs back (the run folder) travel in one :class:`TrainRun`, owned by that call.
+folder, :mod:`~sb3_edsac.harness.zoo.run_folders`), writes the run record (:mod:`~sb3_edsac.harness.zoo.run_record`)
+with status ``running`` -> ``done`` (budget reached) or ``interrupted`` (Ctrl-C or SIGTERM: then also a resumable
+checkpoint at that step, :mod:`~sb3_edsac.harness.zoo.interruption`), saves the replay buffer with every checkpoint,
+renamed into place once complete (keeping only the newest ``--keep-buffers`` of them when given,
+:class:`CheckpointReplayBuffer`) and, for ``--resume``, loads the checkpoint's buffer and continues the step counter up
+to the ``-n`` total. Dotted ``--hyperparams`` keys (``policy_kwargs.critic_layer_norm:True``) are merged into their
+parent entry (:mod:`~sb3_edsac.harness.zoo.nested_keys`). What the call knows before the zoo builds the manager (the
+grid key, the tag, the resumed checkpoint) and what :func:`~sb3_edsac.harness.zoo.train` needs back (the run folder)
+travel in one :class:`TrainRun`, owned by that call.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ import os
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_edsac.buffers import grow_replay_buffer
@@ -29,14 +30,21 @@ from sb3_edsac.harness.registry import algo_class, init_keywords
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 from sb3_edsac.harness.zoo.interruption import save_stop_checkpoint, sigterm_as_interrupt
 from sb3_edsac.harness.zoo.nested_keys import merge_dotted_keys
-from sb3_edsac.harness.zoo.resume import carry_zoo_evaluations, check_keep, continue_counting, prune_replay_buffers
+from sb3_edsac.harness.zoo.resume import (
+    carry_zoo_evaluations,
+    check_keep,
+    continue_counting,
+    prune_replay_buffers,
+    replay_buffer_path,
+    write_atomically,
+)
 from sb3_edsac.harness.zoo.run_folders import reserve_run_dir
 from sb3_edsac.harness.zoo.run_record import write_run_record
 
 if TYPE_CHECKING:
     from rl_zoo3.exp_manager import ExperimentManager
 
-__all__ = ["KeepNewestBuffers", "TrainRun", "adapt_zoo_callbacks", "experiment_manager_class", "keep_every_transition"]
+__all__ = ["CheckpointReplayBuffer", "TrainRun", "adapt_zoo_callbacks", "experiment_manager_class", "keep_every_transition"]
 
 
 def keep_every_transition(model: BaseAlgorithm) -> None:
@@ -56,33 +64,43 @@ def keep_every_transition(model: BaseAlgorithm) -> None:
     grow_replay_buffer(buffer, wanted)
 
 
-class KeepNewestBuffers(BaseCallback):
-    """After each checkpoint of ``checkpoint``, delete all but the ``keep`` newest replay buffers of its folder.
+class CheckpointReplayBuffer(BaseCallback):
+    """After each checkpoint of ``checkpoint``, save the model's replay buffer beside it, then prune old buffers.
 
-    Runs after the checkpoint callback in the same step (the zoo's callback list calls them in order), so the buffer
-    just written counts as the newest. The model checkpoints are never touched, and only the run's own folder is
-    pruned (a resumed run's source folder keeps its buffers).
+    SB3's own ``save_replay_buffer=True`` writes the buffer straight under its final name: a run killed during that
+    save (seconds for a buffer of hundreds of MB) leaves a truncated file that ``--resume`` would pick as the newest
+    checkpoint. This callback writes it under a temporary name and renames it once complete
+    (:func:`~sb3_edsac.harness.zoo.resume.write_atomically`); the zip, which SB3 writes first, has no buffer name until
+    then and is passed over. It runs after the checkpoint callback in the same step (the zoo's callback list calls them
+    in order), so with ``keep`` the buffer just written counts as the newest. Model checkpoints are never deleted, and
+    only the run's own folder is pruned (a resumed run's source folder keeps its buffers).
 
-    :param checkpoint: the zoo's checkpoint callback (its ``save_path``, ``save_freq`` and call count)
-    :param keep: how many replay buffers stay (>= 1)
+    :param checkpoint: the zoo's checkpoint callback (its ``save_path``, ``save_freq`` and call count), with
+        ``save_replay_buffer`` off
+    :param keep: keep only this many of the newest replay buffers of the folder (>= 1); ``None``: keep every buffer
     """
 
     checkpoint: CheckpointCallback
-    keep: int
+    keep: int | None
 
-    def __init__(self, checkpoint: CheckpointCallback, keep: int) -> None:
+    def __init__(self, checkpoint: CheckpointCallback, keep: int | None = None) -> None:
         super().__init__()
-        check_keep(keep)  # at construction, not at the first checkpoint hours later
+        if keep is not None:
+            check_keep(keep)  # at construction, not at the first checkpoint hours later
         self.checkpoint = checkpoint
         self.keep = keep
 
     def _on_step(self) -> bool:
-        """Prune when the checkpoint callback saved at this call.
+        """Save (and prune) when the checkpoint callback saved at this call.
 
         :return: ``True`` (never stops training)
         """
         if self.checkpoint.n_calls % self.checkpoint.save_freq == 0:
-            prune_replay_buffers(self.checkpoint.save_path, self.keep)
+            if getattr(self.model, "replay_buffer", None) is not None:
+                save = cast(OffPolicyAlgorithm, self.model).save_replay_buffer
+                write_atomically(save, replay_buffer_path(self.checkpoint.save_path, self.num_timesteps))
+            if self.keep is not None:
+                prune_replay_buffers(self.checkpoint.save_path, self.keep)
         return True
 
 
@@ -127,9 +145,9 @@ class TrainRun:
 def adapt_zoo_callbacks(callbacks: list[BaseCallback], run: TrainRun) -> None:
     """Adapt the zoo's callbacks to one training call, in place.
 
-    Each ``CheckpointCallback`` saves the replay buffer too (followed by :class:`KeepNewestBuffers` with
-    ``--keep-buffers``); for ``--resume`` the ``EvalCallback`` starts with the resumed run's evaluations up to the
-    checkpoint (:func:`~sb3_edsac.harness.zoo.resume.carry_zoo_evaluations`).
+    Each ``CheckpointCallback`` is followed by a :class:`CheckpointReplayBuffer` that saves the replay buffer too
+    (pruned to the newest ``--keep-buffers``); for ``--resume`` the ``EvalCallback`` starts with the resumed run's
+    evaluations up to the checkpoint (:func:`~sb3_edsac.harness.zoo.resume.carry_zoo_evaluations`).
 
     :param callbacks: the zoo's callback list
     :param run: the call's options
@@ -138,9 +156,9 @@ def adapt_zoo_callbacks(callbacks: list[BaseCallback], run: TrainRun) -> None:
         if isinstance(callback, EvalCallback) and run.resumed_from:
             carry_zoo_evaluations(callback, os.path.dirname(run.resumed_from), run.resumed_steps)
         if isinstance(callback, CheckpointCallback):
-            callback.save_replay_buffer = True  # a checkpoint of an off-policy run is useless without it
-            if run.keep_buffers is not None:
-                callbacks.insert(callbacks.index(callback) + 1, KeepNewestBuffers(callback, run.keep_buffers))
+            # a checkpoint of an off-policy run is useless without its buffer: saved by the next callback, atomically
+            callback.save_replay_buffer = False
+            callbacks.insert(callbacks.index(callback) + 1, CheckpointReplayBuffer(callback, run.keep_buffers))
 
 
 def experiment_manager_class(run: TrainRun) -> type[ExperimentManager]:

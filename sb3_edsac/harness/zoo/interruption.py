@@ -13,7 +13,6 @@ signal during the save never leaves a truncated checkpoint for ``--resume`` to p
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -22,12 +21,9 @@ from types import FrameType
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_edsac.harness.zoo.resume import checkpoint_path, prune_replay_buffers, replay_buffer_path
+from sb3_edsac.harness.zoo.resume import checkpoint_path, prune_replay_buffers, replay_buffer_path, write_atomically
 
 __all__ = ["save_stop_checkpoint", "sigterm_as_interrupt"]
-
-_PARTIAL = ".partial"
-"""Suffix of a checkpoint file being written (it matches none of the checkpoint names, so ``--resume`` ignores it)."""
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
@@ -77,13 +73,9 @@ def save_stop_checkpoint(model: BaseAlgorithm, run_dir: str | Path, keep_buffers
     # The buffer first: ``--resume`` picks the newest zip, and a zip without its buffer would resume with an empty one.
     save_buffer = getattr(model, "save_replay_buffer", None)
     if save_buffer is not None and getattr(model, "replay_buffer", None) is not None and not buffer_path.exists():
-        partial = buffer_path.with_name(buffer_path.name + _PARTIAL)
-        save_buffer(partial)
-        os.replace(partial, buffer_path)
+        write_atomically(save_buffer, buffer_path)
     if not zip_path.exists():
-        partial = zip_path.with_name(zip_path.name + _PARTIAL)
-        model.save(partial)
-        os.replace(partial, zip_path)
+        write_atomically(model.save, zip_path)
     if keep_buffers is not None:
         prune_replay_buffers(run_dir, keep_buffers)
     return zip_path

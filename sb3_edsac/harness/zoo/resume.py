@@ -1,7 +1,9 @@
 """Resuming a run from its latest checkpoint: finding the checkpoint, and continuing the step counter.
 
 Checkpoints are the zoo's ``rl_model_<N>_steps.zip`` with their replay buffer ``rl_model_replay_buffer_<N>_steps.pkl``
-(written with ``save_replay_buffer`` by :mod:`sb3_edsac.harness.zoo.experiment`). A buffer holds the whole allocated
+(written with ``save_replay_buffer`` by :mod:`sb3_edsac.harness.zoo.experiment`, under a temporary name that is renamed
+once complete, :func:`write_atomically`, so a run killed while saving never leaves a truncated buffer under a checkpoint
+name). A buffer holds the whole allocated
 ``buffer_size`` whatever its fill (260 MB at 100k transitions of ``edsac/Highway-v0``), so a long run with frequent
 checkpoints may keep only its newest buffers (:func:`prune_replay_buffers`, ``sb3-edsac train --keep-buffers K``);
 the model checkpoints are always kept.
@@ -10,9 +12,10 @@ the model checkpoints are always kept.
 from __future__ import annotations
 
 import contextlib
+import os
 import re
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +25,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 
 __all__ = [
     "CHECKPOINT_NAME",
+    "PARTIAL_SUFFIX",
     "ZOO_EVALUATIONS",
     "carry_zoo_evaluations",
     "check_keep",
@@ -32,6 +36,7 @@ __all__ = [
     "prune_replay_buffers",
     "replay_buffer_path",
     "run_checkpoints",
+    "write_atomically",
 ]
 
 CHECKPOINT_NAME = re.compile(r"rl_model_(\d+)_steps\.zip")
@@ -60,6 +65,30 @@ def replay_buffer_path(run_dir: str | Path, steps: int) -> Path:
     :return: ``run_dir/rl_model_replay_buffer_<steps>_steps.pkl``
     """
     return Path(run_dir) / f"rl_model_replay_buffer_{steps}_steps.pkl"
+
+
+PARTIAL_SUFFIX = ".partial"
+"""Suffix of a checkpoint file being written (it matches none of the checkpoint names, so ``--resume`` ignores it)."""
+
+
+def write_atomically(save: Callable[[Path], object], path: str | Path) -> Path:
+    """Write a file under a temporary name and rename it into place once complete.
+
+    A process killed during ``save`` (SIGKILL, the machine going down) leaves at most ``<path>.partial``, which no
+    checkpoint name matches, never a truncated file that ``--resume`` would pick; an exception removes the partial file.
+
+    :param save: writes the file to the path it is given (e.g. ``model.save_replay_buffer``)
+    :param path: the final file name
+    :return: ``path``
+    """
+    path = Path(path)
+    partial = path.with_name(path.name + PARTIAL_SUFFIX)
+    try:
+        save(partial)
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
+    return path
 
 
 ZOO_EVALUATIONS = "evaluations.npz"
