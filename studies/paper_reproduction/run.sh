@@ -894,3 +894,7 @@ for pair in "0 1" "2 3"; do
 done
 summarize $W2 "0 1 2 3"
 for s in 0 1 2 3; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
+# --- Thirty-fourth session: the label driver's lane-choice lever at a larger bound, MOBIL's braking bound 8 m/s^2 with
+# no keep-right bias, 20 protocol episodes (the scout of the bounds 3, 4 and 6 used the same command).
+$PY -m sb3_edsac evaluate --policy "idm_bsafe8=idm" --driver-kwargs '{"max_braking_imposed": 8.0, "keep_right_bias": 0.0}' \
+  --episodes 20 --duration 100 --video none --no-plots --out $B/highway_idm_bsafe8_20ep
