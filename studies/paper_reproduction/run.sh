@@ -887,7 +887,11 @@ $PY -m sb3_edsac bundle $(dirname $(final_zip ${WS}_bc5.0_nofilter_bsafe6 0)) --
 # env steps from scratch with a buffer that holds them all; the first 100k are the 100k runs' (seed 0's 100k evaluation
 # is the model card's 22,530). Seeds 0-3 two at a time, each followed by its protocol and disturbances (run from a
 # frozen copy of the code at commit 93fabe4 into a folder outside the repository, the run records copied here: the
-# machine's restarts had deleted the ignored run folders of two earlier tries, models and buffers included).
+# machine's restarts had deleted the ignored run folders of two earlier tries, models and buffers included). Seeds 0
+# and 1 were trained twice: the first training's models were lost to a restart before their protocol ran, so they were
+# trained again (thirty-fifth session, same command and code) and the records here are the retraining's. The two
+# trainings are not bit-identical (first: competent at 110k / not reached; again: 70k / 90k), most likely from a
+# different host CPU; the first training's records are in the git history.
 W2=${WS}_bc5.0_nofilter_bsafe6_200k
 for pair in "0 1" "2 3"; do
   N_STEPS=200000 KEEP_BUFFERS=1 DRIVER_KWARGS=$BSAFE6 warmup_seeds $W2 "$pair" buffer_size:200001 "${GUIDE[@]}" driver_bc_coef:5.0
