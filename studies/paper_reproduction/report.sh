@@ -58,6 +58,13 @@ for s in 1 3; do  # tenth session: two more seeds, at 500k and with Table II's r
   fi
 done
 $PY benchmarks/protocol_table.py "${FT[@]}" --intervals --out $B/zoo_te1_finetune.md
+SETTLED=()  # (thirty-third session) the 200k runs of the bundled checkpoint's recipe: both halves of each one's 300
+for s in 0 1 2 3; do
+  n=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_s$s
+  [ -d "$B/highway_seeds100_$n" ] && SETTLED+=(
+    --protocol "driver guidance lambda 5, label driver b_safe 6, seed $s, 200k, seeds 0-99=$B/highway_$n"
+    --protocol "driver guidance lambda 5, label driver b_safe 6, seed $s, 200k, seeds 100-299=$B/highway_seeds100_$n")
+done
 # The 500k checkpoints from random start lanes, and the checkpoint rule's settling run on seeds 100-299.
 $PY benchmarks/protocol_table.py --protocol "seed 0, 500k, rightmost lane=$B/highway_zoo_te1_500k_s0" \
   --protocol "seed 0, 500k, random lane=$B/highway_zoo_te1_500k_s0_random_lane" \
@@ -87,7 +94,7 @@ $PY benchmarks/protocol_table.py --protocol "previous checkpoint (100k), seeds 0
   --protocol "driver guidance lambda 3, seed 2, 100k, seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_bc3.0_nofilter_100k_s2" \
   --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 100k (bundled now), seeds 0-99=$B/highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0" \
   --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 100k (bundled now), seeds 100-299=$B/highway_seeds100_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0" \
-  --out $B/checkpoint_rule_300_episodes.md
+  "${SETTLED[@]}" --out $B/checkpoint_rule_300_episodes.md
 # One update per env step (train_freq 1, eleventh session) at 100k env steps, next to the 500k runs' (train_freq 4) at
 # the same env steps (100k) and at about the same updates (400k).
 TF=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$B/disturbance_test_road:idm")
@@ -355,6 +362,8 @@ for s in 0 1 2 3 4 5; do
     "driver guidance, lambda 5 -> 1 over 20k-100k, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5to1_nofilter_bsafe6_100k_s$s" \
     "driver guidance, lambda 5, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s$s" \
     "driver guidance, lambda 0.5=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
+  # (thirty-third session) the same recipe as the row above trained to 200k env steps from scratch
+  behaviour_rows "seed $s, 200k" "driver guidance, lambda 5, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -369,3 +378,4 @@ for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twe
   for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_$st $s highway_zoo_te1_wu20k_n3s_${st}_100k_s$s"); done
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"
+study_failure_rates 180000 200000 failure_rates_200k_driver_guidance.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k "0 1 2 3"
