@@ -898,6 +898,11 @@ for pair in "0 1" "2 3"; do
 done
 summarize $W2 "0 1 2 3"
 for s in 0 1 2 3; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
+for s in 0 1; do settle ${W2}_s$s $(final_zip $W2 $s); done  # every 200k seed's 200 more episodes, whatever its rule
+# Seed 0: no failure in 300 protocol episodes, 9 of 10 disturbances settled, so a candidate under the checkpoint rule,
+# kept with its card so the model outlives the run folder.
+$PY -m sb3_edsac bundle $(dirname $(final_zip $W2 0)) --to studies/paper_reproduction/candidates/bsafe6_200k_s0 \
+  --notes studies/paper_reproduction/candidates/bsafe6_200k_s0_notes.md
 # --- Thirty-fourth session: the label driver's lane-choice lever at a larger bound, MOBIL's braking bound 8 m/s^2 with
 # no keep-right bias, 20 protocol episodes (the scout of the bounds 3, 4 and 6 used the same command).
 $PY -m sb3_edsac evaluate --policy "idm_bsafe8=idm" --driver-kwargs '{"max_braking_imposed": 8.0, "keep_right_bias": 0.0}' \
