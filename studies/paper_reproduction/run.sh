@@ -898,7 +898,7 @@ for pair in "0 1" "2 3"; do
 done
 summarize $W2 "0 1 2 3"
 for s in 0 1 2 3; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
-for s in 0 1; do settle ${W2}_s$s $(final_zip $W2 $s); done  # every 200k seed's 200 more episodes, whatever its rule
+for s in 0 1; do settle ${W2}_s$s $(final_zip $W2 $s); done  # 200 more episodes whatever the rule says (seeds 2, 3: not run, time)
 # Seed 0: no failure in 300 protocol episodes, 9 of 10 disturbances settled, so a candidate under the checkpoint rule,
 # kept with its card so the model outlives the run folder.
 $PY -m sb3_edsac bundle $(dirname $(final_zip $W2 0)) --to studies/paper_reproduction/candidates/bsafe6_200k_s0 \
