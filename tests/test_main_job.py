@@ -46,6 +46,8 @@ def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsy
         assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "sumo", "idm"]
     run = json.loads((out / "run.json").read_text())
     assert run["export"]["torchscript"] <= 1e-5 and run["train"]["timesteps"] == 300 and run["smoke"]
+    # the smoke budget is 300 steps on any machine: no wall-clock cap decides how far the run gets
+    assert run["train"]["stopped_by"] == "timesteps"
     assert run["card_episode"]["ok"]
     assert len((out / "from_scratch" / "evaluations.jsonl").read_text().splitlines()) == 2  # every 150 of 300 steps
     assert "bundled E-DSAC checkpoint" in (out / "summary.md").read_text()

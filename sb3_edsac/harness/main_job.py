@@ -67,7 +67,7 @@ inference); the slack covers another CPU's float32 kernels rounding differently 
 class _Deadline(BaseCallback):
     """Stop training once ``seconds`` have passed (checked every step).
 
-    :param seconds: wall-clock budget (s)
+    :param seconds: wall-clock budget (s); ``math.inf`` never stops the run
     """
 
     def __init__(self, seconds: float) -> None:
@@ -123,7 +123,9 @@ def _budget(args: argparse.Namespace) -> dict[str, Any]:
             "episodes": 1,
             "duration": 10.0,
             "train_steps": 300,
-            "train_minutes": 5.0,
+            # no wall-clock cap: the smoke run's 300 steps are its budget on any machine (a cap would make what the
+            # pipeline check sees depend on the machine's speed)
+            "train_minutes": math.inf,
             "eval_every": 150,
             "learning_starts": 100,
             "batch_size": 32,
@@ -327,9 +329,9 @@ def main(argv: list[str] | None = None) -> int:
     report = export_model(model, out / "exported", observations=obs)
     print(f"[main job] exported: {report.files}; parity max|diff| = {report.max_abs_diff}", flush=True)
 
+    cap = f", <= {budget['train_minutes']:g} min" if math.isfinite(budget["train_minutes"]) else ""
     print(
-        f"[main job] training E-DSAC from scratch (<= {budget['train_steps']} steps, <= {budget['train_minutes']:g} "
-        "min) with the checkpoint's settings ...",
+        f"[main job] training E-DSAC from scratch (<= {budget['train_steps']} steps{cap}) with the checkpoint's settings ...",
         flush=True,
     )
     scratch_dir = out / "from_scratch"
