@@ -196,11 +196,12 @@ def run_checkpoints(run_dir: str | Path) -> list[tuple[int, Path]]:
 def latest_checkpoint(run_dir: str | Path) -> tuple[Path, Path | None, int]:
     """The newest ``rl_model_<N>_steps.zip`` of a run folder that has its replay buffer, and that buffer.
 
-    SB3's ``CheckpointCallback`` writes the model, then the buffer, both under their final names: a run killed during a
-    save leaves a newest zip without its buffer (or a truncated zip). A checkpoint with its buffer was completely
-    written, and resuming an off-policy run with an empty buffer would throw away what it collected, so the newest
-    such checkpoint is chosen; only when no checkpoint has a buffer (e.g. they were deleted) is the newest zip
-    returned alone.
+    SB3's ``CheckpointCallback`` writes the model under its final name, then the buffer follows under a temporary name
+    renamed once complete (:class:`~sb3_edsac.harness.zoo.experiment.CheckpointReplayBuffer`; older runs and SB3's own
+    ``save_replay_buffer`` wrote it directly): a run killed during a save leaves a newest zip without its buffer (or a
+    truncated zip). A checkpoint with its buffer was completely written, and resuming an off-policy run with an empty
+    buffer would throw away what it collected, so the newest such checkpoint is chosen; only when no checkpoint has a
+    buffer (e.g. they were deleted) is the newest zip returned alone.
 
     :param run_dir: a zoo run folder (``logs/<algo>/<env>_<N>``)
     :return: ``(model zip, replay buffer pkl or None, N)``
