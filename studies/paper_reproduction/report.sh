@@ -364,6 +364,9 @@ for s in 0 1 2 3 4 5; do
     "driver guidance, lambda 0.5=zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s$s"
   # (thirty-third session) the same recipe as the row above trained to 200k env steps from scratch
   behaviour_rows "seed $s, 200k" "driver guidance, lambda 5, label driver b_safe 6=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_s$s"
+  # (thirty-sixth session) those 200k models resumed with lambda ramped to 0 over 200k-300k, then 100k more at lambda 0
+  behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k_s$s"
+  behaviour_rows "seed $s, 400k" "then lambda 0 to 400k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -379,3 +382,5 @@ for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twe
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"
 study_failure_rates 180000 200000 failure_rates_200k_driver_guidance.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k "0 1 2 3"
+study_failure_rates 280000 300000 failure_rates_300k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k "0 1"
+study_failure_rates 380000 400000 failure_rates_400k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k "0 1"

@@ -907,3 +907,25 @@ $PY -m sb3_edsac bundle $(dirname $(final_zip $W2 0)) --to studies/paper_reprodu
 # no keep-right bias, 20 protocol episodes (the scout of the bounds 3, 4 and 6 used the same command).
 $PY -m sb3_edsac evaluate --policy "idm_bsafe8=idm" --driver-kwargs '{"max_braking_imposed": 8.0, "keep_right_bias": 0.0}' \
   --episodes 20 --duration 100 --video none --no-plots --out $B/highway_idm_bsafe8_20ep
+# --- Thirty-sixth session: the tether let go after competence. The 200k models of seeds 0 and 1 (none / 5 protocol
+# failures in 300) resumed with their buffers to 300k with lambda ramped from 5 to 0 over 200k-300k, then 100k more
+# with lambda 0 (the paper's actor loss), each step followed by the protocol and the disturbances (run from a frozen
+# copy of the code at this session's start into a folder outside the repository, the run records copied here).
+W3=${W2}_bc5to0_300k
+W4=${W2}_bc5to0_400k
+for s in 0 1; do
+  (
+    resume $W3 benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 $s) 300000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
+driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+      --driver-kwargs "$BSAFE6"
+    behaviour ${W3}_s$s $(final_zip $W3 $s)
+    resume $W4 benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s) 400000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
+driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+      --driver-kwargs "$BSAFE6"
+    behaviour ${W4}_s$s $(final_zip $W4 $s)
+  ) &
+  sleep 15
+done
+wait
+summarize $W3 "0 1"
+summarize $W4 "0 1"
