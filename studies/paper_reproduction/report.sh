@@ -24,7 +24,9 @@ $PY benchmarks/protocol_table.py "${ROWS[@]}" --intervals --out $B/zoo_te1_budge
 $PY benchmarks/protocol_table.py --protocol "SUMO driver=$B/sumo_te1_200k:sumo" \
   --protocol "previous checkpoint (100k)=$B/sumo_te1_200k:checkpoint" --protocol "seed 0, 500k=$B/sumo_zoo_te1_500k_s0" \
   --protocol "seed 2, 400k=$B/sumo_zoo_te1_400k_s2" --protocol "seed 0, 700k, Table II rates=$B/sumo_ft_lr_700k_s0" \
-  --protocol "seed 1, 500k (bundled checkpoint)=$B/sumo_zoo_te1_500k_s1" \
+  --protocol "seed 1, 500k (bundled checkpoint until the twenty-ninth session)=$B/sumo_zoo_te1_500k_s1" \
+  --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 100k (bundled checkpoint)=$B/sumo_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0" \
+  --protocol "driver guidance lambda 5, label driver b_safe 6, seed 0, 200k (candidate)=$B/sumo_zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_s0" \
   --out $B/sumo_zoo_te1.md
 # The fine-tuning knobs from the 500k checkpoints to 600k (ninth session): no knob (the control),
 # Table II's rates, more rightmost-lane starts.
@@ -367,6 +369,7 @@ for s in 0 1 2 3 4 5; do
   # (thirty-sixth session) those 200k models resumed with lambda ramped to 0 over 200k-300k, then 100k more at lambda 0
   behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k_s$s"
   behaviour_rows "seed $s, 400k" "then lambda 0 to 400k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s$s"
+  behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k, risk_coef 2=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_risk2.0_300k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -382,5 +385,6 @@ for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twe
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"
 study_failure_rates 180000 200000 failure_rates_200k_driver_guidance.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k "0 1 2 3"
-study_failure_rates 280000 300000 failure_rates_300k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k "0 1"
+study_failure_rates 280000 300000 failure_rates_300k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k "0 1 2"
 study_failure_rates 380000 400000 failure_rates_400k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k "0 1"
+study_failure_rates 280000 300000 failure_rates_300k_bc5to0_risk2.0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_risk2.0_300k "0 1"

@@ -898,7 +898,7 @@ for pair in "0 1" "2 3"; do
 done
 summarize $W2 "0 1 2 3"
 for s in 0 1 2 3; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
-for s in 0 1; do settle ${W2}_s$s $(final_zip $W2 $s); done  # 200 more episodes whatever the rule says (seeds 2, 3: not run, time)
+for s in 0 1; do settle ${W2}_s$s $(final_zip $W2 $s); done  # 200 more episodes whatever the rule says (seeds 2, 3: thirty-sixth session, below)
 # Seed 0: no failure in 300 protocol episodes, 9 of 10 disturbances settled, so a candidate under the checkpoint rule,
 # kept with its card so the model outlives the run folder.
 $PY -m sb3_edsac bundle $(dirname $(final_zip $W2 0)) --to studies/paper_reproduction/candidates/bsafe6_200k_s0 \
@@ -927,5 +927,30 @@ driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --ke
   sleep 15
 done
 wait
-summarize $W3 "0 1"
+# The same release with the risk-averse actor (risk_coef 2: the actor climbs min_i (mu_i - 2 sigma_i)), seeds 0 and 1,
+# and the risk-neutral release on a third seed (2), beside the SUMO protocol of the 200k seed-0 candidate and the
+# checkpoint rule's 200 more protocol episodes of the 200k seeds 2 and 3.
+W3R=${W2}_bc5to0_risk2.0_300k
+for s in 0 1; do
+  (
+    resume $W3R benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 $s) 300000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
+driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000] risk_coef:2.0" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+      --driver-kwargs "$BSAFE6"
+    behaviour ${W3R}_s$s $(final_zip $W3R $s)
+  ) &
+  sleep 15
+done
+wait
+(
+  resume $W3 benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 2) 300000 2 "${GUIDE[*]} driver_bc_coef:5.0 \
+driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+    --driver-kwargs "$BSAFE6"
+  behaviour ${W3}_s2 $(final_zip $W3 2)
+) &
+$PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy "${W2}_s0=$(final_zip $W2 0)" --episodes 100 --duration 100 \
+  --video none --no-plots --out $B/sumo_${W2}_s0
+for s in 2 3; do settle ${W2}_s$s $(final_zip $W2 $s); done
+wait
+summarize $W3 "0 1 2"
 summarize $W4 "0 1"
+summarize $W3R "0 1"
