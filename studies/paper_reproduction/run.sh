@@ -911,19 +911,20 @@ $PY -m sb3_edsac evaluate --policy "idm_bsafe8=idm" --driver-kwargs '{"max_braki
 # failures in 300) resumed with their buffers to 300k with lambda ramped from 5 to 0 over 200k-300k, then 100k more
 # with lambda 0 (the paper's actor loss), each step followed by the protocol and the disturbances (run from a frozen
 # copy of the code at this session's start into a folder outside the repository, the run records copied here).
+release() {  # release STUDY FROM_STUDY SEED TOTAL_STEPS FINAL_LAMBDA [more hyper-parameters]: FROM_STUDY's run of SEED
+  # resumed to TOTAL_STEPS with lambda ramped from 5 to FINAL_LAMBDA over 200k-300k (the label driver b_safe 6), then its
+  # protocol and disturbances
+  local study=$1 from=$2 s=$3 n=$4 final=$5
+  shift 5
+  resume $study benchmarks/results/$from/edsac/$(run_of benchmarks/results/$from $s) $n $s "${GUIDE[*]} driver_bc_coef:5.0 \
+driver_bc_coef_final:$final driver_bc_decay:[200000,300000] $*" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+    --driver-kwargs "$BSAFE6"
+  behaviour ${study}_s$s $(final_zip $study $s)
+}
 W3=${W2}_bc5to0_300k
 W4=${W2}_bc5to0_400k
 for s in 0 1; do
-  (
-    resume $W3 benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 $s) 300000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
-driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
-      --driver-kwargs "$BSAFE6"
-    behaviour ${W3}_s$s $(final_zip $W3 $s)
-    resume $W4 benchmarks/results/$W3/edsac/$(run_of benchmarks/results/$W3 $s) 400000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
-driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
-      --driver-kwargs "$BSAFE6"
-    behaviour ${W4}_s$s $(final_zip $W4 $s)
-  ) &
+  (release $W3 $W2 $s 300000 0.0 && release $W4 $W3 $s 400000 0.0) &
   sleep 15
 done
 wait
@@ -932,25 +933,23 @@ wait
 # checkpoint rule's 200 more protocol episodes of the 200k seeds 2 and 3.
 W3R=${W2}_bc5to0_risk2.0_300k
 for s in 0 1; do
-  (
-    resume $W3R benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 $s) 300000 $s "${GUIDE[*]} driver_bc_coef:5.0 \
-driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000] risk_coef:2.0" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
-      --driver-kwargs "$BSAFE6"
-    behaviour ${W3R}_s$s $(final_zip $W3R $s)
-  ) &
+  release $W3R $W2 $s 300000 0.0 risk_coef:2.0 &
   sleep 15
 done
 wait
-(
-  resume $W3 benchmarks/results/$W2/edsac/$(run_of benchmarks/results/$W2 2) 300000 2 "${GUIDE[*]} driver_bc_coef:5.0 \
-driver_bc_coef_final:0.0 driver_bc_decay:[200000,300000]" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
-    --driver-kwargs "$BSAFE6"
-  behaviour ${W3}_s2 $(final_zip $W3 2)
-) &
+release $W3 $W2 2 300000 0.0 &
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy "${W2}_s0=$(final_zip $W2 0)" --episodes 100 --duration 100 \
   --video none --no-plots --out $B/sumo_${W2}_s0
 for s in 2 3; do settle ${W2}_s$s $(final_zip $W2 $s); done
 wait
+# A partial release, lambda 5 -> 1 over 200k-300k, seeds 0 and 1: how much of the tether a competent policy can lose.
+W3P=${W2}_bc5to1_300k
+for s in 0 1; do
+  release $W3P $W2 $s 300000 1.0 &
+  sleep 15
+done
+wait
 summarize $W3 "0 1 2"
 summarize $W4 "0 1"
 summarize $W3R "0 1"
+summarize $W3P "0 1"
