@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -195,13 +194,20 @@ def test_a_killed_point_resumes_from_its_newest_checkpoint_and_keeps_its_curve(t
     point = grid.GridPoint("edsac", ENV, 3)
     every = ["--eval-freq", "100", "--save-freq", "100", *TINY[4:]]  # TINY without its -n and --eval-freq
     # the point's own command with a budget it will not reach, killed (SIGKILL: no handler runs, as when the machine
-    # goes down) once its 200-step checkpoint is complete
+    # goes down) once its 200-step checkpoint is complete: the evaluation at 300 steps reports after it (one process,
+    # in step order), so the test waits on the run's output, not on time
     child = subprocess.Popen(
-        grid.point_command(point, logs, ["-n", "100000", *every]), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT
+        grid.point_command(point, logs, ["-n", "100000", *every]), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
-    while not list(logs.glob("edsac/*/rl_model_replay_buffer_200_steps.pkl")):
-        assert child.poll() is None, "the run ended before its 200-step checkpoint"
-        time.sleep(0.05)
+    assert child.stdout is not None
+    seen = []
+    for line in child.stdout:
+        seen.append(line)
+        if "Eval num_timesteps=300" in line:
+            break
+    else:
+        raise AssertionError("the run ended before its 300-step evaluation:\n" + "".join(seen))
+    assert list(logs.glob("edsac/*/rl_model_replay_buffer_200_steps.pkl"))
     child.kill()
     child.wait()
     [(killed, record)] = zoo.iter_run_records(logs)
