@@ -371,6 +371,10 @@ for s in 0 1 2 3 4 5; do
   behaviour_rows "seed $s, 400k" "then lambda 0 to 400k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s$s"
   behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k, risk_coef 2=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_risk2.0_300k_s$s"
   behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 1 over 200k-300k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to1_300k_s$s"
+  # (thirty-seventh session) the slower release (lambda 5 -> 0 over 200k-400k) at 300k and 400k; the release with Table II's rates
+  behaviour_rows "seed $s, 300k" "lambda 5 -> 0 over 200k-400k, its 300k checkpoint (lambda 2.5)=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k_at300k_s$s"
+  behaviour_rows "seed $s, 400k" "from the 200k model, lambda 5 -> 0 over 200k-400k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k_s$s"
+  behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k, Table II rates=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_lr_300k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -385,8 +389,10 @@ for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twe
   for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_$st $s highway_zoo_te1_wu20k_n3s_${st}_100k_s$s"); done
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"
-study_failure_rates 180000 200000 failure_rates_200k_driver_guidance.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k "0 1 2 3"
+study_failure_rates 180000 200000 failure_rates_200k_driver_guidance.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k "0 1 2 3 4 5"
 study_failure_rates 280000 300000 failure_rates_300k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_300k "0 1 2"
 study_failure_rates 380000 400000 failure_rates_400k_bc5to0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k "0 1"
 study_failure_rates 280000 300000 failure_rates_300k_bc5to0_risk2.0.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_risk2.0_300k "0 1"
 study_failure_rates 280000 300000 failure_rates_300k_bc5to1.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to1_300k "0 1"
+study_failure_rates 380000 400000 failure_rates_400k_bc5to0_over200k_400k.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k "0 1"
+study_failure_rates 280000 300000 failure_rates_300k_bc5to0_lr.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_lr_300k "0 1"

@@ -912,12 +912,12 @@ $PY -m sb3_edsac evaluate --policy "idm_bsafe8=idm" --driver-kwargs '{"max_braki
 # with lambda 0 (the paper's actor loss), each step followed by the protocol and the disturbances (run from a frozen
 # copy of the code at this session's start into a folder outside the repository, the run records copied here).
 release() {  # release STUDY FROM_STUDY SEED TOTAL_STEPS FINAL_LAMBDA [more hyper-parameters]: FROM_STUDY's run of SEED
-  # resumed to TOTAL_STEPS with lambda ramped from 5 to FINAL_LAMBDA over 200k-300k (the label driver b_safe 6), then its
-  # protocol and disturbances
+  # resumed to TOTAL_STEPS with lambda ramped from 5 to FINAL_LAMBDA over 200k-DECAY_END (300k unless set; the label
+  # driver b_safe 6), then its protocol and disturbances
   local study=$1 from=$2 s=$3 n=$4 final=$5
   shift 5
   resume $study benchmarks/results/$from/edsac/$(run_of benchmarks/results/$from $s) $n $s "${GUIDE[*]} driver_bc_coef:5.0 \
-driver_bc_coef_final:$final driver_bc_decay:[200000,300000] $*" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
+driver_bc_coef_final:$final driver_bc_decay:[200000,${DECAY_END:-300000}] $*" --save-freq 25000 --keep-buffers 1 --warmup-driver idm \
     --driver-kwargs "$BSAFE6"
   behaviour ${study}_s$s $(final_zip $study $s)
 }
@@ -953,3 +953,28 @@ summarize $W3 "0 1 2"
 summarize $W4 "0 1"
 summarize $W3R "0 1"
 summarize $W3P "0 1"
+# --- Thirty-seventh session: the release made slower, lambda 5 -> 0 over 200k-400k (twice the thirty-sixth session's
+# ramp), seeds 0 and 1 from their 200k models; the protocol at 400k (lambda 0) and of the 300k checkpoint (lambda 2.5).
+W5=${W2}_bc5to0_over200k_400k
+for s in 0 1; do
+  DECAY_END=400000 release $W5 $W2 $s 400000 0.0 &
+  sleep 15
+done
+wait
+for s in 0 1; do behaviour ${W5}_at300k_s$s $(dirname $(final_zip $W5 $s))/rl_model_300000_steps.zip & done
+wait
+# The 5 -> 0 release over 200k-300k with Table II's rates (actor 5e-5, critic 8e-5, alpha 1e-4 instead of 3e-4), seeds 0
+# and 1: does a slower actor keep the competence while the tether goes?
+W6=${W2}_bc5to0_lr_300k
+for s in 0 1; do
+  release $W6 $W2 $s 300000 0.0 $TABLE2_RATES &
+  sleep 15
+done
+wait
+# Seeds 4 and 5 of the 200k recipe (the same command as seeds 0-3, from the frozen code of those runs), each with its
+# protocol and disturbances: how many of six seeds end faster than the driver with no more failures.
+N_STEPS=200000 KEEP_BUFFERS=1 DRIVER_KWARGS=$BSAFE6 warmup_seeds $W2 "4 5" buffer_size:200001 "${GUIDE[@]}" driver_bc_coef:5.0
+for s in 4 5; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
+summarize $W2 "0 1 2 3 4 5"
+summarize $W5 "0 1"
+summarize $W6 "0 1"
