@@ -61,7 +61,7 @@ for s in 1 3; do  # tenth session: two more seeds, at 500k and with Table II's r
 done
 $PY benchmarks/protocol_table.py "${FT[@]}" --intervals --out $B/zoo_te1_finetune.md
 SETTLED=()  # (thirty-third session) the 200k runs of the bundled checkpoint's recipe: both halves of each one's 300
-for s in 0 1 2 3; do
+for s in 0 1 2 3 4 5; do
   n=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_s$s
   [ -d "$B/highway_seeds100_$n" ] && SETTLED+=(
     --protocol "driver guidance lambda 5, label driver b_safe 6, seed $s, 200k, seeds 0-99=$B/highway_$n"

@@ -972,9 +972,11 @@ for s in 0 1; do
 done
 wait
 # Seeds 4 and 5 of the 200k recipe (the same command as seeds 0-3, from the frozen code of those runs), each with its
-# protocol and disturbances: how many of six seeds end faster than the driver with no more failures.
+# protocol, disturbances and the 200 more protocol episodes: how many of six seeds end faster than the driver with no
+# more failures.
 N_STEPS=200000 KEEP_BUFFERS=1 DRIVER_KWARGS=$BSAFE6 warmup_seeds $W2 "4 5" buffer_size:200001 "${GUIDE[@]}" driver_bc_coef:5.0
-for s in 4 5; do behaviour ${W2}_s$s $(final_zip $W2 $s); done
+for s in 4 5; do behaviour ${W2}_s$s $(final_zip $W2 $s) && settle ${W2}_s$s $(final_zip $W2 $s) & done
+wait
 summarize $W2 "0 1 2 3 4 5"
 summarize $W5 "0 1"
 summarize $W6 "0 1"
