@@ -19,7 +19,10 @@ overridden per driver):
   one while changing lanes), as acc_x_exp clipped to [-4, 2] m/s^2;
 * lane choice: MOBIL at every step once t_lanekeep >= ``min_lanekeep_time`` (so the lane line is never crossed less
   than 3 s after the previous crossing): the incentive a_new - a_old + p (follower gains) (+ ``keep_right_bias`` to the
-  right) must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; a change is
+  right) must exceed ``min_acc_gain`` and the new follower's braking stay below ``max_braking_imposed``; with
+  ``lookahead_lanes`` k > 0, a_new is the IDM acceleration behind the candidate lane's leader towards the highest upper
+  limit among the candidate and the k lanes beyond it (MOBIL looks one lane ahead only, so from the rightmost lane,
+  whose limit the next lane shares, it sees no reason to move towards the 120 km/h lanes two over); a change is
   aborted while the ego's centre is within ``ABORT_OFFSET`` (0.9 m) of its lane centre if a vehicle moves in beside it
   (bumper gap < 2 m) or the new follower would brake harder than that bound;
 * lateral: a heading-and-offset controller to the target lane's centre, converted to a steering wheel angle through the
@@ -50,7 +53,7 @@ ABORT_OFFSET = 0.9
 """A lane change is aborted only while the ego's centre is within this lateral distance of its lane centre (m)."""
 MOBIL_KEYS = ("politeness", "min_acc_gain", "max_braking_imposed", "keep_right_bias")
 """The ``traffic.mobil`` keys the driver uses (``enabled`` and ``decision_period`` are the traffic's own)."""
-DRIVER_SETTINGS = (*MOBIL_KEYS, "min_lanekeep_time", "lateral_gain", "heading_gain")
+DRIVER_SETTINGS = (*MOBIL_KEYS, "min_lanekeep_time", "lateral_gain", "heading_gain", "lookahead_lanes")
 """The driver's numeric keyword arguments (the MOBIL overrides and its own controller settings; see its ``:param:``s)."""
 
 
@@ -77,6 +80,9 @@ class IDMMobilDriver:
     :param min_lanekeep_time: no lane change before this time in lane (s; the task's 3 s rule plus a margin)
     :param lateral_gain: gain from lateral offset (m) to desired heading (rad per m, scaled by 10 m/s over speed)
     :param heading_gain: gain from heading error (rad) to yaw rate (1/s)
+    :param lookahead_lanes: lanes beyond a candidate lane whose upper speed limit counts in the candidate's incentive
+        (a whole number >= 0; 0 = MOBIL as published, the candidate's own limit only); the longitudinal IDM always
+        drives towards the current lane's own limit
     :param lane_memory: keep the lane target between steps (a lane change, once begun, is driven to its end unless
         aborted); ``False`` decides afresh at every step from the ego's current lane (MOBIL from there, else that
         lane's centre), so the action depends on the scene only, not on what the driver did before: what the driver
@@ -93,8 +99,12 @@ class IDMMobilDriver:
         min_lanekeep_time: float = 3.5,
         lateral_gain: float = 0.15,
         heading_gain: float = 1.5,
+        lookahead_lanes: float = 0,
         lane_memory: bool = True,
     ) -> None:
+        if not float(lookahead_lanes).is_integer() or lookahead_lanes < 0:
+            raise ValueError(f"lookahead_lanes={lookahead_lanes!r} must be a whole number >= 0")
+        self.lookahead_lanes = int(lookahead_lanes)
         self.env = env
         self.lane_memory = bool(lane_memory)
         self.sub = list(env.envs) if hasattr(env, "envs") else None
@@ -253,14 +263,15 @@ class IDMMobilDriver:
         cand = np.flatnonzero(behind)
         return int(cand[np.argmax(task.traffic_s[cand])])
 
-    def _idm(self, task: DrivingTask, lane: int) -> tuple[float, int]:
+    def _idm(self, task: DrivingTask, lane: int, v0: float | None = None) -> tuple[float, int]:
         """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none).
 
         :param task: the task core
-        :param lane: lane index (its upper limit is v0)
+        :param lane: lane index
+        :param v0: desired speed (m/s); ``None`` = the lane's upper limit
         """
         e, t = task.ego, task.traffic
-        v0 = float(task.road.speed_upper[lane])
+        v0 = float(task.road.speed_upper[lane]) if v0 is None else v0
         lead = self._leader(task, lane)
         if lead < 0:
             return self._accel(e.u, v0, np.inf, 0.0, 0.0), -1
@@ -322,6 +333,21 @@ class IDMMobilDriver:
             return -np.inf
         return self._behind_ego(task, lane, f)
 
+    def _incentive_speed(self, task: DrivingTask, lane: int) -> float:
+        """The desired speed (m/s) of the ego's IDM acceleration in candidate ``lane`` for the MOBIL incentive.
+
+        The highest upper limit among ``lane`` and the ``lookahead_lanes`` lanes beyond it, on the side away from the
+        ego's current lane (the lane's own limit with no lookahead).
+
+        :param task: the task core
+        :param lane: the candidate lane (next to the ego's current lane)
+        """
+        upper = task.road.speed_upper
+        step = 1 if lane > task.lane else -1
+        last = min(max(lane + step * self.lookahead_lanes, 0), len(upper) - 1)
+        lo, hi = min(lane, last), max(lane, last)
+        return float(np.max(upper[lo : hi + 1]))
+
     def _gain(self, task: DrivingTask, lane: int, acc_cur: float, a_nf_new: float) -> float:
         """MOBIL incentive (m/s^2, without the keep-right bias) of moving to ``lane``.
 
@@ -332,7 +358,7 @@ class IDMMobilDriver:
         :param acc_cur: the ego's IDM acceleration in its lane (m/s^2)
         :param a_nf_new: the candidate lane's follower's acceleration behind the ego (m/s^2; 0 without follower)
         """
-        a_self_new, lead_new = self._idm(task, lane)
+        a_self_new, lead_new = self._idm(task, lane, self._incentive_speed(task, lane))
         p = self._mobil["politeness"]
         a_nf_old = a_of_new = a_of_old = 0.0
         if p != 0.0:

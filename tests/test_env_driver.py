@@ -23,20 +23,34 @@ def _env(mobil: dict | None = None) -> Any:
     return gym.make("edsac/Highway-v0", config={**EMPTY, "traffic": {"vehicles_count": 0, "mobil": mobil or {}}})
 
 
-def _wants_left(env: Any, driver: IDMMobilDriver, follower_gap: float | None = None) -> bool:
-    """One decision in lane 1 with the 3 s rule satisfied: does the driver steer towards lane 2?
+def _decide(env: Any, driver: IDMMobilDriver, follower_gap: float | None = None, lane: int = 1) -> np.ndarray:
+    """One action in ``lane`` with the 3 s rule satisfied.
 
     :param env: an env on :data:`EMPTY`
     :param driver: the driver
-    :param follower_gap: centre distance (m) of a 25 m/s follower in lane 2 behind the ego, or ``None`` for none
+    :param follower_gap: centre distance (m) of a 25 m/s follower in the lane left of ``lane`` behind the ego, or
+        ``None`` for none
+    :param lane: the start lane
+    :return: the action ``[dxi (rad), acc_x_exp (m/s^2)]``
     """
-    obs, _ = env.reset(seed=0, options={"start_lane": 1})
+    obs, _ = env.reset(seed=0, options={"start_lane": lane})
     task = env.unwrapped.task
     if follower_gap is not None:
-        task.set_traffic(task.make_traffic(s=[task.s - follower_gap], d=[task.road.lane_center(2)], speed=[25.0]))
+        task.set_traffic(task.make_traffic(s=[task.s - follower_gap], d=[task.road.lane_center(lane + 1)], speed=[25.0]))
     task.t_lanekeep = 5.0
     action, _ = driver.predict(obs)
-    return float(action[0]) > 0.05  # steering wheel increment (rad): the lane-change controller's left turn
+    return np.asarray(action)
+
+
+def _wants_left(env: Any, driver: IDMMobilDriver, follower_gap: float | None = None, lane: int = 1) -> bool:
+    """One decision in ``lane`` (default 1) with the 3 s rule satisfied: does the driver steer towards the next lane left?
+
+    :param env: an env on :data:`EMPTY`
+    :param driver: the driver
+    :param follower_gap: as in :func:`_decide`
+    :param lane: the start lane
+    """
+    return float(_decide(env, driver, follower_gap, lane)[0]) > 0.05  # steering increment (rad): the controller's left turn
 
 
 def test_driver_reads_the_env_mobil_section_and_overrides() -> None:
@@ -84,3 +98,28 @@ def test_driver_incentive_is_the_traffic_formula() -> None:
     a_nf_new = acc(25.0, v0_2, 80.0, u, hl)
     expected = mobil_incentive(acc(u, v0_2), acc(u, v0_1), a_nf_new, acc(25.0, v0_2), 0.0, 0.0, 0.5)
     assert driver._gain(task, 2, acc(u, v0_1), a_nf_new) == pytest.approx(float(expected), abs=1e-12)
+
+
+def test_lookahead_sees_the_fast_lanes_beyond_the_next_one() -> None:
+    """Lanes 0 and 1 share the 100 km/h limit, so published MOBIL keeps the ego in lane 0 of an empty road; looking one
+    lane beyond (lane 2, 120 km/h) makes lane 1 worth ~0.36 m/s^2 and the driver moves left. The lookahead is for the
+    incentive only: the longitudinal command still drives towards lane 0's own limit (the same acc_x_exp)."""
+    env = _env()
+    plain, ahead = IDMMobilDriver(env), IDMMobilDriver(env, lookahead_lanes=1)
+    assert not _wants_left(env, plain, lane=0)
+    assert _wants_left(env, ahead, lane=0)
+    assert float(_decide(env, ahead, lane=0)[1]) == pytest.approx(float(_decide(env, plain, lane=0)[1]), abs=1e-9)
+    task = env.unwrapped.task
+    upper = task.road.speed_upper
+    assert ahead._incentive_speed(task, 1) == float(upper[2]) > float(upper[1])  # lane 2's limit, one beyond lane 1
+    assert plain._incentive_speed(task, 1) == float(upper[1])
+    # Towards the right, the lanes beyond are slower: from lane 2 the right candidate keeps lane 1's own limit.
+    env.reset(seed=0, options={"start_lane": 2})
+    task = env.unwrapped.task
+    assert IDMMobilDriver(env, lookahead_lanes=3)._incentive_speed(task, 1) == float(upper[1])
+
+
+@pytest.mark.parametrize("value", [-1, 0.5])
+def test_lookahead_must_be_a_whole_number(value: float) -> None:
+    with pytest.raises(ValueError, match="lookahead_lanes"):
+        IDMMobilDriver(None, lookahead_lanes=value)

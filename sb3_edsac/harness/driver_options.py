@@ -3,11 +3,12 @@
 
 The JSON object's keys are the driver's numeric keyword arguments (:data:`edsac_envs.drivers.DRIVER_SETTINGS`: the
 MOBIL overrides ``politeness``, ``min_acc_gain``, ``max_braking_imposed``, ``keep_right_bias`` in m/s^2 except the
-dimensionless politeness, and the controller's ``min_lanekeep_time`` (s), ``lateral_gain``, ``heading_gain``); any
-other key, or a value that is not a finite number, is refused with its name. ``train`` gives them to the warm-up and
-the label driver (``--warmup-driver idm``), ``evaluate`` to its ``idm`` policies (:class:`IDMDriverSpec`). The
-competence reference of the fixed-seed evaluations stays the driver with the env's settings. The env package is
-imported only when a driver is built or its settings are checked (it is an optional extra of the plugin).
+dimensionless politeness, the controller's ``min_lanekeep_time`` (s), ``lateral_gain``, ``heading_gain``, and the
+lane choice's ``lookahead_lanes``, a whole number of lanes); any other key, or a value that is not a finite number,
+is refused with its name. ``train`` gives them to the warm-up and the label driver (``--warmup-driver idm``),
+``evaluate`` to its ``idm`` policies (:class:`IDMDriverSpec`). The competence reference of the fixed-seed evaluations
+stays the driver with the env's settings. The env package is imported only when a driver is built or its settings are
+checked (it is an optional extra of the plugin).
 """
 
 from __future__ import annotations
