@@ -215,7 +215,9 @@ class IDMMobilDriver:
         road, t = task.road, task.traffic
         return np.abs(task.traffic_d - road.lane_center(lane)) < 0.5 * road.lane_width + 0.5 * t.width
 
-    def _accel(self, v: float, v0: float, gap: float, v_front: float, half_lengths: float) -> float:
+    def _accel(
+        self, v: float, v0: float, gap: float, v_front: float, half_lengths: float, params: IDMParameters | None = None
+    ) -> float:
         """IDM acceleration (m/s^2) of one vehicle (the traffic's formula and this episode's parameters).
 
         :param v: own speed (m/s)
@@ -223,6 +225,7 @@ class IDMMobilDriver:
         :param gap: centre distance to the leader (m; ``inf`` for none)
         :param v_front: leader speed (m/s; 0 for none)
         :param half_lengths: (L_self + L_front) / 2 (m)
+        :param params: IDM parameters; ``None`` = this episode's (the traffic's)
         """
         return float(
             idm_acceleration(
@@ -231,7 +234,7 @@ class IDMMobilDriver:
                 np.array([gap]),
                 np.array([v_front]),
                 np.array([half_lengths]),
-                *self._idm_params,
+                *(self._idm_params if params is None else params),
             )[0]
         )
 
@@ -263,20 +266,23 @@ class IDMMobilDriver:
         cand = np.flatnonzero(behind)
         return int(cand[np.argmax(task.traffic_s[cand])])
 
-    def _idm(self, task: DrivingTask, lane: int, v0: float | None = None) -> tuple[float, int]:
+    def _idm(
+        self, task: DrivingTask, lane: int, v0: float | None = None, params: IDMParameters | None = None
+    ) -> tuple[float, int]:
         """IDM acc_x_exp (m/s^2) behind the leader in ``lane``, and the leader's traffic index (-1 none).
 
         :param task: the task core
         :param lane: lane index
         :param v0: desired speed (m/s); ``None`` = the lane's upper limit
+        :param params: IDM parameters; ``None`` = this episode's (the traffic's)
         """
         e, t = task.ego, task.traffic
         v0 = float(task.road.speed_upper[lane]) if v0 is None else v0
         lead = self._leader(task, lane)
         if lead < 0:
-            return self._accel(e.u, v0, np.inf, 0.0, 0.0), -1
+            return self._accel(e.u, v0, np.inf, 0.0, 0.0, params), -1
         return self._accel(
-            e.u, v0, task.traffic_s[lead] - task.s, t.speed[lead], 0.5 * (t.length[lead] + e.params.length)
+            e.u, v0, task.traffic_s[lead] - task.s, t.speed[lead], 0.5 * (t.length[lead] + e.params.length), params
         ), lead
 
     def _follower_acc(self, task: DrivingTask, lane: int, f: int, lead: int) -> float:
@@ -395,10 +401,7 @@ class IDMMobilDriver:
         if (
             target != task.lane
             and abs(task.d - float(road.lane_center(task.lane))) <= ABORT_OFFSET
-            and (
-                self._alongside(task, target)
-                or not mobil_safe(self._follower_braking(task, target), mob["max_braking_imposed"])
-            )
+            and self.gap_unsafe(task, target)
         ):
             # The gap closed (someone moved in beside) while the ego can still stop short of the lane line: abort.
             # Later, its lateral momentum would carry its centre across the line and back within 3 s.
@@ -419,8 +422,19 @@ class IDMMobilDriver:
                     best, best_gain = lane, gain
             target = best
         self._target[key] = target
-        # Lateral: desired heading towards the target centre, yaw rate to track it, linear bicycle steering.
-        err = float(road.lane_center(target)) - task.d
+        return np.clip(np.array([self.steer_towards(task, target), acc], dtype=np.float32), ACTION_LOW, ACTION_HIGH)
+
+    def steer_towards(self, task: DrivingTask, lane: int) -> float:
+        """The lateral controller's steering-wheel increment dxi (rad, before the action bound) towards ``lane``'s centre.
+
+        Desired heading towards the centre, the yaw rate to track it, converted to a steering wheel angle through the
+        linear bicycle model (yaw rate -> front wheel angle, times the steering ratio).
+
+        :param task: the task core
+        :param lane: the target lane
+        """
+        p, road, e = self.params, task.road, task.ego
+        err = float(road.lane_center(lane)) - task.d
         u = max(e.u, 1.0)
         phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
         phi_des = max(-0.05, min(0.05, p["lateral_gain"] * err * 10.0 / max(u, 10.0)))
@@ -430,5 +444,27 @@ class IDMMobilDriver:
         wheelbase = vp.lf + vp.lr
         k_us = vp.mass * (vp.lr * -vp.kr - vp.lf * -vp.kf) / (wheelbase * vp.kf * vp.kr)
         xi_des = vp.steering_ratio * w_des * (wheelbase + k_us * u * u) / u
-        dxi = xi_des - e.xi
-        return np.clip(np.array([dxi, acc], dtype=np.float32), ACTION_LOW, ACTION_HIGH)
+        return float(xi_des - e.xi)
+
+    def gap_unsafe(self, task: DrivingTask, lane: int) -> bool:
+        """Whether moving into ``lane`` now is unsafe: a vehicle beside the ego (bumper gap below 2 m) or the new
+        follower braking harder than ``max_braking_imposed`` behind it (MOBIL's safety criterion).
+
+        :param task: the task core
+        :param lane: the lane to move into
+        """
+        return self._alongside(task, lane) or not mobil_safe(
+            self._follower_braking(task, lane), self._mobil["max_braking_imposed"]
+        )
+
+    def idm_command(self, task: DrivingTask, lane: int, v0: float | None = None, time_gap: float | None = None) -> float:
+        """The IDM acc_x_exp (m/s^2) behind ``lane``'s leader.
+
+        :param task: the task core
+        :param lane: lane index
+        :param v0: desired speed (m/s); ``None`` = the lane's upper limit, ``inf`` = no free-road term (only the
+            braking the leader demands)
+        :param time_gap: IDM's time gap T (s); ``None`` = the traffic's
+        """
+        params = None if time_gap is None else self._idm_params._replace(time_gap=float(time_gap))
+        return self._idm(task, lane, v0, params)[0]

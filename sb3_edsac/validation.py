@@ -1,7 +1,8 @@
 """Validation of numeric hyper-parameters and JSON-object options, errors naming the key.
 
-One rule for "a finite float, maybe bounded" (:func:`finite_float`) and one for "a JSON object" (:func:`json_object`,
-the command lines' ``--env-config`` and ``--driver-kwargs``).
+One rule for "a finite float, maybe bounded" (:func:`finite_float`), one for "a JSON object" (:func:`json_object`,
+the command lines' ``--env-config``) and one for "a JSON object of named numbers" (:func:`numeric_settings`, the
+``--driver-kwargs`` and ``--shield-kwargs`` of the command lines).
 
 Used by the algorithms' ``check_*`` functions (``reward_scale``, ``risk_coef``, ``target_entropy_final``) and the
 critic-guided selection's settings, so every such key is refused the same way: ``<name> must be a finite float
@@ -12,9 +13,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["finite_float", "json_object"]
+__all__ = ["finite_float", "json_object", "numeric_settings"]
 
 
 def finite_float(name: str, value: Any, *, above: float | None = None, at_least: float | None = None, hint: str = "") -> float:
@@ -56,3 +58,23 @@ def json_object(name: str, text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ValueError(f"{name} must be a JSON object, got {type(value).__name__}")
     return value
+
+
+def numeric_settings(option: str, text: str, allowed: Sequence[str], what: str = "setting") -> dict[str, float]:
+    """``text`` parsed as a JSON object whose keys are some of ``allowed`` and whose values are finite numbers.
+
+    :param option: the option, for the messages
+    :param text: the JSON text, e.g. ``'{"max_braking_imposed": 4.0}'``
+    :param allowed: the accepted keys
+    :param what: what a key is, for the messages (``"driver setting"``)
+    :return: the settings as floats
+    :raises ValueError: not JSON, not an object, an unknown key or a value that is not a finite number, naming it
+    """
+    out: dict[str, float] = {}
+    for key, value in json_object(option, text).items():
+        if key not in allowed:
+            raise ValueError(f"{option}: unknown {what} {key!r}; expected some of {list(allowed)}")
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ValueError(f"{option}: {key}={value!r} is not a finite number")
+        out[key] = float(value)
+    return out

@@ -13,11 +13,10 @@ checked (it is an optional extra of the plugin).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from sb3_edsac.validation import json_object
+from sb3_edsac.validation import numeric_settings
 
 __all__ = ["IDMDriverSpec", "parse_driver_kwargs"]
 
@@ -32,15 +31,7 @@ def parse_driver_kwargs(text: str, option: str = "--driver-kwargs") -> dict[str,
     """
     from edsac_envs.drivers import DRIVER_SETTINGS
 
-    given = json_object(option, text)
-    out: dict[str, float] = {}
-    for key, value in given.items():
-        if key not in DRIVER_SETTINGS:
-            raise ValueError(f"{option}: unknown driver setting {key!r}; expected some of {list(DRIVER_SETTINGS)}")
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ValueError(f"{option}: {key}={value!r} is not a finite number")
-        out[key] = float(value)
-    return out
+    return numeric_settings(option, text, DRIVER_SETTINGS, "driver setting")
 
 
 @dataclass(frozen=True)

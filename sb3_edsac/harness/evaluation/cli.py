@@ -15,7 +15,11 @@ E-DSAC policy choose its action among the deterministic one and ``K - 1`` draws 
 critic's ``min_i (mu_i - k sigma_i)``, optionally only where its own action scores below v
 (:mod:`sb3_edsac.dsac.action_selection`; not in the paper, off by default); the rule-based policies are unchanged.
 ``--driver-kwargs JSON`` gives the ``idm`` policies other settings (:mod:`sb3_edsac.harness.driver_options`, e.g.
-``'{"max_braking_imposed": 4.0}'``), noted in ``summary.md``.
+``'{"max_braking_imposed": 4.0}'``), noted in ``summary.md``. ``--shield [--shield-kwargs JSON]`` drives each
+learned policy through the rule-based safety shield (:mod:`edsac_envs.shield`: lane-line crossings held back where
+they would break the 3 s rule, leave the road or enter an unsafe gap, and IDM's braking where the leader demands it;
+not in the paper, off by default); the rule-based policies are unchanged, and a shielded policy's default name is its
+own with ``+shield``.
 """
 
 from __future__ import annotations
@@ -29,11 +33,12 @@ from pathlib import Path
 from typing import Any
 
 from edsac_envs.drivers import DRIVER_SETTINGS
+from edsac_envs.shield import SHIELD_SETTINGS, SafetyShield
 
 from sb3_edsac.dsac.action_selection import CriticSelection
 from sb3_edsac.harness.driver_options import IDMDriverSpec, parse_driver_kwargs
 from sb3_edsac.harness.evaluation.plots import plot_all
-from sb3_edsac.harness.evaluation.policies import critic_guided, policy_label
+from sb3_edsac.harness.evaluation.policies import critic_guided, policy_label, shielded
 from sb3_edsac.harness.evaluation.protocol import (
     PAPER_TEST_SPEED_KMH,
     PROGRESS_EVERY_S,
@@ -43,7 +48,7 @@ from sb3_edsac.harness.evaluation.protocol import (
 )
 from sb3_edsac.harness.evaluation.report import write_tables
 from sb3_edsac.harness.evaluation.video import record_video
-from sb3_edsac.validation import json_object
+from sb3_edsac.validation import json_object, numeric_settings
 
 __all__ = ["build_parser", "main", "run_evaluation"]
 
@@ -141,6 +146,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="keep the actor's action while its score is at least this (critic units); default: always choose",
     )
+    p.add_argument(
+        "--shield",
+        action="store_true",
+        help="drive each learned policy through the rule-based safety shield (edsac_envs.shield; not in the paper)",
+    )
+    p.add_argument(
+        "--shield-kwargs",
+        default=None,
+        help="settings of the safety shield as a JSON object, e.g. '{\"time_gap\": 0.6}' (keys: "
+        + ", ".join(SHIELD_SETTINGS)
+        + "); needs --shield",
+    )
     p.add_argument("--video", choices=["none", "gif", "mp4"], default="none", help="record one episode per policy")
     p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -179,6 +196,7 @@ def run_evaluation(
     progress: bool | Callable[[str], None] = True,
     progress_every_s: float | None = None,
     critic_selection: CriticSelection | None = None,
+    shield: dict[str, float] | None = None,
 ) -> dict[str, Path]:
     """Evaluate every policy with the same protocol and write tables, figures and videos into ``out``.
 
@@ -197,11 +215,15 @@ def run_evaluation(
         :data:`~sb3_edsac.harness.evaluation.protocol.PROGRESS_EVERY_S`; 0 = every episode)
     :param critic_selection: learned DSAC / E-DSAC policies choose their actions among actor proposals by their
         critic (:func:`~sb3_edsac.harness.evaluation.policies.critic_guided`); ``None``: the actor's own actions
+    :param shield: learned policies drive through the safety shield with these settings
+        (:func:`~sb3_edsac.harness.evaluation.policies.shielded`; ``{}``: its defaults); ``None``: no shield
     :return: written files by name
     """
     guided = critic_selection if critic_selection is not None and critic_selection.active else None
     if guided is not None:
         policies = [(name or policy_label(spec), critic_guided(spec, guided, algo)) for name, spec in policies]
+    if shield is not None:
+        policies = [(name, shielded(spec, shield)) for name, spec in policies]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -222,6 +244,10 @@ def run_evaluation(
         results.append(res)
     lane = "random" if config.start_lane is None else config.start_lane
     selection = [] if guided is None else [f"learned policies: {guided.describe()}"]
+    if shield is not None:
+        selection.append(
+            f"learned policies through the safety shield (edsac_envs.shield), settings {json.dumps(shield, sort_keys=True)}"
+        )
     notes = [
         *(notes or []),
         *selection,
@@ -276,6 +302,11 @@ def main(argv: list[str] | None = None) -> int:
             lane_change_window_s=args.lane_change_window,
         )
         selection = CriticSelection(args.critic_candidates, args.critic_risk, args.critic_spread, args.critic_danger_below)
+        if args.shield_kwargs is not None and not args.shield:
+            raise ValueError("--shield-kwargs: needs --shield")
+        shield = numeric_settings("--shield-kwargs", args.shield_kwargs, SHIELD_SETTINGS) if args.shield_kwargs else {}
+        if args.shield:
+            SafetyShield.check_settings(shield)
     except ValueError as exc:
         parser.print_usage(sys.stderr)
         print(f"sb3-edsac evaluate: error: {exc}", file=sys.stderr)
@@ -306,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         notes=notes,
         progress=not args.quiet,
         critic_selection=selection,
+        shield=shield if args.shield else None,
     )
     print(f"evaluation done in {time.perf_counter() - t0:.1f} s; results in {Path(args.out).resolve()}")
     for key, path in files.items():

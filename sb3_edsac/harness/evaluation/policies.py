@@ -14,15 +14,19 @@
 
 :func:`critic_guided` wraps a learned DSAC / E-DSAC spec in :class:`sb3_edsac.dsac.action_selection.CriticGuidedPolicy`
 (``sb3-edsac evaluate --critic-candidates K``, settings in :class:`~sb3_edsac.dsac.action_selection.CriticSelection`);
-the rule-based and builtin policies pass through unchanged.
+the rule-based and builtin policies pass through unchanged. :func:`shielded` wraps a learned spec in a
+:class:`ShieldedSpec`, which :func:`make_policy` binds as :class:`edsac_envs.shield.SafetyShield` around the learned
+policy (``sb3-edsac evaluate --shield``; not in the paper).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from edsac_envs.shield import SafetyShield
 from edsac_envs.sumo_driver import SumoDriver
 
 from sb3_edsac.dsac.action_selection import CriticSelection
@@ -33,10 +37,12 @@ __all__ = [
     "BUILTIN_POLICIES",
     "PolicyAdapter",
     "RandomPolicy",
+    "ShieldedSpec",
     "ZeroPolicy",
     "critic_guided",
     "make_policy",
     "policy_label",
+    "shielded",
 ]
 
 BUILTIN_POLICIES: tuple[str, ...] = ("rule", "idm", "sumo", "random", "zero")
@@ -141,6 +147,32 @@ def critic_guided(spec: Any, selection: CriticSelection, algo: str | None = None
     return spec
 
 
+@dataclass(frozen=True)
+class ShieldedSpec:
+    """A learned policy spec driven through the rule-based safety shield (:class:`edsac_envs.shield.SafetyShield`).
+
+    :param spec: the learned policy's spec (a model, a policy-like object or a ``.zip`` path)
+    :param settings: the shield's keyword arguments (keys of :data:`edsac_envs.shield.SHIELD_SETTINGS`)
+    """
+
+    spec: Any
+    settings: dict[str, float] = field(default_factory=dict)
+
+
+def _is_builtin(spec: Any) -> bool:
+    return isinstance(spec, IDMDriverSpec) or (isinstance(spec, str) and spec.lower() in BUILTIN_POLICIES)
+
+
+def shielded(spec: Any, settings: dict[str, float] | None = None) -> Any:
+    """``spec`` through the safety shield; the rule-based drivers and builtin policies are returned unchanged.
+
+    :param spec: a policy spec of :func:`make_policy`
+    :param settings: the shield's settings (default: its defaults)
+    :return: a :class:`ShieldedSpec`, or ``spec``
+    """
+    return spec if _is_builtin(spec) else ShieldedSpec(spec, dict(settings or {}))
+
+
 def _is_sumo_env(env: Any) -> bool:
     return hasattr(env.unwrapped, "set_ego_driver")
 
@@ -161,6 +193,9 @@ def make_policy(
     :return: the adapter
     :raises ValueError: unknown string spec, or a driver that does not fit the env
     """
+    if isinstance(spec, ShieldedSpec):
+        inner = make_policy(spec.spec, env, name, algo, deterministic)
+        return PolicyAdapter(SafetyShield(inner.policy, env, **spec.settings), name or f"{inner.name}+shield", deterministic)
     label = name or policy_label(spec)
     if isinstance(spec, IDMDriverSpec):
         return PolicyAdapter(spec.build(env), label)

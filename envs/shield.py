@@ -1,0 +1,162 @@
+"""A rule-based safety shield around any ego policy of the E-DSAC highway envs (not in the paper).
+
+``SafetyShield(policy, env)`` is an SB3-``predict``-compatible policy: it asks ``policy`` for its action, then
+corrects that action where it would produce one of the task's failures, with the IDM + MOBIL driver's formulas
+(:class:`~edsac_envs.drivers.IDMMobilDriver`) on the **true scene of the env's task core** (privileged information,
+like the driver's). It is a deployment option for a learned policy, the kind of rule-based fallback an automated
+vehicle keeps beside a learned planner; a shielded policy is a different policy from the learned one and is reported
+under its own name. Each step, in this order:
+
+* **Lane-line crossing** (the failures ``lane_change_too_soon`` and ``off_road``, and the collisions of a lane change
+  into an occupied gap): the ego's centre is predicted to cross a lane line within ``horizon`` s at its current lateral
+  speed (u sin(Phi_ego), m/s; on the road's outer side, the line is where the body's corner would reach the road edge).
+  The crossing is held back (the steering replaced by the driver's lane-keeping steering
+  towards the current lane's centre) when it would come before ``t_lanekeep`` reaches the task's 3 s rule plus
+  ``keep_margin``, when it would leave the road, or when the gap in the lane being entered is unsafe (a vehicle beside
+  the ego or its new follower braking harder than ``max_braking_imposed``, MOBIL's safety criterion).
+* **Longitudinal** (rear-end collisions): ``acc_x_exp = min(policy's, IDM's braking)``, with IDM's interaction term
+  only (no desired speed: the shield does not drive the speed, the policy does) and the shield's ``time_gap``, behind
+  the leader of the current lane and, while a crossing goes ahead, of the lane being entered (the traffic's other
+  IDM parameters).
+
+The shield only steers back towards the lane centre or brakes harder than the policy, so a policy that keeps its lane
+and a safe distance drives exactly as without it. ``last_interventions`` counts the steps at which each
+correction acted since the last reset (``steer``, ``acc``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
+from edsac_envs.drivers import IDMMobilDriver
+
+__all__ = ["EDGE_MARGIN", "SHIELD_SETTINGS", "SafetyShield"]
+
+EDGE_MARGIN = 0.3
+"""Lateral margin (m) beyond half the ego's width kept from the road edge: a heading of a few degrees swings the body's
+front corners out by L/2 sin(Phi_ego), about 0.2 m at 5 deg."""
+SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap")
+"""The shield's numeric keyword arguments (see :class:`SafetyShield`'s ``:param:``s)."""
+
+
+class SafetyShield:
+    """A learned (or any) ego policy with its failure-producing actions corrected by rules.
+
+    :param policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)``
+    :param env: the gymnasium env the policy drives (its ``unwrapped.task`` is read; one env, not a VecEnv)
+    :param horizon: look-ahead of the lane-line crossing prediction (s, > 0)
+    :param keep_margin: margin over the task's ``min_lanekeep_time`` before a crossing may go ahead (s, >= 0)
+    :param max_braking_imposed: MOBIL's safety bound on the new follower's deceleration for a crossing (m/s^2, > 0)
+    :param time_gap: IDM's time gap T of the longitudinal check (s, > 0; the traffic's is 1.0 s)
+    """
+
+    def __init__(
+        self,
+        policy: Any,
+        env: Any,
+        horizon: float = 1.5,
+        keep_margin: float = 0.3,
+        max_braking_imposed: float = 4.0,
+        time_gap: float = 0.6,
+    ) -> None:
+        if not hasattr(policy, "predict"):
+            raise TypeError(f"SafetyShield needs a policy with predict(); got {type(policy).__name__}")
+        if hasattr(env, "envs"):
+            raise ValueError("SafetyShield drives one gymnasium env, not a VecEnv")
+        self.check_settings(
+            dict(horizon=horizon, keep_margin=keep_margin, max_braking_imposed=max_braking_imposed, time_gap=time_gap)
+        )
+        self.policy = policy
+        self.env = env
+        self.horizon = float(horizon)
+        self.keep_margin = float(keep_margin)
+        self.time_gap = float(time_gap)
+        self.driver = IDMMobilDriver(env, max_braking_imposed=max_braking_imposed, lane_memory=False)
+        self.last_interventions = {"steer": 0, "acc": 0}
+
+    @staticmethod
+    def check_settings(settings: Mapping[str, Any]) -> None:
+        """Refuse a settings mapping the shield cannot use, naming the key (before any env or model is built).
+
+        :param settings: keys of :data:`SHIELD_SETTINGS` with their values
+        :raises ValueError: an unknown key, or a value that is not a finite number in its range
+        """
+        for key, value in settings.items():
+            if key not in SHIELD_SETTINGS:
+                raise ValueError(f"SafetyShield: unknown setting {key!r}; expected some of {list(SHIELD_SETTINGS)}")
+            ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+            if not ok or value < 0.0 or (key != "keep_margin" and value == 0.0):
+                bound = ">= 0" if key == "keep_margin" else "> 0"
+                raise ValueError(f"SafetyShield: {key}={value!r} must be a finite number {bound}")
+
+    def reseed(self, seed: int) -> None:
+        """Forward an episode's seed to the policy if it draws (the protocol calls this at each episode start).
+
+        :param seed: the episode's seed
+        """
+        self.last_interventions = {"steer": 0, "acc": 0}
+        if callable(getattr(self.policy, "reseed", None)):
+            self.policy.reseed(seed)
+
+    def crossing(self, task: DrivingTask) -> tuple[int, float]:
+        """The lane line the ego's centre is predicted to cross within ``horizon`` s, and when.
+
+        :param task: the task core
+        :return: ``(side, t_cross)``: side +1 (left, towards higher lane indices) or -1 (right), 0 for none; t_cross in s
+            (``inf`` for none)
+        """
+        road, e = task.road, task.ego
+        off = task.d - float(road.lane_center(task.lane))
+        phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
+        d_dot = e.u * math.sin(phi_rel)  # lateral speed along the road normal (m/s)
+        if abs(d_dot) < 1e-6:
+            return 0, math.inf
+        side = 1 if d_dot > 0 else -1
+        room = 0.5 * road.lane_width - side * off  # to the lane line (m)
+        if not 0 <= task.lane + side < road.n_lanes:  # to where a corner of the body reaches the road edge (off_road)
+            room -= 0.5 * e.params.width + EDGE_MARGIN
+        t_cross = max(room, 0.0) / abs(d_dot)
+        return (side, t_cross) if t_cross <= self.horizon else (0, math.inf)
+
+    def correct(self, task: DrivingTask, action: np.ndarray) -> np.ndarray:
+        """``action`` corrected for ``task``'s scene (see the module docstring).
+
+        :param task: the task core after the last step
+        :param action: the policy's ``[dxi (rad), acc_x_exp (m/s^2)]``
+        :return: the corrected action within the action bounds
+        """
+        self.driver.act(task)  # binds this episode's IDM / MOBIL parameters to the driver (its action is not used)
+        dxi, acc = float(action[0]), float(action[1])
+        side, t_cross = self.crossing(task)
+        entering = task.lane + side if side else None
+        if entering is not None:
+            too_soon = task.t_lanekeep + t_cross < task.min_lanekeep_time + self.keep_margin
+            if too_soon or not 0 <= entering < task.road.n_lanes or self.driver.gap_unsafe(task, entering):
+                dxi, entering = self.driver.steer_towards(task, task.lane), None
+                self.last_interventions["steer"] += 1
+        limit = self.driver.idm_command(task, task.lane, math.inf, self.time_gap)
+        if entering is not None:
+            limit = min(limit, self.driver.idm_command(task, entering, math.inf, self.time_gap))
+        if limit < acc:
+            acc = limit
+            self.last_interventions["acc"] += 1
+        return np.clip(np.array([dxi, acc], dtype=np.float32), ACTION_LOW, ACTION_HIGH)
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: np.ndarray | None = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """The policy's action for ``observation``, corrected for the env's current scene.
+
+        :param observation: passed to the policy
+        :param state: the policy's recurrent state, passed through
+        :param episode_start: passed to the policy
+        :param deterministic: passed to the policy
+        :return: ``(action of shape (2,), state)``
+        """
+        action, state = self.policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        action = np.asarray(action, dtype=np.float32).reshape(-1)
+        return self.correct(self.env.unwrapped.task, action), state
