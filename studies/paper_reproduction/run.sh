@@ -980,3 +980,32 @@ wait
 summarize $W2 "0 1 2 3 4 5"
 summarize $W5 "0 1"
 summarize $W6 "0 1"
+# --- Thirty-eighth session: a faster teacher and a safety shield.
+# (1) The IDM + MOBIL driver with one lane of lookahead (lookahead_lanes: from lane 0 it sees lane 2's 120 km/h through
+# lane 1), scouted on 20 protocol episodes per setting (behaviour/driver_lookahead_scout_20ep.md, the same command with
+# --episodes 20), the bounds 8 and 12 over 100; the bound 12 with the lookahead, the fastest without a failure, as the
+# label and warm-up driver of the bundled recipe (lambda 5, 200k env steps from scratch, seeds 0 and 1), each run's
+# 100k checkpoint and final model through the protocol and the disturbances.
+LA8='{"max_braking_imposed": 8.0, "keep_right_bias": 0.0, "lookahead_lanes": 1}'
+LA12='{"max_braking_imposed": 12.0, "keep_right_bias": 0.0, "lookahead_lanes": 1}'
+$PY -m sb3_edsac evaluate --policy "idm_la1_bsafe8=idm" --driver-kwargs "$LA8" --episodes 100 --duration 100 --video none \
+  --no-plots --out $B/highway_idm_la1_bsafe8
+$PY -m sb3_edsac evaluate --policy "idm_la1_bsafe12=idm" --driver-kwargs "$LA12" --episodes 100 --duration 100 --video none \
+  --no-plots --out $B/highway_idm_la1_bsafe12
+WL=${WS}_bc5.0_nofilter_la1bsafe12_200k
+N_STEPS=200000 KEEP_BUFFERS=1 DRIVER_KWARGS=$LA12 warmup_seeds $WL "0 1" buffer_size:200001 "${GUIDE[@]}" driver_bc_coef:5.0
+for s in 0 1; do
+  behaviour ${WL}_s$s $(final_zip $WL $s)
+  behaviour ${WL}_at100k_s$s $(dirname $(final_zip $WL $s))/rl_model_100000_steps.zip
+done
+summarize $WL "0 1"
+# (2) The committed policies and the 400k releases through the safety shield (edsac_envs.shield, --shield: lane-line
+# crossings held back where they would break the 3 s rule, leave the road or enter an unsafe gap, IDM's braking where
+# the leader demands it); their unshielded protocols are above.
+shielded() {  # shielded NAME ZIP: the protocol (100 x 100 s, seeds 0-99) through the shield
+  $PY -m sb3_edsac evaluate --policy "$1=$2" --shield --episodes 100 --duration 100 --video none --no-plots --out $B/highway_$1
+}
+shielded ft_lr_700k_s0_shield studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip
+shielded risk2_400k_s9_shield studies/paper_reproduction/candidates/risk2_400k_s9/model.zip
+shielded bundled_checkpoint_shield models/edsac_highway/model.zip
+for s in 0 1; do shielded ${W4}_s${s}_shield $(final_zip $W4 $s); done
