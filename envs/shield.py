@@ -34,11 +34,13 @@ import numpy as np
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
 from edsac_envs.drivers import IDMMobilDriver
 
-__all__ = ["EDGE_MARGIN", "SHIELD_SETTINGS", "SafetyShield"]
+__all__ = ["EDGE_MARGIN", "INTERVENTION_KINDS", "SHIELD_SETTINGS", "SafetyShield"]
 
 EDGE_MARGIN = 0.3
 """Lateral margin (m) beyond half the ego's width kept from the road edge: a heading of a few degrees swings the body's
 front corners out by L/2 sin(Phi_ego), about 0.2 m at 5 deg."""
+INTERVENTION_KINDS = ("steer", "acc")
+"""The corrections counted in ``last_interventions``: a crossing held back, a braking limit applied."""
 SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap")
 """The shield's numeric keyword arguments (see :class:`SafetyShield`'s ``:param:``s)."""
 
@@ -76,7 +78,7 @@ class SafetyShield:
         self.keep_margin = float(keep_margin)
         self.time_gap = float(time_gap)
         self.driver = IDMMobilDriver(env, max_braking_imposed=max_braking_imposed, lane_memory=False)
-        self.last_interventions = {"steer": 0, "acc": 0}
+        self.last_interventions = dict.fromkeys(INTERVENTION_KINDS, 0)
 
     @staticmethod
     def check_settings(settings: Mapping[str, Any]) -> None:
@@ -98,7 +100,7 @@ class SafetyShield:
 
         :param seed: the episode's seed
         """
-        self.last_interventions = {"steer": 0, "acc": 0}
+        self.last_interventions = dict.fromkeys(INTERVENTION_KINDS, 0)
         if callable(getattr(self.policy, "reseed", None)):
             self.policy.reseed(seed)
 

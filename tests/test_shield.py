@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -150,9 +151,16 @@ def test_evaluate_shield_names_the_policy_and_notes_its_settings(tmp_path: Path)
     summary = Path(files["summary_md"]).read_text()
     assert "Constant+shield" in summary and "| idm |" in summary.replace("idm+shield", "")
     assert json.dumps({"time_gap": 0.8}) in summary
-    rows = Path(files["episodes"]).read_text().splitlines()
-    shielded = [r for r in rows if r.startswith("Constant+shield")]
-    assert len(shielded) == 1 and ",none," in shielded[0]
+    with Path(files["episodes"]).open() as f:
+        rows = {r["policy"]: r for r in csv.DictReader(f)}
+    assert rows["Constant+shield"]["failure"] == "none"
+    # The left-steering policy starts with t_lanekeep 0: the shield held its first crossing back for some steps, and
+    # the table says so; the unshielded driver reports no corrections.
+    assert float(rows["Constant+shield"]["shield_steer_pct"]) > 0.0
+    assert rows["idm"]["shield_steer_pct"] in ("", "nan")
+    assert "steps the safety shield steered back (%)" in summary
+    plain = run_evaluation([("idm", "idm")], tmp_path / "plain", config, plots=False, progress=False)
+    assert "safety shield" not in Path(plain["summary_md"]).read_text()
 
 
 def test_evaluate_cli_refuses_shield_settings_without_the_shield_or_with_unknown_keys(

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 from edsac_envs.core.task import default_task_config
+from edsac_envs.shield import INTERVENTION_KINDS
 
 __all__ = [
     "LANE_CHANGE_INTERVAL_EDGES_S",
@@ -32,6 +33,7 @@ __all__ = [
     "EpisodeTrace",
     "episode_metrics",
     "headway_metrics",
+    "intervention_metrics",
     "lane_change_events",
     "lane_change_interval_bands",
     "lane_change_intervals",
@@ -153,6 +155,8 @@ class EpisodeTrace:
     :param snapshots: scenes from :func:`traffic_snapshot`
     :param lane_centers: lane centre offsets (m) of the road, lane 0 first
     :param disturbance: the disturbance window ``(first_step, end_step)`` (action steps) if one was applied
+    :param interventions: steps at which a wrapping policy corrected its inner policy's action, by kind (the safety
+        shield's ``last_interventions``: ``steer``, ``acc``), or ``None`` for a policy that reports none
     """
 
     data: dict[str, np.ndarray]
@@ -164,6 +168,7 @@ class EpisodeTrace:
     snapshots: list[dict[str, Any]] = field(default_factory=list)
     lane_centers: tuple[float, ...] = (-5.625, -1.875, 1.875, 5.625)
     disturbance: tuple[int, int] | None = None
+    interventions: dict[str, int] | None = None
 
     def __len__(self) -> int:
         return len(self.data["t"])
@@ -300,6 +305,21 @@ def lane_change_events(trace: EpisodeTrace, window_s: float = 0.0) -> list[dict[
     return events
 
 
+def intervention_metrics(trace: EpisodeTrace) -> dict[str, float]:
+    """Share of the episode's steps at which a wrapping policy corrected its inner policy, by kind (%).
+
+    :param trace: the episode
+    :return: ``shield_<kind>_pct`` for each of :data:`edsac_envs.shield.INTERVENTION_KINDS`, NaN where the policy
+        reports none
+    """
+    steps = max(len(trace) - 1, 1)
+    counts = trace.interventions
+    return {
+        f"shield_{k}_pct": float("nan") if counts is None else 100.0 * float(counts.get(k, 0)) / steps
+        for k in INTERVENTION_KINDS
+    }
+
+
 def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0) -> dict[str, Any]:
     """Behaviour metrics of one episode (Sec. IV-D of the paper, plus comfort).
 
@@ -342,6 +362,7 @@ def episode_metrics(trace: EpisodeTrace, n_lanes: int = 4, window_s: float = 0.0
         "rms_jerk": rms(np.diff(d["acc_x"]) / dt),
         "rms_steering_rate_deg_s": rms(np.degrees(np.diff(d["xi"])) / dt),
         "mean_abs_d_center_m": _nanmean(np.abs(d["d_center"])),
+        **intervention_metrics(trace),
     }
     # Time in each lane: every step after the first spends dt in the lane it ends in.
     counts = np.bincount(lane[1:], minlength=n_lanes) if len(lane) > 1 else np.zeros(n_lanes, int)

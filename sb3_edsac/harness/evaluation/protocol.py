@@ -204,6 +204,12 @@ def make_env(env_id: str, duration_s: float, env_config: dict[str, Any] | None =
     return gym.make(env_id, config=cfg, render_mode=render_mode)
 
 
+def _interventions(policy: PolicyAdapter) -> dict[str, int] | None:
+    """The correction counts of the episode just run, if the bound policy reports them (the safety shield)."""
+    counts = getattr(policy.policy, "last_interventions", None)
+    return None if counts is None else {k: int(v) for k, v in counts.items()}
+
+
 def run_episode(
     env: Any,
     policy: PolicyAdapter,
@@ -271,6 +277,7 @@ def run_episode(
         episode=episode,
         snapshots=snaps,
         lane_centers=tuple(float(road.lane_center(i)) for i in range(road.n_lanes)),
+        interventions=_interventions(policy),
     )
 
 

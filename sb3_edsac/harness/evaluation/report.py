@@ -38,7 +38,15 @@ EPISODES_CSV = "episodes.csv"
 DISTURBANCES_CSV = "disturbances.csv"
 LANE_CHANGES_CSV = "lane_changes.csv"
 
-__all__ = ["SUMMARY_METRICS", "aggregate", "interval_band_labels", "summary_markdown", "write_csv", "write_tables"]
+__all__ = [
+    "SHIELD_METRICS",
+    "SUMMARY_METRICS",
+    "aggregate",
+    "interval_band_labels",
+    "summary_markdown",
+    "write_csv",
+    "write_tables",
+]
 
 SUMMARY_METRICS: tuple[tuple[str, str], ...] = (
     ("ego_speed_kmh", "ego speed (km/h)"),
@@ -64,6 +72,17 @@ SUMMARY_METRICS: tuple[tuple[str, str], ...] = (
     ("return", "return (sum of rewards)"),
 )
 """(column, label) pairs summarised per policy."""
+SHIELD_METRICS: tuple[tuple[str, str], ...] = (
+    ("shield_steer_pct", "steps the safety shield steered back (%)"),
+    ("shield_acc_pct", "steps the safety shield braked (%)"),
+)
+"""(column, label) pairs of the safety shield's corrections, summarised when some policy drove through it."""
+
+
+def _metrics(results: Sequence[EvaluationResult]) -> tuple[tuple[str, str], ...]:
+    """:data:`SUMMARY_METRICS`, plus :data:`SHIELD_METRICS` where some episode has a finite value of them."""
+    shielded = any(np.isfinite(float(e.get(c, np.nan))) for r in results for e in r.episodes for c, _ in SHIELD_METRICS)
+    return SUMMARY_METRICS + SHIELD_METRICS if shielded else SUMMARY_METRICS
 
 
 def write_csv(path: str | Path, rows: Sequence[dict[str, Any]]) -> Path:
@@ -107,7 +126,7 @@ def aggregate(results: Sequence[EvaluationResult]) -> list[dict[str, Any]]:
         if not res.episodes:
             continue
         lane_cols = [k for k in res.episodes[0] if k.startswith("time_lane")]
-        for col in [c for c, _ in SUMMARY_METRICS] + lane_cols:
+        for col in [c for c, _ in _metrics(results)] + lane_cols:
             m, s, n = _stats([e.get(col, np.nan) for e in res.episodes])
             rows.append({"policy": res.name, "metric": col, "mean": m, "std": s, "n": n})
     return rows
@@ -138,10 +157,11 @@ def summary_markdown(
     :return: Markdown text
     """
     names = [r.name for r in results]
-    stats = {r.name: {c: _stats([e.get(c, np.nan) for e in r.episodes]) for c, _ in SUMMARY_METRICS} for r in results}
+    metrics = _metrics(results)
+    stats = {r.name: {c: _stats([e.get(c, np.nan) for e in r.episodes]) for c, _ in metrics} for r in results}
     lines = [f"# {title}", ""] + [f"- {n}" for n in notes] + ([""] if notes else [])
     lines += ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for col, label in SUMMARY_METRICS:
+    for col, label in metrics:
         lines.append(f"| {label} | " + " | ".join(_pm(*stats[n][col][:2]) for n in names) + " |")
     lines += [
         "",
