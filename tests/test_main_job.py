@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_edsac.harness.main_job import main
+from sb3_edsac.harness.main_job import SHIELDED_NAME, main
 
 
 def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -41,7 +41,10 @@ def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsy
     ):
         assert (out / name).stat().st_size > 0, name
     with (out / "episodes.csv").open() as f:
-        assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "rule", "random"]
+        rows = list(csv.DictReader(f))
+    assert [r["policy"] for r in rows] == ["edsac", SHIELDED_NAME, "rule", "random"]
+    # the candidate drives through the shield (its correction columns are filled), the bundled checkpoint does not
+    assert rows[1]["shield_steer_pct"] not in ("", "nan") and rows[0]["shield_steer_pct"] in ("", "nan")
     with (out / "sumo" / "episodes.csv").open() as f:
         assert [r["policy"] for r in csv.DictReader(f)] == ["edsac", "sumo", "idm"]
     run = json.loads((out / "run.json").read_text())
@@ -51,3 +54,8 @@ def test_main_job_smoke_writes_one_complete_results_folder(tmp_path: Path, capsy
     assert run["card_episode"]["ok"]
     assert len((out / "from_scratch" / "evaluations.jsonl").read_text().splitlines()) == 2  # every 150 of 300 steps
     assert "bundled E-DSAC checkpoint" in (out / "summary.md").read_text()
+
+
+def test_main_job_refuses_a_missing_shielded_candidate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--out", str(tmp_path / "main"), "--smoke", "--no-sumo", "--shielded-candidate", str(tmp_path)]) == 2
+    assert "--shielded-candidate" in capsys.readouterr().err

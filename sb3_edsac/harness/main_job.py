@@ -14,7 +14,9 @@ Steps:
 2. evaluate it with the paper's behaviour protocol (``--episodes`` x ``--duration`` s from the rightmost lane) against
    the IDM + MOBIL reference driver and a random policy on ``edsac/Highway-v0``, with the steering disturbances of the
    paper's Experiment 2 (-50 and -35 deg held for 1 s), and against SUMO's own driver and the IDM + MOBIL driver on
-   ``edsac/SumoHighway-v0`` (the same policy on the other simulator);
+   ``edsac/SumoHighway-v0`` (the same policy on the other simulator); on ``edsac/Highway-v0`` the table also has the
+   fastest committed E-DSAC candidate driven through the rule-based safety shield (``edsac_fast+shield``,
+   :mod:`edsac_envs.shield`, not in the paper; ``--shielded-candidate none`` leaves it out);
 3. export it to TorchScript and ONNX (:mod:`sb3_edsac.deploy`) and parity-check both (:mod:`sb3_edsac.harness.export`);
 4. train E-DSAC from scratch with the checkpoint's settings for ``--train-minutes`` (or ``--train-steps``), evaluated
    on the model card's fixed seeds every ``--eval-every`` env steps, and plot that curve next to the checkpoint's own;
@@ -48,17 +50,24 @@ from sb3_edsac.harness.evaluation.fixed_seed import (
     evaluate_fixed_seeds,
     read_evaluations,
 )
+from sb3_edsac.harness.evaluation.policies import ShieldedSpec
 from sb3_edsac.harness.evaluation.protocol import TEST_ROAD_MARGIN_KMH, DisturbanceConfig, EvalConfig
 from sb3_edsac.harness.evaluation.video import record_video
 from sb3_edsac.harness.export import collect_observations, export_model
 from sb3_edsac.harness.model_card import CARD_FILE, MODEL_FILE
 from sb3_edsac.harness.warmup_drivers import attach_warmup_driver
 
-__all__ = ["MODEL_DIR", "load_card", "main", "replay_card_episode"]
+__all__ = ["MODEL_DIR", "SHIELDED_CANDIDATE_DIR", "SHIELDED_NAME", "load_card", "main", "replay_card_episode"]
 
 MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "edsac_highway"
 """The bundled checkpoint: ``model.zip``, ``card.json`` (machine-readable model card), ``MODEL_CARD.md`` and
 ``evaluations.jsonl`` (its learning curve)."""
+SHIELDED_CANDIDATE_DIR = (
+    Path(__file__).resolve().parents[2] / "studies" / "paper_reproduction" / "candidates" / "ft_lr_700k_s0"
+)
+"""The fastest committed E-DSAC candidate (its ``MODEL_CARD.md`` beside it), shown through the safety shield."""
+SHIELDED_NAME = "edsac_fast+shield"
+"""Its name in the job's tables."""
 CARD_RTOL = 1e-3
 """Relative tolerance of the replayed card episode's return: bit-exact on the machine type that made the card (float32
 inference); the slack covers another CPU's float32 kernels rounding differently over a 500-step closed loop."""
@@ -249,8 +258,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-every", type=int, default=5000, help="env steps between fixed-seed evaluations of that run")
     p.add_argument("--seed", type=int, default=0, help="seed of the from-scratch training; protocol seeds are 1000 + i")
     p.add_argument("--no-sumo", dest="sumo", action="store_false", help="skip the SUMO backend")
+    p.add_argument(
+        "--shielded-candidate",
+        default=str(SHIELDED_CANDIDATE_DIR),
+        help="checkpoint folder (model.zip) evaluated through the safety shield on edsac/Highway-v0; 'none' skips it",
+    )
     p.add_argument("--smoke", action="store_true", help="toy budgets (about a minute): checks the pipeline only")
     args = p.parse_args(argv)
+    candidate = None if args.shielded_candidate.lower() == "none" else Path(args.shielded_candidate) / MODEL_FILE
+    if candidate is not None and not candidate.is_file():
+        print(f"sb3-edsac main job: error: --shielded-candidate: no {candidate}", file=sys.stderr)
+        return 2
 
     t_start = time.perf_counter()
     out = Path(args.out)
@@ -305,12 +323,16 @@ def main(argv: list[str] | None = None) -> int:
     config = EvalConfig(
         env_id="edsac/Highway-v0", n_episodes=budget["episodes"], duration_s=budget["duration"], start_lane=0, seed=1000
     )
-    print("[main job] behaviour protocol on edsac/Highway-v0: edsac, rule (IDM + MOBIL), random ...", flush=True)
-    files.update(
-        run_evaluation(
-            [("edsac", model), ("rule", "rule"), ("random", "random")], out, config, dist, video="none", notes=notes
+    highway: list[tuple[str | None, Any]] = [("edsac", model)]
+    if candidate is not None:
+        highway.append((SHIELDED_NAME, ShieldedSpec(candidate)))
+        notes.append(
+            f"{SHIELDED_NAME} = the E-DSAC checkpoint {candidate} driven through the rule-based safety shield "
+            "(edsac_envs.shield, default settings; not in the paper): its card is beside the model"
         )
-    )
+    highway += [("rule", "rule"), ("random", "random")]
+    print(f"[main job] behaviour protocol on edsac/Highway-v0: {', '.join(n or '' for n, _ in highway)} ...", flush=True)
+    files.update(run_evaluation(highway, out, config, dist, video="none", notes=notes))
     if budget["sumo"]:
         sumo_config = EvalConfig(
             env_id="edsac/SumoHighway-v0",
