@@ -356,6 +356,8 @@ BR=(--protocol "IDM + MOBIL=$B/highway_headway:idm" --disturbance "IDM + MOBIL=$
 # (twenty-ninth session) the label driver with MOBIL's braking bound 6 m/s^2 and no keep-right bias, its own row
 [ -d "$B/highway_idm_bsafe6" ] && BR+=(--protocol "IDM + MOBIL, b_safe 6, no keep-right bias=$B/highway_idm_bsafe6"
   --disturbance "IDM + MOBIL, b_safe 6, no keep-right bias=$B/disturbance_test_road_idm_bsafe6")
+# (thirty-eighth session) the faster label driver: MOBIL's braking bound 12 m/s^2, no keep-right bias, one lane of lookahead
+[ -d "$B/highway_idm_la1_bsafe12" ] && BR+=(--protocol "IDM + MOBIL, b_safe 12, no keep-right bias, lookahead 1=$B/highway_idm_la1_bsafe12")
 for s in 0 1 2 3 4 5; do
   behaviour_rows "seed $s, 100k" "v1=zoo_te1_wu20k_n3s_100k_s$s" "v1 (rerun, this session)=zoo_te1_wu20k_n3s_rerun28_100k_s$s" \
     "driver guidance, lambda 2=zoo_te1_wu20k_n3s_bc2.0_nofilter_100k_s$s" \
@@ -375,6 +377,9 @@ for s in 0 1 2 3 4 5; do
   behaviour_rows "seed $s, 300k" "lambda 5 -> 0 over 200k-400k, its 300k checkpoint (lambda 2.5)=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k_at300k_s$s"
   behaviour_rows "seed $s, 400k" "from the 200k model, lambda 5 -> 0 over 200k-400k=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k_s$s"
   behaviour_rows "seed $s, 300k" "from the 200k model, lambda 5 -> 0 over 200k-300k, Table II rates=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_lr_300k_s$s"
+  # (thirty-eighth session) the 200k recipe with the faster label driver (b_safe 12, lookahead 1), its 100k checkpoint and final model
+  behaviour_rows "seed $s, 100k" "driver guidance, lambda 5, label driver b_safe 12 + lookahead (its 100k checkpoint)=zoo_te1_wu20k_n3s_bc5.0_nofilter_la1bsafe12_200k_at100k_s$s"
+  behaviour_rows "seed $s, 200k" "driver guidance, lambda 5, label driver b_safe 12 + lookahead=zoo_te1_wu20k_n3s_bc5.0_nofilter_la1bsafe12_200k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -396,3 +401,22 @@ study_failure_rates 280000 300000 failure_rates_300k_bc5to0_risk2.0.md zoo_te1_w
 study_failure_rates 280000 300000 failure_rates_300k_bc5to1.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to1_300k "0 1"
 study_failure_rates 380000 400000 failure_rates_400k_bc5to0_over200k_400k.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_over200k_400k "0 1"
 study_failure_rates 280000 300000 failure_rates_300k_bc5to0_lr.md zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_lr_300k "0 1"
+study_failure_rates 180000 200000 failure_rates_200k_la1bsafe12.md zoo_te1_wu20k_n3s_bc5.0_nofilter_la1bsafe12_200k "0 1"
+# (thirty-eighth session) the safety shield: each policy's protocol without and with it (seeds 0-99; the 700k candidate
+# also over seeds 100-299 and on SUMO)
+SH=(--protocol "IDM + MOBIL=$B/highway_headway:idm")
+for pair in "700k candidate (ft_lr_700k_s0)=ft_lr_700k_s0" "risk-averse 400k candidate (risk2_400k_s9)=zoo_te1_wu20k_n3s_300k_ft_lr_risk2.0_s9:risk2_400k_s9" \
+  "bundled checkpoint=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_100k_s0:bundled_checkpoint" \
+  "released to lambda 0, 400k, seed 0=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s0" \
+  "released to lambda 0, 400k, seed 1=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s1"; do
+  label=${pair%%=*} names=${pair#*=}
+  plain=${names%%:*} shielded=${names#*:}
+  [ -f "$B/highway_${shielded}_shield/episodes.csv" ] || continue
+  SH+=(--protocol "$label=$B/highway_$plain" --protocol "$label, through the shield=$B/highway_${shielded}_shield")
+done
+[ -f "$B/highway_seeds100_ft_lr_700k_s0_shield/episodes.csv" ] && SH+=(--protocol "700k candidate, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0"
+  --protocol "700k candidate, seeds 100-299, through the shield=$B/highway_seeds100_ft_lr_700k_s0_shield")
+$PY benchmarks/protocol_table.py "${SH[@]}" --intervals --off-road --out $B/safety_shield.md
+SHS=(--protocol "SUMO driver=$B/sumo_te1_200k:sumo" --protocol "700k candidate (ft_lr_700k_s0)=$B/sumo_ft_lr_700k_s0")
+[ -f "$B/sumo_ft_lr_700k_s0_shield/episodes.csv" ] && SHS+=(--protocol "700k candidate, through the shield=$B/sumo_ft_lr_700k_s0_shield")
+$PY benchmarks/protocol_table.py "${SHS[@]}" --intervals --off-road --out $B/safety_shield_sumo.md
