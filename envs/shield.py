@@ -9,11 +9,15 @@ under its own name. Each step, in this order:
 
 * **Lane-line crossing** (the failures ``lane_change_too_soon`` and ``off_road``, and the collisions of a lane change
   into an occupied gap): the ego's centre is predicted to cross a lane line within ``horizon`` s at its current lateral
-  speed (u sin(Phi_ego), m/s; on the road's outer side, the line is where the body's corner would reach the road edge).
-  The crossing is held back (the steering replaced by the driver's lane-keeping steering
-  towards the current lane's centre) when it would come before ``t_lanekeep`` reaches the task's 3 s rule plus
-  ``keep_margin``, when it would leave the road, or when the gap in the lane being entered is unsafe (a vehicle beside
-  the ego or its new follower braking harder than ``max_braking_imposed``, MOBIL's safety criterion).
+  speed (u sin(Phi_ego), m/s); towards the road's edge or a lane it may not enter, the guarded line is where the
+  body's side would reach the lane line (a corner past the edge is ``off_road``; a wide vehicle beside reaches close to
+  the line), and inside that band the ego counts as crossing it whichever way it moves. The crossing is held back
+  when it would come before ``t_lanekeep`` reaches the task's 3 s rule plus ``keep_margin``, when it would leave the
+  road, when the gap in the lane being entered is unsafe (a vehicle beside the ego or its new follower braking harder
+  than ``max_braking_imposed``, MOBIL's safety criterion), or when the ego creeps towards the line slower than
+  ``min_lateral_speed`` (a policy that turns back just after the line breaks the 3 s rule). Held back means the
+  steering increment of the driver's lane-keeping controller towards the current lane's centre, or the policy's own
+  where it turns the same way harder.
 * **Longitudinal** (rear-end collisions): ``acc_x_exp = min(policy's, IDM's braking)``, with IDM's interaction term
   only (no desired speed: the shield does not drive the speed, the policy does) and the shield's ``time_gap``, behind
   the leader of the current lane and, while a crossing goes ahead, of the lane being entered (the traffic's other
@@ -37,11 +41,11 @@ from edsac_envs.drivers import IDMMobilDriver
 __all__ = ["EDGE_MARGIN", "INTERVENTION_KINDS", "SHIELD_SETTINGS", "SafetyShield"]
 
 EDGE_MARGIN = 0.3
-"""Lateral margin (m) beyond half the ego's width kept from the road edge: a heading of a few degrees swings the body's
-front corners out by L/2 sin(Phi_ego), about 0.2 m at 5 deg."""
+"""Lateral margin (m) beyond half the ego's width kept from the road edge or the line beside a car the ego may not pass:
+a heading of a few degrees swings the body's front corners out by L/2 sin(Phi_ego), about 0.2 m at 5 deg."""
 INTERVENTION_KINDS = ("steer", "acc")
 """The corrections counted in ``last_interventions``: a crossing held back, a braking limit applied."""
-SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap")
+SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap", "min_lateral_speed")
 """The shield's numeric keyword arguments (see :class:`SafetyShield`'s ``:param:``s)."""
 
 
@@ -54,6 +58,7 @@ class SafetyShield:
     :param keep_margin: margin over the task's ``min_lanekeep_time`` before a crossing may go ahead (s, >= 0)
     :param max_braking_imposed: MOBIL's safety bound on the new follower's deceleration for a crossing (m/s^2, > 0)
     :param time_gap: IDM's time gap T of the longitudinal check (s, > 0; the traffic's is 1.0 s)
+    :param min_lateral_speed: a crossing goes ahead only at this lateral speed towards the new lane or more (m/s, >= 0)
     """
 
     def __init__(
@@ -64,19 +69,27 @@ class SafetyShield:
         keep_margin: float = 0.3,
         max_braking_imposed: float = 4.0,
         time_gap: float = 0.6,
+        min_lateral_speed: float = 0.3,
     ) -> None:
         if not hasattr(policy, "predict"):
             raise TypeError(f"SafetyShield needs a policy with predict(); got {type(policy).__name__}")
         if hasattr(env, "envs"):
             raise ValueError("SafetyShield drives one gymnasium env, not a VecEnv")
         self.check_settings(
-            dict(horizon=horizon, keep_margin=keep_margin, max_braking_imposed=max_braking_imposed, time_gap=time_gap)
+            dict(
+                horizon=horizon,
+                keep_margin=keep_margin,
+                max_braking_imposed=max_braking_imposed,
+                time_gap=time_gap,
+                min_lateral_speed=min_lateral_speed,
+            )
         )
         self.policy = policy
         self.env = env
         self.horizon = float(horizon)
         self.keep_margin = float(keep_margin)
         self.time_gap = float(time_gap)
+        self.min_lateral_speed = float(min_lateral_speed)
         self.driver = IDMMobilDriver(env, max_braking_imposed=max_braking_imposed, lane_memory=False)
         self.last_interventions = dict.fromkeys(INTERVENTION_KINDS, 0)
 
@@ -91,8 +104,9 @@ class SafetyShield:
             if key not in SHIELD_SETTINGS:
                 raise ValueError(f"SafetyShield: unknown setting {key!r}; expected some of {list(SHIELD_SETTINGS)}")
             ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
-            if not ok or value < 0.0 or (key != "keep_margin" and value == 0.0):
-                bound = ">= 0" if key == "keep_margin" else "> 0"
+            may_be_zero = key in ("keep_margin", "min_lateral_speed")
+            if not ok or value < 0.0 or (not may_be_zero and value == 0.0):
+                bound = ">= 0" if may_be_zero else "> 0"
                 raise ValueError(f"SafetyShield: {key}={value!r} must be a finite number {bound}")
 
     def reseed(self, seed: int) -> None:
@@ -115,14 +129,42 @@ class SafetyShield:
         off = task.d - float(road.lane_center(task.lane))
         phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
         d_dot = e.u * math.sin(phi_rel)  # lateral speed along the road normal (m/s)
+        guarded = {k: self._blocked(task, k) for k in (-1, 1)}
+        for k in (-1, 1):  # already inside the band at a road edge or beside a car: crossing "now", whichever way it moves
+            if guarded[k] and self._room(task, k, off, body=True) <= 0.0:
+                return k, 0.0
         if abs(d_dot) < 1e-6:
             return 0, math.inf
         side = 1 if d_dot > 0 else -1
-        room = 0.5 * road.lane_width - side * off  # to the lane line (m)
-        if not 0 <= task.lane + side < road.n_lanes:  # to where a corner of the body reaches the road edge (off_road)
-            room -= 0.5 * e.params.width + EDGE_MARGIN
-        t_cross = max(room, 0.0) / abs(d_dot)
+        t_cross = max(self._room(task, side, off, body=guarded[side]), 0.0) / abs(d_dot)
         return (side, t_cross) if t_cross <= self.horizon else (0, math.inf)
+
+    def _blocked(self, task: DrivingTask, side: int) -> bool:
+        """Whether the ego's body must keep off the line towards ``side``: the road ends there, or the lane there is
+        unsafe to enter (:meth:`~edsac_envs.drivers.IDMMobilDriver.gap_unsafe`; a wide vehicle beside the ego reaches
+        close to the line).
+
+        :param task: the task core
+        :param side: +1 left, -1 right
+        """
+        lane = task.lane + side
+        return not 0 <= lane < task.road.n_lanes or self.driver.gap_unsafe(task, lane)
+
+    @staticmethod
+    def _room(task: DrivingTask, side: int, off: float, body: bool) -> float:
+        """Lateral distance (m) the ego's centre may still move towards ``side`` before the line the shield guards.
+
+        The lane line itself; with ``body``, the point where the body's side would reach it less :data:`EDGE_MARGIN`
+        (half the width plus that margin inside the line: at a road edge a corner past it is ``off_road``, beside a car
+        its side would touch).
+
+        :param task: the task core
+        :param side: +1 left, -1 right
+        :param off: the ego centre's offset from its lane centre (m, + left)
+        :param body: guard the body's side instead of the centre
+        """
+        room = 0.5 * task.road.lane_width - side * off
+        return room - (0.5 * task.ego.params.width + EDGE_MARGIN) if body else room
 
     def correct(self, task: DrivingTask, action: np.ndarray) -> np.ndarray:
         """``action`` corrected for ``task``'s scene (see the module docstring).
@@ -136,9 +178,16 @@ class SafetyShield:
         side, t_cross = self.crossing(task)
         entering = task.lane + side if side else None
         if entering is not None:
+            e = task.ego
+            phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
             too_soon = task.t_lanekeep + t_cross < task.min_lanekeep_time + self.keep_margin
-            if too_soon or not 0 <= entering < task.road.n_lanes or self.driver.gap_unsafe(task, entering):
-                dxi, entering = self.driver.steer_towards(task, task.lane), None
+            # A crossing at a crawl is one the policy may turn back from just after the line: the 3 s rule again.
+            hesitant = side * e.u * math.sin(phi_rel) < self.min_lateral_speed
+            if too_soon or hesitant or not 0 <= entering < task.road.n_lanes or self.driver.gap_unsafe(task, entering):
+                back = self.driver.steer_towards(task, task.lane)
+                # The policy's own increment is kept where it turns back harder than the lane-keeping controller.
+                dxi = dxi if dxi * back > 0.0 and abs(dxi) > abs(back) else back
+                entering = None
                 self.last_interventions["steer"] += 1
         limit = self.driver.idm_command(task, task.lane, math.inf, self.time_gap)
         if entering is not None:

@@ -32,6 +32,18 @@ class Constant:
         return self.action.copy(), state
 
 
+class Wheel:
+    """A policy that holds the steering wheel at a fixed angle (rad) of ``env``'s ego: a steady drift sideways."""
+
+    def __init__(self, env: Any, angle: float) -> None:
+        self.env, self.angle = env, angle
+        self.action = np.zeros(2, dtype=np.float32)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        self.action = np.array([self.angle - self.env.unwrapped.task.ego.xi, 0.0], dtype=np.float32)
+        return self.action.copy(), state
+
+
 LEFT = Constant(0.01, 0.0)
 """Steers left: about 0.6 deg of wheel per step, across the next lane line within a few seconds at 90 km/h."""
 
@@ -103,10 +115,53 @@ def test_an_occupied_gap_is_not_entered() -> None:
     assert np.array_equal(shield.correct(task, LEFT.action), LEFT.action)
     task.set_traffic(task.make_traffic(s=[task.s], d=[task.road.lane_center(2)], speed=[task.ego.u]))
     held = shield.correct(task, LEFT.action)
-    assert float(held[0]) == pytest.approx(
-        float(np.clip(shield.driver.steer_towards(task, 1), -np.pi / 9, np.pi / 9)), abs=1e-6
-    )
-    assert float(held[0]) < 0.0  # back to the right, towards lane 1's centre
+    back = float(np.clip(shield.driver.steer_towards(task, 1), -np.pi / 9, np.pi / 9))
+    assert float(held[0]) == pytest.approx(back, abs=1e-6)
+    assert back < 0.0  # back to the right, towards lane 1's centre
+    env.close()
+
+
+def _near_the_line(wheel: float, offset: float) -> tuple[Any, Any]:
+    """An env whose ego held its steering wheel at ``wheel`` rad from lane 1 (10 s after its last change) until its
+    centre is ``offset`` m left of lane 1's centre; returns ``(env, task)``."""
+    env: Any = gym.make("edsac/Highway-v0", config=EMPTY)
+    obs, _ = env.reset(seed=0, options={"start_lane": 1})
+    env.unwrapped.task.t_lanekeep = 10.0
+    task, policy = env.unwrapped.task, Wheel(env, wheel)
+    while task.d - task.road.lane_center(1) < offset:
+        obs, *_ = env.step(policy.predict(obs)[0])
+        task = env.unwrapped.task
+    return env, task
+
+
+def test_a_crossing_at_a_crawl_is_held_back() -> None:
+    """Creeping towards the line (lateral speed below min_lateral_speed) the crossing is held back; the same scene with
+    min_lateral_speed 0 lets it through."""
+    env, task = _near_the_line(0.02, 1.5)
+    lateral = task.ego.u * np.sin(task.ego.phi - task.road_heading)
+    strict, lax = SafetyShield(LEFT, env, min_lateral_speed=lateral + 0.2), SafetyShield(LEFT, env, min_lateral_speed=0.0)
+    assert strict.crossing(task)[0] == 1 and 0.0 < lateral
+    back = float(strict.correct(task, LEFT.action)[0])
+    assert back < 0.0 and strict.last_interventions["steer"] == 1
+    assert np.array_equal(lax.correct(task, LEFT.action), LEFT.action)
+    # A policy that turns back harder than the controller keeps its own increment; one that turns back less does not.
+    assert abs(1.1 * back) < np.pi / 9  # inside the action bound, so no clip decides the comparison
+    assert float(strict.correct(task, np.float32([1.1 * back, 0.0]))[0]) == pytest.approx(1.1 * back, abs=1e-6)
+    assert float(strict.correct(task, np.float32([0.5 * back, 0.0]))[0]) == pytest.approx(back, abs=1e-6)
+    env.close()
+
+
+def test_beside_a_car_the_body_keeps_off_the_line() -> None:
+    """0.8 m left of its lane centre and moving away from the line, the ego is not crossing; with a car beside it in
+    lane 2 its body is inside the guarded band (half its width plus EDGE_MARGIN from the line), so the shield treats it
+    as crossing now and steers back."""
+    env, task = _near_the_line(0.05, 0.8)
+    task.ego.phi = task.road_heading - 0.01  # now drifting right, away from the line
+    shield = SafetyShield(Constant(0.0, 0.0), env)
+    assert shield.crossing(task)[0] == 0
+    task.set_traffic(task.make_traffic(s=[task.s], d=[task.road.lane_center(2)], speed=[task.ego.u], width=2.5, length=15.0))
+    assert shield.crossing(task) == (1, 0.0)
+    assert float(shield.correct(task, np.float32([0.0, 0.0]))[0]) < 0.0
     env.close()
 
 
