@@ -416,6 +416,8 @@ for pair in "700k candidate (ft_lr_700k_s0)=ft_lr_700k_s0" "risk-averse 400k can
 done
 [ -f "$B/highway_seeds100_ft_lr_700k_s0_shield/episodes.csv" ] && SH+=(--protocol "700k candidate, seeds 100-299=$B/highway_seeds100_ft_lr_700k_s0"
   --protocol "700k candidate, seeds 100-299, through the shield=$B/highway_seeds100_ft_lr_700k_s0_shield")
+R0=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s0_shield
+[ -f "$B/highway_seeds100_$R0/episodes.csv" ] && SH+=(--protocol "released to lambda 0, 400k, seed 0, seeds 100-299, through the shield=$B/highway_seeds100_$R0")
 $PY benchmarks/protocol_table.py "${SH[@]}" --intervals --off-road --out $B/safety_shield.md
 SHS=(--protocol "SUMO driver=$B/sumo_te1_200k:sumo" --protocol "700k candidate (ft_lr_700k_s0)=$B/sumo_ft_lr_700k_s0")
 [ -f "$B/sumo_ft_lr_700k_s0_shield/episodes.csv" ] && SHS+=(--protocol "700k candidate, through the shield=$B/sumo_ft_lr_700k_s0_shield")

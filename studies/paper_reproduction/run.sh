@@ -1009,8 +1009,14 @@ shielded ft_lr_700k_s0_shield studies/paper_reproduction/candidates/ft_lr_700k_s
 shielded risk2_400k_s9_shield studies/paper_reproduction/candidates/risk2_400k_s9/model.zip
 shielded bundled_checkpoint_shield models/edsac_highway/model.zip
 for s in 0 1; do shielded ${W4}_s${s}_shield $(final_zip $W4 $s); done
-# The shielded 700k candidate: the checkpoint rule's 200 more protocol episodes (seeds 100-299) and the SUMO backend.
-$PY -m sb3_edsac evaluate --policy "ft_lr_700k_s0_shield=studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip" --shield \
-  --episodes 200 --seed 100 --duration 100 --video none --no-plots --out $B/highway_seeds100_ft_lr_700k_s0_shield
+# Held out from the shield's design (its second version was made from the first's failures on seeds 0-99 of the
+# lambda-0 release of seed 0): 200 more protocol episodes (seeds 100-299) of that policy and of the 700k candidate,
+# through the shield, and the 700k candidate's SUMO protocol.
+shielded_more() {  # shielded_more NAME ZIP: seeds 100-299 through the shield
+  $PY -m sb3_edsac evaluate --policy "$1=$2" --shield --episodes 200 --seed 100 --duration 100 --video none --no-plots \
+    --out $B/highway_seeds100_$1
+}
+shielded_more ft_lr_700k_s0_shield studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip
+shielded_more ${W4}_s0_shield $(final_zip $W4 0)
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy "ft_lr_700k_s0_shield=studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip" \
   --shield --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_ft_lr_700k_s0_shield
