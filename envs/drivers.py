@@ -32,7 +32,6 @@ overridden per driver):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -436,7 +435,7 @@ class IDMMobilDriver:
         p, road, e = self.params, task.road, task.ego
         err = float(road.lane_center(lane)) - task.d
         u = max(e.u, 1.0)
-        phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
+        phi_rel = task.heading_rel
         phi_des = max(-0.05, min(0.05, p["lateral_gain"] * err * 10.0 / max(u, 10.0)))
         kappa = float(road.curvature_at(task.s))
         w_des = u * kappa + p["heading_gain"] * (phi_des - phi_rel)

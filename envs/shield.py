@@ -127,7 +127,7 @@ class SafetyShield:
         """
         road, e = task.road, task.ego
         off = task.d - float(road.lane_center(task.lane))
-        phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
+        phi_rel = task.heading_rel
         d_dot = e.u * math.sin(phi_rel)  # lateral speed along the road normal (m/s)
         guarded = {k: self._blocked(task, k) for k in (-1, 1)}
         for k in (-1, 1):  # already inside the band at a road edge or beside a car: crossing "now", whichever way it moves
@@ -179,7 +179,7 @@ class SafetyShield:
         entering = task.lane + side if side else None
         if entering is not None:
             e = task.ego
-            phi_rel = math.atan2(math.sin(e.phi - task.road_heading), math.cos(e.phi - task.road_heading))
+            phi_rel = task.heading_rel
             too_soon = task.t_lanekeep + t_cross < task.min_lanekeep_time + self.keep_margin
             # A crossing at a crawl is one the policy may turn back from just after the line: the 3 s rule again.
             hesitant = side * e.u * math.sin(phi_rel) < self.min_lateral_speed

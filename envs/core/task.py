@@ -363,13 +363,18 @@ class DrivingTask:
         return a
 
     # ------------------------------------------------------------------ observation
+    @property
+    def heading_rel(self) -> float:
+        """Phi_ego: the ego's heading relative to the road's centre line (rad, wrapped to [-pi, pi))."""
+        return (self.ego.phi - self.road_heading + math.pi) % _TWO_PI - math.pi  # wrap_angle on a Python float
+
     def ego_features(self, m: int) -> np.ndarray:
         """x_else in the paper's order (docs/task.md; physical units), given the number ``m`` of observed vehicles.
 
         :param m: number of observed vehicles
         """
         e, road = self.ego, self.road
-        phi_rel = (e.phi - self.road_heading + math.pi) % _TWO_PI - math.pi  # wrap_angle on a Python float
+        phi_rel = self.heading_rel
         hl, hw = 0.5 * e.params.length, 0.5 * e.params.width
         reach = hl * abs(math.sin(phi_rel)) + hw * abs(math.cos(phi_rel))  # outermost corner's lateral extent
         d_left = road.half_width - (self.d + reach)
