@@ -375,12 +375,12 @@ class IDMMobilDriver:
                 a_of_new = self._follower_acc(task, task.lane, of, self._leader(task, task.lane))
         return float(mobil_incentive(a_self_new, acc_cur, a_nf_new, a_nf_old, a_of_new, a_of_old, p))
 
-    def act(self, task: DrivingTask, key: int = 0) -> np.ndarray:
-        """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets).
+    def bind(self, task: DrivingTask, key: int = 0) -> None:
+        """Bind ``task``'s episode to sub-env ``key``: a new episode resets its state, and the IDM and MOBIL parameters
+        of that episode's config become the driver's (read once per episode) for the formulas that follow.
 
         :param task: the sub-env's task core; a task other than the last one seen for ``key`` starts a new episode
         :param key: sub-env index
-        :return: ``[dxi (rad), acc_x_exp (m/s^2)]`` within the action bounds
         """
         if key not in self._episode or self._episode[key][0] is not task:
             self._sync_episode(task, key)
@@ -389,6 +389,15 @@ class IDMMobilDriver:
             env = envs[key] if 0 <= key < len(envs) else None
             self._params_by_key[key] = (self.idm_parameters(env), self.mobil_parameters(env, self.mobil_overrides))
         self._idm_params, self._mobil = self._params_by_key[key]
+
+    def act(self, task: DrivingTask, key: int = 0) -> np.ndarray:
+        """One action for ``task``'s current state (``key`` separates the sub-envs' lane targets).
+
+        :param task: the sub-env's task core; a task other than the last one seen for ``key`` starts a new episode
+        :param key: sub-env index
+        :return: ``[dxi (rad), acc_x_exp (m/s^2)]`` within the action bounds
+        """
+        self.bind(task, key)
         p, mob = self.params, self._mobil
         road, e = task.road, task.ego
         target = self._target.get(key, task.lane) if self.lane_memory else task.lane

@@ -125,19 +125,24 @@ class SafetyShield:
         :return: ``(side, t_cross)``: side +1 (left, towards higher lane indices) or -1 (right), 0 for none; t_cross in s
             (``inf`` for none)
         """
-        road, e = task.road, task.ego
-        off = task.d - float(road.lane_center(task.lane))
-        phi_rel = task.heading_rel
-        d_dot = e.u * math.sin(phi_rel)  # lateral speed along the road normal (m/s)
+        self.driver.bind(task)
+        side, t_cross, _ = self._crossing(task)
+        return side, t_cross
+
+    def _crossing(self, task: DrivingTask) -> tuple[int, float, bool]:
+        """:meth:`crossing` (the driver bound to ``task``), and whether the lane line crossed is one the body must keep
+        off (:meth:`_blocked`; ``False`` for none)."""
+        off = task.d - float(task.road.lane_center(task.lane))
+        d_dot = task.ego.u * math.sin(task.heading_rel)  # lateral speed along the road normal (m/s)
         guarded = {k: self._blocked(task, k) for k in (-1, 1)}
         for k in (-1, 1):  # already inside the band at a road edge or beside a car: crossing "now", whichever way it moves
             if guarded[k] and self._room(task, k, off, body=True) <= 0.0:
-                return k, 0.0
+                return k, 0.0, True
         if abs(d_dot) < 1e-6:
-            return 0, math.inf
+            return 0, math.inf, False
         side = 1 if d_dot > 0 else -1
         t_cross = max(self._room(task, side, off, body=guarded[side]), 0.0) / abs(d_dot)
-        return (side, t_cross) if t_cross <= self.horizon else (0, math.inf)
+        return (side, t_cross, guarded[side]) if t_cross <= self.horizon else (0, math.inf, False)
 
     def _blocked(self, task: DrivingTask, side: int) -> bool:
         """Whether the ego's body must keep off the line towards ``side``: the road ends there, or the lane there is
@@ -173,17 +178,15 @@ class SafetyShield:
         :param action: the policy's ``[dxi (rad), acc_x_exp (m/s^2)]``
         :return: the corrected action within the action bounds
         """
-        self.driver.act(task)  # binds this episode's IDM / MOBIL parameters to the driver (its action is not used)
+        self.driver.bind(task)  # this episode's IDM / MOBIL parameters for the driver's formulas below
         dxi, acc = float(action[0]), float(action[1])
-        side, t_cross = self.crossing(task)
+        side, t_cross, blocked = self._crossing(task)
         entering = task.lane + side if side else None
         if entering is not None:
-            e = task.ego
-            phi_rel = task.heading_rel
             too_soon = task.t_lanekeep + t_cross < task.min_lanekeep_time + self.keep_margin
             # A crossing at a crawl is one the policy may turn back from just after the line: the 3 s rule again.
-            hesitant = side * e.u * math.sin(phi_rel) < self.min_lateral_speed
-            if too_soon or hesitant or not 0 <= entering < task.road.n_lanes or self.driver.gap_unsafe(task, entering):
+            hesitant = side * task.ego.u * math.sin(task.heading_rel) < self.min_lateral_speed
+            if too_soon or hesitant or blocked:  # blocked: off the road or into a gap MOBIL calls unsafe
                 back = self.driver.steer_towards(task, task.lane)
                 # The policy's own increment is kept where it turns back harder than the lane-keeping controller.
                 dxi = dxi if dxi * back > 0.0 and abs(dxi) > abs(back) else back

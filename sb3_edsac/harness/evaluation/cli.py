@@ -61,6 +61,21 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _settings_option(p: argparse.ArgumentParser, flag: str, owner: str, example: str, keys: tuple[str, ...]) -> None:
+    """Add ``flag``, a JSON object of named numeric settings (validated later by
+    :func:`~sb3_edsac.validation.numeric_settings`).
+
+    :param p: the parser
+    :param flag: the option, e.g. ``--driver-kwargs``
+    :param owner: what the settings are for, in the help
+    :param example: an example object
+    :param keys: the accepted keys
+    """
+    p.add_argument(
+        flag, default=None, help=f"settings of {owner} as a JSON object, e.g. '{example}' (keys: {', '.join(keys)})"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``sb3-edsac evaluate``."""
     p = argparse.ArgumentParser(
@@ -115,13 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help="disturbance episodes per angle (seeds --seed, --seed + 1, ...)",
     )
-    p.add_argument(
-        "--driver-kwargs",
-        default=None,
-        help="settings of the idm policies as a JSON object, e.g. '{\"max_braking_imposed\": 4.0}' (keys: "
-        + ", ".join(DRIVER_SETTINGS)
-        + ")",
-    )
+    _settings_option(p, "--driver-kwargs", "the idm policies", '{"max_braking_imposed": 4.0}', DRIVER_SETTINGS)
     p.add_argument(
         "--critic-candidates",
         type=_positive_int,
@@ -151,13 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="drive each learned policy through the rule-based safety shield (edsac_envs.shield; not in the paper)",
     )
-    p.add_argument(
-        "--shield-kwargs",
-        default=None,
-        help="settings of the safety shield as a JSON object, e.g. '{\"time_gap\": 0.6}' (keys: "
-        + ", ".join(SHIELD_SETTINGS)
-        + "); needs --shield",
-    )
+    _settings_option(p, "--shield-kwargs", "the safety shield (needs --shield)", '{"time_gap": 0.6}', SHIELD_SETTINGS)
     p.add_argument("--video", choices=["none", "gif", "mp4"], default="none", help="record one episode per policy")
     p.add_argument("--video-seconds", type=float, default=20.0, help="video length (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
