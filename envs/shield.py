@@ -52,7 +52,8 @@ SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap", 
 class SafetyShield:
     """A learned (or any) ego policy with its failure-producing actions corrected by rules.
 
-    :param policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)``
+    :param policy: an object with SB3's ``predict(obs, state, episode_start, deterministic)``, or ``None`` for the
+        corrections alone (:meth:`correct`; :class:`~edsac_envs.shielded_env.ShieldedEnv` trains through them)
     :param env: the gymnasium env the policy drives (its ``unwrapped.task`` is read; one env, not a VecEnv)
     :param horizon: look-ahead of the lane-line crossing prediction (s, > 0)
     :param keep_margin: margin over the task's ``min_lanekeep_time`` before a crossing may go ahead (s, >= 0)
@@ -61,9 +62,12 @@ class SafetyShield:
     :param min_lateral_speed: a crossing goes ahead only at this lateral speed towards the new lane or more (m/s, >= 0)
     """
 
+    policy: Any
+    """The wrapped policy (``None``: corrections only)."""
+
     def __init__(
         self,
-        policy: Any,
+        policy: Any | None,
         env: Any,
         horizon: float = 1.5,
         keep_margin: float = 0.3,
@@ -71,7 +75,7 @@ class SafetyShield:
         time_gap: float = 0.6,
         min_lateral_speed: float = 0.3,
     ) -> None:
-        if not hasattr(policy, "predict"):
+        if policy is not None and not hasattr(policy, "predict"):
             raise TypeError(f"SafetyShield needs a policy with predict(); got {type(policy).__name__}")
         if hasattr(env, "envs"):
             raise ValueError("SafetyShield drives one gymnasium env, not a VecEnv")
@@ -210,7 +214,10 @@ class SafetyShield:
         :param episode_start: passed to the policy
         :param deterministic: passed to the policy
         :return: ``(action of shape (2,), state)``
+        :raises RuntimeError: a shield built without a policy
         """
+        if self.policy is None:
+            raise RuntimeError("SafetyShield(None, env) has no policy to ask: it only corrects actions (correct())")
         action, state = self.policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
         action = np.asarray(action, dtype=np.float32).reshape(-1)
         return self.correct(self.env.unwrapped.task, action), state

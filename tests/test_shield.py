@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from edsac_envs.drivers import IDMMobilDriver
 from edsac_envs.shield import SafetyShield
+from edsac_envs.shielded_env import ShieldedEnv
 
 from sb3_edsac.harness.evaluation.cli import main, run_evaluation
 from sb3_edsac.harness.evaluation.protocol import EvalConfig
@@ -193,6 +194,67 @@ def test_the_shield_brakes_as_idm_demands_and_passes_a_safe_action_unchanged() -
 def test_bad_settings_are_refused_by_name(settings: dict, named: str) -> None:
     with pytest.raises(ValueError, match=named):
         SafetyShield.check_settings(settings)
+
+
+def _wrapped_and_shielded(policy_of: Any, penalties: dict, steps: int = 25) -> tuple[list, list]:
+    """The same episode twice: the policy through a :class:`ShieldedEnv` and through a :class:`SafetyShield` around it.
+
+    :param policy_of: builds the policy from its env
+    :param penalties: the wrapper's penalties
+    :param steps: steps of 0.1 s (the episode starts in lane 1, 0.5 s after a lane change)
+    :return: per step ``(reward, info)`` of the wrapper's episode and ``(reward, action)`` of the shield's
+    """
+    runs = []
+    for wrapped in (True, False):
+        env: Any = gym.make("edsac/Highway-v0", config=EMPTY)
+        if wrapped:
+            env = ShieldedEnv(env, penalties=penalties)
+        obs, _ = env.reset(seed=0, options={"start_lane": 1})
+        env.unwrapped.task.t_lanekeep = 0.5
+        policy = policy_of(env)
+        actor = policy if wrapped else SafetyShield(policy, env)
+        rows = []
+        for _ in range(steps):
+            action, _ = actor.predict(obs)
+            obs, reward, terminated, truncated, info = env.step(action)
+            rows.append((reward, info, np.asarray(action)))
+            assert not (terminated or truncated)
+        runs.append(rows)
+        env.close()
+    return runs[0], runs[1]
+
+
+def test_training_through_the_shield_steps_the_corrected_action_and_charges_each_correction() -> None:
+    """A :class:`ShieldedEnv` steps the shield's correction of the learner's action (the same episode as the shielded
+    policy's, not the left-steering policy's own lane change too soon), and its reward is the env's less the penalty
+    of each correction that acted at that step; the term is reported in ``info["rewards"]``."""
+    penalties = {"steer": 100.0, "acc": 7.0}
+    wrapped, shielded = _wrapped_and_shielded(lambda env: LEFT, penalties)
+    steered = 0
+    for (reward, info, _), (plain, plain_info, _) in zip(wrapped, shielded, strict=True):
+        assert info["s"] == plain_info["s"] and info["lane"] == plain_info["lane"] == 1
+        charge = sum(penalties[kind] for kind, acted in info["shield"].items() if acted)
+        assert reward == pytest.approx(plain - charge, abs=1e-9)
+        assert info["rewards"]["shield_penalty"] == -charge
+        steered += info["shield"]["steer"]
+    assert steered > 0  # the correction acted, so the comparison above charged something
+
+
+def test_a_safe_policy_trains_through_the_shield_as_without_it() -> None:
+    """Keeping the lane on an empty road needs no correction: the wrapper's rewards are the env's, nothing charged."""
+    wrapped, shielded = _wrapped_and_shielded(lambda env: Constant(0.0, 0.0), {"steer": 100.0, "acc": 7.0})
+    assert [r for r, _, _ in wrapped] == [r for r, _, _ in shielded]
+    assert not any(any(info["shield"].values()) for _, info, _ in wrapped)
+
+
+@pytest.mark.parametrize(
+    ("penalties", "named"), [({"brake": 1.0}, "brake"), ({"steer": -1.0}, "steer"), ({"acc": True}, "acc")]
+)
+def test_bad_shield_penalties_are_refused_by_name(penalties: dict, named: str) -> None:
+    with pytest.raises(ValueError, match=named):
+        ShieldedEnv.check_penalties(penalties)
+    with pytest.raises(RuntimeError, match="no policy"):
+        SafetyShield(None, gym.make("edsac/Highway-v0", config=EMPTY)).predict(None)
 
 
 def test_evaluate_shield_names_the_policy_and_notes_its_settings(tmp_path: Path) -> None:

@@ -280,6 +280,29 @@ def test_a_run_killed_while_saving_a_buffer_leaves_no_truncated_buffer_under_a_c
     assert buffer_file is not None and load_from_pkl(buffer_file).pos == 49
 
 
+def test_training_through_the_shield_logs_the_env_returns_and_stores_the_penalised_rewards(tmp_path: Path) -> None:
+    """rl_zoo3's ``env_wrapper`` puts :class:`~edsac_envs.shielded_env.ShieldedEnv` outside the ``Monitor``: the
+    monitor's episode returns are the env's (paper units), the replay buffer's rewards are the learner's, the env's
+    less 1000 per step the shield steered back, times ``reward_scale`` (random steering before ``learning_starts``
+    needs the shield)."""
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    wrapper = "env_wrapper:{'edsac_envs.shielded_env.ShieldedEnv': {'penalties': {'steer': 1000.0}}}"
+    run = tiny_train(tmp_path, "edsac", HIGHWAY, n=300, extra=(wrapper, "--save-freq", "300"))
+    assert "ShieldedEnv" in (run / env_name(HIGHWAY) / "config.yml").read_text()
+    episodes = [line.split(",") for line in (run / "0.monitor.csv").read_text().splitlines()[2:]]
+    buffer = load_from_pkl(run / "rl_model_replay_buffer_300_steps.pkl")
+    rewards = buffer.rewards[: buffer.pos, 0].astype(np.float64) / 0.01  # reward_scale of zoo_configs/edsac.yml
+    start, charged = 0, 0.0
+    for ret, length, _ in episodes:
+        stored = float(rewards[start : start + int(length)].sum())
+        start += int(length)
+        steered = (float(ret) - stored) / 1000.0
+        assert steered == pytest.approx(round(steered), abs=1e-3) and round(steered) >= 0
+        charged += steered
+    assert charged >= 1
+
+
 def test_carried_zoo_evaluations_stop_at_the_checkpoint_and_refuse_another_episode_count(tmp_path: Path) -> None:
     import gymnasium as gym
     from stable_baselines3.common.callbacks import EvalCallback
