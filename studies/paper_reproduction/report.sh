@@ -380,6 +380,8 @@ for s in 0 1 2 3 4 5; do
   # (thirty-eighth session) the 200k recipe with the faster label driver (b_safe 12, lookahead 1), its 100k checkpoint and final model
   behaviour_rows "seed $s, 100k" "driver guidance, lambda 5, label driver b_safe 12 + lookahead (its 100k checkpoint)=zoo_te1_wu20k_n3s_bc5.0_nofilter_la1bsafe12_200k_at100k_s$s"
   behaviour_rows "seed $s, 200k" "driver guidance, lambda 5, label driver b_safe 12 + lookahead=zoo_te1_wu20k_n3s_bc5.0_nofilter_la1bsafe12_200k_s$s"
+  # (thirty-ninth session) lambda 2 with the faster label driver, 100k env steps
+  behaviour_rows "seed $s, 100k" "driver guidance, lambda 2, label driver b_safe 12 + lookahead=zoo_te1_wu20k_n3s_bc2.0_nofilter_la1bsafe12_100k_s$s"
 done
 $PY benchmarks/protocol_table.py "${BR[@]}" --intervals --off-road --out $B/zoo_te1_driver_guidance.md
 FR=()
@@ -390,7 +392,7 @@ for s in 0 1 2 3 4 5; do
 done
 for s in 0 1 2; do FR+=("zoo_te1_wu20k_n3s_bc5.0_nofilter $s highway_zoo_te1_wu20k_n3s_bc5.0_nofilter_100k_s$s"); done
 FR+=("zoo_te1_wu20k_n3s_bc0.5_nofilter 0 highway_zoo_te1_wu20k_n3s_bc0.5_nofilter_100k_s0")
-for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6; do  # twenty-ninth session (failure_rates skips missing folders)
+for st in bc3.0_nofilter bc5.0_nofilter_bsafe6 bc5to1_nofilter_bsafe6 bc2.0_nofilter_la1bsafe12; do  # twenty-ninth, thirty-ninth session (failure_rates skips missing folders)
   for s in 0 1 2 3 4 5; do FR+=("zoo_te1_wu20k_n3s_$st $s highway_zoo_te1_wu20k_n3s_${st}_100k_s$s"); done
 done
 failure_rates 80000 100000 failure_rates_100k_driver_guidance.md "${FR[@]}"
@@ -418,6 +420,14 @@ done
   --protocol "700k candidate, seeds 100-299, through the shield=$B/highway_seeds100_ft_lr_700k_s0_shield")
 R0=zoo_te1_wu20k_n3s_bc5.0_nofilter_bsafe6_200k_bc5to0_400k_s0_shield
 [ -f "$B/highway_seeds100_$R0/episodes.csv" ] && SH+=(--protocol "released to lambda 0, 400k, seed 0, seeds 100-299, through the shield=$B/highway_seeds100_$R0")
+# (thirty-ninth session) the 700k candidate fine-tuned 50k env steps through the shield (ShieldedEnv)
+# (penalties steer 100 / acc 10, and none) and, the control, 50k without it: each without the shield and through it
+for pair in "fine-tuned 50k without the shield (control)=ft700k_plain_50k" \
+  "fine-tuned 50k through the shield, penalties 100 / 10=ft700k_shield_p100_10_50k" \
+  "fine-tuned 50k through the shield, no penalty=ft700k_shield_p0_50k"; do
+  [ -f "$B/highway_${pair#*=}/episodes.csv" ] && SH+=(--protocol "700k candidate, ${pair%%=*}=$B/highway_${pair#*=}")
+  [ -f "$B/highway_${pair#*=}_shield/episodes.csv" ] && SH+=(--protocol "700k candidate, ${pair%%=*}, through the shield=$B/highway_${pair#*=}_shield")
+done
 $PY benchmarks/protocol_table.py "${SH[@]}" --intervals --off-road --out $B/safety_shield.md
 SHS=(--protocol "SUMO driver=$B/sumo_te1_200k:sumo" --protocol "700k candidate (ft_lr_700k_s0)=$B/sumo_ft_lr_700k_s0")
 [ -f "$B/sumo_ft_lr_700k_s0_shield/episodes.csv" ] && SHS+=(--protocol "700k candidate, through the shield=$B/sumo_ft_lr_700k_s0_shield")

@@ -1020,3 +1020,39 @@ shielded_more ft_lr_700k_s0_shield studies/paper_reproduction/candidates/ft_lr_7
 shielded_more ${W4}_s0_shield $(final_zip $W4 0)
 $PY -m sb3_edsac evaluate --env edsac/SumoHighway-v0 --policy "ft_lr_700k_s0_shield=studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip" \
   --shield --episodes 100 --duration 100 --video none --no-plots --out $B/sumo_ft_lr_700k_s0_shield
+
+# --- Thirty-ninth session. (1) Driver guidance with lambda 2 (the twenty-eighth session's weight: five of six seeds
+# competent within 100k with the env's driver) and the faster label / warm-up driver above (b_safe 12, lookahead 1, no
+# keep-right bias), 100k env steps from scratch, seeds 0-5 (two at a time, frozen code), each final model through the
+# protocol and the test-road disturbances; the curves next to the same schedule with the env's driver (lambda 2), the
+# bundled checkpoint's recipe (lambda 5, b_safe 6) and no term.
+W2L=${WS}_bc2.0_nofilter_la1bsafe12
+for pair in "0 1" "2 3" "4 5"; do DRIVER_KWARGS=$LA12 warmup_seeds $W2L "$pair" "${GUIDE[@]}" driver_bc_coef:2.0; done
+for s in 0 1 2 3 4 5; do behaviour ${W2L}_100k_s$s $(final_zip $W2L $s); done
+summarize $W2L "0 1 2 3 4 5"
+(cd $L && $PY ../../learning.py compare $WS ${WS}_bc2.0_nofilter ${WS}_bc5.0_nofilter_bsafe6 $W2L \
+  --seeds 0 1 2 3 4 5 --until 100000 --out comparison_n3s_driver_guidance_39)
+# (2) Training through the shield (edsac_envs.shielded_env.ShieldedEnv as rl_zoo3's env_wrapper; penalties per step at
+# which a correction acted: steer back 100, braking trim 10, raw reward units): the 700k candidate fine-tuned 50k env
+# steps through it and, the control, 50k without it; both from the candidate's model (-i: a new step counter and an
+# empty buffer, the IDM + MOBIL driver drives the first 2k env steps, then the policy acts and the updates start) with
+# the candidate's settings (Table II's start rates as constants). Each without the shield, the first also through it.
+FT=(--conf-file zoo_configs/reduced_budget/edsac.yml -n 50000 --seed 0 --fixed-seed-eval 5000 --verbose 0
+  -i studies/paper_reproduction/candidates/ft_lr_700k_s0/model.zip --save-freq 25000 --warmup-driver idm --hyperparams
+  target_entropy:-1.0 buffer_size:50001 warmup_steps:2000 $TABLE2_RATES)
+SHIELD_P="env_wrapper:{'edsac_envs.shielded_env.ShieldedEnv': {'penalties': {'steer': 100.0, 'acc': 10.0}}}"
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 -f benchmarks/results/ft700k_shield_p100_10_50k "${FT[@]}" "$SHIELD_P"
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 -f benchmarks/results/ft700k_plain_50k "${FT[@]}"
+for st in ft700k_shield_p100_10_50k ft700k_plain_50k; do
+  $PY -m sb3_edsac evaluate --policy "$st=$(ls benchmarks/results/$st/edsac/*/edsac-Highway-v0.zip)" --episodes 100 \
+    --duration 100 --video none --no-plots --out $B/highway_$st
+done
+shielded ft700k_shield_p100_10_50k_shield $(ls benchmarks/results/ft700k_shield_p100_10_50k/edsac/*/edsac-Highway-v0.zip)
+# The second arm: through the shield without penalties (the learner may lean on it), the same start and settings.
+$PY -m sb3_edsac train --algo edsac --env edsac/Highway-v0 -f benchmarks/results/ft700k_shield_p0_50k "${FT[@]}" \
+  "env_wrapper:'edsac_envs.shielded_env.ShieldedEnv'"
+Z0=$(ls benchmarks/results/ft700k_shield_p0_50k/edsac/*/edsac-Highway-v0.zip)
+$PY -m sb3_edsac evaluate --policy "ft700k_shield_p0_50k=$Z0" --episodes 100 --duration 100 --video none --no-plots \
+  --out $B/highway_ft700k_shield_p0_50k
+shielded ft700k_shield_p0_50k_shield $Z0
+shielded ft700k_plain_50k_shield $(ls benchmarks/results/ft700k_plain_50k/edsac/*/edsac-Highway-v0.zip)  # the control through it
