@@ -38,7 +38,7 @@ import numpy as np
 from edsac_envs.core.task import ACTION_HIGH, ACTION_LOW, DrivingTask
 from edsac_envs.drivers import IDMMobilDriver
 
-__all__ = ["EDGE_MARGIN", "INTERVENTION_KINDS", "SHIELD_SETTINGS", "SafetyShield"]
+__all__ = ["EDGE_MARGIN", "INTERVENTION_KINDS", "SHIELD_SETTINGS", "SafetyShield", "is_finite_number"]
 
 EDGE_MARGIN = 0.3
 """Lateral margin (m) beyond half the ego's width kept from the road edge or the line beside a car the ego may not pass:
@@ -47,6 +47,14 @@ INTERVENTION_KINDS = ("steer", "acc")
 """The corrections counted in ``last_interventions``: a crossing held back, a braking limit applied."""
 SHIELD_SETTINGS = ("horizon", "keep_margin", "max_braking_imposed", "time_gap", "min_lateral_speed")
 """The shield's numeric keyword arguments (see :class:`SafetyShield`'s ``:param:``s)."""
+
+
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a finite int or float (not a bool): the shield's settings and the training penalties.
+
+    :param value: a setting's value
+    """
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
 
 
 class SafetyShield:
@@ -107,7 +115,7 @@ class SafetyShield:
         for key, value in settings.items():
             if key not in SHIELD_SETTINGS:
                 raise ValueError(f"SafetyShield: unknown setting {key!r}; expected some of {list(SHIELD_SETTINGS)}")
-            ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+            ok = is_finite_number(value)
             may_be_zero = key in ("keep_margin", "min_lateral_speed")
             if not ok or value < 0.0 or (not may_be_zero and value == 0.0):
                 bound = ">= 0" if may_be_zero else "> 0"

@@ -23,13 +23,12 @@ With rl_zoo3 / ``sb3-edsac train``::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from edsac_envs.shield import INTERVENTION_KINDS, SafetyShield
+from edsac_envs.shield import INTERVENTION_KINDS, SafetyShield, is_finite_number
 
 __all__ = ["ShieldedEnv"]
 
@@ -62,8 +61,7 @@ class ShieldedEnv(gym.Wrapper):
         for key, value in penalties.items():
             if key not in INTERVENTION_KINDS:
                 raise ValueError(f"ShieldedEnv: unknown penalty {key!r}; expected some of {list(INTERVENTION_KINDS)}")
-            ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value) and value >= 0
-            if not ok:
+            if not is_finite_number(value) or value < 0:
                 raise ValueError(f"ShieldedEnv: penalty {key}={value!r} must be a finite number >= 0 (reward units per step)")
         return {kind: float(penalties.get(kind, 0.0)) for kind in INTERVENTION_KINDS}
 
