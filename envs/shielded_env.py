@@ -48,7 +48,7 @@ class ShieldedEnv(gym.Wrapper):
     def __init__(self, env: gym.Env, penalties: Mapping[str, float] | None = None, **shield_kwargs: float) -> None:
         super().__init__(env)
         self.penalties = self.check_penalties(penalties or {})
-        SafetyShield.check_settings(shield_kwargs)
+        SafetyShield.check_settings(shield_kwargs)  # an unknown key by name, before Python's unexpected-keyword error
         self.shield = SafetyShield(None, env, **shield_kwargs)
 
     @staticmethod

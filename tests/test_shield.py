@@ -253,6 +253,8 @@ def test_a_safe_policy_trains_through_the_shield_as_without_it() -> None:
 def test_bad_shield_penalties_are_refused_by_name(penalties: dict, named: str) -> None:
     with pytest.raises(ValueError, match=named):
         ShieldedEnv.check_penalties(penalties)
+    with pytest.raises(ValueError, match="unknown setting 'gap'"):
+        ShieldedEnv(gym.make("edsac/Highway-v0", config=EMPTY), gap=1.0)
     with pytest.raises(RuntimeError, match="no policy"):
         SafetyShield(None, gym.make("edsac/Highway-v0", config=EMPTY)).predict(None)
 
