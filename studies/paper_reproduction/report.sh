@@ -428,6 +428,12 @@ for pair in "fine-tuned 50k without the shield (control)=ft700k_plain_50k" \
   [ -f "$B/highway_${pair#*=}/episodes.csv" ] && SH+=(--protocol "700k candidate, ${pair%%=*}=$B/highway_${pair#*=}")
   [ -f "$B/highway_${pair#*=}_shield/episodes.csv" ] && SH+=(--protocol "700k candidate, ${pair%%=*}, through the shield=$B/highway_${pair#*=}_shield")
 done
+# (thirty-ninth session) the two fastest lambda-2 policies with the faster teacher (competent within 100k), through it
+for s in 4 5; do
+  n=zoo_te1_wu20k_n3s_bc2.0_nofilter_la1bsafe12_100k_s$s
+  [ -f "$B/highway_${n}_shield/episodes.csv" ] && SH+=(--protocol "lambda 2, faster teacher, seed $s, 100k=$B/highway_$n"
+    --protocol "lambda 2, faster teacher, seed $s, 100k, through the shield=$B/highway_${n}_shield")
+done
 $PY benchmarks/protocol_table.py "${SH[@]}" --intervals --off-road --out $B/safety_shield.md
 SHS=(--protocol "SUMO driver=$B/sumo_te1_200k:sumo" --protocol "700k candidate (ft_lr_700k_s0)=$B/sumo_ft_lr_700k_s0")
 [ -f "$B/sumo_ft_lr_700k_s0_shield/episodes.csv" ] && SHS+=(--protocol "700k candidate, through the shield=$B/sumo_ft_lr_700k_s0_shield")
