@@ -433,6 +433,8 @@ for s in 4 5; do
   n=zoo_te1_wu20k_n3s_bc2.0_nofilter_la1bsafe12_100k_s$s
   [ -f "$B/highway_${n}_shield/episodes.csv" ] && SH+=(--protocol "lambda 2, faster teacher, seed $s, 100k=$B/highway_$n"
     --protocol "lambda 2, faster teacher, seed $s, 100k, through the shield=$B/highway_${n}_shield")
+  [ -f "$B/highway_seeds100_${n}_shield/episodes.csv" ] && SH+=(
+    --protocol "lambda 2, faster teacher, seed $s, 100k, seeds 100-299, through the shield=$B/highway_seeds100_${n}_shield")
 done
 $PY benchmarks/protocol_table.py "${SH[@]}" --intervals --off-road --out $B/safety_shield.md
 SHS=(--protocol "SUMO driver=$B/sumo_te1_200k:sumo" --protocol "700k candidate (ft_lr_700k_s0)=$B/sumo_ft_lr_700k_s0")

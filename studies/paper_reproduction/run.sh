@@ -1058,3 +1058,4 @@ shielded ft700k_shield_p0_50k_shield $Z0
 shielded ft700k_plain_50k_shield $(ls benchmarks/results/ft700k_plain_50k/edsac/*/edsac-Highway-v0.zip)  # the control through it
 # (3) The two fastest lambda-2 policies of (1) through the shield.
 for s in 4 5; do shielded ${W2L}_100k_s${s}_shield $(final_zip $W2L $s); done
+for s in 4 5; do shielded_more ${W2L}_100k_s${s}_shield $(final_zip $W2L $s); done  # held out: seeds 100-299
